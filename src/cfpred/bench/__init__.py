@@ -1,0 +1,1 @@
+"""Benchmarks that measure and print a table (run through ``cfpred bench`` or ``benchmarks/``)."""

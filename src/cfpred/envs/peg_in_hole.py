@@ -1,0 +1,449 @@
+"""Gymnasium environment: a Franka Panda inserts a grasped peg into a slot, seen from its wrist camera."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Literal
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from cfpred.sim import transforms
+from cfpred.sim.kinematics import ARM_DOF, site_transform, solve_ik
+from cfpred.sim.robot import JOINT_VELOCITY_LIMITS, PandaArm
+from cfpred.sim.scene import SceneConfig, build_model
+
+CONTROL_DT = 1.0 / 30.0
+"""Policy period (s): the paper's 30 Hz, matching its camera's frame rate."""
+
+MAX_IMAGE_SIZE = 256
+"""Largest image side: the paper's 3 x 256 x 256 input."""
+
+
+def _check_range(name: str, value: tuple[float, float], lower: float = -np.inf, upper: float = np.inf) -> None:
+    low, high = value
+    if not (np.isfinite(low) and np.isfinite(high) and lower <= low <= high <= upper):
+        raise ValueError(f"{name} must be a finite (low, high) with {lower} <= low <= high <= {upper}, got {value!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeLayout:
+    """What reset drew for one episode: the slot's pose and the peg's pose in the hand.
+
+    Attributes:
+        slot_position: Slot origin on the table (x, y, 0) in the robot base frame (m).
+        slot_yaw: Slot rotation about the vertical (rad).
+        grasp_offset: Peg shift along its axis from the nominal grasp (m); positive sticks out further.
+        grasp_tilt: Peg rotation about the fingers' closing axis (rad).
+    """
+
+    slot_position: np.ndarray
+    slot_yaw: float
+    grasp_offset: float
+    grasp_tilt: float
+
+
+class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+    """Franka Panda peg-in-hole with an eye-in-hand camera and joint-velocity actions at 30 Hz.
+
+    A simulated version of the task of Jin et al., "Offline Learning of Counterfactual Predictions for
+    Real-World Robotic Reinforcement Learning" (ICRA 2022): the hand holds a square peg at a grasp that
+    changes every episode and must insert it into a slot block whose pose on the table also changes.
+    Only success is rewarded.
+
+    ## Action Space
+
+    ``Box(-1, 1, (7,), float32)``: joint velocities normalised by ``max_joint_velocity`` (capped per joint
+    at Franka's limits, 2.175 rad/s for joints 1-4 and 2.61 rad/s for 5-7). Out-of-range values are
+    clipped; a wrong shape or a non-finite value raises ``ValueError`` and leaves the simulation as it was.
+    Each action is held for one control period of 1/30 s, during which a joint-velocity servo with gravity
+    compensation and Franka's torque limits (87 Nm joints 1-4, 12 Nm joints 5-7) tracks it at the physics
+    rate (600 Hz by default), so the arm complies on contact.
+
+    ## Observation Space
+
+    A ``Dict``:
+
+    | key | shape | dtype | meaning |
+    |-----|-------|-------|---------|
+    | image | (image_size, image_size, 3) | uint8 | eye-in-hand RGB image (absent if observe_image=False) |
+    | joints | (7,) | float32 | joint angles (rad) |
+    | torques | (7,) | float32 | external joint torques from contact (Nm), the analogue of Franka's tau_ext |
+    | prev_action | (7,) | float32 | the previous (clipped) action, zero after reset |
+
+    ## Info
+
+    | key | meaning |
+    |-----|---------|
+    | relative_pose | (6,) pose of the target relative to the end-effector: position (m), rotation vector (rad) |
+    | is_success | whether the peg is inserted to ``success_depth`` and aligned |
+    | insertion_depth | depth of the peg tip below the hole entrance along the hole axis (m, negative above) |
+    | lateral_error | distance of the peg tip from the hole axis (m) |
+    | tilt_error | angle between peg axis and hole axis (rad) |
+    | contact | whether any part of the robot or peg touches the table or slot |
+    | peg_contact | whether the peg touches the table or slot |
+    | penetration | deepest contact penetration (m, 0 when none) |
+    | reward_success | the success term of the reward |
+
+    The *target* is the end-effector pose at which the peg, as grasped, stands aligned at the hole
+    entrance: it moves with the grasp and the slot. ``relative_pose`` is the GVF cumulant of the paper.
+
+    ## Rewards
+
+    ``success_reward`` (default 1) on the step that succeeds, 0 otherwise. Shaped rewards are wrappers.
+
+    ## Starting State
+
+    Drawn from ``self.np_random``: the slot's position and yaw on the table, the grasp (offset along the
+    peg axis, tilt about the closing axis), then a peg-tip start pose ``start_distance_range`` away from the
+    hole entrance, above it, tilted up to ``start_tilt_max`` and yawed within ``start_yaw_range``; the joint
+    configuration reaching it comes from inverse kinematics with a randomised elbow posture. A draw is
+    kept only if it is collision-free, within joint limits and shows the hole in the wrist camera.
+
+    ## Episode End
+
+    ``terminated`` when the peg is inserted (success). ``truncated`` by the time limit,
+    ``max_episode_steps=100`` at registration (100 runs give 10k samples; 400 runs the paper's 40k).
+
+    ## Arguments
+
+    | argument | default | meaning |
+    |----------|---------|---------|
+    | image_size | 84 | side of the square camera image (16 to 256) |
+    | observe_image | True | include the image in the observation |
+    | max_joint_velocity | 1.0 | joint velocity (rad/s) of a unit action, capped at Franka's limits |
+    | success_depth | 0.02 | insertion depth counted as success (m) |
+    | success_reward | 1.0 | reward on success |
+    | slot_x_range | (0.45, 0.6) | slot position along x (m) |
+    | slot_y_range | (-0.12, 0.12) | slot position along y (m) |
+    | slot_yaw_range | (-0.3, 0.3) | slot yaw (rad) |
+    | randomize_slot | True | False holds the slot at the centre of its ranges (the paper's real-world training) |
+    | grasp_offset_range | (-0.01, 0.01) | peg shift along its axis (m) |
+    | grasp_tilt_range | (-0.087, 0.087) | peg tilt about the closing axis (rad) |
+    | start_distance_range | (0.05, 0.2) | distance of the peg tip from the hole entrance at reset (m) |
+    | start_tilt_max | 0.2 | largest start tilt of the peg axis from the hole axis (rad) |
+    | start_yaw_range | (-0.3, 0.3) | start yaw of the peg about the hole axis (rad) |
+    | scene | SceneConfig() | geometry and physics of the scene |
+    | render_mode | None | "rgb_array" renders the third-person camera |
+    | render_size | (240, 320) | (height, width) of rendered frames |
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    # Reset gives up after this many draws; with the default ranges about one in three is kept.
+    _MAX_RESET_DRAWS = 200
+    _SUCCESS_TILT = 0.1  # rad; the clearance allows ~4 degrees once inside the hole.
+    _CAMERA_VIEW_MARGIN = 0.8  # the hole entrance must lie within 80% of the half field of view.
+    _PEG_NOMINAL_OFFSET = 0.1  # peg centre from the hand origin along the approach axis (m).
+
+    def __init__(
+        self,
+        image_size: int = 84,
+        observe_image: bool = True,
+        max_joint_velocity: float = 1.0,
+        success_depth: float = 0.02,
+        success_reward: float = 1.0,
+        slot_x_range: tuple[float, float] = (0.45, 0.6),
+        slot_y_range: tuple[float, float] = (-0.12, 0.12),
+        slot_yaw_range: tuple[float, float] = (-0.3, 0.3),
+        randomize_slot: bool = True,
+        grasp_offset_range: tuple[float, float] = (-0.01, 0.01),
+        grasp_tilt_range: tuple[float, float] = (-0.087, 0.087),
+        start_distance_range: tuple[float, float] = (0.05, 0.2),
+        start_tilt_max: float = 0.2,
+        start_yaw_range: tuple[float, float] = (-0.3, 0.3),
+        scene: SceneConfig = SceneConfig(),
+        render_mode: Literal["rgb_array"] | None = None,
+        render_size: tuple[int, int] = (240, 320),
+    ) -> None:
+        if not isinstance(image_size, (int, np.integer)) or not 16 <= image_size <= MAX_IMAGE_SIZE:
+            raise ValueError(f"image_size must be an integer in [16, {MAX_IMAGE_SIZE}], got {image_size!r}")
+        if not (np.isfinite(max_joint_velocity) and max_joint_velocity > 0):
+            raise ValueError(f"max_joint_velocity must be a positive number (rad/s), got {max_joint_velocity!r}")
+        _check_range("slot_x_range", slot_x_range, 0.3, 0.8)
+        _check_range("slot_y_range", slot_y_range, -0.4, 0.4)
+        _check_range("slot_yaw_range", slot_yaw_range, -np.pi / 4, np.pi / 4)
+        _check_range("grasp_offset_range", grasp_offset_range, -0.02, 0.02)
+        _check_range("grasp_tilt_range", grasp_tilt_range, -0.3, 0.3)
+        _check_range("start_distance_range", start_distance_range, 0.0, 0.4)
+        _check_range("start_yaw_range", start_yaw_range, -np.pi / 4, np.pi / 4)
+        if not 0 <= start_tilt_max <= 0.5:
+            raise ValueError(f"start_tilt_max must be in [0, 0.5] rad, got {start_tilt_max!r}")
+        if not 0 < success_depth <= scene.hole_depth:
+            raise ValueError(f"success_depth must be in (0, hole_depth={scene.hole_depth}], got {success_depth!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        frame_skip = CONTROL_DT / scene.timestep
+        if abs(frame_skip - round(frame_skip)) > 1e-6:
+            raise ValueError(f"scene.timestep={scene.timestep} must divide the control period 1/30 s exactly")
+
+        self.image_size = int(image_size)
+        self.observe_image = observe_image
+        self.velocity_scale = np.minimum(max_joint_velocity, JOINT_VELOCITY_LIMITS)
+        self.success_depth = success_depth
+        self.success_reward = success_reward
+        self.slot_x_range, self.slot_y_range, self.slot_yaw_range = slot_x_range, slot_y_range, slot_yaw_range
+        self.randomize_slot = randomize_slot
+        self.grasp_offset_range, self.grasp_tilt_range = grasp_offset_range, grasp_tilt_range
+        self.start_distance_range, self.start_tilt_max = start_distance_range, start_tilt_max
+        self.start_yaw_range = start_yaw_range
+        self.scene = scene
+        self.render_mode = render_mode
+        self.render_size = render_size
+        self.frame_skip = int(round(frame_skip))
+
+        self.model = build_model(scene)
+        self.data = mujoco.MjData(self.model)
+        self.arm = PandaArm(self.model, self.data)
+        site = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)  # noqa: E731
+        body = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
+        self._ee_site, self._tip_site, self._hole_site = site("ee"), site("peg_tip"), site("hole_entrance")
+        self._slot_body, self._peg_body = body("slot"), body("peg")
+        self._eye_camera = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "eye_in_hand")
+        robot_bodies = {body(name) for name in ("link0", "link1", "link2", "link3", "link4", "link5", "link6",
+                                                "link7", "hand", "peg")}
+        self._robot_geoms = np.array([self.model.geom_bodyid[g] in robot_bodies for g in range(self.model.ngeom)])
+        self._peg_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "peg")
+        self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._physics_state_size = mujoco.mj_stateSize(self.model, self._state_spec)
+
+        self._image_renderer: mujoco.Renderer | None = None
+        self._video_renderer: mujoco.Renderer | None = None
+        self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
+        self.layout: EpisodeLayout | None = None
+
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32)
+        # Joint bounds widened by 0.25 rad: MuJoCo's joint limits are soft and can be exceeded slightly.
+        limits = self.arm.joint_limits
+        observation = {
+            "joints": spaces.Box(
+                (limits[:, 0] - 0.25).astype(np.float32), (limits[:, 1] + 0.25).astype(np.float32), dtype=np.float32
+            ),
+            "torques": spaces.Box(-np.inf, np.inf, shape=(ARM_DOF,), dtype=np.float32),
+            "prev_action": spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32),
+        }
+        if observe_image:
+            observation = {"image": spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8), **observation}
+        self.observation_space = spaces.Dict(observation)
+
+    # ------------------------------------------------------------------ Gymnasium API
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Starts an episode with a new slot pose, grasp and arm configuration (see the class docstring)."""
+        super().reset(seed=seed)
+        mujoco.mj_resetData(self.model, self.data)
+        for _ in range(self._MAX_RESET_DRAWS):
+            self.layout = self._draw_layout()
+            self._apply_layout(self.layout)
+            if self._draw_start_configuration():
+                break
+        else:
+            raise RuntimeError(
+                f"no valid start state in {self._MAX_RESET_DRAWS} draws: the ranges given to PegInHoleEnv "
+                "(start_distance_range, start_tilt_max, slot ranges) leave no reachable, collision-free start "
+                "with the hole in view"
+            )
+        self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
+        self.arm.command_joint_velocities(np.zeros(ARM_DOF))
+        mujoco.mj_forward(self.model, self.data)
+        return self._observation(), self._info()
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Holds the joint-velocity action for 1/30 s of physics and returns the Gymnasium 5-tuple."""
+        if self.layout is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (ARM_DOF,):
+            raise ValueError(f"action must have shape ({ARM_DOF},), got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite, got {action.tolist()}")
+        clipped = np.clip(action, -1.0, 1.0)
+        self.arm.command_joint_velocities(clipped * self.velocity_scale)
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        # mj_step leaves positions-derived quantities one substep behind; sync them with the state.
+        mujoco.mj_forward(self.model, self.data)
+        self._prev_action = clipped.astype(np.float32)
+        info = self._info()
+        success = info["is_success"]
+        return self._observation(), info["reward_success"], success, False, info
+
+    def render(self) -> np.ndarray | None:
+        """Third-person RGB frame (``render_mode="rgb_array"``), else None."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._video_renderer is None:
+            self._video_renderer = mujoco.Renderer(self.model, *self.render_size)
+        self._video_renderer.update_scene(self.data, camera="third_person")
+        return self._video_renderer.render()
+
+    def close(self) -> None:
+        """Releases the renderers."""
+        for renderer in (self._image_renderer, self._video_renderer):
+            if renderer is not None:
+                renderer.close()
+        self._image_renderer = self._video_renderer = None
+
+    # ------------------------------------------------------------------ state save / restore
+
+    @property
+    def state_size(self) -> int:
+        """Length of the vector returned by :meth:`get_state`."""
+        return self._physics_state_size + 3 + 4 + 3 + 4 + ARM_DOF
+
+    def get_state(self) -> np.ndarray:
+        """Everything that decides the future: physics state, slot and grasp poses, previous action.
+
+        Layout: MuJoCo's ``mjSTATE_INTEGRATION`` vector, then slot position (3) and quaternion (4), peg
+        position (3) and quaternion (4) in the hand, then the previous action (7). Float64.
+        """
+        physics = np.empty(self._physics_state_size)
+        mujoco.mj_getState(self.model, self.data, physics, self._state_spec)
+        return np.concatenate([
+            physics,
+            self.model.body_pos[self._slot_body], self.model.body_quat[self._slot_body],
+            self.model.body_pos[self._peg_body], self.model.body_quat[self._peg_body],
+            self._prev_action.astype(np.float64),
+        ])
+
+    def set_state(self, state: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Restores a vector from :meth:`get_state` exactly; returns the observation and info there."""
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (self.state_size,):
+            raise ValueError(f"state must have shape ({self.state_size},), got {state.shape}")
+        if not np.all(np.isfinite(state)):
+            raise ValueError("state contains non-finite values")
+        n = self._physics_state_size
+        mujoco.mj_setState(self.model, self.data, state[:n], self._state_spec)
+        self.model.body_pos[self._slot_body] = state[n:n + 3]
+        self.model.body_quat[self._slot_body] = state[n + 3:n + 7]
+        self.model.body_pos[self._peg_body] = state[n + 7:n + 10]
+        self.model.body_quat[self._peg_body] = state[n + 10:n + 14]
+        self._prev_action = state[n + 14:].astype(np.float32)
+        if self.layout is None:  # restored into a fresh env: the layout is implied by the poses
+            self.layout = EpisodeLayout(state[n:n + 3].copy(), float("nan"), float("nan"), float("nan"))
+        mujoco.mj_forward(self.model, self.data)
+        return self._observation(), self._info()
+
+    # ------------------------------------------------------------------ reset helpers
+
+    def _draw_layout(self) -> EpisodeLayout:
+        rng = self.np_random
+        if self.randomize_slot:
+            x, y = rng.uniform(*self.slot_x_range), rng.uniform(*self.slot_y_range)
+            yaw = rng.uniform(*self.slot_yaw_range)
+        else:
+            x, y, yaw = np.mean(self.slot_x_range), np.mean(self.slot_y_range), np.mean(self.slot_yaw_range)
+        return EpisodeLayout(
+            slot_position=np.array([x, y, 0.0]),
+            slot_yaw=float(yaw),
+            grasp_offset=float(rng.uniform(*self.grasp_offset_range)),
+            grasp_tilt=float(rng.uniform(*self.grasp_tilt_range)),
+        )
+
+    def _apply_layout(self, layout: EpisodeLayout) -> None:
+        self.model.body_pos[self._slot_body] = layout.slot_position
+        self.model.body_quat[self._slot_body] = transforms.rotation_to_quat(
+            transforms.rotation_about_axis(np.array([0.0, 0.0, 1.0]), layout.slot_yaw) if layout.slot_yaw else np.eye(3)
+        )
+        # Tilt about the hand's y axis (the fingers' closing direction), so the finger pads stay flat on the peg.
+        self.model.body_pos[self._peg_body] = [0.0, 0.0, self._PEG_NOMINAL_OFFSET + layout.grasp_offset]
+        self.model.body_quat[self._peg_body] = transforms.rotation_to_quat(
+            transforms.rotation_about_axis(np.array([0.0, 1.0, 0.0]), layout.grasp_tilt) if layout.grasp_tilt else np.eye(3)
+        )
+
+    def _draw_start_configuration(self) -> bool:
+        """Draws a peg-tip start pose near the hole and solves for the joints; False if the draw is invalid."""
+        rng = self.np_random
+        model, data = self.model, self.data
+        rest = self.arm.ready_pose + rng.uniform(-0.3, 0.3, ARM_DOF)
+        self.arm.set_joint_positions(rest)
+        mujoco.mj_kinematics(model, data)
+        hole = site_transform(data, self._hole_site)
+        tip_in_ee = transforms.invert(site_transform(data, self._ee_site)) @ site_transform(data, self._tip_site)
+
+        distance = rng.uniform(*self.start_distance_range)
+        azimuth = rng.uniform(-np.pi, np.pi)
+        elevation = rng.uniform(np.deg2rad(40.0), np.deg2rad(90.0))
+        offset = distance * np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                                      np.sin(elevation)])
+        tilt_axis_angle = rng.uniform(-np.pi, np.pi)
+        tilt_axis = np.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0])
+        tip_rotation = (
+            hole[:3, :3]
+            @ transforms.rotation_about_axis(np.array([0.0, 0.0, 1.0]), rng.uniform(*self.start_yaw_range))
+            @ transforms.rotation_about_axis(tilt_axis, rng.uniform(0.0, self.start_tilt_max) + 1e-9)
+        )
+        tip_target = transforms.homogeneous(hole[:3, 3] + offset, tip_rotation)
+        ee_target = tip_target @ transforms.invert(tip_in_ee)
+
+        result = solve_ik(model, data, self._ee_site, ee_target, q_init=rest, q_rest=rest)
+        if not result.converged():
+            return False
+        limits = self.arm.joint_limits
+        if np.any(result.qpos < limits[:, 0] + 0.05) or np.any(result.qpos > limits[:, 1] - 0.05):
+            return False
+        self.arm.set_joint_positions(result.qpos)
+        mujoco.mj_forward(model, data)
+        return data.ncon == 0 and self._hole_in_view()
+
+    def _hole_in_view(self) -> bool:
+        data = self.data
+        camera_rotation = data.cam_xmat[self._eye_camera].reshape(3, 3)
+        in_camera = camera_rotation.T @ (data.site_xpos[self._hole_site] - data.cam_xpos[self._eye_camera])
+        depth = -in_camera[2]  # cameras look along -z
+        if depth <= 0:
+            return False
+        half_fov = np.tan(np.deg2rad(self.model.cam_fovy[self._eye_camera]) / 2) * self._CAMERA_VIEW_MARGIN
+        return abs(in_camera[0] / depth) < half_fov and abs(in_camera[1] / depth) < half_fov
+
+    # ------------------------------------------------------------------ observation and info
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        observation = {
+            "joints": self.arm.joint_positions.astype(np.float32),
+            "torques": self.arm.external_torques().astype(np.float32),
+            "prev_action": self._prev_action.copy(),
+        }
+        if self.observe_image:
+            if self._image_renderer is None:
+                self._image_renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
+            self._image_renderer.update_scene(self.data, camera=self._eye_camera)
+            observation = {"image": self._image_renderer.render(), **observation}
+        return observation
+
+    def _info(self) -> dict[str, Any]:
+        data = self.data
+        ee_p, tip_p, hole_p = (data.site_xpos[i] for i in (self._ee_site, self._tip_site, self._hole_site))
+        ee_r, tip_r, hole_r = (data.site_xmat[i].reshape(3, 3) for i in (self._ee_site, self._tip_site, self._hole_site))
+        # Target end-effector pose: hole @ inv(tip_in_ee) with tip_in_ee = inv(ee) @ tip; then seen from ee:
+        # R = ee_r^T hole_r tip_r^T ee_r,  p = ee_r^T (hole_p + hole_r tip_r^T (ee_p - tip_p) - ee_p).
+        hole_from_tip = hole_r @ tip_r.T
+        relative_rotation = ee_r.T @ hole_from_tip @ ee_r
+        relative_position = ee_r.T @ (hole_p + hole_from_tip @ (ee_p - tip_p) - ee_p)
+        tip_in_hole = hole_r.T @ (tip_p - hole_p)
+        depth = float(tip_in_hole[2])
+        lateral = float(np.hypot(tip_in_hole[0], tip_in_hole[1]))
+        tilt = float(np.arccos(np.clip(tip_r[:, 2] @ hole_r[:, 2], -1.0, 1.0)))
+        success = bool(depth >= self.success_depth and lateral <= self.scene.clearance and tilt <= self._SUCCESS_TILT)
+
+        contact, peg_contact, penetration = False, False, 0.0
+        if data.ncon:
+            geoms = data.contact.geom[: data.ncon]
+            contact = bool(np.any(self._robot_geoms[geoms]))
+            peg_contact = bool(np.any(geoms == self._peg_geom))
+            penetration = float(max(0.0, -data.contact.dist[: data.ncon].min()))
+        return {
+            "relative_pose": np.concatenate([relative_position, transforms.rotation_to_rotvec(relative_rotation)]),
+            "is_success": success,
+            "insertion_depth": depth,
+            "lateral_error": lateral,
+            "tilt_error": tilt,
+            "contact": contact,
+            "peg_contact": peg_contact,
+            "penetration": penetration,
+            "reward_success": self.success_reward if success else 0.0,
+        }

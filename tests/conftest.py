@@ -1,0 +1,27 @@
+"""Shared fixtures: small real environments (real MuJoCo physics and renderer)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
+
+from cfpred.envs.peg_in_hole import PegInHoleEnv  # noqa: E402
+
+
+@pytest.fixture
+def env() -> PegInHoleEnv:
+    """A default env (84 x 84 image), closed after the test."""
+    environment = PegInHoleEnv()
+    yield environment
+    environment.close()
+
+
+@pytest.fixture
+def env_no_image() -> PegInHoleEnv:
+    """An env without the image, for tests of dynamics only."""
+    environment = PegInHoleEnv(observe_image=False)
+    yield environment
+    environment.close()
