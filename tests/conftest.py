@@ -25,3 +25,13 @@ def env_no_image() -> PegInHoleEnv:
     environment = PegInHoleEnv(observe_image=False)
     yield environment
     environment.close()
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset_dir(tmp_path_factory):
+    """A real dataset of 4 short runs (2 PBVS, 2 random), collected once per test session."""
+    from cfpred.data import CollectionConfig, collect
+
+    out = tmp_path_factory.mktemp("data") / "tiny"
+    collect(out, CollectionConfig(runs=4, seed=0, max_steps=30), progress=False)
+    return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import click
@@ -46,6 +47,85 @@ def rollout(controller_name: str, episodes: int, seed: int, video: Path | None, 
         click.echo(json.dumps({k: v for k, v in summary.to_json().items() if k != "results"}))
 
 
+@cli.command()
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory to create.")
+@click.option("--runs", type=click.IntRange(min=1), default=400, show_default=True, help="Episodes (100 steps at most).")
+@click.option("--pbvs-fraction", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--image-size", type=click.IntRange(16, 256), default=84, show_default=True)
+def collect(out: Path, runs: int, pbvs_fraction: float, seed: int, image_size: int) -> None:
+    """Collect offline runs with PBVS and random controllers into a Minari dataset (resumable)."""
+    from cfpred.data import CollectionConfig
+    from cfpred.data import collect as collect_dataset
+
+    config = CollectionConfig(runs=runs, pbvs_fraction=pbvs_fraction, seed=seed, image_size=image_size)
+    try:
+        collect_dataset(out, config)
+    except (FileExistsError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+    click.echo(f"dataset written to {out}")
+
+
+@cli.command("train-gvf")
+@click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Model directory.")
+@click.option("--steps", type=click.IntRange(min=1), default=20_000, show_default=True)
+@click.option("--correction", type=click.Choice(["ir", "is", "none"]), default="ir", show_default=True,
+              help="Importance resampling, importance-weighted TD, or no correction.")
+@click.option("--batch-size", type=click.IntRange(min=1), default=128, show_default=True)
+@click.option("--separate-networks", is_flag=True, help="One network per gamma (the paper's one run per gamma).")
+@click.option("--seed", type=int, default=0, show_default=True)
+def train_gvf_command(dataset_dir: Path, out: Path, steps: int, correction: str, batch_size: int,
+                      separate_networks: bool, seed: int) -> None:
+    """Learn counterfactual GVFs offline (Algorithm 1); resumes from OUT's checkpoint."""
+    import torch
+
+    from cfpred.data import DatasetError, load_dataset
+    from cfpred.gvf import GVFTrainConfig, train_gvf
+
+    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
+    try:
+        dataset = load_dataset(dataset_dir)
+        config = GVFTrainConfig(steps=steps, correction=correction, batch_size=batch_size,  # type: ignore[arg-type]
+                                separate_networks=separate_networks, seed=seed)
+        train_gvf(dataset, out, config, dataset_path=str(dataset_dir))
+    except (DatasetError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+    click.echo(f"model written to {out}")
+
+
+@cli.command("eval-gvf")
+@click.option("--model", "model_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--compare", "compare_dirs", type=click.Path(file_okay=False, path_type=Path), multiple=True,
+              help="Other models (e.g. trained with --correction none) scored on the same targets.")
+@click.option("--states", type=click.IntRange(min=2), default=100, show_default=True)
+@click.option("--rollouts", type=click.IntRange(min=1), default=16, show_default=True)
+@click.option("--horizon", type=click.IntRange(min=1), default=100, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
+def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...], states: int, rollouts: int,
+             horizon: int, seed: int, as_json: bool) -> None:
+    """Score GVF models against Monte-Carlo demon returns on held-out states."""
+    from cfpred.bench.table import format_table
+    from cfpred.data import DatasetError, load_dataset
+    from cfpred.gvf import GVFModelError
+    from cfpred.gvf.evaluation import evaluate_models
+
+    try:
+        dataset = load_dataset(dataset_dir)
+        report = evaluate_models([model_dir, *compare_dirs], dataset, states, rollouts, horizon, seed)
+    except (DatasetError, GVFModelError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+    rows = [[m["model"], m["correction"], r["gamma"], r["r2"], r["nrmse"], r["mc_noise"]]
+            for m in report["models"] for r in m["per_gamma"]]
+    click.echo(f"GVF vs Monte-Carlo demon returns: {report['states']} held-out states, {rollouts} rollouts, "
+               f"horizon {horizon}")
+    click.echo(format_table(["model", "correction", "gamma", "R^2", "NRMSE", "MC noise"], rows))
+    if as_json:
+        click.echo(json.dumps(report))
+
+
 @cli.group()
 def bench() -> None:
     """Benchmarks that print a table."""
@@ -59,6 +139,19 @@ def bench_env(steps: int, as_json: bool) -> None:
     from cfpred.bench.env_speed import measure, report
 
     figures = measure(steps=steps)
+    click.echo(report(figures))
+    if as_json:
+        click.echo(json.dumps(figures))
+
+
+@bench.command("gvf")
+@click.option("--steps", type=click.IntRange(min=10), default=100, show_default=True, help="Training updates timed.")
+@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
+def bench_gvf(steps: int, as_json: bool) -> None:
+    """GVF training samples/s and inference latency / throughput."""
+    from cfpred.bench.gvf_speed import measure, report
+
+    figures = measure(train_steps=steps)
     click.echo(report(figures))
     if as_json:
         click.echo(json.dumps(figures))

@@ -1,0 +1,121 @@
+"""How right is a GVF model? Its psi against Monte-Carlo returns of the demon in the simulator.
+
+From each held-out dataset state the saved simulator state is restored and the demon tau rolled out
+``rollouts`` times for ``horizon`` steps (or until success ends the episode); the discounted sums of the
+cumulant are averaged. Per gamma we report R^2 and the RMSE normalised by the returns' standard deviation,
+each averaged over the cumulant's components, plus the Monte-Carlo noise floor: the mean standard error of
+the returns over their standard deviation (a perfect model cannot score an NRMSE below it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cfpred.data.dataset import OfflineDataset
+from cfpred.envs.peg_in_hole import PegInHoleEnv
+from cfpred.gvf.model import GVFModel, GVFModelError, load, read_config
+from cfpred.gvf.questions import GVFQuestions
+
+
+@dataclasses.dataclass(frozen=True)
+class MonteCarloTargets:
+    """Demon returns at a set of dataset states.
+
+    Attributes:
+        obs_rows: Dataset observation rows of the states.
+        returns: Mean returns (states, gammas, cumulant_dim).
+        standard_errors: Their standard errors, same shape.
+    """
+
+    obs_rows: np.ndarray
+    returns: np.ndarray
+    standard_errors: np.ndarray
+
+
+def choose_states(dataset: OfflineDataset, holdout: np.ndarray, count: int, seed: int) -> np.ndarray:
+    """Observation rows of ``count`` states from the held-out episodes (never an episode's final state)."""
+    starts = dataset.obs_index[np.isin(dataset.episode_index, holdout)]
+    if len(starts) == 0:
+        raise ValueError("the model has no held-out episodes to evaluate on (trained with holdout_fraction 0)")
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(starts, size=min(count, len(starts)), replace=False))
+
+
+def monte_carlo_targets(dataset: OfflineDataset, questions: GVFQuestions, obs_rows: np.ndarray, rollouts: int,
+                        horizon: int, seed: int, progress: bool = True) -> MonteCarloTargets:
+    """Rolls the demon out from each state; see the module docstring."""
+    from tqdm import tqdm
+
+    env = PegInHoleEnv(**{**dataset.env_kwargs, "observe_image": False})
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    gammas = np.array(questions.gammas)
+    discounts = gammas[None, :] ** np.arange(horizon)[:, None]  # (horizon, gammas); 0 ** 0 == 1
+    returns = np.zeros((len(obs_rows), len(gammas), questions.cumulant_dim))
+    errors = np.zeros_like(returns)
+    try:
+        for i, row in enumerate(tqdm(obs_rows, desc="monte-carlo", unit="state", disable=not progress)):
+            samples = np.zeros((rollouts, len(gammas), questions.cumulant_dim))
+            for k in range(rollouts):
+                observation, _ = env.set_state(dataset.infos["sim_state"][row])
+                previous = observation["prev_action"].astype(np.float64)
+                cumulants = np.zeros((horizon, questions.cumulant_dim))
+                for t in range(horizon):
+                    observation, _, terminated, _, info = env.step(questions.demon.sample(previous, rng))
+                    cumulants[t] = info[questions.cumulant_key]
+                    previous = observation["prev_action"].astype(np.float64)
+                    if terminated:
+                        break
+                samples[k] = discounts.T @ cumulants
+            returns[i] = samples.mean(0)
+            errors[i] = samples.std(0, ddof=1) / np.sqrt(rollouts) if rollouts > 1 else 0.0
+    finally:
+        env.close()
+    return MonteCarloTargets(obs_rows, returns, errors)
+
+
+def score(model: GVFModel, dataset: OfflineDataset, targets: MonteCarloTargets) -> list[dict[str, float]]:
+    """Per-gamma R^2, NRMSE and Monte-Carlo noise floor of a model against the targets."""
+    rows = targets.obs_rows
+    observation = {key: dataset.observations[key][rows] for key in ("joints", "prev_action")}
+    if model.image_size:
+        observation["image"] = dataset.observations["image"][rows]
+    psi = model.predict(observation).reshape(targets.returns.shape)
+    results = []
+    for g, gamma in enumerate(model.questions.gammas):
+        truth, prediction = targets.returns[:, g], psi[:, g]
+        spread = truth.std(0).clip(min=1e-12)
+        r2 = 1 - ((prediction - truth) ** 2).sum(0) / ((truth - truth.mean(0)) ** 2).sum(0).clip(min=1e-24)
+        nrmse = np.sqrt(((prediction - truth) ** 2).mean(0)) / spread
+        noise = targets.standard_errors[:, g].mean(0) / spread
+        results.append({"gamma": gamma, "r2": float(r2.mean()), "nrmse": float(nrmse.mean()),
+                        "mc_noise": float(noise.mean())})
+    return results
+
+
+def evaluate_models(model_dirs: list[Path], dataset: OfflineDataset, states: int = 100, rollouts: int = 16,
+                    horizon: int = 100, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Scores each model on the same held-out states and Monte-Carlo targets.
+
+    Raises:
+        GVFModelError: the models answer different questions or hold out different episodes.
+    """
+    configs = [read_config(directory) for directory in model_dirs]
+    first = configs[0]
+    for directory, config in zip(model_dirs[1:], configs[1:]):
+        if config["questions"] != first["questions"] or config["holdout_episodes"] != first["holdout_episodes"]:
+            raise GVFModelError(f"{directory} answers other questions or holds out other episodes than "
+                                f"{model_dirs[0]}: they cannot be compared on the same targets")
+    models = [load(directory) for directory in model_dirs]
+    rows = choose_states(dataset, np.array(first["holdout_episodes"]), states, seed)
+    targets = monte_carlo_targets(dataset, models[0].questions, rows, rollouts, horizon, seed, progress)
+    return {
+        "states": len(rows), "rollouts": rollouts, "horizon": horizon,
+        "models": [{"model": str(directory), "correction": config["training"]["correction"],
+                    "per_gamma": score(model, dataset, targets)}
+                   for directory, config, model in zip(model_dirs, configs, models)],
+    }

@@ -1,0 +1,387 @@
+"""Offline GVF learning from data of an unknown behaviour policy: the paper's Algorithm 1.
+
+Every step does two updates:
+
+* **Behaviour discriminator** g(a, s), on a minibatch drawn uniformly from the data: each state once with
+  its recorded action (z = 1) and once with an action drawn from the uniform eta on the action box (z = 0),
+  binary cross-entropy. Its logit is log(mu_hat / eta) (Eq. 8), so
+  log rho = log tau(a | s) - logit - log eta, entirely in log space; logits are clamped to
+  ``[-max_logit, max_logit]`` so that no ratio over e^max_logit is ever formed.
+* **GVF**, importance-weighted TD with a target network: y = c + gamma * (1 - terminated) * phi_target(s'),
+  bootstrapping through time-limit truncations (the data's next observation is kept) but never through a
+  success. The correction is one of
+
+  - ``ir``: importance resampling (Schlegel et al. 2019): transitions drawn with probability proportional
+    to rho from a sum tree, and the loss scaled by the minibatch-average rho_bar (Eq. 7);
+  - ``is``: uniform draws, each squared TD error weighted by its rho (Eq. 4);
+  - ``none``: uniform draws, no correction (learns the behaviour policy's values).
+
+  rho is self-normalised (divided by its mean over the data) so that the step size does not depend on
+  the discriminator's overall calibration; rho_bar is capped at ``max_rho_bar``.
+
+For the first ``discriminator_warmup_steps`` steps the GVF is trained without correction while the
+discriminator learns. After that, the resampling priorities of the drawn transitions are refreshed every
+step and those of all transitions every ``rho_refresh_interval`` steps, as the discriminator improves.
+
+Outputs are learned in normalised units (see :class:`cfpred.gvf.model.GVFModel`): cumulants are divided by
+their per-component standard deviation and multiplied by 1 - gamma.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from cfpred.data.dataset import OfflineDataset
+from cfpred.gvf import model as model_io
+from cfpred.gvf.buffer import SumTree, effective_sample_size
+from cfpred.gvf.model import GVFModel
+from cfpred.gvf.network import BehaviourDiscriminator, NetworkConfig
+from cfpred.gvf.questions import GVFQuestions
+
+Correction = Literal["ir", "is", "none"]
+CORRECTIONS: tuple[Correction, ...] = ("ir", "is", "none")
+CHECKPOINT_FILE = "checkpoint.pt"
+
+
+@dataclasses.dataclass(frozen=True)
+class GVFTrainConfig:
+    """Hyper-parameters of offline GVF learning (saved in the model directory).
+
+    Attributes:
+        steps: Gradient steps (each: one discriminator and one GVF update).
+        batch_size: Minibatch size of both updates.
+        learning_rate: Adam step size of the GVF.
+        discriminator_learning_rate: Adam step size of the discriminator.
+        correction: Off-policy correction: ``ir``, ``is`` or ``none``.
+        target_update_rate: Polyak coefficient of the target network per step (1.0 copies it every step).
+        discriminator_warmup_steps: Steps of discriminator training before rho is used.
+        rho_refresh_interval: Steps between recomputing rho for all transitions.
+        max_logit: Clamp of the discriminator's logit (bounds log(mu_hat / eta)).
+        max_rho_bar: Cap of the minibatch-average rho_bar in the ``ir`` update.
+        hidden_size: Width of the fully connected layers.
+        separate_networks: One network per gamma instead of one for all.
+        holdout_fraction: Fraction of episodes (the last ones) kept out of training for evaluation.
+        checkpoint_interval: Steps between checkpoints (resume points).
+        log_interval: Steps between TensorBoard scalars.
+        seed: Seed of initialisation and of every draw.
+    """
+
+    steps: int = 20_000
+    batch_size: int = 128
+    learning_rate: float = 3e-4
+    discriminator_learning_rate: float = 3e-4
+    correction: Correction = "ir"
+    target_update_rate: float = 0.005
+    discriminator_warmup_steps: int = 1_000
+    rho_refresh_interval: int = 2_000
+    max_logit: float = 20.0
+    max_rho_bar: float = 10.0
+    hidden_size: int = 256
+    separate_networks: bool = False
+    holdout_fraction: float = 0.1
+    checkpoint_interval: int = 1_000
+    log_interval: int = 100
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.correction not in CORRECTIONS:
+            raise ValueError(f"correction must be one of {CORRECTIONS}, got {self.correction!r}")
+        for name in ("steps", "batch_size", "rho_refresh_interval", "checkpoint_interval", "log_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 < self.target_update_rate <= 1:
+            raise ValueError(f"target_update_rate must be in (0, 1], got {self.target_update_rate}")
+        if not 0 <= self.holdout_fraction < 1:
+            raise ValueError(f"holdout_fraction must be in [0, 1), got {self.holdout_fraction}")
+
+
+def dataset_fingerprint(dataset: OfflineDataset) -> str:
+    """A short hash of a dataset's actions and episode seeds, to tie a model to the data that made it."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(dataset.actions).tobytes())
+    digest.update(np.ascontiguousarray(dataset.episode_seeds).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def holdout_episodes(dataset: OfflineDataset, fraction: float) -> np.ndarray:
+    """Indices of the episodes kept out of training: the last ``fraction`` of them (at least one if > 0)."""
+    count = math.ceil(dataset.num_episodes * fraction) if fraction > 0 else 0
+    count = min(count, dataset.num_episodes - 1)
+    return np.arange(dataset.num_episodes - count, dataset.num_episodes)
+
+
+class _Tensors:
+    """The training transitions of a dataset as tensors, and the normalisation statistics."""
+
+    def __init__(self, dataset: OfflineDataset, questions: GVFQuestions, holdout: np.ndarray) -> None:
+        if questions.cumulant_key not in dataset.infos:
+            raise ValueError(f"cumulant {questions.cumulant_key!r} is not an info of the dataset; "
+                             f"available: {sorted(dataset.infos)}")
+        train = ~np.isin(dataset.episode_index, holdout)
+        obs_index = dataset.obs_index[train]
+        cumulants = np.asarray(dataset.infos[questions.cumulant_key], dtype=np.float32)[obs_index + 1]
+        if cumulants.ndim != 2 or cumulants.shape[1] != questions.cumulant_dim:
+            raise ValueError(f"cumulant {questions.cumulant_key!r} has shape {cumulants.shape[1:]}, "
+                             f"questions expect ({questions.cumulant_dim},)")
+        observations = dataset.observations
+        self.images = torch.from_numpy(observations["image"]) if "image" in observations else None
+        self.joints = torch.from_numpy(np.asarray(observations["joints"], np.float32))
+        self.prev_actions = torch.from_numpy(np.asarray(observations["prev_action"], np.float32))
+        self.obs_index = torch.from_numpy(obs_index)
+        self.actions = torch.from_numpy(dataset.actions[train])
+        self.terminated = torch.from_numpy(dataset.terminated[train].astype(np.float32))
+        train_obs = np.unique(np.concatenate([obs_index, obs_index + 1]))
+        self.joint_mean = self.joints[train_obs].mean(0)
+        self.joint_std = self.joints[train_obs].std(0).clamp_min(1e-6)
+        self.cumulant_std = torch.from_numpy(cumulants.std(0)).clamp_min(1e-6)
+        self.cumulants = torch.from_numpy(cumulants)
+        self.size = len(obs_index)
+
+    def states(self, obs: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
+        images = self.images[obs] if self.images is not None else None
+        return images, self.joints[obs], self.prev_actions[obs]
+
+
+class GVFLearner:
+    """Trains a :class:`GVFModel` on an offline dataset, with checkpoints in ``out`` (see the module doc)."""
+
+    def __init__(self, dataset: OfflineDataset, out: Path, config: GVFTrainConfig = GVFTrainConfig(),
+                 questions: GVFQuestions = GVFQuestions(), dataset_path: str | None = None) -> None:
+        self.config = config
+        self.questions = questions
+        self.out = Path(out)
+        self.holdout = holdout_episodes(dataset, config.holdout_fraction)
+        self.data = _Tensors(dataset, questions, self.holdout)
+        self.dataset_info = {"path": dataset_path, "fingerprint": dataset_fingerprint(dataset),
+                             "transitions": dataset.num_transitions, "episodes": dataset.num_episodes,
+                             "env_kwargs": dataset.env_kwargs if "cfpred_env_kwargs" in dataset.metadata else {}}
+
+        torch.manual_seed(config.seed)
+        self.rng = np.random.default_rng(config.seed)
+        image_size = self.data.images.shape[1] if self.data.images is not None else None
+        action_dim = self.data.actions.shape[1]
+        network = NetworkConfig(
+            image_size=image_size, joint_dim=self.data.joints.shape[1], action_dim=action_dim,
+            num_outputs=questions.cumulant_dim if config.separate_networks else questions.num_outputs,
+            hidden_size=config.hidden_size,
+        )
+        self.model = GVFModel(questions, network, config.separate_networks)
+        for net in self.model.networks:
+            net.joint_mean.copy_(self.data.joint_mean)
+            net.joint_std.copy_(self.data.joint_std)
+        gammas = torch.tensor(questions.output_gammas(), dtype=torch.float32)
+        self.gammas = gammas
+        self.model.output_scale.copy_(self.data.cumulant_std.repeat(len(questions.gammas)) / (1 - gammas))
+        self.target = copy.deepcopy(self.model).requires_grad_(False)
+        feature_dim = self.model.state_features(*self.data.states(self.data.obs_index[:1])).shape[1]
+        self.discriminator = BehaviourDiscriminator(feature_dim, action_dim, config.hidden_size)
+        self.optimiser = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
+        self.discriminator_optimiser = torch.optim.Adam(self.discriminator.parameters(),
+                                                        lr=config.discriminator_learning_rate)
+        self.tree = SumTree(self.data.size)
+        self.tree.set_all(np.ones(self.data.size))
+        self.log_eta = -action_dim * math.log(2.0)  # uniform density on [-1, 1]^d
+        self.step = 0
+
+    # ------------------------------------------------------------------ rho
+
+    @torch.no_grad()
+    def log_rho(self, features: torch.Tensor, actions: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
+        """log tau(a|s) - log mu_hat(a|s) with log mu_hat = clamp(logit) + log eta (Eq. 8, in log space)."""
+        logits = self.discriminator(features, actions).clamp(-self.config.max_logit, self.config.max_logit)
+        return self.questions.demon.log_prob(actions, prev_actions) - (logits + self.log_eta)
+
+    @torch.no_grad()
+    def refresh_all_rho(self, chunk: int = 1024) -> None:
+        """Recomputes rho for every training transition and rebuilds the sum tree."""
+        values = []
+        for start in range(0, self.data.size, chunk):
+            obs = self.data.obs_index[start:start + chunk]
+            states = self.data.states(obs)
+            features = self.model.state_features(*states)
+            values.append(self.log_rho(features, self.data.actions[start:start + chunk], states[2]))
+        self.tree.set_all(self._priorities(torch.cat(values)))
+
+    def _priorities(self, log_rho: torch.Tensor) -> np.ndarray:
+        # Clamp log rho to a float64-safe range around 0 (the self-normalisation removes any common offset).
+        return np.exp(np.clip(log_rho.double().numpy(), -300.0, 300.0))
+
+    @property
+    def correcting(self) -> bool:
+        """Whether the GVF update uses rho (after the warm-up, unless the correction is ``none``)."""
+        return self.config.correction != "none" and self.step >= self.config.discriminator_warmup_steps
+
+    # ------------------------------------------------------------------ updates
+
+    def discriminator_update(self) -> tuple[float, float]:
+        """One BCE step on a uniform minibatch; returns (loss, accuracy)."""
+        data, batch = self.data, self.config.batch_size
+        index = torch.from_numpy(self.rng.integers(0, data.size, batch))
+        with torch.no_grad():
+            features = self.model.state_features(*data.states(data.obs_index[index]))
+        uniform = torch.from_numpy(self.rng.uniform(-1.0, 1.0, (batch, data.actions.shape[1])).astype(np.float32))
+        logits = self.discriminator(torch.cat([features, features]), torch.cat([data.actions[index], uniform]))
+        labels = torch.cat([torch.ones(batch), torch.zeros(batch)])
+        loss = F.binary_cross_entropy_with_logits(logits, labels)
+        self.discriminator_optimiser.zero_grad()
+        loss.backward()
+        self.discriminator_optimiser.step()
+        accuracy = ((logits.detach() > 0).float() == labels).float().mean()
+        return loss.item(), accuracy.item()
+
+    def gvf_update(self) -> dict[str, float]:
+        """One TD step with the configured correction; returns scalars for logging."""
+        data, config = self.data, self.config
+        resample = self.correcting and config.correction == "ir"
+        if resample:
+            index_np = self.tree.sample(config.batch_size, self.rng)
+        else:
+            index_np = self.rng.integers(0, data.size, config.batch_size)
+        index = torch.from_numpy(index_np)
+        obs = data.obs_index[index]
+        images, joints, prev_actions = data.states(obs)
+        features = self.model.state_features(images, joints, prev_actions)
+        prediction = self.model.forward_normalised(images, joints, prev_actions)
+        with torch.no_grad():
+            next_value = self.target.forward_normalised(*data.states(obs + 1))
+            cumulant = (data.cumulants[index] / data.cumulant_std).repeat(1, len(self.questions.gammas))
+            target = (1 - self.gammas) * cumulant + self.gammas * (1 - data.terminated[index, None]) * next_value
+        squared_error = ((prediction - target) ** 2).mean(-1)
+
+        scalars: dict[str, float] = {}
+        if self.correcting:
+            log_rho = self.log_rho(features.detach(), data.actions[index], prev_actions)
+            self.tree.update(index_np, self._priorities(log_rho))  # refresh as the discriminator improves
+            mean_rho = self.tree.total / data.size
+            rho = torch.from_numpy(self._priorities(log_rho) / mean_rho).float()
+            if resample:
+                rho_bar = float(rho.mean().clamp(max=config.max_rho_bar))
+                loss = rho_bar * squared_error.mean()
+                scalars["rho_bar"] = rho_bar
+            else:
+                loss = (rho * squared_error).mean()
+        else:
+            loss = squared_error.mean()
+        self.optimiser.zero_grad()
+        loss.backward()
+        self.optimiser.step()
+        with torch.no_grad():
+            for target_param, param in zip(self.target.parameters(), self.model.parameters()):
+                target_param.lerp_(param, config.target_update_rate)
+        scalars["td_loss"] = squared_error.detach().mean().item()
+        return scalars
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def _run_config(self) -> dict[str, Any]:
+        return {"training": dataclasses.asdict(self.config), "dataset": self.dataset_info,
+                "holdout_episodes": self.holdout.tolist()}
+
+    def save_checkpoint(self) -> None:
+        """Writes everything needed to resume, through a temporary file."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        state = {
+            "step": self.step,
+            "run_config": json.dumps(self._run_config(), sort_keys=True),
+            "model": self.model.state_dict(), "target": self.target.state_dict(),
+            "discriminator": self.discriminator.state_dict(),
+            "optimiser": self.optimiser.state_dict(),
+            "discriminator_optimiser": self.discriminator_optimiser.state_dict(),
+            "priorities": torch.from_numpy(self.tree.priorities.copy()),
+            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+        }
+        temporary = self.out / (CHECKPOINT_FILE + ".tmp")
+        torch.save(state, temporary)
+        os.replace(temporary, self.out / CHECKPOINT_FILE)
+
+    def try_resume(self) -> bool:
+        """Loads the checkpoint in ``out`` if there is one; refuses one made with another config or dataset."""
+        path = self.out / CHECKPOINT_FILE
+        if not path.is_file():
+            return False
+        try:
+            state = torch.load(path, map_location="cpu", weights_only=False)
+        except (RuntimeError, EOFError, OSError) as error:
+            raise ValueError(f"checkpoint {path} is corrupt ({error}); remove it to start again") from error
+        if state["run_config"] != json.dumps(self._run_config(), sort_keys=True):
+            raise ValueError(f"{path} was made with another training config or dataset; use another --out "
+                             "or the same arguments")
+        self.model.load_state_dict(state["model"])
+        self.target.load_state_dict(state["target"])
+        self.discriminator.load_state_dict(state["discriminator"])
+        self.optimiser.load_state_dict(state["optimiser"])
+        self.discriminator_optimiser.load_state_dict(state["discriminator_optimiser"])
+        self.tree.set_all(state["priorities"].numpy())
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.step = int(state["step"])
+        return True
+
+    # ------------------------------------------------------------------ training loop
+
+    def train(self, progress: bool = True) -> GVFModel:
+        """Runs (or resumes) training to ``config.steps``, then saves the model into ``out``."""
+        from tqdm import tqdm
+
+        self.try_resume()
+        writer = _summary_writer(self.out / "tensorboard")
+        bar = tqdm(total=self.config.steps, initial=self.step, desc="train-gvf", unit="step", disable=not progress)
+        use_discriminator = self.config.correction != "none"
+        while self.step < self.config.steps:
+            scalars: dict[str, float] = {}
+            if use_discriminator:
+                scalars["discriminator_loss"], scalars["discriminator_accuracy"] = self.discriminator_update()
+            if use_discriminator and (self.step == self.config.discriminator_warmup_steps
+                                      or (self.correcting and self.step % self.config.rho_refresh_interval == 0)):
+                self.refresh_all_rho()
+            scalars.update(self.gvf_update())
+            self.step += 1
+            if self.step % self.config.log_interval == 0:
+                if self.correcting:
+                    scalars["rho_effective_sample_size"] = effective_sample_size(self.tree.priorities)
+                for name, value in scalars.items():
+                    writer.add_scalar(f"gvf/{name}", value, self.step)
+                bar.set_postfix(td=f"{scalars['td_loss']:.4f}")
+            if self.step % self.config.checkpoint_interval == 0 or self.step == self.config.steps:
+                self.save_checkpoint()
+            bar.update(1)
+        bar.close()
+        writer.close()
+        model_io.save(self.model, self.out, extra_config=self._run_config())
+        return self.model
+
+
+class _NullWriter:
+    """Stands in for TensorBoard's writer when tensorboard is not installed."""
+
+    def add_scalar(self, *args: Any, **kwargs: Any) -> None:
+        """Ignores the scalar."""
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
+def _summary_writer(directory: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return _NullWriter()
+    return SummaryWriter(str(directory))
+
+
+def train_gvf(dataset: OfflineDataset, out: Path, config: GVFTrainConfig = GVFTrainConfig(),
+              questions: GVFQuestions = GVFQuestions(), dataset_path: str | None = None,
+              progress: bool = True) -> GVFModel:
+    """Trains (or resumes training of) a GVF model into ``out``; see :class:`GVFLearner`."""
+    return GVFLearner(dataset, out, config, questions, dataset_path).train(progress=progress)

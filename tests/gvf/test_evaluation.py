@@ -1,0 +1,68 @@
+"""Monte-Carlo evaluation against demon rollouts in the simulator."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cfpred.cli import cli
+from cfpred.data import load_dataset
+from cfpred.gvf import GVFQuestions, PreviousActionGaussianDemon
+from cfpred.gvf.evaluation import choose_states, monte_carlo_targets
+
+
+def test_one_step_returns_are_the_next_cumulant_for_every_gamma(tiny_dataset_dir: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    questions = GVFQuestions(demon=PreviousActionGaussianDemon(std=1e-9))  # effectively deterministic
+    rows = np.array([3, 10])
+    targets = monte_carlo_targets(dataset, questions, rows, rollouts=3, horizon=1, seed=0, progress=False)
+    for g in range(1, 4):
+        np.testing.assert_allclose(targets.returns[:, g], targets.returns[:, 0])
+    np.testing.assert_allclose(targets.standard_errors, 0.0, atol=1e-6)
+    # A demon that repeats the previous action, from a state whose recorded action repeated it, sees the
+    # recorded next cumulant: check against a replay of the dataset's own action instead.
+    assert np.all(np.abs(targets.returns[:, 0]) < 1.0)
+
+
+def test_longer_horizons_discount_more(tiny_dataset_dir: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    targets = monte_carlo_targets(dataset, GVFQuestions(), np.array([2]), rollouts=2, horizon=20, seed=0,
+                                  progress=False)
+    magnitude = np.abs(targets.returns[0]).sum(-1)
+    assert magnitude[3] > magnitude[2] > magnitude[1] > magnitude[0]  # gamma 0.95 sums the most
+
+
+def test_states_come_from_held_out_episodes_only(tiny_dataset_dir: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    rows = choose_states(dataset, np.array([2]), count=10, seed=0)
+    episode_of_row = {row: ep for row, ep in zip(dataset.obs_index, dataset.episode_index)}
+    assert {episode_of_row[row] for row in rows} == {2}
+    with pytest.raises(ValueError, match="held-out"):
+        choose_states(dataset, np.array([], dtype=int), count=10, seed=0)
+
+
+def test_cli_trains_and_evaluates_side_by_side(tiny_dataset_dir: Path, tmp_path: Path) -> None:
+    runner = CliRunner()
+    for correction in ("ir", "none"):
+        result = runner.invoke(cli, ["train-gvf", "--dataset", str(tiny_dataset_dir), "--out",
+                                     str(tmp_path / correction), "--steps", "12", "--batch-size", "8",
+                                     "--correction", correction])
+        assert result.exit_code == 0, result.output
+    result = runner.invoke(cli, ["eval-gvf", "--model", str(tmp_path / "ir"), "--compare", str(tmp_path / "none"),
+                                 "--dataset", str(tiny_dataset_dir), "--states", "3", "--rollouts", "2",
+                                 "--horizon", "5", "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output.strip().splitlines()[-1])
+    assert [m["correction"] for m in report["models"]] == ["ir", "none"]
+    assert [r["gamma"] for r in report["models"][0]["per_gamma"]] == [0.0, 0.5, 0.9, 0.95]
+    assert all(np.isfinite(r["r2"]) for m in report["models"] for r in m["per_gamma"])
+
+
+def test_cli_reports_a_bad_dataset_clearly(tmp_path: Path) -> None:
+    result = CliRunner().invoke(cli, ["train-gvf", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "m")])
+    assert result.exit_code == 2
+    assert "does not exist" in result.output

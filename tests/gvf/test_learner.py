@@ -1,0 +1,182 @@
+"""The offline GVF learner: right answers on a problem with a known solution, resume, model files."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cfpred.data import load_dataset
+from cfpred.gvf import GVFLearner, GVFModelError, GVFQuestions, GVFTrainConfig, PreviousActionGaussianDemon, load
+from cfpred.gvf import learner as learner_module
+from cfpred.gvf.questions import demon_from_config
+from cfpred.gvf.synthetic import LinearGaussianProblem
+
+PROBLEM = LinearGaussianProblem()
+QUESTIONS = GVFQuestions(gammas=(0.0, 0.5, 0.9), cumulant_key="cumulant", cumulant_dim=2,
+                         demon=PreviousActionGaussianDemon(PROBLEM.demon_std))
+SYNTHETIC_CONFIG = GVFTrainConfig(steps=3000, batch_size=256, hidden_size=64, discriminator_warmup_steps=600,
+                                  rho_refresh_interval=500, holdout_fraction=0.0, checkpoint_interval=10**6,
+                                  learning_rate=1e-3, discriminator_learning_rate=1e-3, target_update_rate=0.01)
+
+
+@pytest.fixture(scope="module")
+def synthetic_learners(tmp_path_factory) -> dict[str, GVFLearner]:
+    """One learner per correction, trained on the same 20k transitions of the linear-Gaussian problem."""
+    torch.set_num_threads(2)
+    dataset = PROBLEM.dataset(20_000, seed=0)
+    learners = {}
+    for correction in ("none", "is", "ir"):
+        config = dataclasses.replace(SYNTHETIC_CONFIG, correction=correction)
+        learner = GVFLearner(dataset, tmp_path_factory.mktemp(correction), config, QUESTIONS)
+        learner.train(progress=False)
+        learners[correction] = learner
+    return learners
+
+
+def _nrmse(learner: GVFLearner) -> list[float]:
+    rng = np.random.default_rng(1)
+    states = rng.uniform(-1, 1, (500, 2))
+    prev_actions = rng.uniform(-0.5, 0.5, (500, 2))
+    psi = learner.model.predict({"joints": states.astype(np.float32), "prev_action": prev_actions.astype(np.float32)})
+    errors = []
+    for g, gamma in enumerate(QUESTIONS.gammas):
+        truth = PROBLEM.true_values(states, prev_actions, gamma)
+        errors.append(float(np.sqrt(((psi[:, 2 * g:2 * g + 2] - truth) ** 2).mean()) / truth.std()))
+    return errors
+
+
+@pytest.mark.parametrize("correction", ["ir", "is"])
+def test_corrected_learner_converges_to_the_demon_values(synthetic_learners, correction) -> None:
+    """Normalised RMSE against the exact values: below 0.05 at gamma 0 and 0.5, below 0.2 at gamma 0.9."""
+    errors = _nrmse(synthetic_learners[correction])
+    assert errors[0] < 0.05 and errors[1] < 0.05, errors
+    assert errors[2] < 0.2, errors
+
+
+def test_uncorrected_learner_is_measurably_biased(synthetic_learners) -> None:
+    uncorrected = _nrmse(synthetic_learners["none"])
+    corrected = _nrmse(synthetic_learners["ir"])
+    assert uncorrected[2] > 1.0  # it predicts the behaviour policy's drift, not the demon's
+    assert uncorrected[2] > 5 * corrected[2]
+
+
+def test_discriminator_recovers_the_behaviour_density_ratio(synthetic_learners) -> None:
+    """log rho from the discriminator vs the exact log tau - log mu: correlation > 0.98, median error < 0.3 nats."""
+    learner = synthetic_learners["ir"]
+    data = learner.data
+    index = torch.arange(4000)
+    states = data.states(data.obs_index[index])
+    estimated = learner.log_rho(learner.model.state_features(*states), data.actions[index], states[2]).numpy()
+    dataset = PROBLEM.dataset(20_000, seed=0)
+    exact = (QUESTIONS.demon.log_prob(data.actions[index], states[2]).numpy()
+             - dataset.infos["behaviour_log_prob"][dataset.next_obs_index[:4000]])
+    assert np.corrcoef(estimated, exact)[0, 1] > 0.98
+    assert np.median(np.abs(estimated - exact)) < 0.3
+
+
+def test_resumed_training_equals_uninterrupted_training(tmp_path: Path, monkeypatch) -> None:
+    dataset = PROBLEM.dataset(2000, seed=3)
+    config = dataclasses.replace(SYNTHETIC_CONFIG, steps=80, discriminator_warmup_steps=20, rho_refresh_interval=30,
+                                 checkpoint_interval=25)
+    uninterrupted = GVFLearner(dataset, tmp_path / "a", config, QUESTIONS).train(progress=False)
+
+    original = GVFLearner.gvf_update
+
+    def crash_at_60(self):
+        if self.step == 60:
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(learner_module.GVFLearner, "gvf_update", crash_at_60)
+    with pytest.raises(KeyboardInterrupt):
+        GVFLearner(dataset, tmp_path / "b", config, QUESTIONS).train(progress=False)
+    monkeypatch.setattr(learner_module.GVFLearner, "gvf_update", original)
+    resumed_learner = GVFLearner(dataset, tmp_path / "b", config, QUESTIONS)
+    assert resumed_learner.try_resume() and resumed_learner.step == 50
+    resumed = GVFLearner(dataset, tmp_path / "b", config, QUESTIONS).train(progress=False)
+    for (name, a), (_, b) in zip(uninterrupted.state_dict().items(), resumed.state_dict().items()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0, msg=name)
+
+
+def test_resume_refuses_a_checkpoint_of_another_configuration(tmp_path: Path) -> None:
+    dataset = PROBLEM.dataset(500, seed=3)
+    config = dataclasses.replace(SYNTHETIC_CONFIG, steps=10, checkpoint_interval=5, discriminator_warmup_steps=2)
+    GVFLearner(dataset, tmp_path, config, QUESTIONS).train(progress=False)
+    with pytest.raises(ValueError, match="another training config"):
+        GVFLearner(dataset, tmp_path, dataclasses.replace(config, learning_rate=0.1), QUESTIONS).try_resume()
+
+
+def test_image_model_on_real_data_saves_loads_and_predicts(tiny_dataset_dir: Path, tmp_path: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    config = GVFTrainConfig(steps=30, batch_size=16, discriminator_warmup_steps=10, rho_refresh_interval=10,
+                            checkpoint_interval=15, holdout_fraction=0.25)
+    model = GVFLearner(dataset, tmp_path, config).train(progress=False)
+    saved = json.loads((tmp_path / "config.json").read_text())
+    assert saved["training"]["correction"] == "ir" and saved["holdout_episodes"] == [3]
+    assert saved["dataset"]["fingerprint"] and saved["network"]["image_size"] == 84
+    loaded = load(tmp_path)
+    observation = {key: dataset.observations[key][5] for key in ("image", "joints", "prev_action")}
+    psi = loaded.predict(observation)
+    assert psi.shape == (24,) and np.all(np.isfinite(psi))
+    np.testing.assert_allclose(psi, model.eval().predict(observation), rtol=1e-6)
+    batch = {key: dataset.observations[key][:8] for key in ("image", "joints", "prev_action")}
+    np.testing.assert_allclose(loaded.predict(batch)[5], psi, rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="image"):
+        loaded.predict({**observation, "image": observation["image"][:40]})
+    with pytest.raises(ValueError, match="joints"):
+        loaded.predict({**observation, "joints": np.zeros(6)})
+
+
+def test_separate_networks_per_gamma(tmp_path: Path) -> None:
+    dataset = PROBLEM.dataset(500, seed=3)
+    config = dataclasses.replace(SYNTHETIC_CONFIG, steps=5, separate_networks=True, checkpoint_interval=5)
+    model = GVFLearner(dataset, tmp_path, config, QUESTIONS).train(progress=False)
+    assert len(model.networks) == 3
+    assert load(tmp_path).predict({"joints": np.zeros(2), "prev_action": np.zeros(2)}).shape == (6,)
+
+
+def test_loading_an_incomplete_model_directory_says_what_is_missing(tmp_path: Path) -> None:
+    with pytest.raises(GVFModelError, match="config.json"):
+        load(tmp_path)
+    (tmp_path / "config.json").write_text(json.dumps({"format_version": 1, **_model_config()}))
+    with pytest.raises(GVFModelError, match="model.pt"):
+        load(tmp_path)
+
+
+def _model_config() -> dict:
+    from cfpred.gvf.model import GVFModel
+    from cfpred.gvf.network import NetworkConfig
+
+    return GVFModel(QUESTIONS, NetworkConfig(None, 2, 2, 6, 16)).to_config()
+
+
+def test_questions_round_trip_and_validation() -> None:
+    assert GVFQuestions.from_config(QUESTIONS.to_config()) == QUESTIONS
+    assert GVFQuestions().num_outputs == 24
+    with pytest.raises(ValueError, match="gammas"):
+        GVFQuestions(gammas=(0.5, 1.0))
+    with pytest.raises(ValueError, match="unknown demon"):
+        demon_from_config({"type": "teleport"})
+
+
+def test_demon_density_is_the_papers_gaussian() -> None:
+    demon = PreviousActionGaussianDemon()
+    prev = torch.zeros(1, 7)
+    # N(0, 0.0025 I) in 7-D at its mean: -7/2 log(2 pi 0.0025)
+    assert demon.log_prob(prev, prev).item() == pytest.approx(-3.5 * np.log(2 * np.pi * 0.0025), rel=1e-6)
+
+
+def test_unknown_cumulant_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="not an info"):
+        GVFLearner(PROBLEM.dataset(100, seed=0), tmp_path, SYNTHETIC_CONFIG,
+                   dataclasses.replace(QUESTIONS, cumulant_key="force"))
+
+
+def test_bad_train_config_raises() -> None:
+    with pytest.raises(ValueError, match="correction"):
+        GVFTrainConfig(correction="magic")  # type: ignore[arg-type]
