@@ -126,6 +126,64 @@ def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...],
         click.echo(json.dumps(report))
 
 
+@cli.command("train-policy")
+@click.option("--gvf", "gvf_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Frozen GVF model directory.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run directory.")
+@click.option("--steps", type=click.IntRange(min=1), default=200_000, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--lam", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+              help="lambda of the auxiliary reward exp(-lambda ||psi||).")
+@click.option("--success-reward", type=float, default=10.0, show_default=True)
+@click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
+@click.option("--hidden", type=str, default="64,64", show_default=True,
+              help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.")
+@click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
+@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
+def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: float, success_reward: float,
+                         no_force: bool, hidden: str, resume: bool, as_json: bool) -> None:
+    """Train SAC online on [psi, F] with the auxiliary reward."""
+    from cfpred.gvf import GVFModelError
+    from cfpred.rl.train import PolicyTrainConfig, train_policy
+
+    try:
+        hidden_sizes = tuple(int(h) for h in hidden.split(",") if h.strip())
+    except ValueError as error:
+        raise click.BadParameter(f"--hidden must be comma-separated integers, got {hidden!r}") from error
+    try:
+        config = PolicyTrainConfig(gvf=str(gvf_dir), steps=steps, seed=seed, lam=lam, success_reward=success_reward,
+                                   include_force=not no_force, hidden_sizes=hidden_sizes)
+        summary = train_policy(config, out, resume=resume)
+    except (GVFModelError, FileExistsError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+    click.echo(f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
+               f"{summary['steps']} steps")
+    if as_json:
+        click.echo(json.dumps(summary))
+
+
+@cli.command()
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--profile", type=click.Choice(["quick", "paper"]), default="quick", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+def pipeline(out: Path, profile: str, seed: int) -> None:
+    """Collect -> train GVF -> train SAC -> evaluate -> report; a rerun resumes."""
+    import torch
+
+    from cfpred.data import DatasetError
+    from cfpred.experiments.pipeline import run_pipeline
+
+    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
+    try:
+        summary = run_pipeline(out, profile, seed)  # type: ignore[arg-type]
+    except (DatasetError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+    policy = summary["policy"]
+    click.echo(f"report in {out / 'report'}: final success rate {policy['final_success_rate_100']:.2f}, "
+               f"steps to 50% {policy['steps_to_50']}, GVF R^2 by gamma "
+               + ", ".join(f"{r['gamma']}: {r['r2']:.2f}" for r in summary["gvf_evaluation"]))
+
+
 @cli.group()
 def bench() -> None:
     """Benchmarks that print a table."""
@@ -152,6 +210,19 @@ def bench_gvf(steps: int, as_json: bool) -> None:
     from cfpred.bench.gvf_speed import measure, report
 
     figures = measure(train_steps=steps)
+    click.echo(report(figures))
+    if as_json:
+        click.echo(json.dumps(figures))
+
+
+@bench.command("online")
+@click.option("--steps", type=click.IntRange(min=100), default=2000, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
+def bench_online(steps: int, as_json: bool) -> None:
+    """Online env steps/s with SAC updates, against bare SB3 SAC on a toy env."""
+    from cfpred.bench.online_speed import measure, report
+
+    figures = measure(steps=steps)
     click.echo(report(figures))
     if as_json:
         click.echo(json.dumps(figures))

@@ -1,0 +1,1 @@
+"""Experiments: the end-to-end pipeline and its report."""

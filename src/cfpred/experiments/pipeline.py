@@ -1,0 +1,205 @@
+"""``cfpred pipeline``: collect -> train GVF -> train SAC -> evaluate -> report, each stage resumable.
+
+Layout of ``OUT``: ``dataset/`` (Minari), ``gvf/`` (model), ``policy/`` (run directory), and ``report/``
+with ``success_rate.png``, ``rollout.gif``, ``gvf_evaluation.json`` and ``summary.json``. A stage whose
+output already exists and is valid is skipped; an interrupted one resumes from its own checkpoint.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import time
+from pathlib import Path
+from collections.abc import Iterator
+from typing import Any, Literal
+
+ProfileName = Literal["quick", "paper"]
+
+
+@dataclasses.dataclass(frozen=True)
+class PipelineProfile:
+    """Sizes of every stage.
+
+    Attributes:
+        runs: Offline runs collected (half PBVS, half random).
+        gvf_steps: GVF training steps.
+        policy_steps: Online SAC steps.
+        eval_states: Held-out states of the GVF evaluation.
+        eval_rollouts: Demon rollouts per state.
+        eval_horizon: Steps per rollout.
+        policy_eval_interval: Steps between deterministic policy evaluations.
+    """
+
+    runs: int
+    gvf_steps: int
+    policy_steps: int
+    eval_states: int
+    eval_rollouts: int
+    eval_horizon: int
+    policy_eval_interval: int
+
+
+PROFILES: dict[str, PipelineProfile] = {
+    # About 15 minutes on 2 cores.
+    "quick": PipelineProfile(runs=60, gvf_steps=3_000, policy_steps=30_000, eval_states=20, eval_rollouts=4,
+                             eval_horizon=60, policy_eval_interval=10_000),
+    # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
+    "paper": PipelineProfile(runs=400, gvf_steps=20_000, policy_steps=200_000, eval_states=100, eval_rollouts=16,
+                             eval_horizon=100, policy_eval_interval=10_000),
+}
+
+
+@contextlib.contextmanager
+def _stage(name: str, durations: dict[str, float]) -> Iterator[None]:
+    """Prints the stage's name and records how long it took."""
+    print(f"== {name}", flush=True)
+    start = time.perf_counter()
+    yield
+    durations[name] = round(time.perf_counter() - start, 1)
+
+
+def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
+    """Loads ``out/dataset``, collecting it first if it is missing."""
+    from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
+
+    path = out / "dataset"
+    if path.exists():
+        try:
+            return load_dataset(path)
+        except DatasetError as error:
+            raise DatasetError(f"{error}; remove {path} to collect it again") from error
+    collect(path, CollectionConfig(runs=profile.runs, seed=seed))
+    return load_dataset(path)
+
+
+def gvf_stage(out: Path, dataset, profile: PipelineProfile, seed: int):
+    """Loads ``out/gvf``, training (or resuming) it first if it is not complete."""
+    from cfpred.gvf import GVFModelError, GVFTrainConfig, load, train_gvf
+
+    path = out / "gvf"
+    try:
+        return load(path)
+    except GVFModelError:
+        config = GVFTrainConfig(steps=profile.gvf_steps, seed=seed,
+                                checkpoint_interval=max(1, min(1000, profile.gvf_steps // 3)))
+        return train_gvf(dataset, path, config, dataset_path=str(out / "dataset")).eval()
+
+
+def policy_stage(path: Path, gvf_dir: Path, profile: PipelineProfile, seed: int) -> dict[str, Any]:
+    """The summary of the SAC run in ``path``, training (or resuming) it first if it is not complete."""
+    from cfpred.rl.train import PolicyTrainConfig, train_policy
+
+    if (path / "summary.json").is_file():
+        return json.loads((path / "summary.json").read_text())
+    config = PolicyTrainConfig(gvf=str(gvf_dir), steps=profile.policy_steps, seed=seed,
+                               eval_interval=profile.policy_eval_interval, checkpoint_interval=5_000)
+    return train_policy(config, path, resume=(path / "config.json").exists())
+
+
+def _plot_success(policy_dir: Path, destination: Path) -> None:
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(policy_dir / "episodes.csv") as file:
+        episodes = list(csv.DictReader(file))
+    evaluations = []
+    if (policy_dir / "eval.csv").is_file():
+        with open(policy_dir / "eval.csv") as file:
+            evaluations = list(csv.DictReader(file))
+    figure, axis = plt.subplots(figsize=(6, 3.5), dpi=100)
+    axis.plot([int(e["step"]) for e in episodes], [float(e["success_rate_100"]) for e in episodes],
+              label="training: last 100 episodes")
+    if evaluations:
+        axis.plot([int(e["step"]) for e in evaluations], [float(e["success_rate"]) for e in evaluations], "o--",
+                  label="deterministic evaluation")
+    axis.set_xlabel("online samples")
+    axis.set_ylabel("success rate")
+    axis.set_ylim(-0.02, 1.02)
+    axis.grid(alpha=0.3)
+    axis.legend(loc="upper left")
+    axis.set_title("SAC on [psi, F] with the auxiliary reward")
+    figure.tight_layout()
+    figure.savefig(destination)
+    plt.close(figure)
+
+
+def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
+    """A deterministic episode of the learned policy, eye-in-hand beside third-person; returns success."""
+    from stable_baselines3 import SAC
+
+    from cfpred.gvf import load
+    from cfpred.rl.train import PolicyTrainConfig
+    from cfpred.rl.wrappers import CounterfactualStateWrapper, make_counterfactual_env
+    from cfpred.video import side_by_side, write_video
+
+    config = PolicyTrainConfig(**json.loads((out / "policy" / "config.json").read_text())["config"])
+    env = make_counterfactual_env(load(out / "gvf"), config.include_force, config.lam, config.success_reward,
+                                  render_mode="rgb_array", **config.env_kwargs)
+    policy = SAC.load(out / "policy" / "policy.zip")
+    state_wrapper = env
+    while not isinstance(state_wrapper, CounterfactualStateWrapper):
+        state_wrapper = state_wrapper.env
+    observation, _ = env.reset(seed=seed + 2_000_000)
+    frames = [side_by_side(state_wrapper.last_observation["image"], env.render())]
+    done, info = False, {}
+    while not done:
+        action, _ = policy.predict(observation, deterministic=True)
+        observation, _, terminated, truncated, info = env.step(action)
+        frames.append(side_by_side(state_wrapper.last_observation["image"], env.render()))
+        done = terminated or truncated
+    env.close()
+    write_video(destination, frames)
+    return bool(info["is_success"])
+
+
+def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = "quick", seed: int = 0) -> dict[str, Any]:
+    """Runs every stage into ``out`` (skipping what is done); returns the summary.
+
+    ``profile`` is a name from :data:`PROFILES` or explicit sizes.
+    """
+    from cfpred.gvf.evaluation import evaluate_models
+
+    if isinstance(profile, str):
+        if profile not in PROFILES:
+            raise ValueError(f"unknown profile {profile!r}; choose one of {sorted(PROFILES)}")
+        profile_name, profile = profile, PROFILES[profile]
+    else:
+        profile_name = "custom"
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = out / "report"
+    report.mkdir(exist_ok=True)
+    durations: dict[str, float] = {}
+    with _stage("collect", durations):
+        dataset = dataset_stage(out, profile, seed)
+    with _stage("train-gvf", durations):
+        gvf_stage(out, dataset, profile, seed)
+    with _stage("train-policy", durations):
+        policy = policy_stage(out / "policy", out / "gvf", profile, seed)
+    with _stage("evaluate", durations):
+        evaluation_file = report / "gvf_evaluation.json"
+        if evaluation_file.is_file():
+            gvf_evaluation = json.loads(evaluation_file.read_text())
+        else:
+            gvf_evaluation = evaluate_models([out / "gvf"], dataset, profile.eval_states, profile.eval_rollouts,
+                                             profile.eval_horizon, seed)
+            evaluation_file.write_text(json.dumps(gvf_evaluation, indent=2))
+    with _stage("report", durations):
+        _plot_success(out / "policy", report / "success_rate.png")
+        rollout_success = _record_rollout(out, report / "rollout.gif", seed)
+    summary = {
+        "profile": profile_name, "seed": seed, "sizes": dataclasses.asdict(profile),
+        "dataset": {"episodes": dataset.num_episodes, "transitions": dataset.num_transitions,
+                    "successes": int(dataset.terminated.sum())},
+        "gvf_evaluation": gvf_evaluation["models"][0]["per_gamma"],
+        "policy": policy, "recorded_rollout_success": rollout_success,
+        "stage_seconds": durations,
+    }
+    (report / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary

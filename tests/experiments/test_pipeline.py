@@ -1,0 +1,43 @@
+"""The pipeline runs every stage at tiny sizes, writes its report, and a rerun skips what is done."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import imageio.v2 as imageio
+import pytest
+
+from cfpred.experiments.pipeline import PROFILES, PipelineProfile, run_pipeline
+
+TINY = PipelineProfile(runs=4, gvf_steps=20, policy_steps=300, eval_states=3, eval_rollouts=2, eval_horizon=5,
+                       policy_eval_interval=300)
+
+
+def test_pipeline_writes_the_report_and_resumes(tmp_path: Path, monkeypatch) -> None:
+    summary = run_pipeline(tmp_path, TINY, seed=0)
+    report = tmp_path / "report"
+    for name in ("success_rate.png", "rollout.gif", "gvf_evaluation.json", "summary.json"):
+        assert (report / name).is_file(), name
+    assert imageio.imread(report / "success_rate.png").shape[2] in (3, 4)
+    assert len(imageio.mimread(report / "rollout.gif")) > 1
+    assert summary["dataset"]["episodes"] == 4
+    assert [r["gamma"] for r in summary["gvf_evaluation"]] == [0.0, 0.5, 0.9, 0.95]
+    assert summary["policy"]["steps"] == 300
+    assert json.loads((report / "summary.json").read_text())["policy"] == summary["policy"]
+
+    # A rerun finds every stage done: nothing is trained again.
+    def fail(*args, **kwargs):
+        raise AssertionError("a finished stage ran again")
+
+    monkeypatch.setattr("cfpred.gvf.train_gvf", fail)
+    monkeypatch.setattr("cfpred.rl.train.train_policy", fail)
+    monkeypatch.setattr("cfpred.data.collect", fail)
+    again = run_pipeline(tmp_path, TINY, seed=0)
+    assert again["policy"] == summary["policy"]
+
+
+def test_profiles_are_sized_as_documented() -> None:
+    assert PROFILES["paper"].runs == 400 and PROFILES["paper"].policy_steps == 200_000
+    with pytest.raises(ValueError, match="quick"):
+        run_pipeline(Path("unused"), "huge")  # type: ignore[arg-type]
