@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/cfpred rollout --controller pbvs --episodes 20 --seed 0 --video demo/pbvs.gif
+	$(BIN)/cfpred pipeline --out demo --profile quick
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
@@ -26,6 +26,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/env_speed.py
 	$(BIN)/python benchmarks/gvf_speed.py
+	$(BIN)/python benchmarks/online_speed.py
 
 clean:
 	rm -rf $(VENV) demo .pytest_cache

@@ -69,7 +69,7 @@ def collect(out: Path, runs: int, pbvs_fraction: float, seed: int, image_size: i
 @cli.command("train-gvf")
 @click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Model directory.")
-@click.option("--steps", type=click.IntRange(min=1), default=20_000, show_default=True)
+@click.option("--steps", type=click.IntRange(min=1), default=10_000, show_default=True)
 @click.option("--correction", type=click.Choice(["ir", "is", "none"]), default="ir", show_default=True,
               help="Importance resampling, importance-weighted TD, or no correction.")
 @click.option("--batch-size", type=click.IntRange(min=1), default=128, show_default=True)
@@ -189,43 +189,25 @@ def bench() -> None:
     """Benchmarks that print a table."""
 
 
-@bench.command("env")
-@click.option("--steps", type=click.IntRange(min=100), default=2000, show_default=True)
-@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
-def bench_env(steps: int, as_json: bool) -> None:
-    """Env speed on one core: physics, rendering, env steps/s and the ratio to the limit."""
-    from cfpred.bench.env_speed import measure, report
+def _add_benchmark(name: str, module: str, summary: str, default_steps: int) -> None:
+    """Adds ``cfpred bench NAME``: runs ``cfpred.bench.MODULE.measure(steps)`` and prints its ``report``."""
 
-    figures = measure(steps=steps)
-    click.echo(report(figures))
-    if as_json:
-        click.echo(json.dumps(figures))
+    @bench.command(name, help=summary)
+    @click.option("--steps", type=click.IntRange(min=10), default=default_steps, show_default=True)
+    @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
+    def run(steps: int, as_json: bool) -> None:
+        import importlib
 
-
-@bench.command("gvf")
-@click.option("--steps", type=click.IntRange(min=10), default=100, show_default=True, help="Training updates timed.")
-@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
-def bench_gvf(steps: int, as_json: bool) -> None:
-    """GVF training samples/s and inference latency / throughput."""
-    from cfpred.bench.gvf_speed import measure, report
-
-    figures = measure(train_steps=steps)
-    click.echo(report(figures))
-    if as_json:
-        click.echo(json.dumps(figures))
+        benchmark = importlib.import_module(f"cfpred.bench.{module}")
+        figures = benchmark.measure(steps=steps)
+        click.echo(benchmark.report(figures))
+        if as_json:
+            click.echo(json.dumps(figures))
 
 
-@bench.command("online")
-@click.option("--steps", type=click.IntRange(min=100), default=2000, show_default=True)
-@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
-def bench_online(steps: int, as_json: bool) -> None:
-    """Online env steps/s with SAC updates, against bare SB3 SAC on a toy env."""
-    from cfpred.bench.online_speed import measure, report
-
-    figures = measure(steps=steps)
-    click.echo(report(figures))
-    if as_json:
-        click.echo(json.dumps(figures))
+_add_benchmark("env", "env_speed", "Env speed on one core: physics, rendering, env steps/s and the ratio to the limit.", 2000)
+_add_benchmark("gvf", "gvf_speed", "GVF training samples/s and inference latency / throughput.", 100)
+_add_benchmark("online", "online_speed", "Online env steps/s with SAC updates, against bare SB3 SAC on a toy env.", 2000)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -11,7 +11,7 @@ from cfpred.controllers.distributions import BoxActionDistribution
 
 
 def _integrate_1d(distribution: BoxActionDistribution, points: int = 20001) -> float:
-    grid = np.linspace(-1, 1, points)
+    grid = np.linspace(-distribution.bound, distribution.bound, points)
     density = np.exp([distribution.log_prob(np.array([x])) for x in grid])
     return float(np.trapezoid(density, grid))
 
@@ -20,6 +20,14 @@ def _integrate_1d(distribution: BoxActionDistribution, points: int = 20001) -> f
 def test_density_integrates_to_one_on_the_box(mean, std, weight) -> None:
     distribution = BoxActionDistribution(np.array([mean]), std, uniform_weight=weight)
     assert _integrate_1d(distribution) == pytest.approx(1.0, abs=2e-3)
+
+
+def test_density_integrates_to_one_on_a_smaller_box() -> None:
+    distribution = BoxActionDistribution(np.array([0.15]), 0.05, uniform_weight=0.1, bound=0.2)
+    assert _integrate_1d(distribution) == pytest.approx(1.0, abs=2e-3)
+    assert distribution.log_prob(np.array([0.3])) == -math.inf
+    samples = np.array([distribution.sample(np.random.default_rng(i))[0] for i in range(500)])
+    assert np.all(np.abs(samples) <= 0.2)
 
 
 def test_samples_follow_the_density() -> None:

@@ -29,13 +29,13 @@ def _time(function, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats
 
 
-def measure(train_steps: int = 100, runs: int = 4, seed: int = 0) -> dict[str, Any]:
-    """Collects a small real dataset, times training updates and inference; returns the figures."""
+def measure(steps: int = 100, runs: int = 4, seed: int = 0) -> dict[str, Any]:
+    """Collects a small real dataset, times ``steps`` training updates and inference; returns the figures."""
     threads = len(os.sched_getaffinity(0))
     torch.set_num_threads(threads)
     with tempfile.TemporaryDirectory() as scratch:
         dataset = load_dataset(collect(Path(scratch) / "data", CollectionConfig(runs=runs, seed=seed), progress=False))
-        config = GVFTrainConfig(steps=train_steps, discriminator_warmup_steps=0, checkpoint_interval=10**9,
+        config = GVFTrainConfig(steps=steps, discriminator_warmup_steps=0, checkpoint_interval=10**9,
                                 rho_refresh_interval=10**9, seed=seed)
         learner = GVFLearner(dataset, Path(scratch) / "model", config)
         learner.step = 1  # past the warm-up: the full corrected update
@@ -45,7 +45,7 @@ def measure(train_steps: int = 100, runs: int = 4, seed: int = 0) -> dict[str, A
             learner.discriminator_update()
             learner.gvf_update()
 
-        update_time = _time(update, train_steps)
+        update_time = _time(update, steps)
         model = learner.model.eval()
         rows = {key: dataset.observations[key] for key in ("image", "joints", "prev_action")}
         single = {key: value[0] for key, value in rows.items()}

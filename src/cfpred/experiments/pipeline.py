@@ -46,7 +46,7 @@ PROFILES: dict[str, PipelineProfile] = {
     "quick": PipelineProfile(runs=60, gvf_steps=3_000, policy_steps=30_000, eval_states=20, eval_rollouts=4,
                              eval_horizon=60, policy_eval_interval=10_000),
     # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
-    "paper": PipelineProfile(runs=400, gvf_steps=20_000, policy_steps=200_000, eval_states=100, eval_rollouts=16,
+    "paper": PipelineProfile(runs=400, gvf_steps=10_000, policy_steps=200_000, eval_states=100, eval_rollouts=16,
                              eval_horizon=100, policy_eval_interval=10_000),
 }
 

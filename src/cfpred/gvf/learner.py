@@ -59,7 +59,8 @@ class GVFTrainConfig:
     """Hyper-parameters of offline GVF learning (saved in the model directory).
 
     Attributes:
-        steps: Gradient steps (each: one discriminator and one GVF update).
+        steps: Gradient steps (each: one discriminator and one GVF update). On the default 400-run dataset
+            held-out accuracy stops improving after about 5k steps (training loss keeps falling: over-fitting).
         batch_size: Minibatch size of both updates.
         learning_rate: Adam step size of the GVF.
         discriminator_learning_rate: Adam step size of the discriminator.
@@ -77,7 +78,7 @@ class GVFTrainConfig:
         seed: Seed of initialisation and of every draw.
     """
 
-    steps: int = 20_000
+    steps: int = 10_000
     batch_size: int = 128
     learning_rate: float = 3e-4
     discriminator_learning_rate: float = 3e-4
