@@ -1,8 +1,8 @@
 """How informative is the auxiliary reward alpha = exp(-lambda ||psi||) for a given lambda?
 
-On dataset states, with psi from a trained GVF, it reports for each lambda the rank correlation of alpha
-with closeness to the target (minus the true distance ``||relative_pose[:3]||``), and the mean alpha far
-from the target (> 10 cm), near it (< 2 cm) and their contrast. A useful lambda keeps alpha graded far
+On dataset states, with psi from a trained GVF, it reports the rank correlation of ||psi|| with the true
+distance to the target ``||relative_pose[:3]||`` (the same for every lambda: alpha is monotone in ||psi||),
+then for each lambda the mean alpha far from the target (> 10 cm), near it (< 2 cm) and their contrast. A useful lambda keeps alpha graded far
 away (not ~0 everywhere) and close to 1 only near the target. This is a cheap proxy, not a learning sweep.
 """
 
@@ -39,20 +39,20 @@ def sweep(gvf_dir: Path, dataset_dir: Path, states: int = 2000, seed: int = 0,
                                               for i in range(0, len(rows), 256)]), axis=1)
     distance = np.linalg.norm(dataset.infos["relative_pose"][rows, :3], axis=1)
     far, near = distance > 0.10, distance < 0.02
+    correlation = float(np.corrcoef(_rank(psi_norm), _rank(distance))[0, 1])
     results = []
     for lam in lambdas:
         alpha = np.exp(-lam * psi_norm)
-        correlation = float(np.corrcoef(_rank(alpha), _rank(-distance))[0, 1])
         far_mean = float(alpha[far].mean()) if far.any() else float("nan")
         near_mean = float(alpha[near].mean()) if near.any() else float("nan")
-        results.append({"lambda": lam, "spearman_alpha_vs_closeness": correlation, "alpha_far": far_mean,
+        results.append({"lambda": lam, "spearman_psi_norm_vs_distance": correlation, "alpha_far": far_mean,
                         "alpha_near": near_mean, "contrast": near_mean - far_mean})
     return results
 
 
 def report(results: list[dict[str, Any]]) -> str:
     """The sweep table."""
-    rows = [[r["lambda"], r["spearman_alpha_vs_closeness"], r["alpha_far"], r["alpha_near"], r["contrast"]]
-            for r in results]
-    return format_table(["lambda", "rank corr. alpha ~ closeness", "alpha far (>10 cm)", "alpha near (<2 cm)",
-                         "contrast"], rows)
+    rows = [[r["lambda"], r["alpha_far"], r["alpha_near"], r["contrast"]] for r in results]
+    return (f"rank correlation of ||psi|| with the true distance to the target: "
+            f"{results[0]['spearman_psi_norm_vs_distance']:.2f}\n"
+            + format_table(["lambda", "alpha far (>10 cm)", "alpha near (<2 cm)", "contrast"], rows))

@@ -92,7 +92,9 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
 
     Args:
         env: A counterfactual-state-wrapped env.
-        lam: lambda, the scale of ||psi|| in the exponent (1/m for the default relative-pose cumulant).
+        lam: lambda, the scale of ||psi|| in the exponent. The default 1 gives the largest contrast of alpha
+            between states near the target (< 2 cm: mean 0.86) and far from it (> 10 cm: 0.02) on the
+            default dataset (``benchmarks/reward_scale.py``; 0.3 keeps alpha more graded far away: 0.19).
         success_reward: Reward on success (the paper's terminal setting uses +10).
     """
 
