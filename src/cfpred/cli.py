@@ -136,12 +136,14 @@ def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...],
               help="lambda of the auxiliary reward exp(-lambda ||psi||).")
 @click.option("--success-reward", type=float, default=10.0, show_default=True)
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
+@click.option("--max-joint-velocity", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+              help="The env's joint velocity (rad/s) of a unit action.")
 @click.option("--hidden", type=str, default="64,64", show_default=True,
               help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.")
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: float, success_reward: float,
-                         no_force: bool, hidden: str, resume: bool, as_json: bool) -> None:
+                         no_force: bool, max_joint_velocity: float, hidden: str, resume: bool, as_json: bool) -> None:
     """Train SAC online on [psi, F] with the auxiliary reward."""
     from cfpred.gvf import GVFModelError
     from cfpred.rl.train import PolicyTrainConfig, train_policy
@@ -152,7 +154,8 @@ def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: f
         raise click.BadParameter(f"--hidden must be comma-separated integers, got {hidden!r}") from error
     try:
         config = PolicyTrainConfig(gvf=str(gvf_dir), steps=steps, seed=seed, lam=lam, success_reward=success_reward,
-                                   include_force=not no_force, hidden_sizes=hidden_sizes)
+                                   include_force=not no_force, hidden_sizes=hidden_sizes,
+                                   env_kwargs={"max_joint_velocity": max_joint_velocity})
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error
