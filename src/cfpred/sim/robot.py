@@ -43,11 +43,6 @@ class PandaArm:
         """Joint angles (rad), a copy."""
         return self.data.qpos[self.qpos_index].copy()
 
-    @property
-    def joint_velocities(self) -> np.ndarray:
-        """Joint velocities (rad/s), a copy."""
-        return self.data.qvel[self.dof_index].copy()
-
     def set_joint_positions(self, qpos: np.ndarray) -> None:
         """Places the arm at rest at the given joint angles (call ``mj_forward`` afterwards)."""
         self.data.qpos[self.qpos_index] = qpos

@@ -56,11 +56,6 @@ def rotation_to_quat(rotation: np.ndarray) -> np.ndarray:
     return quat
 
 
-def pose_vector(transform: np.ndarray) -> np.ndarray:
-    """6-D pose vector (position in metres, rotation vector in radians) of a 4x4 transform."""
-    return np.concatenate([transform[:3, 3], rotation_to_rotvec(transform[:3, :3])])
-
-
 def rotation_about_axis(axis: np.ndarray, angle: float) -> np.ndarray:
     """3x3 rotation of ``angle`` radians about ``axis`` (need not be unit length)."""
     axis = np.asarray(axis, dtype=float)
