@@ -1,0 +1,159 @@
+"""Loading a collected dataset as validated arrays for the GVF learner and its evaluation."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REQUIRED_OBSERVATIONS = ("joints", "torques", "prev_action")
+REQUIRED_INFOS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
+
+
+class DatasetError(ValueError):
+    """A dataset directory is missing, unreadable, or does not hold what cfpred expects."""
+
+
+@dataclasses.dataclass(frozen=True)
+class OfflineDataset:
+    """All episodes of a dataset, concatenated.
+
+    Observation-indexed arrays have one row per observation (each episode contributes T + 1, the reset's
+    first); transition-indexed arrays have one row per step. Transition ``i`` goes from observation
+    ``obs_index[i]`` to ``obs_index[i] + 1`` by ``actions[i]``.
+
+    Attributes:
+        observations: Observation arrays by key (``image`` if stored, ``joints``, ``torques``, ``prev_action``).
+        infos: Info arrays by key, observation-indexed (``relative_pose``, ``is_success``, ``sim_state``,
+            ``behaviour_log_prob``).
+        actions: (N, 7) float32 actions.
+        rewards: (N,) rewards.
+        terminated: (N,) whether the transition ends the episode by success (no bootstrap past it).
+        truncated: (N,) whether the transition ends the episode by the time limit (bootstrap past it).
+        obs_index: (N,) observation row of each transition's start state.
+        episode_index: (N,) episode of each transition.
+        episode_seeds: (E,) reset seed of each episode.
+        episode_controllers: (E,) controller name of each episode.
+        metadata: The dataset's metadata (collection config, env config, code version).
+    """
+
+    observations: dict[str, np.ndarray]
+    infos: dict[str, np.ndarray]
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    obs_index: np.ndarray
+    episode_index: np.ndarray
+    episode_seeds: np.ndarray
+    episode_controllers: np.ndarray
+    metadata: dict[str, Any]
+
+    @property
+    def num_transitions(self) -> int:
+        """Number of transitions (steps)."""
+        return len(self.actions)
+
+    @property
+    def num_episodes(self) -> int:
+        """Number of episodes."""
+        return len(self.episode_seeds)
+
+    @property
+    def next_obs_index(self) -> np.ndarray:
+        """Observation row of each transition's next state."""
+        return self.obs_index + 1
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """Constructor arguments of the env that produced the data."""
+        return json.loads(self.metadata["cfpred_env_kwargs"])
+
+
+def _episode_arrays(episode, index: int) -> tuple[dict, dict, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    steps = len(episode.actions)
+    observations = episode.observations
+    if not isinstance(observations, dict):
+        raise DatasetError(f"episode {index}: observations must be a dict, got {type(observations).__name__}")
+    missing = [key for key in REQUIRED_OBSERVATIONS if key not in observations]
+    if missing:
+        raise DatasetError(f"episode {index}: observations lack {missing}; present: {sorted(observations)}")
+    infos = episode.infos or {}
+    missing = [key for key in REQUIRED_INFOS if key not in infos]
+    if missing:
+        raise DatasetError(f"episode {index}: infos lack {missing}; present: {sorted(infos)}")
+    for group, arrays in (("observations", observations), ("infos", infos)):
+        for key, value in arrays.items():
+            if len(value) != steps + 1:
+                raise DatasetError(f"episode {index}: {group}/{key} has {len(value)} rows, expected {steps + 1} "
+                                   f"(one more than its {steps} actions)")
+    actions = np.asarray(episode.actions, dtype=np.float32)
+    if actions.ndim != 2 or actions.shape[1] != 7:
+        raise DatasetError(f"episode {index}: actions must be (T, 7), got {actions.shape}")
+    if not np.all(np.isfinite(actions)) or np.any(np.abs(actions) > 1.0 + 1e-6):
+        raise DatasetError(f"episode {index}: actions must be finite and inside [-1, 1]")
+    for key in ("joints", "prev_action"):
+        if not np.all(np.isfinite(observations[key])):
+            raise DatasetError(f"episode {index}: observations/{key} contains non-finite values")
+    return (observations, infos, actions, np.asarray(episode.rewards), np.asarray(episode.terminations, bool),
+            np.asarray(episode.truncations, bool))
+
+
+def load_dataset(path: Path | str) -> OfflineDataset:
+    """Loads and validates a dataset written by :func:`cfpred.data.collect`.
+
+    Raises:
+        DatasetError: the directory is missing, is not a readable Minari dataset (truncated or corrupt file),
+            or lacks fields or shapes cfpred needs. The message says which.
+    """
+    path = Path(path).resolve()
+    data_path = path / "data"
+    if not path.is_dir():
+        raise DatasetError(f"dataset directory {path} does not exist")
+    if not (data_path / "main_data.hdf5").is_file() or not (data_path / "metadata.json").is_file():
+        partial = path.with_name(path.name + ".partial")
+        hint = f" (an unfinished collection is at {partial}: rerun `cfpred collect` to resume it)" if partial.exists() else ""
+        raise DatasetError(f"{path} is not a cfpred dataset: expected data/main_data.hdf5 and data/metadata.json{hint}")
+    try:
+        import minari
+
+        dataset = minari.MinariDataset(data_path)
+        episodes = list(dataset.iterate_episodes())
+        metadata = dict(dataset.storage.metadata)
+        episode_metadata = list(dataset.storage.get_episode_metadata(range(dataset.total_episodes)))
+    except ImportError as error:
+        raise ImportError("loading datasets needs minari and h5py: pip install 'cfpred[gvf]'") from error
+    except Exception as error:  # h5py and minari raise many types for corrupt files
+        raise DatasetError(f"{path} could not be read as a Minari dataset ({type(error).__name__}: {error}); "
+                           "the file may be truncated or corrupt: collect it again") from error
+    if not episodes:
+        raise DatasetError(f"{path} holds no episodes")
+    if "cfpred_env_kwargs" not in metadata:
+        raise DatasetError(f"{path} lacks cfpred metadata (cfpred_env_kwargs): not written by `cfpred collect`")
+
+    parts = [_episode_arrays(episode, index) for index, episode in enumerate(episodes)]
+    keys = set(parts[0][0])
+    for index, part in enumerate(parts):
+        if set(part[0]) != keys:
+            raise DatasetError(f"episode {index}: observation keys {sorted(part[0])} differ from {sorted(keys)}")
+    observations = {key: np.concatenate([p[0][key] for p in parts]) for key in keys}
+    infos = {key: np.concatenate([np.asarray(p[1][key]) for p in parts]) for key in REQUIRED_INFOS}
+    lengths = np.array([len(p[2]) for p in parts])
+    starts = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])
+    obs_index = np.concatenate([start + np.arange(length) for start, length in zip(starts, lengths)])
+    return OfflineDataset(
+        observations=observations,
+        infos=infos,
+        actions=np.concatenate([p[2] for p in parts]),
+        rewards=np.concatenate([p[3] for p in parts]),
+        terminated=np.concatenate([p[4] for p in parts]),
+        truncated=np.concatenate([p[5] for p in parts]),
+        obs_index=obs_index,
+        episode_index=np.repeat(np.arange(len(parts)), lengths),
+        episode_seeds=np.array([m.get("seed", -1) for m in episode_metadata]),
+        episode_controllers=np.array([m.get("controller", "unknown") for m in episode_metadata]),
+        metadata=metadata,
+    )

@@ -1,0 +1,122 @@
+"""Collection writes a complete, validated Minari dataset; interruptions resume; bad files are named."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import minari
+import numpy as np
+import pytest
+
+from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
+from cfpred.data import collection as collect_module
+from cfpred.envs.peg_in_hole import PegInHoleEnv
+
+
+def test_dataset_holds_every_documented_field(tiny_dataset_dir: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    assert dataset.num_episodes == 4
+    assert sorted(dataset.episode_controllers) == ["pbvs", "pbvs", "random", "random"]
+    np.testing.assert_array_equal(dataset.episode_seeds, [0, 1, 2, 3])
+    observations = dataset.num_transitions + dataset.num_episodes
+    assert dataset.observations["image"].shape == (observations, 84, 84, 3)
+    assert dataset.observations["image"].dtype == np.uint8
+    for key in ("joints", "torques", "prev_action"):
+        assert dataset.observations[key].shape == (observations, 7)
+    assert dataset.infos["relative_pose"].shape == (observations, 6)
+    assert dataset.infos["sim_state"].shape[0] == observations
+    assert dataset.actions.shape == (dataset.num_transitions, 7)
+    # The reset's log-density is undefined (no action led there); every step's is finite.
+    first_rows = dataset.obs_index[np.r_[0, np.flatnonzero(np.diff(dataset.episode_index)) + 1]]
+    assert np.all(np.isnan(dataset.infos["behaviour_log_prob"][first_rows]))
+    assert np.all(np.isfinite(dataset.infos["behaviour_log_prob"][dataset.next_obs_index]))
+    # prev_action of the next state is the action taken.
+    np.testing.assert_array_equal(dataset.observations["prev_action"][dataset.next_obs_index], dataset.actions)
+    # Every episode ends by success (terminated) or by the step limit (truncated), exactly once.
+    ends = dataset.terminated | dataset.truncated
+    assert ends.sum() == dataset.num_episodes
+    metadata = dataset.metadata
+    assert metadata["cfpred_version"].startswith("0.")
+    assert json.loads(metadata["cfpred_collection_config"])["runs"] == 4
+
+
+def test_dataset_is_readable_by_minari(tiny_dataset_dir: Path) -> None:
+    dataset = minari.MinariDataset(tiny_dataset_dir / "data")
+    assert dataset.total_episodes == 4
+    episode = next(dataset.iterate_episodes())
+    assert set(episode.observations) == {"image", "joints", "torques", "prev_action"}
+
+
+def test_saved_simulator_state_restores_the_recorded_observation(tiny_dataset_dir: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    env = PegInHoleEnv(**dataset.env_kwargs)
+    env.reset(seed=123)
+    for row in (0, 7, 40):
+        observation, info = env.set_state(dataset.infos["sim_state"][row])
+        np.testing.assert_array_equal(observation["joints"], dataset.observations["joints"][row])
+        np.testing.assert_array_equal(observation["image"], dataset.observations["image"][row])
+        np.testing.assert_allclose(info["relative_pose"], dataset.infos["relative_pose"][row])
+    env.close()
+
+
+def test_interrupted_collection_resumes_to_the_same_dataset(tmp_path: Path, monkeypatch) -> None:
+    config = CollectionConfig(runs=3, seed=5, max_steps=10)
+    reference = collect(tmp_path / "reference", config, progress=False)
+
+    original = collect_module.run_collection_episode
+    calls = {"count": 0}
+
+    def interrupted(*args, **kwargs):
+        calls["count"] += 1
+        if calls["count"] == 3:
+            raise KeyboardInterrupt
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(collect_module, "run_collection_episode", interrupted)
+    out = tmp_path / "resumed"
+    with pytest.raises(KeyboardInterrupt):
+        collect(out, config, progress=False)
+    assert not out.exists()  # nothing half-written at the destination
+    assert len(list((tmp_path / "resumed.partial" / "shards").glob("*.npz"))) == 2
+    monkeypatch.setattr(collect_module, "run_collection_episode", original)
+    collect(out, config, progress=False)
+    assert not (tmp_path / "resumed.partial").exists()
+    first, second = load_dataset(reference), load_dataset(out)
+    np.testing.assert_array_equal(first.actions, second.actions)
+    np.testing.assert_array_equal(first.observations["image"], second.observations["image"])
+
+
+def test_collection_refuses_existing_output_and_a_changed_configuration(tmp_path: Path, tiny_dataset_dir: Path) -> None:
+    with pytest.raises(FileExistsError):
+        collect(tiny_dataset_dir, CollectionConfig(runs=1), progress=False)
+    partial = tmp_path / "x.partial"
+    partial.mkdir()
+    (partial / "collection_config.json").write_text('{"runs": 99}')
+    with pytest.raises(ValueError, match="another configuration"):
+        collect(tmp_path / "x", CollectionConfig(runs=1), progress=False)
+
+
+def test_loading_a_missing_directory_says_so(tmp_path: Path) -> None:
+    with pytest.raises(DatasetError, match="does not exist"):
+        load_dataset(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DatasetError, match="main_data.hdf5"):
+        load_dataset(tmp_path / "empty")
+
+
+def test_loading_a_truncated_file_says_so(tmp_path: Path, tiny_dataset_dir: Path) -> None:
+    broken = tmp_path / "broken"
+    shutil.copytree(tiny_dataset_dir, broken)
+    data_file = broken / "data" / "main_data.hdf5"
+    data_file.write_bytes(data_file.read_bytes()[: data_file.stat().st_size // 3])
+    with pytest.raises(DatasetError, match="truncated or corrupt"):
+        load_dataset(broken)
+
+
+def test_bad_collection_config_raises() -> None:
+    with pytest.raises(ValueError, match="pbvs_fraction"):
+        CollectionConfig(pbvs_fraction=1.5)
+    with pytest.raises(ValueError, match="runs"):
+        CollectionConfig(runs=0)
