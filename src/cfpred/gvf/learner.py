@@ -262,10 +262,9 @@ class GVFLearner:
 
         scalars: dict[str, float] = {}
         if self.correcting:
-            log_rho = self.log_rho(features.detach(), data.actions[index], prev_actions)
-            self.tree.update(index_np, self._priorities(log_rho))  # refresh as the discriminator improves
-            mean_rho = self.tree.total / data.size
-            rho = torch.from_numpy(self._priorities(log_rho) / mean_rho).float()
+            priorities = self._priorities(self.log_rho(features.detach(), data.actions[index], prev_actions))
+            self.tree.update(index_np, priorities)  # refresh as the discriminator improves
+            rho = torch.from_numpy(priorities / (self.tree.total / data.size)).float()
             if resample:
                 rho_bar = float(rho.mean().clamp(max=config.max_rho_bar))
                 loss = rho_bar * squared_error.mean()
