@@ -305,7 +305,7 @@ def test_image_size_up_to_paper_resolution() -> None:
     env.close()
 
 
-def test_render_third_person(env: PegInHoleEnv) -> None:
+def test_render_third_person() -> None:
     env = PegInHoleEnv(render_mode="rgb_array", render_size=(120, 160))
     env.reset(seed=0)
     frame = env.render()

@@ -11,21 +11,27 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.data import load_dataset
+from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf import GVFQuestions, PreviousActionGaussianDemon
 from cfpred.gvf.evaluation import choose_states, monte_carlo_targets
 
 
 def test_one_step_returns_are_the_next_cumulant_for_every_gamma(tiny_dataset_dir: Path) -> None:
     dataset = load_dataset(tiny_dataset_dir)
-    questions = GVFQuestions(demon=PreviousActionGaussianDemon(std=1e-9))  # effectively deterministic
+    questions = GVFQuestions(demon=PreviousActionGaussianDemon(std=1e-9))  # effectively "repeat a_{t-1}"
     rows = np.array([3, 10])
     targets = monte_carlo_targets(dataset, questions, rows, rollouts=3, horizon=1, seed=0, progress=False)
     for g in range(1, 4):
         np.testing.assert_allclose(targets.returns[:, g], targets.returns[:, 0])
     np.testing.assert_allclose(targets.standard_errors, 0.0, atol=1e-6)
-    # A demon that repeats the previous action, from a state whose recorded action repeated it, sees the
-    # recorded next cumulant: check against a replay of the dataset's own action instead.
-    assert np.all(np.abs(targets.returns[:, 0]) < 1.0)
+    # The same step replayed by hand: restore the state, repeat the previous action, read the cumulant.
+    env = PegInHoleEnv(**{**dataset.env_kwargs, "observe_image": False})
+    env.reset(seed=0)
+    for i, row in enumerate(rows):
+        observation, _ = env.set_state(dataset.infos["sim_state"][row])
+        _, _, _, _, info = env.step(observation["prev_action"])
+        np.testing.assert_allclose(targets.returns[i, 0], info["relative_pose"], atol=1e-6)
+    env.close()
 
 
 def test_longer_horizons_discount_more(tiny_dataset_dir: Path) -> None:

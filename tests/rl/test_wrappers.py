@@ -50,13 +50,10 @@ def test_gvf_runs_once_per_step(tiny_gvf_dir, monkeypatch) -> None:
 
 def test_rewards_are_alpha_until_success_then_the_success_reward(tiny_gvf_dir) -> None:
     env = make_counterfactual_env(load(tiny_gvf_dir), lam=2.0, success_reward=10.0)
-    state = env
-    while not isinstance(state, CounterfactualStateWrapper):
-        state = state.env
     controller = PBVSController(seed=0)
     _, info = env.reset(seed=0)
     for _ in range(100):
-        action, _ = controller.act(state.last_observation, info)
+        action, _ = controller.act(env.get_wrapper_attr("last_observation"), info)
         _, reward, terminated, truncated, info = env.step(action)
         expected_alpha = np.exp(-2.0 * np.linalg.norm(info["psi"]))
         assert info["reward_alpha"] == pytest.approx(expected_alpha)

@@ -135,23 +135,20 @@ def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
 
     from cfpred.gvf import load
     from cfpred.rl.train import PolicyTrainConfig
-    from cfpred.rl.wrappers import CounterfactualStateWrapper, make_counterfactual_env
+    from cfpred.rl.wrappers import make_counterfactual_env
     from cfpred.video import side_by_side, write_video
 
     config = PolicyTrainConfig(**json.loads((out / "policy" / "config.json").read_text())["config"])
     env = make_counterfactual_env(load(out / "gvf"), config.include_force, config.lam, config.success_reward,
                                   render_mode="rgb_array", **config.env_kwargs)
     policy = SAC.load(out / "policy" / "policy.zip")
-    state_wrapper = env
-    while not isinstance(state_wrapper, CounterfactualStateWrapper):
-        state_wrapper = state_wrapper.env
     observation, _ = env.reset(seed=seed + 2_000_000)
-    frames = [side_by_side(state_wrapper.last_observation["image"], env.render())]
+    frames = [side_by_side(env.get_wrapper_attr("last_observation")["image"], env.render())]
     done, info = False, {}
     while not done:
         action, _ = policy.predict(observation, deterministic=True)
         observation, _, terminated, truncated, info = env.step(action)
-        frames.append(side_by_side(state_wrapper.last_observation["image"], env.render()))
+        frames.append(side_by_side(env.get_wrapper_attr("last_observation")["image"], env.render()))
         done = terminated or truncated
     env.close()
     write_video(destination, frames)

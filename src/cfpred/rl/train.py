@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 
 from cfpred.gvf.model import load as load_gvf
 
@@ -234,13 +235,7 @@ class PolicyTrainer:
         }
 
 
-def _callback_base():
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
-class _Callback(_callback_base()):
+class _Callback(BaseCallback):
     """Records episodes (the paper's success rate of the last 100), evaluates and checkpoints."""
 
     def __init__(self, trainer: PolicyTrainer, progress: bool) -> None:
