@@ -1,11 +1,16 @@
 """Runs the paper profile for 3 seeds and prints steps to 50 % / 80 % success and the final rate.
 
 Usage: python benchmarks/learning.py [--out runs/learning] [--seeds 0,1,2] [--profile paper|quick]
-Hours on 2 CPU cores (see README); every stage resumes when run again.
+About 30 minutes per seed and core (see README); every stage resumes when run again, so seeds can run
+in parallel processes (``taskset -c 0 ... --seeds 0`` beside ``taskset -c 1 ... --seeds 1``) once the
+offline stage exists, and a last call with all seeds prints the table.
 """
 
 import argparse
+import os
 from pathlib import Path
+
+import torch
 
 from cfpred.experiments.learning import report, run_learning_benchmark
 
@@ -15,5 +20,7 @@ if __name__ == "__main__":
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--profile", choices=["paper", "quick"], default="paper")
     args = parser.parse_args()
+    # One torch thread per core this process may use (e.g. under taskset), as the cfpred CLI does.
+    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
     seeds = tuple(int(s) for s in args.seeds.split(","))
     print(report(run_learning_benchmark(args.out, seeds, args.profile)))

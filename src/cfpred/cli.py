@@ -132,18 +132,21 @@ def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...],
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run directory.")
 @click.option("--steps", type=click.IntRange(min=1), default=200_000, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--lam", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
+@click.option("--lam", type=click.FloatRange(min=0, min_open=True), default=0.3, show_default=True,
               help="lambda of the auxiliary reward exp(-lambda ||psi||).")
 @click.option("--success-reward", type=float, default=10.0, show_default=True)
+@click.option("--alpha-offset", type=float, default=1.0, show_default=True,
+              help="Subtracted from alpha on steps without success; 0 is the paper's literal reward.")
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
-@click.option("--max-joint-velocity", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True,
-              help="The env's joint velocity (rad/s) of a unit action.")
+@click.option("--action-scale", type=click.FloatRange(min=0, max=1, min_open=True), default=0.3, show_default=True,
+              help="The policy's unit action as a fraction of the env's 1 rad/s.")
 @click.option("--hidden", type=str, default="64,64", show_default=True,
               help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.")
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: float, success_reward: float,
-                         no_force: bool, max_joint_velocity: float, hidden: str, resume: bool, as_json: bool) -> None:
+                         alpha_offset: float, no_force: bool, action_scale: float, hidden: str, resume: bool,
+                         as_json: bool) -> None:
     """Train SAC online on [psi, F] with the auxiliary reward."""
     from cfpred.gvf import GVFModelError
     from cfpred.rl.train import PolicyTrainConfig, train_policy
@@ -154,8 +157,8 @@ def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: f
         raise click.BadParameter(f"--hidden must be comma-separated integers, got {hidden!r}") from error
     try:
         config = PolicyTrainConfig(gvf=str(gvf_dir), steps=steps, seed=seed, lam=lam, success_reward=success_reward,
-                                   include_force=not no_force, hidden_sizes=hidden_sizes,
-                                   env_kwargs={"max_joint_velocity": max_joint_velocity})
+                                   alpha_offset=alpha_offset, include_force=not no_force, hidden_sizes=hidden_sizes,
+                                   action_scale=action_scale)
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error

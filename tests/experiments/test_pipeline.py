@@ -37,7 +37,19 @@ def test_pipeline_writes_the_report_and_resumes(tmp_path: Path, monkeypatch) -> 
     assert again["policy"] == summary["policy"]
 
 
+def test_a_fixed_slot_profile_fixes_the_slot_offline_and_online(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from cfpred.data import load_dataset
+
+    run_pipeline(tmp_path, replace(TINY, randomize_slot=False), seed=0)
+    assert load_dataset(tmp_path / "dataset").env_kwargs["randomize_slot"] is False
+    config = json.loads((tmp_path / "policy" / "config.json").read_text())["config"]
+    assert config["env_kwargs"] == {"randomize_slot": False}
+
+
 def test_profiles_are_sized_as_documented() -> None:
     assert PROFILES["paper"].runs == 400 and PROFILES["paper"].policy_steps == 200_000
+    assert PROFILES["paper"].randomize_slot and PROFILES["quick"].randomize_slot
     with pytest.raises(ValueError, match="quick"):
         run_pipeline(Path("unused"), "huge")  # type: ignore[arg-type]

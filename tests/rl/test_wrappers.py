@@ -8,7 +8,12 @@ import pytest
 from cfpred.controllers import PBVSController
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf import GVFModelError, load
-from cfpred.rl.wrappers import AuxiliaryRewardWrapper, CounterfactualStateWrapper, make_counterfactual_env
+from cfpred.rl.wrappers import (
+    AuxiliaryRewardWrapper,
+    CounterfactualStateWrapper,
+    ScaledActionWrapper,
+    make_counterfactual_env,
+)
 
 
 @pytest.mark.parametrize("include_force, size", [(True, 31), (False, 24)])
@@ -48,8 +53,10 @@ def test_gvf_runs_once_per_step(tiny_gvf_dir, monkeypatch) -> None:
     assert calls["count"] == 6  # the reset and five steps
 
 
-def test_rewards_are_alpha_until_success_then_the_success_reward(tiny_gvf_dir) -> None:
-    env = make_counterfactual_env(load(tiny_gvf_dir), lam=2.0, success_reward=10.0)
+@pytest.mark.parametrize("alpha_offset", [1.0, 0.0])
+def test_rewards_are_alpha_minus_offset_until_success_then_the_success_reward(tiny_gvf_dir, alpha_offset) -> None:
+    env = make_counterfactual_env(load(tiny_gvf_dir), lam=2.0, success_reward=10.0, alpha_offset=alpha_offset,
+                                  action_scale=1.0)
     controller = PBVSController(seed=0)
     _, info = env.reset(seed=0)
     for _ in range(100):
@@ -61,8 +68,18 @@ def test_rewards_are_alpha_until_success_then_the_success_reward(tiny_gvf_dir) -
         if terminated:
             assert reward == 10.0 and info["reward_success"] == 10.0
             break
-        assert reward == pytest.approx(expected_alpha) and info["reward_success"] == 0.0
+        assert reward == pytest.approx(expected_alpha - alpha_offset) and info["reward_success"] == 0.0
     assert terminated, "PBVS should succeed on seed 0"
+
+
+def test_scaled_actions_reach_the_env_and_the_gvf_in_env_units(tiny_gvf_dir) -> None:
+    env = make_counterfactual_env(load(tiny_gvf_dir), action_scale=0.3)
+    env.reset(seed=0)
+    action = np.array([1.0, -1.0, 0.5, 0.0, 0.2, -0.4, 1.0], np.float32)
+    env.step(action)
+    np.testing.assert_allclose(env.get_wrapper_attr("last_observation")["prev_action"], 0.3 * action, rtol=1e-6)
+    with pytest.raises(ValueError, match="action scale"):
+        ScaledActionWrapper(PegInHoleEnv(observe_image=False), 0.0)
 
 
 def test_a_gvf_of_another_image_size_is_refused(tiny_gvf_dir) -> None:

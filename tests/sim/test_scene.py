@@ -35,17 +35,35 @@ def test_actuators_respect_franka_torque_limits() -> None:
     assert np.all(model.actuator_forcelimited)
 
 
-def test_hole_has_the_configured_clearance_and_depth() -> None:
-    config = SceneConfig()
+def _surface_height(model: mujoco.MjModel, data: mujoco.MjData, x: float, y: float) -> float:
+    """Height of the first environment surface under (x, y), by a ray cast straight down."""
+    geom = np.zeros(1, np.int32)
+    distance = mujoco.mj_ray(model, data, np.array([x, y, 1.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geom)
+    return 1.0 - distance
+
+
+@pytest.mark.parametrize("chamfer", [0.0, 0.005])
+def test_hole_has_the_configured_clearance_depth_and_chamfer(chamfer: float) -> None:
+    config = SceneConfig(chamfer=chamfer)
     model = build_model(config)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    px, nx = data.geom("slot_wall_px"), data.geom("slot_wall_nx")
-    gap = (px.xpos[0] - model.geom("slot_wall_px").size[0]) - (nx.xpos[0] + model.geom("slot_wall_nx").size[0])
+    inner = "slot_lip" if chamfer else "slot_wall"
+    px, nx = data.geom(f"{inner}_px"), data.geom(f"{inner}_nx")
+    gap = (px.xpos[0] - model.geom(f"{inner}_px").size[0]) - (nx.xpos[0] + model.geom(f"{inner}_nx").size[0])
     assert gap == pytest.approx(config.peg_width + config.clearance)
     assert 0.001 <= config.clearance <= 0.002
     assert config.hole_depth >= 0.03
     assert data.site("hole_entrance").xpos[2] == pytest.approx(config.slot_height)
+    centre, half_hole, top = data.body("slot").xpos, config.hole_width / 2, config.slot_height
+    # The bevel rises at 45 degrees from the hole's edge to the top, on every side and across the corners.
+    for fraction in (0.2, 0.5, 0.8) if chamfer else ():
+        radial = half_hole + fraction * chamfer
+        expected = top - chamfer + fraction * chamfer
+        for x, y in ((radial, 0.0), (-radial, 0.003), (0.0, radial), (0.004, -radial), (radial, radial)):
+            assert _surface_height(model, data, centre[0] + x, centre[1] + y) == pytest.approx(expected, abs=1e-6)
+    assert _surface_height(model, data, centre[0] + half_hole + chamfer + 0.002, centre[1]) == pytest.approx(top)
+    assert _surface_height(model, data, centre[0], centre[1]) < top - config.hole_depth + 0.002  # the open hole
 
 
 def test_peg_does_not_collide_with_the_hand() -> None:
@@ -59,6 +77,9 @@ def test_peg_does_not_collide_with_the_hand() -> None:
     ({"clearance": -0.001}, "clearance"),
     ({"timestep": 0.0}, "timestep"),
     ({"slot_width": 0.03}, "slot_width"),
+    ({"chamfer": 0.03}, "chamfer"),
+    ({"chamfer": float("nan")}, "chamfer"),
+    ({"friction": 0.0}, "friction"),
 ])
 def test_bad_scene_config_raises(kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):

@@ -45,8 +45,9 @@ class CollectionConfig:
         seed: Master seed: episode i resets the env with ``seed + i``; the controller order is drawn from it.
         max_steps: Step limit per episode (the env's registered limit).
         pbvs_noise_std: Action noise of PBVS (normalised units), for diverse data. Measured on 30 seeded
-            episodes, PBVS succeeds 93 % of the time at 0.02, 60 % at 0.03 and never at the demon's 0.05
-            (the 0.75 mm clearance does not forgive it), so 0.02 keeps insertions in the data.
+            episodes (default scene), PBVS succeeds 83 % of the time at 0.02, 23 % at 0.03 and never at the
+            demon's 0.05 (the failures rest on the chamfer's foot 1 to 1.5 mm off the axis, more than the
+            0.75 mm the clearance allows), so 0.02 keeps insertions in the data.
         random_redraw_probability: Per-step probability that the random controller draws a fresh action.
         random_perturbation_std: Per-step perturbation of the random controller's held action.
         random_max_action: Half-width of the random controller's action box. Measured over 20 seeded

@@ -1,7 +1,8 @@
 """The learning benchmark: the paper profile's online stage for several seeds on one offline stage.
 
 The dataset and the GVF are those of ``pipeline --profile paper --seed 0`` in ``OUT/offline`` (built if
-missing, resumed if interrupted); SAC then runs once per seed in ``OUT/seed_S/policy``. Per seed it prints
+missing, resumed if interrupted); SAC then runs once per seed in ``OUT/seed_S/policy``, and
+``OUT/success_rate.png`` draws every seed's curve. Per seed it prints
 the online steps to 50 % and 80 % success (last 100 episodes) and the final rate. Target of the issue:
 80 % within 200k online steps on at least 2 of 3 seeds.
 """
@@ -12,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from cfpred.bench.table import format_table
-from cfpred.experiments.pipeline import PROFILES, dataset_stage, gvf_stage, policy_stage
+from cfpred.experiments.pipeline import PROFILES, dataset_stage, gvf_stage, plot_success_curves, policy_stage
 
 
 def run_learning_benchmark(out: Path, seeds: tuple[int, ...] = (0, 1, 2), profile_name: str = "paper") -> list[dict[str, Any]]:
@@ -21,8 +22,11 @@ def run_learning_benchmark(out: Path, seeds: tuple[int, ...] = (0, 1, 2), profil
     offline = Path(out) / "offline"
     dataset = dataset_stage(offline, profile, seed=0)
     gvf_stage(offline, dataset, profile, seed=0)
-    return [{"seed": seed, **policy_stage(Path(out) / f"seed_{seed}" / "policy", offline / "gvf", profile, seed)}
-            for seed in seeds]
+    results = [{"seed": seed, **policy_stage(Path(out) / f"seed_{seed}" / "policy", offline / "gvf", profile, seed)}
+               for seed in seeds]
+    plot_success_curves({f"seed {seed}": Path(out) / f"seed_{seed}" / "policy" for seed in seeds},
+                        Path(out) / "success_rate.png", f"SAC on [psi, F], {profile_name} profile")
+    return results
 
 
 def report(results: list[dict[str, Any]]) -> str:

@@ -30,6 +30,8 @@ class PipelineProfile:
         eval_rollouts: Demon rollouts per state.
         eval_horizon: Steps per rollout.
         policy_eval_interval: Steps between deterministic policy evaluations.
+        randomize_slot: Whether the slot's pose changes per episode, offline and online. False is the
+            protocol of the paper's real-world training (the slot fixed; joints and grasp still random).
     """
 
     runs: int
@@ -39,11 +41,13 @@ class PipelineProfile:
     eval_rollouts: int
     eval_horizon: int
     policy_eval_interval: int
+    randomize_slot: bool = True
 
 
 PROFILES: dict[str, PipelineProfile] = {
-    # About 15 minutes on 2 cores.
-    "quick": PipelineProfile(runs=60, gvf_steps=3_000, policy_steps=30_000, eval_states=20, eval_rollouts=4,
+    # About 15 minutes on 2 cores. It does not show insertions yet: SAC's first ones come after about 50k
+    # online steps on the paper profile's 10k-step GVF, and a 2k-step GVF gave 1 success in 100k steps.
+    "quick": PipelineProfile(runs=60, gvf_steps=2_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
                              eval_horizon=60, policy_eval_interval=10_000),
     # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
     "paper": PipelineProfile(runs=400, gvf_steps=10_000, policy_steps=200_000, eval_states=100, eval_rollouts=16,
@@ -70,7 +74,7 @@ def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
             return load_dataset(path)
         except DatasetError as error:
             raise DatasetError(f"{error}; remove {path} to collect it again") from error
-    collect(path, CollectionConfig(runs=profile.runs, seed=seed))
+    collect(path, CollectionConfig(runs=profile.runs, seed=seed, randomize_slot=profile.randomize_slot))
     return load_dataset(path)
 
 
@@ -94,36 +98,45 @@ def policy_stage(path: Path, gvf_dir: Path, profile: PipelineProfile, seed: int)
     if (path / "summary.json").is_file():
         return json.loads((path / "summary.json").read_text())
     config = PolicyTrainConfig(gvf=str(gvf_dir), steps=profile.policy_steps, seed=seed,
-                               eval_interval=profile.policy_eval_interval, checkpoint_interval=5_000)
+                               eval_interval=profile.policy_eval_interval, checkpoint_interval=5_000,
+                               env_kwargs={} if profile.randomize_slot else {"randomize_slot": False})
     return train_policy(config, path, resume=(path / "config.json").exists())
 
 
-def _plot_success(policy_dir: Path, destination: Path) -> None:
+def _read_csv(path: Path) -> list[dict[str, str]]:
     import csv
 
+    if not path.is_file():
+        return []
+    with open(path) as file:
+        return list(csv.DictReader(file))
+
+
+def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) -> None:
+    """Success rate of the last 100 training episodes against online samples, one line per run directory.
+
+    With a single run, its deterministic evaluations are drawn too.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    with open(policy_dir / "episodes.csv") as file:
-        episodes = list(csv.DictReader(file))
-    evaluations = []
-    if (policy_dir / "eval.csv").is_file():
-        with open(policy_dir / "eval.csv") as file:
-            evaluations = list(csv.DictReader(file))
     figure, axis = plt.subplots(figsize=(6, 3.5), dpi=100)
-    axis.plot([int(e["step"]) for e in episodes], [float(e["success_rate_100"]) for e in episodes],
-              label="training: last 100 episodes")
-    if evaluations:
-        axis.plot([int(e["step"]) for e in evaluations], [float(e["success_rate"]) for e in evaluations], "o--",
-                  label="deterministic evaluation")
+    for label, policy_dir in runs.items():
+        episodes = _read_csv(policy_dir / "episodes.csv")
+        axis.plot([int(e["step"]) for e in episodes], [float(e["success_rate_100"]) for e in episodes],
+                  label=f"{label}: last 100 episodes" if len(runs) == 1 else label)
+        evaluations = _read_csv(policy_dir / "eval.csv") if len(runs) == 1 else []
+        if evaluations:
+            axis.plot([int(e["step"]) for e in evaluations], [float(e["success_rate"]) for e in evaluations], "o--",
+                      label="deterministic evaluation")
     axis.set_xlabel("online samples")
     axis.set_ylabel("success rate")
     axis.set_ylim(-0.02, 1.02)
     axis.grid(alpha=0.3)
     axis.legend(loc="upper left")
-    axis.set_title("SAC on [psi, F] with the auxiliary reward")
+    axis.set_title(title)
     figure.tight_layout()
     figure.savefig(destination)
     plt.close(figure)
@@ -139,8 +152,7 @@ def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
     from cfpred.video import side_by_side, write_video
 
     config = PolicyTrainConfig(**json.loads((out / "policy" / "config.json").read_text())["config"])
-    env = make_counterfactual_env(load(out / "gvf"), config.include_force, config.lam, config.success_reward,
-                                  render_mode="rgb_array", **config.env_kwargs)
+    env = make_counterfactual_env(load(out / "gvf"), render_mode="rgb_array", **config.env_options())
     policy = SAC.load(out / "policy" / "policy.zip")
     observation, _ = env.reset(seed=seed + 2_000_000)
     frames = [side_by_side(env.get_wrapper_attr("last_observation")["image"], env.render())]
@@ -188,7 +200,8 @@ def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = "quick", se
                                              profile.eval_horizon, seed)
             evaluation_file.write_text(json.dumps(gvf_evaluation, indent=2))
     with _stage("report", durations):
-        _plot_success(out / "policy", report / "success_rate.png")
+        plot_success_curves({"training": out / "policy"}, report / "success_rate.png",
+                            "SAC on [psi, F] with the auxiliary reward")
         rollout_success = _record_rollout(out, report / "rollout.gif", seed)
     summary = {
         "profile": profile_name, "seed": seed, "sizes": dataclasses.asdict(profile),

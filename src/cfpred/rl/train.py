@@ -42,6 +42,10 @@ class PolicyTrainConfig:
         seed: Seed of SAC, the env's episodes and the evaluation episodes.
         lam: lambda of the auxiliary reward exp(-lambda ||psi||).
         success_reward: Reward on success.
+        alpha_offset: Subtracted from alpha on steps without success (see ``AuxiliaryRewardWrapper``).
+        action_scale: The policy's unit action as a fraction of the env's (1 rad/s); see
+            ``ScaledActionWrapper``. SAC's early, nearly uniform actions at full scale carry the arm out of
+            the offline data's states within a few steps, where psi says nothing.
         include_force: Put the joint torques F_t into the state (False: the paper's ablation).
         hidden_sizes: Hidden layers of the actor and both critics; () is the paper's purely linear policy.
         learning_rate: Adam step size of SAC.
@@ -60,8 +64,10 @@ class PolicyTrainConfig:
     gvf: str
     steps: int = 200_000
     seed: int = 0
-    lam: float = 1.0
+    lam: float = 0.3
     success_reward: float = 10.0
+    alpha_offset: float = 1.0
+    action_scale: float = 0.3
     include_force: bool = True
     hidden_sizes: tuple[int, ...] = (64, 64)
     learning_rate: float = 3e-4
@@ -83,7 +89,14 @@ class PolicyTrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.lam > 0:
             raise ValueError(f"lam must be positive, got {self.lam}")
+        if not 0 < self.action_scale <= 1:
+            raise ValueError(f"action_scale must be in (0, 1], got {self.action_scale}")
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
+
+    def env_options(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`cfpred.rl.wrappers.make_counterfactual_env` for this run."""
+        return {"include_force": self.include_force, "lam": self.lam, "success_reward": self.success_reward,
+                "alpha_offset": self.alpha_offset, "action_scale": self.action_scale, **self.env_kwargs}
 
 
 def _file_hash(path: Path) -> str:
@@ -112,7 +125,7 @@ class PolicyTrainer:
         gvf_dir = Path(config.gvf)
         self.gvf = load_gvf(gvf_dir)
         make = lambda seed: make_counterfactual_env(  # noqa: E731
-            self.gvf, config.include_force, config.lam, config.success_reward, seed=seed, **config.env_kwargs)
+            self.gvf, seed=seed, **config.env_options())
         self.env = Monitor(make(config.seed))
         self.eval_env = make(config.seed + 1_000_000)
         self.run_config = {

@@ -4,7 +4,11 @@
 observation by [psi_t, F_t] (or psi_t alone, the paper's ablation without force). It puts the raw psi_t into
 ``info["psi"]`` so that reward wrappers use it without a second forward pass.
 
-``AuxiliaryRewardWrapper`` gives r_t = success_reward on success, else alpha_t = exp(-lambda * ||psi_t||).
+``ScaledActionWrapper`` shrinks the policy's unit action to a fraction of the env's, so that SAC explores
+at a safe speed while the GVF keeps seeing actions in the units it was trained on.
+
+``AuxiliaryRewardWrapper`` gives r_t = success_reward on success, else alpha_t - alpha_offset with
+alpha_t = exp(-lambda * ||psi_t||).
 """
 
 from __future__ import annotations
@@ -85,25 +89,36 @@ class CounterfactualStateWrapper(gym.Wrapper):
 
 
 class AuxiliaryRewardWrapper(gym.Wrapper):
-    """r_t = success_reward if the step succeeds, else alpha_t = exp(-lambda * ||psi_t||), alpha in (0, 1].
+    """r_t = success_reward if the step succeeds, else alpha_t - alpha_offset, alpha_t = exp(-lambda ||psi_t||).
 
     Must wrap a :class:`CounterfactualStateWrapper` (it reads ``info["psi"]``). The terms go into ``info``
-    as ``reward_alpha`` and ``reward_success``.
+    as ``reward_alpha`` (alpha_t itself) and ``reward_success``.
+
+    Why the offset: success terminates the episode, while a time limit only truncates it (SAC bootstraps
+    through it). With the paper's literal r_t = alpha_t in (0, 1], staying near psi = 0 without inserting
+    is worth about alpha / (1 - gamma) = 100 at gamma = 0.99, more than any success reward of order +10,
+    so SAC learns to hover at the hole (measured: 0 successes in 600 episodes even on the true pose; the
+    README's *Online learning* section). With ``alpha_offset=1`` every step that does not succeed costs
+    1 - alpha_t >= 0: alpha still ranks states exactly as the paper's does and still pulls exploration
+    toward the target, but ending the episode by inserting now beats waiting.
 
     Args:
         env: A counterfactual-state-wrapped env.
-        lam: lambda, the scale of ||psi|| in the exponent. The default 1 gives the largest contrast of alpha
-            between states near the target (< 2 cm: mean 0.86) and far from it (> 10 cm: 0.02) on the
-            default dataset (``benchmarks/reward_scale.py``; 0.3 keeps alpha more graded far away: 0.19).
+        lam: lambda, the scale of ||psi|| in the exponent (``benchmarks/reward_scale.py`` sweeps it).
         success_reward: Reward on success (the paper's terminal setting uses +10).
+        alpha_offset: Subtracted from alpha_t on every step that does not succeed; 0 is the paper's literal
+            reward.
     """
 
-    def __init__(self, env: gym.Env, lam: float = 1.0, success_reward: float = 10.0) -> None:
+    def __init__(self, env: gym.Env, lam: float = 0.3, success_reward: float = 10.0, alpha_offset: float = 1.0) -> None:
         super().__init__(env)
         if not lam > 0:
             raise ValueError(f"lam must be positive, got {lam}")
+        if not np.isfinite(success_reward) or not np.isfinite(alpha_offset):
+            raise ValueError(f"success_reward and alpha_offset must be finite, got {success_reward}, {alpha_offset}")
         self.lam = lam
         self.success_reward = success_reward
+        self.alpha_offset = alpha_offset
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Steps and replaces the reward; the raw terms go into ``info``."""
@@ -114,17 +129,46 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
         success = bool(info["is_success"])
         info["reward_alpha"] = alpha
         info["reward_success"] = self.success_reward if success else 0.0
-        return observation, (self.success_reward if success else alpha), terminated, truncated, info
+        return observation, (self.success_reward if success else alpha - self.alpha_offset), terminated, truncated, info
 
 
-def make_counterfactual_env(model: GVFModel, include_force: bool = True, lam: float = 1.0,
-                            success_reward: float = 10.0, seed: int | None = None,
-                            **env_kwargs: Any) -> gym.Env:
-    """The online env of the paper: peg-in-hole -> [psi, F] state -> auxiliary reward, with the time limit."""
+class ScaledActionWrapper(gym.ActionWrapper):
+    """The env receives ``scale * action``: the policy's Box(-1, 1) covers a fraction of the env's action box.
+
+    Why not a smaller ``max_joint_velocity``: the GVF takes a_{t-1} as input and its demon continues it, both
+    in the units of the offline data (the env's default scale); the env's ``prev_action`` stays in those
+    units under this wrapper.
+
+    Args:
+        env: Any env with a symmetric Box action space.
+        scale: Fraction in (0, 1].
+    """
+
+    def __init__(self, env: gym.Env, scale: float) -> None:
+        super().__init__(env)
+        if not 0 < scale <= 1:
+            raise ValueError(f"action scale must be in (0, 1], got {scale}")
+        self.scale = scale
+
+    def action(self, action: np.ndarray) -> np.ndarray:
+        """Scales the policy's action into the env's units."""
+        return self.scale * np.asarray(action)
+
+
+def make_counterfactual_env(model: GVFModel, include_force: bool = True, lam: float = 0.3,
+                            success_reward: float = 10.0, alpha_offset: float = 1.0, action_scale: float = 0.3,
+                            seed: int | None = None, **env_kwargs: Any) -> gym.Env:
+    """The online env of the paper: peg-in-hole -> [psi, F] state -> auxiliary reward, with the time limit.
+
+    ``action_scale`` (:class:`ScaledActionWrapper`) is the policy's speed as a fraction of the env's unit
+    action (1 rad/s); the other arguments are those of the wrappers, ``env_kwargs`` go to ``PegInHoleEnv``.
+    """
     from cfpred.envs import MAX_EPISODE_STEPS
 
     env = gym.wrappers.TimeLimit(PegInHoleEnv(image_size=model.image_size or 84, **env_kwargs), MAX_EPISODE_STEPS)
-    env = AuxiliaryRewardWrapper(CounterfactualStateWrapper(env, model, include_force), lam, success_reward)
+    env = AuxiliaryRewardWrapper(CounterfactualStateWrapper(env, model, include_force), lam=lam,
+                                 success_reward=success_reward, alpha_offset=alpha_offset)
+    env = ScaledActionWrapper(env, action_scale)
     if seed is not None:
         env.action_space.seed(seed)
     return env

@@ -42,7 +42,12 @@ class SceneConfig:
         peg_length: Length of the peg (m).
         peg_mass: Mass of the peg (kg).
         clearance: Total clearance between peg and hole (hole side minus peg side, m).
-        hole_depth: Depth of the hole (m).
+        hole_depth: Depth of the hole (m), chamfer included.
+        chamfer: Width (and height) of the 45-degree bevel around the hole's rim (m); 0 for a sharp edge.
+            Real slots are chamfered: a peg that lands on the bevel within ``chamfer`` of the hole is guided in
+            by the contact force, which makes the last millimetres a matter of compliance, not of perception.
+        friction: Sliding friction of the slot, table and peg (MuJoCo takes the larger of two geoms' values).
+            Below tan(45 deg) = 1, so that a peg pushed onto the chamfer slides down it into the hole.
         slot_width: Outer side of the square slot block (m).
         slot_base: Thickness of solid material below the hole (m).
         timestep: Physics timestep (s); 1/600 gives 20 substeps per 30 Hz control step.
@@ -53,21 +58,27 @@ class SceneConfig:
     peg_mass: float = 0.05
     clearance: float = 0.0015
     hole_depth: float = 0.04
+    chamfer: float = 0.005
+    friction: float = 0.5
     slot_width: float = 0.12
     slot_base: float = 0.01
     timestep: float = 1.0 / 600.0
 
     def __post_init__(self) -> None:
-        positive = ("peg_width", "peg_length", "peg_mass", "clearance", "hole_depth", "slot_width",
+        positive = ("peg_width", "peg_length", "peg_mass", "clearance", "hole_depth", "friction", "slot_width",
                     "slot_base", "timestep")
         for name in positive:
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"SceneConfig.{name} must be a positive finite number, got {value!r}")
-        if self.hole_width + 0.02 > self.slot_width:
+        if not (np.isfinite(self.chamfer) and 0 <= self.chamfer <= self.hole_depth / 2):
+            raise ValueError(f"SceneConfig.chamfer must be in [0, hole_depth / 2 = {self.hole_depth / 2}] m, "
+                             f"got {self.chamfer!r}")
+        if self.hole_width + 2 * self.chamfer + 0.02 > self.slot_width:
             raise ValueError(
                 f"SceneConfig.slot_width={self.slot_width} leaves walls thinner than 1 cm around a hole of "
-                f"width {self.hole_width:.4f}; use slot_width >= {self.hole_width + 0.02:.4f}"
+                f"width {self.hole_width:.4f} and its chamfer; use slot_width >= "
+                f"{self.hole_width + 2 * self.chamfer + 0.02:.4f}"
             )
 
     @property
@@ -103,36 +114,64 @@ def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.a
     return quat
 
 
-def _add_box(body: mujoco.MjsBody, name: str, half_size, pos, rgba, *, robot: bool = False) -> None:
+def _add_box(body: mujoco.MjsBody, name: str, half_size, pos, rgba, *, friction: float,
+             quat=(1.0, 0.0, 0.0, 0.0)) -> None:
+    """An environment box that collides with the robot."""
     body.add_geom(
         name=name,
         type=mujoco.mjtGeom.mjGEOM_BOX,
         size=list(half_size),
         pos=list(pos),
+        quat=list(quat),
         rgba=list(rgba),
-        contype=_ROBOT_CONTYPE if robot else _ENV_CONTYPE,
-        conaffinity=_ROBOT_CONAFFINITY if robot else _ENV_CONAFFINITY,
+        friction=[friction, 0.005, 0.0001],  # MuJoCo's default torsional and rolling friction
+        contype=_ENV_CONTYPE,
+        conaffinity=_ENV_CONAFFINITY,
         solref=list(_CONTACT_SOLREF),
         solimp=list(_CONTACT_SOLIMP),
     )
 
 
+def _add_square_ring(body: mujoco.MjsBody, name: str, inner: float, outer: float, z_low: float, z_high: float,
+                     rgba, friction: float) -> None:
+    """Four boxes around a square opening of half-side ``inner``, out to half-side ``outer``, from z_low to z_high."""
+    thickness, half_height, z = outer - inner, (z_high - z_low) / 2, (z_high + z_low) / 2
+    offset = inner + thickness / 2
+    # Walls at +-x span the full outer width; walls at +-y fill the gap between them.
+    _add_box(body, f"{name}_px", (thickness / 2, outer, half_height), (offset, 0, z), rgba, friction=friction)
+    _add_box(body, f"{name}_nx", (thickness / 2, outer, half_height), (-offset, 0, z), rgba, friction=friction)
+    _add_box(body, f"{name}_py", (inner, thickness / 2, half_height), (0, offset, z), rgba, friction=friction)
+    _add_box(body, f"{name}_ny", (inner, thickness / 2, half_height), (0, -offset, z), rgba, friction=friction)
+
+
 def _add_slot(world: mujoco.MjsBody, config: SceneConfig) -> None:
-    """Slot block: a base plate and four walls around a square hole, origin at the table surface."""
+    """Slot block: a base plate, walls around a square hole and a 45-degree chamfer; origin on the table.
+
+    The chamfer is four plates whose upper faces are the bevels, over walls lowered by the chamfer's height
+    next to the hole. Where two plates meet at a corner their union gives the square funnel's surface.
+    """
     slot = world.add_body(name="slot", pos=[0.5, 0.0, 0.0])
-    half_outer = config.slot_width / 2
-    half_hole = config.hole_width / 2
-    wall_thickness = half_outer - half_hole
-    wall_half_height = config.hole_depth / 2
-    wall_z = config.slot_base + wall_half_height
-    colour = (0.15, 0.35, 0.75, 1.0)
-    _add_box(slot, "slot_base", (half_outer, half_outer, config.slot_base / 2), (0, 0, config.slot_base / 2), colour)
-    offset = half_hole + wall_thickness / 2
-    # Walls along y (at +-x) span the full width; walls along x (at +-y) fill the gap between them.
-    _add_box(slot, "slot_wall_px", (wall_thickness / 2, half_outer, wall_half_height), (offset, 0, wall_z), colour)
-    _add_box(slot, "slot_wall_nx", (wall_thickness / 2, half_outer, wall_half_height), (-offset, 0, wall_z), colour)
-    _add_box(slot, "slot_wall_py", (half_hole, wall_thickness / 2, wall_half_height), (0, offset, wall_z), colour)
-    _add_box(slot, "slot_wall_ny", (half_hole, wall_thickness / 2, wall_half_height), (0, -offset, wall_z), colour)
+    half_outer, half_hole, chamfer = config.slot_width / 2, config.hole_width / 2, config.chamfer
+    top, colour = config.slot_height, (0.15, 0.35, 0.75, 1.0)
+    _add_box(slot, "slot_base", (half_outer, half_outer, config.slot_base / 2), (0, 0, config.slot_base / 2), colour,
+             friction=config.friction)
+    _add_square_ring(slot, "slot_wall", half_hole + chamfer, half_outer, config.slot_base, top, colour, config.friction)
+    if chamfer > 0:
+        _add_square_ring(slot, "slot_lip", half_hole, half_hole + chamfer, config.slot_base, top - chamfer, colour,
+                         config.friction)
+        bevel_colour = (0.35, 0.6, 0.95, 1.0)  # lighter, so that the funnel shows in the wrist image
+        half_length, half_thickness = chamfer / np.sqrt(2), chamfer / 2
+        # Plate centre: the bevel's midpoint moved half a thickness along its inward normal (into the wall).
+        radial = half_hole + chamfer / 2 + half_thickness / np.sqrt(2)
+        z = top - chamfer / 2 - half_thickness / np.sqrt(2)
+        span = half_hole + chamfer
+        for name, direction in (("px", (1, 0)), ("nx", (-1, 0)), ("py", (0, 1)), ("ny", (0, -1))):
+            # Rotate about the wall's long axis by 45 degrees so the plate's top face rises away from the hole.
+            axis = np.array([-direction[1], direction[0], 0.0])
+            quat = np.concatenate([[np.cos(np.pi / 8)], -np.sin(np.pi / 8) * axis])
+            size = (half_length, span, half_thickness) if direction[1] == 0 else (span, half_length, half_thickness)
+            _add_box(slot, f"slot_chamfer_{name}", size, (radial * direction[0], radial * direction[1], z),
+                     bevel_colour, friction=config.friction, quat=quat)
     # A bright rim on the hole's floor, so the hole stands out in the eye-in-hand image.
     slot.add_geom(
         name="hole_floor_marker", type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -140,7 +179,7 @@ def _add_slot(world: mujoco.MjsBody, config: SceneConfig) -> None:
         rgba=[0.95, 0.8, 0.1, 1.0], contype=0, conaffinity=0,
     )
     # z into the hole: rotate the slot frame by pi about x.
-    slot.add_site(name="hole_entrance", pos=[0, 0, config.slot_height], quat=[0, 1, 0, 0], size=[0.004, 0, 0],
+    slot.add_site(name="hole_entrance", pos=[0, 0, top], quat=[0, 1, 0, 0], size=[0.004, 0, 0],
                   rgba=[0, 1, 0, 1], group=4)
 
 
@@ -150,7 +189,7 @@ def _add_peg(hand: mujoco.MjsBody, config: SceneConfig) -> None:
     half = config.peg_width / 2
     peg.add_geom(
         name="peg", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, config.peg_length / 2],
-        rgba=[0.85, 0.2, 0.15, 1.0], mass=config.peg_mass,
+        rgba=[0.85, 0.2, 0.15, 1.0], mass=config.peg_mass, friction=[config.friction, 0.005, 0.0001],
         contype=_ROBOT_CONTYPE, conaffinity=_ROBOT_CONAFFINITY,
         solref=list(_CONTACT_SOLREF), solimp=list(_CONTACT_SOLIMP),
     )
@@ -177,7 +216,7 @@ def build_spec(config: SceneConfig = SceneConfig()) -> mujoco.MjSpec:
     world = spec.worldbody
     world.add_light(name="top", pos=[0.4, 0.0, 1.5], dir=[0, 0, -1], castshadow=False, diffuse=[0.6, 0.6, 0.6])
     table = world.add_body(name="table", pos=[0.45, 0.0, -0.02])
-    _add_box(table, "table", (0.55, 0.6, 0.02), (0, 0, 0), (0.55, 0.45, 0.35, 1.0))
+    _add_box(table, "table", (0.55, 0.6, 0.02), (0, 0, 0), (0.55, 0.45, 0.35, 1.0), friction=config.friction)
     # Floor-coloured backdrop under the table so that images have no void.
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -0.75],
                    rgba=[0.3, 0.3, 0.3, 1], contype=0, conaffinity=0)
