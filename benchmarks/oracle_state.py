@@ -26,34 +26,25 @@ from cfpred.bench.table import format_table
 from cfpred.envs import MAX_EPISODE_STEPS
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.rl.train import SUCCESS_WINDOW, PolicyTrainConfig
-from cfpred.rl.wrappers import AuxiliaryRewardWrapper, ScaledActionWrapper
+from cfpred.rl.wrappers import AuxiliaryRewardWrapper, InfoStateWrapper, ScaledActionWrapper
 from cfpred.sim.robot import JOINT_TORQUE_LIMITS
 from cfpred.sim.scene import SceneConfig
 
 POSE_SCALE = np.array([0.1, 0.1, 0.1, 0.3, 0.3, 0.3], np.float32)
 
 
-class TruePoseStateWrapper(gym.Wrapper):
+class TruePoseStateWrapper(InfoStateWrapper):
     """Observation [relative_pose / POSE_SCALE, torques / limits]; ``info["psi"]`` is the true relative pose."""
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(13,), dtype=np.float32)
 
-    def _state(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+    def state(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        """The true pose and the torques, scaled to order one."""
         info["psi"] = info["relative_pose"]
         return np.concatenate([info["relative_pose"] / POSE_SCALE,
                                observation["torques"] / JOINT_TORQUE_LIMITS]).astype(np.float32)
-
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        """Resets the env and returns the true-pose state."""
-        observation, info = self.env.reset(**kwargs)
-        return self._state(observation, info), info
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Steps the env and returns the true-pose state."""
-        observation, reward, terminated, truncated, info = self.env.step(action)
-        return self._state(observation, info), reward, terminated, truncated, info
 
 
 class _SuccessLog(BaseCallback):

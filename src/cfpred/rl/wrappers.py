@@ -45,7 +45,26 @@ def check_gvf_matches_env(model: GVFModel, env: gym.Env) -> None:
                             f"the env has {space['joints'].shape} and {env.action_space.shape}")
 
 
-class CounterfactualStateWrapper(gym.Wrapper):
+class InfoStateWrapper(gym.Wrapper):
+    """Base of the state wrappers: ``state(observation, info)`` maps the env's Dict to a vector, and may
+    put what reward wrappers need (``info["psi"]``) into ``info``, on reset and on every step."""
+
+    def state(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        """The policy's state for the env's observation and info."""
+        raise NotImplementedError
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        """Resets the env and returns the state."""
+        observation, info = self.env.reset(**kwargs)
+        return self.state(observation, info), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Steps the env and returns the state."""
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        return self.state(observation, info), reward, terminated, truncated, info
+
+
+class CounterfactualStateWrapper(InfoStateWrapper):
     """Observation x_t = [psi_t / scale, F_t / torque limits] (31-D for the default GVF), float32.
 
     Args:
@@ -68,7 +87,8 @@ class CounterfactualStateWrapper(gym.Wrapper):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
         self.last_observation: dict[str, np.ndarray] | None = None
 
-    def _state(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+    def state(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        """[psi / scale, F / limits] from one GVF forward pass; the raw psi goes into ``info["psi"]``."""
         self.last_observation = observation  # the raw Dict (image included), e.g. for videos
         psi = self.model.predict(observation).astype(np.float32)
         info["psi"] = psi
@@ -77,21 +97,12 @@ class CounterfactualStateWrapper(gym.Wrapper):
             parts.append(observation["torques"] / self.torque_scale)
         return np.concatenate(parts).astype(np.float32)
 
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        """Resets the env and returns [psi, F] with ``info["psi"]``."""
-        observation, info = self.env.reset(**kwargs)
-        return self._state(observation, info), info
-
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Steps the env and returns [psi, F] with ``info["psi"]``."""
-        observation, reward, terminated, truncated, info = self.env.step(action)
-        return self._state(observation, info), reward, terminated, truncated, info
-
 
 class AuxiliaryRewardWrapper(gym.Wrapper):
     """r_t = success_reward if the step succeeds, else alpha_t - alpha_offset, alpha_t = exp(-lambda ||psi_t||).
 
-    Must wrap a :class:`CounterfactualStateWrapper` (it reads ``info["psi"]``). The terms go into ``info``
+    Must wrap a :class:`CounterfactualStateWrapper` or another :class:`InfoStateWrapper` that sets
+    ``info["psi"]``. The terms go into ``info``
     as ``reward_alpha`` (alpha_t itself) and ``reward_success``.
 
     Why the offset: success terminates the episode, while a time limit only truncates it (SAC bootstraps
