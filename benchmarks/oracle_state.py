@@ -83,10 +83,7 @@ def main() -> None:
                               config.action_scale)
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
-    model = SAC("MlpPolicy", env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
-                batch_size=config.batch_size, gamma=config.gamma, tau=config.tau,
-                learning_starts=config.learning_starts, seed=args.seed, verbose=0,
-                policy_kwargs={"net_arch": {"pi": list(config.hidden_sizes), "qf": list(config.hidden_sizes)}})
+    model = SAC("MlpPolicy", env, **config.sac_kwargs())
     print(f"SAC on the true relative pose: alpha_offset {args.alpha_offset}, success reward {args.success_reward}, "
           f"chamfer {args.chamfer} m, lambda {args.lam}, seed {args.seed}")
     log = _SuccessLog(10_000)

@@ -37,8 +37,7 @@ def position_error_by_distance(gvf_dir: Path, dataset_dir: Path, transitions: in
     rows = dataset.obs_index[chosen]
     observation = {key: dataset.observations[key][rows] for key in ("image", "joints", "prev_action")
                    if key in dataset.observations}
-    psi = np.concatenate([model.predict({k: v[i:i + 256] for k, v in observation.items()})
-                          for i in range(0, len(rows), 256)])
+    psi = model.predict(observation)
     poses = dataset.infos["relative_pose"]
     error = np.linalg.norm(psi[:, first:first + 3] - poses[rows + 1, :3], axis=1)
     distance = np.linalg.norm(poses[rows, :3], axis=1)

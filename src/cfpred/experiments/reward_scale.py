@@ -35,8 +35,7 @@ def sweep(gvf_dir: Path, dataset_dir: Path, states: int = 2000, seed: int = 0,
                                                       size=min(states, len(dataset.observations["joints"])),
                                                       replace=False))
     observation = {key: dataset.observations[key][rows] for key in ("image", "joints", "prev_action")}
-    psi_norm = np.linalg.norm(np.concatenate([model.predict({k: v[i:i + 256] for k, v in observation.items()})
-                                              for i in range(0, len(rows), 256)]), axis=1)
+    psi_norm = np.linalg.norm(model.predict(observation), axis=1)
     distance = np.linalg.norm(dataset.infos["relative_pose"][rows, :3], axis=1)
     far, near = distance > 0.10, distance < 0.02
     correlation = float(np.corrcoef(_rank(psi_norm), _rank(distance))[0, 1])

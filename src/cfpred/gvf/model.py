@@ -19,6 +19,8 @@ WEIGHTS_FILE = "model.pt"
 CONFIG_FILE = "config.json"
 
 
+_PREDICT_CHUNK = 256
+
 class GVFModelError(ValueError):
     """A model directory is missing, incomplete, or does not match what it is used with."""
 
@@ -71,6 +73,7 @@ class GVFModel(nn.Module):
         """psi for one observation dict (returns (num_outputs,)) or a batch of them (returns (B, num_outputs)).
 
         The dict needs ``joints`` and ``prev_action``, and ``image`` (uint8, H x W x 3) for an image model.
+        Any batch size works: large ones are evaluated in chunks of 256.
         """
         joints = np.asarray(observation["joints"], dtype=np.float32)
         single = joints.ndim == 1
@@ -90,7 +93,12 @@ class GVFModel(nn.Module):
                 raise ValueError(f"image must be uint8 ({self.image_size}, {self.image_size}, 3) per observation, "
                                  f"got {image.dtype} {image.shape[1:]}")
             images = torch.from_numpy(image)
-        psi = self(images, arrays["joints"], arrays["prev_action"]).numpy()
+        # Large batches go through in chunks, so that memory stays bounded (a dataset's worth of images).
+        psi = np.concatenate([
+            self(None if images is None else images[i:i + _PREDICT_CHUNK], arrays["joints"][i:i + _PREDICT_CHUNK],
+                 arrays["prev_action"][i:i + _PREDICT_CHUNK]).numpy()
+            for i in range(0, len(arrays["joints"]), _PREDICT_CHUNK)
+        ])
         return psi[0] if single else psi
 
     def to_config(self) -> dict[str, Any]:

@@ -93,6 +93,13 @@ class PolicyTrainConfig:
             raise ValueError(f"action_scale must be in (0, 1], got {self.action_scale}")
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
 
+    def sac_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of Stable-Baselines3's ``SAC`` (after the policy and the env) for this run."""
+        return {"learning_rate": self.learning_rate, "buffer_size": self.buffer_size, "batch_size": self.batch_size,
+                "gamma": self.gamma, "tau": self.tau, "learning_starts": self.learning_starts,
+                "train_freq": self.train_freq, "gradient_steps": 1, "seed": self.seed, "verbose": 0,
+                "policy_kwargs": {"net_arch": {"pi": list(self.hidden_sizes), "qf": list(self.hidden_sizes)}}}
+
     def env_options(self) -> dict[str, Any]:
         """Keyword arguments of :func:`cfpred.rl.wrappers.make_counterfactual_env` for this run."""
         return {"include_force": self.include_force, "lam": self.lam, "success_reward": self.success_reward,
@@ -135,12 +142,7 @@ class PolicyTrainer:
             "observation_size": int(self.env.observation_space.shape[0]),
         }
         self._SAC = SAC
-        self.model = SAC(
-            "MlpPolicy", self.env, learning_rate=config.learning_rate, buffer_size=config.buffer_size,
-            batch_size=config.batch_size, gamma=config.gamma, tau=config.tau, learning_starts=config.learning_starts,
-            train_freq=config.train_freq, gradient_steps=1, seed=config.seed, verbose=0,
-            policy_kwargs={"net_arch": {"pi": list(config.hidden_sizes), "qf": list(config.hidden_sizes)}},
-        )
+        self.model = SAC("MlpPolicy", self.env, **config.sac_kwargs())
         self.episodes: list[dict[str, Any]] = []
         self.evaluations: list[dict[str, Any]] = []
 
