@@ -7,12 +7,10 @@ offline stage exists, and a last call with all seeds prints the table.
 """
 
 import argparse
-import os
 from pathlib import Path
 
-import torch
-
 from cfpred.experiments.learning import report, run_learning_benchmark
+from cfpred.threads import use_available_cores
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
@@ -20,7 +18,6 @@ if __name__ == "__main__":
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--profile", choices=["paper", "quick"], default="paper")
     args = parser.parse_args()
-    # One torch thread per core this process may use (e.g. under taskset), as the cfpred CLI does.
-    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
+    use_available_cores()  # e.g. one thread under taskset -c 0, as the cfpred CLI does
     seeds = tuple(int(s) for s in args.seeds.split(","))
     print(report(run_learning_benchmark(args.out, seeds, args.profile)))

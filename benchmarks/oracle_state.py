@@ -6,6 +6,7 @@ has the settings of ``PolicyTrainConfig``. If this does not learn, no GVF will; 
 ``benchmarks/learning.py`` is what perception costs. No image is rendered, so it runs about 1.3x faster.
 
 Usage: python benchmarks/oracle_state.py [--steps 80000] [--seed 0] [--alpha-offset 1] [--chamfer 0.005]
+    [--target-entropy -7]
 Prints the success rate of the last 100 training episodes every 10k steps (about 9 minutes per 80k steps
 on one core).
 """
@@ -73,10 +74,11 @@ def main() -> None:
     parser.add_argument("--alpha-offset", type=float, default=PolicyTrainConfig.alpha_offset)
     parser.add_argument("--success-reward", type=float, default=PolicyTrainConfig.success_reward)
     parser.add_argument("--chamfer", type=float, default=SceneConfig.chamfer)
+    parser.add_argument("--target-entropy", type=float, default=PolicyTrainConfig.target_entropy)
     args = parser.parse_args()
     torch.set_num_threads(1)
     config = PolicyTrainConfig(gvf="", seed=args.seed, alpha_offset=args.alpha_offset,
-                               success_reward=args.success_reward)
+                               success_reward=args.success_reward, target_entropy=args.target_entropy)
     env = PegInHoleEnv(observe_image=False, scene=SceneConfig(chamfer=args.chamfer))
     env = TruePoseStateWrapper(gym.wrappers.TimeLimit(env, MAX_EPISODE_STEPS))
     env = ScaledActionWrapper(AuxiliaryRewardWrapper(env, args.lam, config.success_reward, config.alpha_offset),
@@ -85,7 +87,7 @@ def main() -> None:
     env.action_space.seed(args.seed)
     model = SAC("MlpPolicy", env, **config.sac_kwargs())
     print(f"SAC on the true relative pose: alpha_offset {args.alpha_offset}, success reward {args.success_reward}, "
-          f"chamfer {args.chamfer} m, lambda {args.lam}, seed {args.seed}")
+          f"chamfer {args.chamfer} m, lambda {args.lam}, target entropy {model.target_entropy}, seed {args.seed}")
     log = _SuccessLog(10_000)
     model.learn(args.steps, callback=log)
     print(format_table(["step", "episodes", "success rate (last 100)"], log.rows))

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import click
@@ -78,12 +77,11 @@ def collect(out: Path, runs: int, pbvs_fraction: float, seed: int, image_size: i
 def train_gvf_command(dataset_dir: Path, out: Path, steps: int, correction: str, batch_size: int,
                       separate_networks: bool, seed: int) -> None:
     """Learn counterfactual GVFs offline (Algorithm 1); resumes from OUT's checkpoint."""
-    import torch
-
     from cfpred.data import DatasetError, load_dataset
     from cfpred.gvf import GVFTrainConfig, train_gvf
+    from cfpred.threads import use_available_cores
 
-    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
+    use_available_cores()
     try:
         dataset = load_dataset(dataset_dir)
         config = GVFTrainConfig(steps=steps, correction=correction, batch_size=batch_size,  # type: ignore[arg-type]
@@ -140,13 +138,15 @@ def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...],
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
 @click.option("--action-scale", type=click.FloatRange(min=0, max=1, min_open=True), default=0.3, show_default=True,
               help="The policy's unit action as a fraction of the env's 1 rad/s.")
+@click.option("--target-entropy", type=float, default=None,
+              help="Entropy SAC's temperature aims for; default SB3's -dim(actions) = -7.")
 @click.option("--hidden", type=str, default="64,64", show_default=True,
               help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.")
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: float, success_reward: float,
-                         alpha_offset: float, no_force: bool, action_scale: float, hidden: str, resume: bool,
-                         as_json: bool) -> None:
+                         alpha_offset: float, no_force: bool, action_scale: float, target_entropy: float | None,
+                         hidden: str, resume: bool, as_json: bool) -> None:
     """Train SAC online on [psi, F] with the auxiliary reward."""
     from cfpred.gvf import GVFModelError
     from cfpred.rl.train import PolicyTrainConfig, train_policy
@@ -158,7 +158,7 @@ def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: f
     try:
         config = PolicyTrainConfig(gvf=str(gvf_dir), steps=steps, seed=seed, lam=lam, success_reward=success_reward,
                                    alpha_offset=alpha_offset, include_force=not no_force, hidden_sizes=hidden_sizes,
-                                   action_scale=action_scale)
+                                   action_scale=action_scale, target_entropy=target_entropy)
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error
@@ -174,12 +174,11 @@ def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: f
 @click.option("--seed", type=int, default=0, show_default=True)
 def pipeline(out: Path, profile: str, seed: int) -> None:
     """Collect -> train GVF -> train SAC -> evaluate -> report; a rerun resumes."""
-    import torch
-
     from cfpred.data import DatasetError
     from cfpred.experiments.pipeline import run_pipeline
+    from cfpred.threads import use_available_cores
 
-    torch.set_num_threads(max(1, len(os.sched_getaffinity(0))))
+    use_available_cores()
     try:
         summary = run_pipeline(out, profile, seed)  # type: ignore[arg-type]
     except (DatasetError, ValueError) as error:

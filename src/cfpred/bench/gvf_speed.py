@@ -7,18 +7,17 @@ step) and throughput at batch 256. The issue's target: at most 2 ms per 84 x 84 
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from cfpred.bench.table import format_table
 from cfpred.data import CollectionConfig, collect, load_dataset
 from cfpred.gvf import GVFLearner, GVFTrainConfig
+from cfpred.threads import use_available_cores
 
 
 def _time(function, repeats: int) -> float:
@@ -31,8 +30,7 @@ def _time(function, repeats: int) -> float:
 
 def measure(steps: int = 100, runs: int = 4, seed: int = 0) -> dict[str, Any]:
     """Collects a small real dataset, times ``steps`` training updates and inference; returns the figures."""
-    threads = len(os.sched_getaffinity(0))
-    torch.set_num_threads(threads)
+    threads = use_available_cores()
     with tempfile.TemporaryDirectory() as scratch:
         dataset = load_dataset(collect(Path(scratch) / "data", CollectionConfig(runs=runs, seed=seed), progress=False))
         config = GVFTrainConfig(steps=steps, discriminator_warmup_steps=0, checkpoint_interval=10**9,

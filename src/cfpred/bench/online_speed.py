@@ -1,13 +1,13 @@
 """Online throughput: our env + GVF + SAC against bare SB3 SAC on a toy 31-D env with the same networks.
 
-Both runs use the same SAC settings (networks 64 x 64, batch 256, one gradient step per env step) and are
-timed after ``learning_starts``, so both include every SAC update; the ratio ours / toy is what the
-simulator, the renderer and the GVF forward pass cost on top of SAC itself. Issue target: >= 0.6.
+Both runs use the training's SAC settings (``PolicyTrainConfig.sac_kwargs``: networks 64 x 64, batch 256,
+one gradient step per env step, fused Adam) and are timed after ``learning_starts``, so both include every
+SAC update; the ratio ours / toy is what the simulator, the renderer and the GVF forward pass cost on top of
+SAC itself. Issue target: >= 0.6.
 """
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -15,14 +15,15 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch
 from gymnasium import spaces
 
 from cfpred.bench.table import format_table
 from cfpred.gvf import GVFQuestions
 from cfpred.gvf.model import GVFModel, save
 from cfpred.gvf.network import NetworkConfig
+from cfpred.rl.train import PolicyTrainConfig
 from cfpred.rl.wrappers import make_counterfactual_env
+from cfpred.threads import use_available_cores
 
 
 class ToyEnv(gym.Env):
@@ -47,8 +48,8 @@ class ToyEnv(gym.Env):
 def _steps_per_second(env: gym.Env, steps: int, learning_starts: int, seed: int) -> float:
     from stable_baselines3 import SAC
 
-    model = SAC("MlpPolicy", env, batch_size=256, learning_starts=learning_starts, train_freq=1, gradient_steps=1,
-                seed=seed, verbose=0, policy_kwargs={"net_arch": {"pi": [64, 64], "qf": [64, 64]}})
+    settings = {**PolicyTrainConfig(gvf="", seed=seed).sac_kwargs(), "learning_starts": learning_starts}
+    model = SAC("MlpPolicy", env, **settings)
     model.learn(total_timesteps=learning_starts + 50)  # fill the buffer past learning_starts, warm up
     start = time.perf_counter()
     model.learn(total_timesteps=steps, reset_num_timesteps=False)
@@ -57,8 +58,7 @@ def _steps_per_second(env: gym.Env, steps: int, learning_starts: int, seed: int)
 
 def measure(steps: int = 2000, learning_starts: int = 300, seed: int = 0) -> dict[str, Any]:
     """Times both runs in this process, one after the other; returns the figures."""
-    threads = len(os.sched_getaffinity(0))
-    torch.set_num_threads(threads)
+    threads = use_available_cores()
     questions = GVFQuestions()
     model = GVFModel(questions, NetworkConfig(image_size=84, joint_dim=7, action_dim=7,
                                               num_outputs=questions.num_outputs))

@@ -45,9 +45,11 @@ class PipelineProfile:
 
 
 PROFILES: dict[str, PipelineProfile] = {
-    # About 15 minutes on 2 cores. It does not show insertions yet: SAC's first ones come after about 50k
-    # online steps on the paper profile's 10k-step GVF, and a 2k-step GVF gave 1 success in 100k steps.
-    "quick": PipelineProfile(runs=60, gvf_steps=2_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
+    # About 16 minutes on 2 idle cores (1.7 min collecting, 4 min GVF at 23 steps/s, 10 min SAC at 100-125 steps/s).
+    # The paper's dataset and half its GVF training (held-out error stops falling near 5k steps), but too few
+    # online steps for insertions: SAC on this GVF learned to reach and hover at the hole (episode return -77
+    # to -14) without inserting in 70k steps; the paper profile's seeds reach 50 % at 96k to 112k steps.
+    "quick": PipelineProfile(runs=400, gvf_steps=5_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
                              eval_horizon=60, policy_eval_interval=10_000),
     # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
     "paper": PipelineProfile(runs=400, gvf_steps=10_000, policy_steps=200_000, eval_states=100, eval_rollouts=16,

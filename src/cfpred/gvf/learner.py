@@ -252,8 +252,7 @@ class GVFLearner:
         index = torch.from_numpy(index_np)
         obs = data.obs_index[index]
         images, joints, prev_actions = data.states(obs)
-        features = self.model.state_features(images, joints, prev_actions)
-        prediction = self.model.forward_normalised(images, joints, prev_actions)
+        prediction, features = self.model.forward_normalised_with_features(images, joints, prev_actions)
         with torch.no_grad():
             next_value = self.target.forward_normalised(*data.states(obs + 1))
             cumulant = (data.cumulants[index] / data.cumulant_std).repeat(1, len(self.questions.gammas))

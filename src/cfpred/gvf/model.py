@@ -64,6 +64,14 @@ class GVFModel(nn.Module):
         """psi / output_scale, (B, num_outputs)."""
         return torch.cat([network(images, joints, prev_actions) for network in self.networks], dim=-1)
 
+    def forward_normalised_with_features(self, images: torch.Tensor | None, joints: torch.Tensor,
+                                         prev_actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(psi / output_scale, the first network's state features), running each encoder once."""
+        first, *others = self.networks
+        features = first.state_features(images, joints, prev_actions)
+        outputs = [first.head(features)] + [network(images, joints, prev_actions) for network in others]
+        return torch.cat(outputs, dim=-1), features
+
     def forward(self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
         """psi in the cumulant's units, (B, num_outputs)."""
         return self.forward_normalised(images, joints, prev_actions) * self.output_scale

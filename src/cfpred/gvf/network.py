@@ -57,7 +57,8 @@ class ImageEncoder(nn.Module):
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         """Features (B, output_size) of images scaled from [0, 255] to [0, 1] inside the model."""
-        x = images.permute(0, 3, 1, 2).float() / 255.0
+        # A fresh float copy scaled in place: one pass fewer over the batch, and the caller's tensor untouched.
+        x = images.permute(0, 3, 1, 2).to(torch.float32, copy=True).mul_(1.0 / 255.0)
         return self.linear(self.conv(x))
 
 

@@ -1,0 +1,85 @@
+"""Where does a trained policy end its episodes, and does psi know where it is there?
+
+Replays a ``cfpred train-policy`` run's final policy deterministically on fresh seeded episodes and reports,
+per episode, how it ended: success and length, the peg's depth below the hole entrance and its distance
+from the hole axis over the last ``tail`` steps, whether the peg touched the slot, the auxiliary reward
+alpha, and the error of psi's gamma = 0 position against the true relative pose at the last step, for the
+run's own GVF and any others given (on the very same states). A policy that "hovers" where alpha is high
+but psi is wrong is exploiting the GVF's errors off the offline data; one that jams near the axis is
+limited by contact, not perception.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cfpred.bench.table import format_table
+
+EPISODE_SEED_OFFSET = 5_000_000
+"""Replay episodes use seeds seed + 5,000,000 + i: none of training's (seed + i) or evaluation's (+1,000,000)."""
+
+
+def replay_policy(run_dir: Path, episodes: int = 30, seed: int = 0, tail: int = 20,
+                  other_gvfs: tuple[Path, ...] = ()) -> list[dict[str, Any]]:
+    """One row per replayed episode (distances in metres); ``psi_error`` maps each GVF directory to its error."""
+    from stable_baselines3 import SAC
+
+    from cfpred.gvf import load
+    from cfpred.rl.train import PolicyTrainConfig
+    from cfpred.rl.wrappers import make_counterfactual_env
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "policy.zip").is_file():
+        raise FileNotFoundError(f"{run_dir} has no policy.zip: train it to the end with `cfpred train-policy` first")
+    config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
+    models = {str(path): load(path) for path in (Path(config.gvf), *map(Path, other_gvfs))}
+    env = make_counterfactual_env(models[config.gvf], **config.env_options())
+    policy = SAC.load(run_dir / "policy.zip")
+    rows = []
+    for episode in range(episodes):
+        observation, info = env.reset(seed=seed + EPISODE_SEED_OFFSET + episode)
+        done, depth, lateral, contact, steps = False, [], [], [], 0
+        while not done:
+            action, _ = policy.predict(observation, deterministic=True)
+            observation, _, terminated, truncated, info = env.step(action)
+            done, steps = terminated or truncated, steps + 1
+            depth.append(info["insertion_depth"])
+            lateral.append(info["lateral_error"])
+            contact.append(info["peg_contact"])
+        raw = env.get_wrapper_attr("last_observation")
+        rows.append({
+            "episode": episode, "success": bool(info["is_success"]), "steps": steps,
+            "depth": float(np.mean(depth[-tail:])), "lateral": float(np.mean(lateral[-tail:])),
+            "peg_contact": float(np.mean(contact[-tail:])), "alpha": float(info["reward_alpha"]),
+            "psi_error": {name: float(np.linalg.norm(model.predict(raw)[:3] - info["relative_pose"][:3]))
+                          for name, model in models.items()},
+        })
+    env.close()
+    return rows
+
+
+def report(rows: list[dict[str, Any]]) -> str:
+    """Per-episode table (mm) and a summary line per GVF."""
+    names = list(rows[0]["psi_error"]) if rows else []
+    table = format_table(
+        ["episode", "success", "steps", "depth (mm)", "off axis (mm)", "peg contact", "alpha",
+         *[f"psi error (mm), {name}" for name in names]],
+        [[r["episode"], r["success"], r["steps"], 1000 * r["depth"], 1000 * r["lateral"], r["peg_contact"], r["alpha"],
+          *[1000 * r["psi_error"][name] for name in names]] for r in rows])
+    lines = [table, f"successes: {sum(r['success'] for r in rows)} of {len(rows)}"]
+    failures = [r for r in rows if not r["success"]]
+    if failures:
+        depth, lateral = (1000 * np.median([r[key] for r in failures]) for key in ("depth", "lateral"))
+        lines.append(f"failures over their last steps: median depth {depth:.3g} mm (negative: above the entrance), "
+                     f"median {lateral:.3g} mm off the axis, peg touching the slot "
+                     f"{np.mean([r['peg_contact'] for r in failures]):.2f} of the time")
+    for name in names:
+        errors = [1000 * r["psi_error"][name] for r in failures]
+        if errors:
+            lines.append(f"{name}: psi gamma-0 position error at the failures' last step, median "
+                         f"{np.median(errors):.3g} mm, 90th percentile {np.percentile(errors, 90):.3g} mm")
+    return "\n".join(lines)
