@@ -45,10 +45,11 @@ class PipelineProfile:
 
 
 PROFILES: dict[str, PipelineProfile] = {
-    # About 16 minutes on 2 idle cores (1.7 min collecting, 4 min GVF at 23 steps/s, 10 min SAC at 100-125 steps/s).
+    # About 17 minutes on 2 idle cores (1.7 min collecting, 4.5 min GVF at 20 steps/s, 10.5 min SAC at 95 steps/s).
     # The paper's dataset and half its GVF training (held-out error stops falling near 5k steps), but too few
-    # online steps for insertions: SAC on this GVF learned to reach and hover at the hole (episode return -77
-    # to -14) without inserting in 70k steps; the paper profile's seeds reach 50 % at 96k to 112k steps.
+    # online steps for insertions: SAC on this GVF learns to reach the hole (episode return -77 to about -16)
+    # and then stops where psi is wrong (2 insertions in 60k steps, README); the paper profile's seeds reach
+    # 50 % at 96k to 112k steps.
     "quick": PipelineProfile(runs=400, gvf_steps=5_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
                              eval_horizon=60, policy_eval_interval=10_000),
     # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
@@ -146,16 +147,10 @@ def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) ->
 
 def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
     """A deterministic episode of the learned policy, eye-in-hand beside third-person; returns success."""
-    from stable_baselines3 import SAC
-
-    from cfpred.gvf import load
-    from cfpred.rl.train import PolicyTrainConfig
-    from cfpred.rl.wrappers import make_counterfactual_env
+    from cfpred.rl.train import load_finished_run
     from cfpred.video import side_by_side, write_video
 
-    config = PolicyTrainConfig(**json.loads((out / "policy" / "config.json").read_text())["config"])
-    env = make_counterfactual_env(load(out / "gvf"), render_mode="rgb_array", **config.env_options())
-    policy = SAC.load(out / "policy" / "policy.zip")
+    _, env, policy = load_finished_run(out / "policy", render_mode="rgb_array")
     observation, _ = env.reset(seed=seed + 2_000_000)
     frames = [side_by_side(env.get_wrapper_attr("last_observation")["image"], env.render())]
     done, info = False, {}

@@ -11,7 +11,6 @@ limited by contact, not perception.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -26,19 +25,11 @@ EPISODE_SEED_OFFSET = 5_000_000
 def replay_policy(run_dir: Path, episodes: int = 30, seed: int = 0, tail: int = 20,
                   other_gvfs: tuple[Path, ...] = ()) -> list[dict[str, Any]]:
     """One row per replayed episode (distances in metres); ``psi_error`` maps each GVF directory to its error."""
-    from stable_baselines3 import SAC
-
     from cfpred.gvf import load
-    from cfpred.rl.train import PolicyTrainConfig
-    from cfpred.rl.wrappers import make_counterfactual_env
+    from cfpred.rl.train import load_finished_run
 
-    run_dir = Path(run_dir)
-    if not (run_dir / "policy.zip").is_file():
-        raise FileNotFoundError(f"{run_dir} has no policy.zip: train it to the end with `cfpred train-policy` first")
-    config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
-    models = {str(path): load(path) for path in (Path(config.gvf), *map(Path, other_gvfs))}
-    env = make_counterfactual_env(models[config.gvf], **config.env_options())
-    policy = SAC.load(run_dir / "policy.zip")
+    config, env, policy = load_finished_run(run_dir)
+    models = {config.gvf: load(config.gvf), **{str(path): load(path) for path in other_gvfs}}
     rows = []
     for episode in range(episodes):
         observation, info = env.reset(seed=seed + EPISODE_SEED_OFFSET + episode)

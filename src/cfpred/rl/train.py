@@ -297,6 +297,25 @@ class _Callback(BaseCallback):
         self.bar.close()
 
 
+def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, Any, Any]:
+    """A finished run's config, a fresh env built as its training env was (plus ``env_kwargs``, e.g.
+    ``render_mode``), and its final policy (an SB3 ``SAC``).
+
+    Raises:
+        FileNotFoundError: the run has no ``policy.zip`` (it has not been trained to the end).
+    """
+    from stable_baselines3 import SAC
+
+    from cfpred.rl.wrappers import make_counterfactual_env
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "policy.zip").is_file():
+        raise FileNotFoundError(f"{run_dir} has no policy.zip: train it to the end with `cfpred train-policy` first")
+    config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
+    env = make_counterfactual_env(load_gvf(config.gvf), **config.env_options(), **env_kwargs)
+    return config, env, SAC.load(run_dir / "policy.zip")
+
+
 def train_policy(config: PolicyTrainConfig, run_dir: Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
     """Trains (or resumes) a policy run; returns its summary."""
     return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)
