@@ -61,3 +61,23 @@ def test_steps_to_threshold_needs_a_full_window() -> None:
     assert steps_to(0.5, episodes) == 1010
     assert steps_to(0.3, episodes) == 1000
     assert steps_to(0.5, episodes[:90]) is None
+
+
+def test_defaults_agree_across_the_cli_the_config_and_the_wrappers() -> None:
+    """The CLI hard-codes its defaults (it must not import SB3 to build its help); they must not drift."""
+    import inspect
+
+    from cfpred.cli import train_policy_command
+    from cfpred.rl.wrappers import AuxiliaryRewardWrapper, make_counterfactual_env
+
+    defaults = PolicyTrainConfig(gvf="")
+    cli = {param.name: param.default for param in train_policy_command.params}
+    assert (cli["steps"], cli["lam"], cli["success_reward"], cli["alpha_offset"], cli["action_scale"]) == (
+        defaults.steps, defaults.lam, defaults.success_reward, defaults.alpha_offset, defaults.action_scale)
+    assert cli["target_entropy"] is defaults.target_entropy is None
+    assert tuple(int(h) for h in cli["hidden"].split(",")) == defaults.hidden_sizes
+    for function in (make_counterfactual_env, AuxiliaryRewardWrapper.__init__):
+        parameters = inspect.signature(function).parameters
+        for name in ("lam", "success_reward", "alpha_offset", "action_scale"):
+            if name in parameters:
+                assert parameters[name].default == getattr(defaults, name), (function.__qualname__, name)

@@ -19,7 +19,8 @@ WEIGHTS_FILE = "model.pt"
 CONFIG_FILE = "config.json"
 
 
-_PREDICT_CHUNK = 256
+_PREDICT_CHUNK = 256  # observations per forward pass in ``GVFModel.predict``
+
 
 class GVFModelError(ValueError):
     """A model directory is missing, incomplete, or does not match what it is used with."""

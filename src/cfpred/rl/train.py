@@ -22,12 +22,16 @@ import json
 import os
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from cfpred.gvf.model import load as load_gvf
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+    from stable_baselines3 import SAC
 
 SUCCESS_WINDOW = 100
 
@@ -297,9 +301,9 @@ class _Callback(BaseCallback):
         self.bar.close()
 
 
-def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, Any, Any]:
+def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, SAC]:
     """A finished run's config, a fresh env built as its training env was (plus ``env_kwargs``, e.g.
-    ``render_mode``), and its final policy (an SB3 ``SAC``).
+    ``render_mode``), and its final policy.
 
     Raises:
         FileNotFoundError: the run has no ``policy.zip`` (it has not been trained to the end).

@@ -102,8 +102,7 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
     """r_t = success_reward if the step succeeds, else alpha_t - alpha_offset, alpha_t = exp(-lambda ||psi_t||).
 
     Must wrap a :class:`CounterfactualStateWrapper` or another :class:`InfoStateWrapper` that sets
-    ``info["psi"]``. The terms go into ``info``
-    as ``reward_alpha`` (alpha_t itself) and ``reward_success``.
+    ``info["psi"]``. The terms go into ``info`` as ``reward_alpha`` (alpha_t itself) and ``reward_success``.
 
     Why the offset: success terminates the episode, while a time limit only truncates it (SAC bootstraps
     through it). With the paper's literal r_t = alpha_t in (0, 1], staying near psi = 0 without inserting
