@@ -49,16 +49,20 @@ def rollout(controller_name: str, episodes: int, seed: int, video: Path | None, 
 @cli.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory to create.")
 @click.option("--runs", type=click.IntRange(min=1), default=400, show_default=True, help="Episodes (100 steps at most).")
-@click.option("--pbvs-fraction", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True)
+@click.option("--pbvs-fraction", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True,
+              help="Fraction of runs driven by PBVS alone.")
+@click.option("--handover-fraction", type=click.FloatRange(0.0, 1.0), default=0.0, show_default=True,
+              help="Fraction of runs in which PBVS hands over to the random controller after 10 to 40 steps.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--image-size", type=click.IntRange(16, 256), default=84, show_default=True)
-def collect(out: Path, runs: int, pbvs_fraction: float, seed: int, image_size: int) -> None:
+def collect(out: Path, runs: int, pbvs_fraction: float, handover_fraction: float, seed: int, image_size: int) -> None:
     """Collect offline runs with PBVS and random controllers into a Minari dataset (resumable)."""
     from cfpred.data import CollectionConfig
     from cfpred.data import collect as collect_dataset
 
-    config = CollectionConfig(runs=runs, pbvs_fraction=pbvs_fraction, seed=seed, image_size=image_size)
     try:
+        config = CollectionConfig(runs=runs, pbvs_fraction=pbvs_fraction, handover_fraction=handover_fraction,
+                                  seed=seed, image_size=image_size)
         collect_dataset(out, config)
     except (FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error

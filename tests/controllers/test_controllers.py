@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cfpred.controllers import PBVSController, RandomController, make_controller
+from cfpred.controllers import HandoverController, PBVSController, RandomController, make_controller
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 
 
@@ -75,3 +75,30 @@ def test_bad_controller_parameters_raise() -> None:
         PBVSController(noise_std=0.0)
     with pytest.raises(ValueError, match="redraw_probability"):
         RandomController(redraw_probability=0.0)
+
+
+def test_handover_controller_switches_once_at_a_seeded_step(env_no_image: PegInHoleEnv) -> None:
+    pbvs, random = PBVSController(noise_std=0.02), RandomController(max_action=0.2)
+    controller = HandoverController(pbvs, random, handover_steps=(3, 8))
+    observation, info = env_no_image.reset(seed=4)
+    controller.reset(seed=4)
+    handover = controller.handover
+    assert 3 <= handover <= 8
+    for step in range(handover + 3):
+        expected = (pbvs if step < handover else random).action_distribution(observation, info)
+        assert controller.active is (pbvs if step < handover else random)
+        action, log_prob = controller.act(observation, info)
+        assert log_prob == pytest.approx(expected.log_prob(action))  # the chooser's exact density
+        observation, _, _, _, info = env_no_image.step(action)
+    draws = set()
+    for seed in range(20):
+        controller.reset(seed=seed)
+        draws.add(controller.handover)
+    assert draws <= set(range(3, 9)) and len(draws) > 2
+    controller.reset(seed=4)
+    assert controller.handover == handover and controller.step == 0
+
+
+def test_handover_controller_refuses_a_bad_range() -> None:
+    with pytest.raises(ValueError, match="handover_steps"):
+        HandoverController(PBVSController(), RandomController(), handover_steps=(5, 2))

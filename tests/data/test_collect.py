@@ -120,3 +120,21 @@ def test_bad_collection_config_raises() -> None:
         CollectionConfig(pbvs_fraction=1.5)
     with pytest.raises(ValueError, match="runs"):
         CollectionConfig(runs=0)
+    with pytest.raises(ValueError, match=r"handover_fraction must be in \[0, 1 - pbvs_fraction\] = \[0, 0.5\]"):
+        CollectionConfig(handover_fraction=0.6)
+    with pytest.raises(ValueError, match="handover_steps"):
+        CollectionConfig(handover_steps=(-1, 5))
+
+
+def test_handover_runs_are_named_and_hand_over(tmp_path: Path) -> None:
+    config = CollectionConfig(runs=4, seed=1, max_steps=12, pbvs_fraction=0.25, handover_fraction=0.5,
+                              handover_steps=(4, 4))
+    assert sorted(config.controller_names()) == ["pbvs", "pbvs_then_random", "pbvs_then_random", "random"]
+    assert CollectionConfig(runs=10).controller_names() == CollectionConfig(runs=10, handover_steps=(0, 3)).controller_names()
+    dataset = load_dataset(collect(tmp_path / "handover", config, progress=False))
+    assert sorted(dataset.episode_controllers) == sorted(config.controller_names())
+    # After the handover the random controller's box (0.2 by default) bounds every action; PBVS's does not.
+    for episode in np.flatnonzero(dataset.episode_controllers == "pbvs_then_random"):
+        actions = dataset.actions[dataset.episode_index == episode]
+        assert np.abs(actions[4:]).max() <= config.random_max_action + 1e-6
+        assert np.abs(actions[:4]).max() > config.random_max_action

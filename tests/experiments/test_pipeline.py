@@ -48,8 +48,22 @@ def test_a_fixed_slot_profile_fixes_the_slot_offline_and_online(tmp_path: Path) 
     assert config["env_kwargs"] == {"randomize_slot": False}
 
 
+def test_a_dataset_collected_otherwise_is_refused_before_any_training(tmp_path: Path, tiny_dataset_dir: Path,
+                                                                     monkeypatch) -> None:
+    import shutil
+
+    from cfpred.data import DatasetError
+
+    shutil.copytree(tiny_dataset_dir, tmp_path / "dataset")  # collected with max_steps=30
+    monkeypatch.setattr("cfpred.gvf.train_gvf", lambda *args, **kwargs: pytest.fail("trained on the wrong data"))
+    with pytest.raises(DatasetError, match=r"max_steps 30 \(wanted 100\).*remove"):
+        run_pipeline(tmp_path, TINY, seed=0)
+
+
 def test_profiles_are_sized_as_documented() -> None:
     assert PROFILES["paper"].runs == 400 and PROFILES["paper"].policy_steps == 200_000
+    assert PROFILES["paper"].handover_fraction == 0.0  # the paper's data: PBVS runs and random runs
+    assert PROFILES["quick"].runs == 400 and PROFILES["quick"].handover_fraction == 0.25
     assert PROFILES["paper"].randomize_slot and PROFILES["quick"].randomize_slot
     with pytest.raises(ValueError, match="quick"):
         run_pipeline(Path("unused"), "huge")  # type: ignore[arg-type]

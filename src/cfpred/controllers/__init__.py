@@ -1,4 +1,4 @@
-"""Controllers that drive the peg-in-hole env: PBVS toward the taught target, and random actions."""
+"""Controllers that drive the peg-in-hole env: PBVS toward the taught target, random actions, and a handover."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from typing import Literal
 
 from cfpred.controllers.base import Controller
 from cfpred.controllers.distributions import BoxActionDistribution
+from cfpred.controllers.handover import HandoverController
 from cfpred.controllers.pbvs import PBVSController
 from cfpred.controllers.random import RandomController
 
@@ -22,5 +23,5 @@ def make_controller(name: ControllerName, max_joint_velocity: float = 1.0, seed:
     raise ValueError(f"unknown controller {name!r}; choose one of {CONTROLLER_NAMES}")
 
 
-__all__ = ["BoxActionDistribution", "CONTROLLER_NAMES", "Controller", "ControllerName", "PBVSController",
-           "RandomController", "make_controller"]
+__all__ = ["BoxActionDistribution", "CONTROLLER_NAMES", "Controller", "ControllerName", "HandoverController",
+           "PBVSController", "RandomController", "make_controller"]

@@ -1,5 +1,8 @@
 """``cfpred collect``: offline runs with the PBVS and random controllers into a Minari dataset.
 
+An episode is driven by PBVS, by the random controller, or (``handover_fraction``) by PBVS handing over to
+the random controller after a random number of steps; the episode's metadata name its controller.
+
 Each episode is first written on its own to ``OUT.partial/shards/episode_NNNNN.npz`` (through a temporary
 file and a rename, so a shard on disk is always complete). An interrupted collection started again with
 the same arguments skips the shards it finds. When every episode is there the shards are assembled into a
@@ -26,7 +29,7 @@ from typing import Any
 import numpy as np
 
 import cfpred
-from cfpred.controllers import PBVSController, RandomController
+from cfpred.controllers import HandoverController, PBVSController, RandomController
 from cfpred.controllers.base import Controller
 from cfpred.envs import MAX_EPISODE_STEPS, PEG_IN_HOLE_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
@@ -41,7 +44,14 @@ class CollectionConfig:
 
     Attributes:
         runs: Number of episodes (the paper: 400 runs, 40k samples).
-        pbvs_fraction: Fraction of episodes driven by PBVS; the rest by the random controller.
+        pbvs_fraction: Fraction of episodes driven by PBVS alone.
+        handover_fraction: Fraction of episodes in which PBVS hands over to the random controller at a step
+            drawn from ``handover_steps``; the rest (``1 - pbvs_fraction - handover_fraction``) are random
+            alone. The default 0 is the paper's data (PBVS and random runs). PBVS comes within 3 cm of
+            the target by step 12 to 27 and within 1 cm by step 24 to 40 (10th to 90th percentile, the
+            default dataset's 200 PBVS runs), so these runs add random-action data around the hole, where
+            an online policy goes and where neither controller alone leaves many samples.
+        handover_steps: Inclusive range of the step at which PBVS hands over (a uniform draw per episode).
         seed: Master seed: episode i resets the env with ``seed + i``; the controller order is drawn from it.
         max_steps: Step limit per episode (the env's registered limit).
         pbvs_noise_std: Action noise of PBVS (normalised units), for diverse data. Measured on 30 seeded
@@ -60,6 +70,8 @@ class CollectionConfig:
 
     runs: int = 400
     pbvs_fraction: float = 0.5
+    handover_fraction: float = 0.0
+    handover_steps: tuple[int, int] = (10, 40)
     seed: int = 0
     max_steps: int = MAX_EPISODE_STEPS
     pbvs_noise_std: float = 0.02
@@ -74,13 +86,21 @@ class CollectionConfig:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if not 0.0 <= self.pbvs_fraction <= 1.0:
             raise ValueError(f"pbvs_fraction must be in [0, 1], got {self.pbvs_fraction}")
+        if not 0.0 <= self.handover_fraction <= 1.0 - self.pbvs_fraction:
+            raise ValueError(f"handover_fraction must be in [0, 1 - pbvs_fraction] = [0, {1.0 - self.pbvs_fraction:g}], "
+                             f"got {self.handover_fraction}")
+        low, high = self.handover_steps
+        if not 0 <= low <= high:
+            raise ValueError(f"handover_steps must satisfy 0 <= low <= high, got {self.handover_steps}")
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
 
     def controller_names(self) -> list[str]:
         """Which controller drives each episode, in a seeded random order."""
         pbvs_runs = round(self.runs * self.pbvs_fraction)
-        names = np.array(["pbvs"] * pbvs_runs + ["random"] * (self.runs - pbvs_runs))
+        handover_runs = min(round(self.runs * self.handover_fraction), self.runs - pbvs_runs)
+        random_runs = self.runs - pbvs_runs - handover_runs
+        names = np.array(["pbvs"] * pbvs_runs + ["random"] * random_runs + ["pbvs_then_random"] * handover_runs)
         return np.random.default_rng(self.seed).permutation(names).tolist()
 
     def env_kwargs(self) -> dict[str, Any]:
@@ -99,10 +119,14 @@ def _code_version() -> str:
 
 
 def _make_controller(name: str, config: CollectionConfig) -> Controller:
+    """The controller of an episode named ``name`` by :meth:`CollectionConfig.controller_names`."""
     if name == "pbvs":
         return PBVSController(noise_std=config.pbvs_noise_std)
-    return RandomController(redraw_probability=config.random_redraw_probability,
-                            perturbation_std=config.random_perturbation_std, max_action=config.random_max_action)
+    random = RandomController(redraw_probability=config.random_redraw_probability,
+                              perturbation_std=config.random_perturbation_std, max_action=config.random_max_action)
+    if name == "pbvs_then_random":
+        return HandoverController(PBVSController(noise_std=config.pbvs_noise_std), random, config.handover_steps)
+    return random
 
 
 def run_collection_episode(env: PegInHoleEnv, controller: Controller, seed: int, max_steps: int) -> dict[str, np.ndarray]:

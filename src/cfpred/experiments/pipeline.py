@@ -23,7 +23,10 @@ class PipelineProfile:
     """Sizes of every stage.
 
     Attributes:
-        runs: Offline runs collected (half PBVS, half random).
+        runs: Offline runs collected.
+        pbvs_fraction: Fraction of the runs driven by PBVS alone.
+        handover_fraction: Fraction of the runs in which PBVS hands over to the random controller (see
+            :class:`cfpred.data.CollectionConfig`); the rest are random alone.
         gvf_steps: GVF training steps.
         policy_steps: Online SAC steps.
         eval_states: Held-out states of the GVF evaluation.
@@ -41,17 +44,20 @@ class PipelineProfile:
     eval_rollouts: int
     eval_horizon: int
     policy_eval_interval: int
+    pbvs_fraction: float = 0.5
+    handover_fraction: float = 0.0
     randomize_slot: bool = True
 
 
 PROFILES: dict[str, PipelineProfile] = {
-    # About 17 minutes on 2 idle cores (1.7 min collecting, 4.5 min GVF at 20 steps/s, 10.5 min SAC at 95 steps/s).
-    # The paper's dataset and half its GVF training (held-out error stops falling near 5k steps), but too few
-    # online steps for insertions: SAC on this GVF learns to reach the hole (episode return -77 to about -16)
-    # and then stops where psi is wrong (2 insertions in 60k steps, README); the paper profile's seeds reach
-    # 50 % at 96k to 112k steps.
+    # About 17 minutes on 2 idle cores (1 min collecting, 4.5 min GVF, 10.5 min SAC). The paper's 400 runs, but a
+    # quarter of them PBVS handing over to the random controller after 10 to 40 steps instead of random from the
+    # start: on the paper's mix SAC learns to reach the hole and then stops where psi is wrong, off the data (2
+    # insertions in 60k steps); with the handover runs, 2 of 3 SAC seeds on one such GVF reach 0.62 and 0.82 of
+    # the last 100 episodes at 60k steps (README). Half the paper's GVF training (held-out error stops falling
+    # near 5k steps).
     "quick": PipelineProfile(runs=400, gvf_steps=5_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
-                             eval_horizon=60, policy_eval_interval=10_000),
+                             eval_horizon=60, policy_eval_interval=10_000, handover_fraction=0.25),
     # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
     "paper": PipelineProfile(runs=400, gvf_steps=10_000, policy_steps=200_000, eval_states=100, eval_rollouts=16,
                              eval_horizon=100, policy_eval_interval=10_000),
@@ -68,17 +74,35 @@ def _stage(name: str, durations: dict[str, float]) -> Iterator[None]:
 
 
 def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
-    """Loads ``out/dataset``, collecting it first if it is missing."""
+    """Loads ``out/dataset``, collecting it first if it is missing.
+
+    Raises:
+        DatasetError: ``out/dataset`` is unreadable, or was collected with another configuration than this
+            profile and seed ask for (an older profile, say): the later stages would silently train on it.
+    """
     from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
 
     path = out / "dataset"
-    if path.exists():
-        try:
-            return load_dataset(path)
-        except DatasetError as error:
-            raise DatasetError(f"{error}; remove {path} to collect it again") from error
-    collect(path, CollectionConfig(runs=profile.runs, seed=seed, randomize_slot=profile.randomize_slot))
-    return load_dataset(path)
+    config = CollectionConfig(runs=profile.runs, pbvs_fraction=profile.pbvs_fraction,
+                              handover_fraction=profile.handover_fraction, seed=seed,
+                              randomize_slot=profile.randomize_slot)
+    if not path.exists():
+        collect(path, config)
+    try:
+        dataset = load_dataset(path)
+    except DatasetError as error:
+        raise DatasetError(f"{error}; remove {path} to collect it again") from error
+    def as_json(collection: CollectionConfig) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(collection)))  # tuples as lists, as stored
+
+    # A field the stored config lacks was added later; its default is what the older code did.
+    stored = {**as_json(CollectionConfig()), **json.loads(dataset.metadata["cfpred_collection_config"])}
+    differences = {key: (stored[key], wanted) for key, wanted in as_json(config).items() if stored[key] != wanted}
+    if differences:
+        listed = ", ".join(f"{key} {found!r} (wanted {wanted!r})" for key, (found, wanted) in differences.items())
+        raise DatasetError(f"{path} was collected with another configuration than profile and seed ask for: "
+                           f"{listed}; remove {out} (or use another --out) to run the pipeline afresh")
+    return dataset
 
 
 def gvf_stage(out: Path, dataset, profile: PipelineProfile, seed: int):
