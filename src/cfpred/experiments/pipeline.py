@@ -50,12 +50,12 @@ class PipelineProfile:
 
 
 PROFILES: dict[str, PipelineProfile] = {
-    # About 17 minutes on 2 idle cores (1 min collecting, 4.5 min GVF, 10.5 min SAC). The paper's 400 runs, but a
-    # quarter of them PBVS handing over to the random controller after 10 to 40 steps instead of random from the
-    # start: on the paper's mix SAC learns to reach the hole and then stops where psi is wrong, off the data (2
-    # insertions in 60k steps); with the handover runs, 2 of 3 SAC seeds on one such GVF reach 0.62 and 0.82 of
-    # the last 100 episodes at 60k steps (README). Half the paper's GVF training (held-out error stops falling
-    # near 5k steps).
+    # 16 minutes on 2 idle cores (1.7 min collecting, 4.2 min GVF, 10 min SAC). The paper's 400 runs, but a quarter
+    # of them PBVS handing over to the random controller after 10 to 40 steps instead of random from the start:
+    # on the paper's mix SAC learns to reach the hole and then stops where psi is wrong, off the data (2
+    # insertions in 60k steps); with the handover runs `make demo` reaches 0.90 of the last 100 episodes at 60k
+    # steps, and 2 of 3 other SAC seeds 0.62 and 0.82 (README). Half the paper's GVF training (held-out error
+    # stops falling near 5k steps).
     "quick": PipelineProfile(runs=400, gvf_steps=5_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
                              eval_horizon=60, policy_eval_interval=10_000, handover_fraction=0.25),
     # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
