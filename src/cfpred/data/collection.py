@@ -50,7 +50,8 @@ class CollectionConfig:
             alone. The default 0 is the paper's data (PBVS and random runs). PBVS comes within 3 cm of
             the target by step 12 to 27 and within 1 cm by step 24 to 40 (10th to 90th percentile, the
             default dataset's 200 PBVS runs), so these runs add random-action data around the hole, where
-            an online policy goes and where neither controller alone leaves many samples.
+            an online policy goes and where neither controller alone leaves many samples (the
+            README's quick-profile section measures what that does to SAC).
         handover_steps: Inclusive range of the step at which PBVS hands over (a uniform draw per episode).
         seed: Master seed: episode i resets the env with ``seed + i``; the controller order is drawn from it.
         max_steps: Step limit per episode (the env's registered limit).
@@ -86,7 +87,7 @@ class CollectionConfig:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if not 0.0 <= self.pbvs_fraction <= 1.0:
             raise ValueError(f"pbvs_fraction must be in [0, 1], got {self.pbvs_fraction}")
-        if not 0.0 <= self.handover_fraction <= 1.0 - self.pbvs_fraction:
+        if not 0.0 <= self.handover_fraction <= 1.0 - self.pbvs_fraction + 1e-9:  # 1e-9: float sums
             raise ValueError(f"handover_fraction must be in [0, 1 - pbvs_fraction] = [0, {1.0 - self.pbvs_fraction:g}], "
                              f"got {self.handover_fraction}")
         low, high = self.handover_steps
