@@ -139,6 +139,8 @@ def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...],
 @click.option("--success-reward", type=float, default=10.0, show_default=True)
 @click.option("--alpha-offset", type=float, default=1.0, show_default=True,
               help="Subtracted from alpha on steps without success; 0 is the paper's literal reward.")
+@click.option("--terminal-reward-only", is_flag=True,
+              help="Reward only success (+success-reward, else 0): the baseline without the auxiliary reward.")
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
 @click.option("--action-scale", type=click.FloatRange(min=0, max=1, min_open=True), default=0.3, show_default=True,
               help="The policy's unit action as a fraction of the env's 1 rad/s.")
@@ -149,8 +151,8 @@ def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...],
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: float, success_reward: float,
-                         alpha_offset: float, no_force: bool, action_scale: float, target_entropy: float | None,
-                         hidden: str, resume: bool, as_json: bool) -> None:
+                         alpha_offset: float, terminal_reward_only: bool, no_force: bool, action_scale: float,
+                         target_entropy: float | None, hidden: str, resume: bool, as_json: bool) -> None:
     """Train SAC online on [psi, F] with the auxiliary reward."""
     from cfpred.gvf import GVFModelError
     from cfpred.rl.train import PolicyTrainConfig, train_policy
@@ -161,7 +163,8 @@ def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: f
         raise click.BadParameter(f"--hidden must be comma-separated integers, got {hidden!r}") from error
     try:
         config = PolicyTrainConfig(gvf=str(gvf_dir), steps=steps, seed=seed, lam=lam, success_reward=success_reward,
-                                   alpha_offset=alpha_offset, include_force=not no_force, hidden_sizes=hidden_sizes,
+                                   alpha_offset=alpha_offset, auxiliary_reward=not terminal_reward_only,
+                                   include_force=not no_force, hidden_sizes=hidden_sizes,
                                    action_scale=action_scale, target_entropy=target_entropy)
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:

@@ -130,7 +130,9 @@ def test_handover_runs_are_named_and_hand_over(tmp_path: Path) -> None:
     config = CollectionConfig(runs=4, seed=1, max_steps=12, pbvs_fraction=0.25, handover_fraction=0.5,
                               handover_steps=(4, 4))
     assert sorted(config.controller_names()) == ["pbvs", "pbvs_then_random", "pbvs_then_random", "random"]
-    assert CollectionConfig(runs=10).controller_names() == CollectionConfig(runs=10, handover_steps=(0, 3)).controller_names()
+    # Without handover runs the controller order is the one datasets had before the option existed.
+    assert CollectionConfig(runs=10).controller_names() == ["pbvs", "random", "pbvs", "random", "pbvs", "random",
+                                                            "random", "pbvs", "random", "pbvs"]
     dataset = load_dataset(collect(tmp_path / "handover", config, progress=False))
     assert sorted(dataset.episode_controllers) == sorted(config.controller_names())
     # After the handover the random controller's box (0.2 by default) bounds every action; PBVS's does not.

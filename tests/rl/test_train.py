@@ -67,6 +67,8 @@ def test_defaults_agree_across_the_cli_the_config_and_the_wrappers() -> None:
     """The CLI hard-codes its defaults (it must not import SB3 to build its help); they must not drift."""
     import inspect
 
+    import click
+
     from cfpred.cli import train_policy_command
     from cfpred.rl.wrappers import AuxiliaryRewardWrapper, make_counterfactual_env
 
@@ -75,6 +77,11 @@ def test_defaults_agree_across_the_cli_the_config_and_the_wrappers() -> None:
     assert (cli["steps"], cli["lam"], cli["success_reward"], cli["alpha_offset"], cli["action_scale"]) == (
         defaults.steps, defaults.lam, defaults.success_reward, defaults.alpha_offset, defaults.action_scale)
     assert cli["target_entropy"] is defaults.target_entropy is None
+    context = click.Context(train_policy_command)
+    flags = {param.name: param.get_default(context) for param in train_policy_command.params}
+    assert flags["terminal_reward_only"] is (not defaults.auxiliary_reward) is False
+    assert inspect.signature(make_counterfactual_env).parameters["auxiliary_reward"].default is True
+    assert inspect.signature(AuxiliaryRewardWrapper.__init__).parameters["auxiliary"].default is True
     assert tuple(int(h) for h in cli["hidden"].split(",")) == defaults.hidden_sizes
     for function in (make_counterfactual_env, AuxiliaryRewardWrapper.__init__):
         parameters = inspect.signature(function).parameters

@@ -53,10 +53,11 @@ def test_gvf_runs_once_per_step(tiny_gvf_dir, monkeypatch) -> None:
     assert calls["count"] == 6  # the reset and five steps
 
 
-@pytest.mark.parametrize("alpha_offset", [1.0, 0.0])
-def test_rewards_are_alpha_minus_offset_until_success_then_the_success_reward(tiny_gvf_dir, alpha_offset) -> None:
+@pytest.mark.parametrize(("alpha_offset", "auxiliary"), [(1.0, True), (0.0, True), (1.0, False)])
+def test_rewards_are_alpha_minus_offset_until_success_then_the_success_reward(tiny_gvf_dir, alpha_offset,
+                                                                              auxiliary) -> None:
     env = make_counterfactual_env(load(tiny_gvf_dir), lam=2.0, success_reward=10.0, alpha_offset=alpha_offset,
-                                  action_scale=1.0)
+                                  auxiliary_reward=auxiliary, action_scale=1.0)
     controller = PBVSController(seed=0)
     _, info = env.reset(seed=0)
     for _ in range(100):
@@ -68,7 +69,8 @@ def test_rewards_are_alpha_minus_offset_until_success_then_the_success_reward(ti
         if terminated:
             assert reward == 10.0 and info["reward_success"] == 10.0
             break
-        assert reward == pytest.approx(expected_alpha - alpha_offset) and info["reward_success"] == 0.0
+        assert reward == pytest.approx(expected_alpha - alpha_offset if auxiliary else 0.0)
+        assert info["reward_success"] == 0.0
     assert terminated, "PBVS should succeed on seed 0"
 
 

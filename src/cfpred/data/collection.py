@@ -88,8 +88,8 @@ class CollectionConfig:
         if not 0.0 <= self.pbvs_fraction <= 1.0:
             raise ValueError(f"pbvs_fraction must be in [0, 1], got {self.pbvs_fraction}")
         if not 0.0 <= self.handover_fraction <= 1.0 - self.pbvs_fraction + 1e-9:  # 1e-9: float sums
-            raise ValueError(f"handover_fraction must be in [0, 1 - pbvs_fraction] = [0, {1.0 - self.pbvs_fraction:g}], "
-                             f"got {self.handover_fraction}")
+            raise ValueError(f"handover_fraction must be in [0, 1 - pbvs_fraction] = "
+                             f"[0, {1.0 - self.pbvs_fraction:g}], got {self.handover_fraction}")
         low, high = self.handover_steps
         if not 0 <= low <= high:
             raise ValueError(f"handover_steps must satisfy 0 <= low <= high, got {self.handover_steps}")

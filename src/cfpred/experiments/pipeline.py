@@ -53,9 +53,9 @@ PROFILES: dict[str, PipelineProfile] = {
     # 16 minutes on 2 idle cores (1.7 min collecting, 4.2 min GVF, 10 min SAC). The paper's 400 runs, but a quarter
     # of them PBVS handing over to the random controller after 10 to 40 steps instead of random from the start:
     # on the paper's mix SAC learns to reach the hole and then stops where psi is wrong, off the data (2
-    # insertions in 60k steps); with the handover runs `make demo` reaches 0.90 of the last 100 episodes at 60k
-    # steps, and 2 of 3 other SAC seeds 0.62 and 0.82 (README). Half the paper's GVF training (held-out error
-    # stops falling near 5k steps).
+    # insertions in 60k steps); with the handover runs `make demo` (seed 0) reaches 0.90 of the last 100
+    # episodes at 60k steps, seeds 1 and 2 reach 0.85 and 0.00 (README). Half the paper's GVF training
+    # (held-out error stops falling near 5k steps).
     "quick": PipelineProfile(runs=400, gvf_steps=5_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
                              eval_horizon=60, policy_eval_interval=10_000, handover_fraction=0.25),
     # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
@@ -71,6 +71,11 @@ def _stage(name: str, durations: dict[str, float]) -> Iterator[None]:
     start = time.perf_counter()
     yield
     durations[name] = round(time.perf_counter() - start, 1)
+
+
+def _as_json(config: Any) -> dict[str, Any]:
+    """A dataclass's fields as they read back from JSON (tuples as lists), to compare with a stored config."""
+    return json.loads(json.dumps(dataclasses.asdict(config)))
 
 
 def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
@@ -92,12 +97,11 @@ def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
         dataset = load_dataset(path)
     except DatasetError as error:
         raise DatasetError(f"{error}; remove {path} to collect it again") from error
-    def as_json(collection: CollectionConfig) -> dict[str, Any]:
-        return json.loads(json.dumps(dataclasses.asdict(collection)))  # tuples as lists, as stored
-
+    if "cfpred_collection_config" not in dataset.metadata:
+        raise DatasetError(f"{path} lacks its collection config (cfpred_collection_config); remove {path}")
     # A field the stored config lacks was added later; its default is what the older code did.
-    stored = {**as_json(CollectionConfig()), **json.loads(dataset.metadata["cfpred_collection_config"])}
-    differences = {key: (stored[key], wanted) for key, wanted in as_json(config).items() if stored[key] != wanted}
+    stored = {**_as_json(CollectionConfig()), **json.loads(dataset.metadata["cfpred_collection_config"])}
+    differences = {key: (stored[key], wanted) for key, wanted in _as_json(config).items() if stored[key] != wanted}
     if differences:
         listed = ", ".join(f"{key} {found!r} (wanted {wanted!r})" for key, (found, wanted) in differences.items())
         raise DatasetError(f"{path} was collected with another configuration than profile and seed ask for: "

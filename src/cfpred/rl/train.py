@@ -47,6 +47,7 @@ class PolicyTrainConfig:
         lam: lambda of the auxiliary reward exp(-lambda ||psi||).
         success_reward: Reward on success.
         alpha_offset: Subtracted from alpha on steps without success (see ``AuxiliaryRewardWrapper``).
+        auxiliary_reward: False trains on the terminal reward alone (the paper's baseline).
         action_scale: The policy's unit action as a fraction of the env's (1 rad/s); see
             ``ScaledActionWrapper``. SAC's early, nearly uniform actions at full scale carry the arm out of
             the offline data's states within a few steps, where psi says nothing.
@@ -72,6 +73,7 @@ class PolicyTrainConfig:
     lam: float = 0.3
     success_reward: float = 10.0
     alpha_offset: float = 1.0
+    auxiliary_reward: bool = True
     action_scale: float = 0.3
     include_force: bool = True
     hidden_sizes: tuple[int, ...] = (64, 64)
@@ -113,7 +115,8 @@ class PolicyTrainConfig:
     def env_options(self) -> dict[str, Any]:
         """Keyword arguments of :func:`cfpred.rl.wrappers.make_counterfactual_env` for this run."""
         return {"include_force": self.include_force, "lam": self.lam, "success_reward": self.success_reward,
-                "alpha_offset": self.alpha_offset, "action_scale": self.action_scale, **self.env_kwargs}
+                "alpha_offset": self.alpha_offset, "auxiliary_reward": self.auxiliary_reward,
+                "action_scale": self.action_scale, **self.env_kwargs}
 
 
 def _file_hash(path: Path) -> str:

@@ -8,7 +8,7 @@ observation by [psi_t, F_t] (or psi_t alone, the paper's ablation without force)
 at a safe speed while the GVF keeps seeing actions in the units it was trained on.
 
 ``AuxiliaryRewardWrapper`` gives r_t = success_reward on success, else alpha_t - alpha_offset with
-alpha_t = exp(-lambda * ||psi_t||).
+alpha_t = exp(-lambda * ||psi_t||) (or 0, the terminal reward alone, for the paper's baseline).
 """
 
 from __future__ import annotations
@@ -118,9 +118,12 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
         success_reward: Reward on success (the paper's terminal setting uses +10).
         alpha_offset: Subtracted from alpha_t on every step that does not succeed; 0 is the paper's literal
             reward.
+        auxiliary: False gives the terminal reward alone (success_reward on success, else 0), the baseline
+            the auxiliary reward is measured against; ``info`` still holds alpha_t.
     """
 
-    def __init__(self, env: gym.Env, lam: float = 0.3, success_reward: float = 10.0, alpha_offset: float = 1.0) -> None:
+    def __init__(self, env: gym.Env, lam: float = 0.3, success_reward: float = 10.0, alpha_offset: float = 1.0,
+                 auxiliary: bool = True) -> None:
         super().__init__(env)
         if not lam > 0:
             raise ValueError(f"lam must be positive, got {lam}")
@@ -129,6 +132,7 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
         self.lam = lam
         self.success_reward = success_reward
         self.alpha_offset = alpha_offset
+        self.auxiliary = auxiliary
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Steps and replaces the reward; the raw terms go into ``info``."""
@@ -139,7 +143,8 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
         success = bool(info["is_success"])
         info["reward_alpha"] = alpha
         info["reward_success"] = self.success_reward if success else 0.0
-        return observation, (self.success_reward if success else alpha - self.alpha_offset), terminated, truncated, info
+        reward = self.success_reward if success else (alpha - self.alpha_offset if self.auxiliary else 0.0)
+        return observation, reward, terminated, truncated, info
 
 
 class ScaledActionWrapper(gym.ActionWrapper):
@@ -166,8 +171,8 @@ class ScaledActionWrapper(gym.ActionWrapper):
 
 
 def make_counterfactual_env(model: GVFModel, include_force: bool = True, lam: float = 0.3,
-                            success_reward: float = 10.0, alpha_offset: float = 1.0, action_scale: float = 0.3,
-                            seed: int | None = None, **env_kwargs: Any) -> gym.Env:
+                            success_reward: float = 10.0, alpha_offset: float = 1.0, auxiliary_reward: bool = True,
+                            action_scale: float = 0.3, seed: int | None = None, **env_kwargs: Any) -> gym.Env:
     """The online env of the paper: peg-in-hole -> [psi, F] state -> auxiliary reward, with the time limit.
 
     ``action_scale`` (:class:`ScaledActionWrapper`) is the policy's speed as a fraction of the env's unit
@@ -177,7 +182,7 @@ def make_counterfactual_env(model: GVFModel, include_force: bool = True, lam: fl
 
     env = gym.wrappers.TimeLimit(PegInHoleEnv(image_size=model.image_size or 84, **env_kwargs), MAX_EPISODE_STEPS)
     env = AuxiliaryRewardWrapper(CounterfactualStateWrapper(env, model, include_force), lam=lam,
-                                 success_reward=success_reward, alpha_offset=alpha_offset)
+                                 success_reward=success_reward, alpha_offset=alpha_offset, auxiliary=auxiliary_reward)
     env = ScaledActionWrapper(env, action_scale)
     if seed is not None:
         env.action_space.seed(seed)
