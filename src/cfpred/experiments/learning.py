@@ -36,3 +36,48 @@ def report(results: list[dict[str, Any]]) -> str:
     reached = sum(r["steps_to_80"] is not None and r["steps_to_80"] <= 200_000 for r in results)
     return (format_table(["seed", "steps to 50 %", "steps to 80 %", "final rate (last 100)", "steps"], rows)
             + f"\nseeds reaching 80 % within 200k steps: {reached} of {len(results)}")
+
+
+
+def read_episodes(run_dir: Path) -> list[dict[str, str]]:
+    """The rows of a train-policy run's ``episodes.csv`` (one per finished training episode).
+
+    Raises:
+        FileNotFoundError: ``run_dir`` holds no ``episodes.csv``.
+    """
+    import csv
+
+    path = Path(run_dir) / "episodes.csv"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist: not a train-policy run directory")
+    with open(path) as file:
+        return list(csv.DictReader(file))
+
+
+def insertions_per_window(episodes: list[dict[str, str]], window: int = 10_000) -> list[int]:
+    """Successful episodes per ``window`` online steps: steps 1 to ``window`` are the first window, and so on.
+
+    An episode counts in the window of its last step; the list runs to the window of the last episode.
+
+    Raises:
+        ValueError: ``window`` is below 1.
+    """
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    counts = [0] * ((int(episodes[-1]["step"]) - 1) // window + 1 if episodes else 0)
+    for episode in episodes:
+        if episode["success"] == "True":
+            counts[(int(episode["step"]) - 1) // window] += 1
+    return counts
+
+
+def window_report(run_dirs: list[Path], window: int = 10_000) -> str:
+    """One row per run: insertions per window, in all, the episodes and the final rate of the last 100."""
+    rows = []
+    for run_dir in run_dirs:
+        episodes = read_episodes(run_dir)
+        counts = insertions_per_window(episodes, window)
+        final = episodes[-1]["success_rate_100"] if episodes else "-"
+        rows.append([str(run_dir), ", ".join(map(str, counts)), sum(counts), len(episodes), final])
+    return format_table(["run", f"insertions per {window:,} steps", "insertions", "episodes",
+                         "final rate (last 100)"], rows)
