@@ -47,7 +47,7 @@ class PolicyTrainConfig:
         lam: lambda of the auxiliary reward exp(-lambda ||psi||).
         success_reward: Reward on success.
         alpha_offset: Subtracted from alpha on steps without success (see ``AuxiliaryRewardWrapper``).
-        auxiliary_reward: False trains on the terminal reward alone (the paper's baseline).
+        auxiliary_reward: False trains on the terminal reward alone, the baseline alpha is measured against.
         action_scale: The policy's unit action as a fraction of the env's (1 rad/s); see
             ``ScaledActionWrapper``. SAC's early, nearly uniform actions at full scale carry the arm out of
             the offline data's states within a few steps, where psi says nothing.

@@ -8,7 +8,7 @@ observation by [psi_t, F_t] (or psi_t alone, the paper's ablation without force)
 at a safe speed while the GVF keeps seeing actions in the units it was trained on.
 
 ``AuxiliaryRewardWrapper`` gives r_t = success_reward on success, else alpha_t - alpha_offset with
-alpha_t = exp(-lambda * ||psi_t||) (or 0, the terminal reward alone, for the paper's baseline).
+alpha_t = exp(-lambda * ||psi_t||) (or 0: the terminal reward alone, the baseline it is measured against).
 """
 
 from __future__ import annotations
