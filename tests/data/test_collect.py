@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -140,3 +141,14 @@ def test_handover_runs_are_named_and_hand_over(tmp_path: Path) -> None:
         actions = dataset.actions[dataset.episode_index == episode]
         assert np.abs(actions[4:]).max() <= config.random_max_action + 1e-6
         assert np.abs(actions[:4]).max() > config.random_max_action
+
+
+def test_differences_from_a_stored_config_fill_fields_added_later_with_their_defaults() -> None:
+    stored = CollectionConfig(runs=40, seed=3)
+    as_stored = json.loads(json.dumps(dataclasses.asdict(stored)))
+    older = {key: value for key, value in as_stored.items() if key not in ("handover_fraction", "handover_steps")}
+    assert stored.differences_from(json.dumps(as_stored)) == {}
+    assert stored.differences_from(json.dumps(older)) == {}  # written before the handover fields existed
+    wanted = CollectionConfig(runs=40, seed=3, handover_fraction=0.25, handover_steps=(5, 9))
+    assert wanted.differences_from(json.dumps(older)) == {"handover_fraction": (0.0, 0.25),
+                                                          "handover_steps": ([10, 40], [5, 9])}

@@ -49,7 +49,7 @@ class CollectionConfig:
             drawn from ``handover_steps``; the rest (``1 - pbvs_fraction - handover_fraction``) are random
             alone. The default 0 is the paper's data (PBVS and random runs). PBVS comes within 3 cm of
             the target by step 12 to 27 and within 1 cm by step 24 to 40 (10th to 90th percentile, the
-            default dataset's 200 PBVS runs), so these runs add random-action data around the hole, where
+            default dataset's 200 PBVS runs; an ad-hoc count), so these runs add random-action data around the hole, where
             an online policy goes and where neither controller alone leaves many samples (the
             README's quick-profile section measures what that does to SAC).
         handover_steps: Inclusive range of the step at which PBVS hands over (a uniform draw per episode).
@@ -103,6 +103,20 @@ class CollectionConfig:
         random_runs = self.runs - pbvs_runs - handover_runs
         names = np.array(["pbvs"] * pbvs_runs + ["random"] * random_runs + ["pbvs_then_random"] * handover_runs)
         return np.random.default_rng(self.seed).permutation(names).tolist()
+
+    def differences_from(self, stored: str) -> dict[str, tuple[Any, Any]]:
+        """The fields in which a dataset's stored config (its ``cfpred_collection_config`` JSON) differs.
+
+        Returns:
+            ``{field: (stored value, this config's value)}``, values as JSON reads them back (tuples as
+            lists); empty when the dataset was collected with this config. A field the stored config lacks
+            was added to cfpred later, so its default is what the older code did.
+        """
+        def as_json(config: CollectionConfig) -> dict[str, Any]:
+            return json.loads(json.dumps(dataclasses.asdict(config)))
+
+        found = {**as_json(CollectionConfig()), **json.loads(stored)}
+        return {key: (found[key], wanted) for key, wanted in as_json(self).items() if found[key] != wanted}
 
     def env_kwargs(self) -> dict[str, Any]:
         """Constructor arguments of the env the data come from."""

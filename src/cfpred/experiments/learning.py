@@ -1,4 +1,5 @@
-"""The learning benchmark: the paper profile's online stage for several seeds on one offline stage.
+"""The learning benchmark (the paper profile's online stage for several seeds on one offline stage), and
+the insertions of any train-policy run per window of online steps.
 
 The dataset and the GVF are those of ``pipeline --profile paper --seed 0`` in ``OUT/offline`` (built if
 missing, resumed if interrupted); SAC then runs once per seed in ``OUT/seed_S/policy``, and
@@ -13,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from cfpred.bench.table import format_table
-from cfpred.experiments.pipeline import PROFILES, dataset_stage, gvf_stage, plot_success_curves, policy_stage
+from cfpred.experiments.pipeline import (PROFILES, dataset_stage, gvf_stage, plot_success_curves, policy_stage,
+                                         read_csv_rows)
 
 
 def run_learning_benchmark(out: Path, seeds: tuple[int, ...] = (0, 1, 2), profile_name: str = "paper") -> list[dict[str, Any]]:
@@ -38,20 +40,16 @@ def report(results: list[dict[str, Any]]) -> str:
             + f"\nseeds reaching 80 % within 200k steps: {reached} of {len(results)}")
 
 
-
 def read_episodes(run_dir: Path) -> list[dict[str, str]]:
     """The rows of a train-policy run's ``episodes.csv`` (one per finished training episode).
 
     Raises:
         FileNotFoundError: ``run_dir`` holds no ``episodes.csv``.
     """
-    import csv
-
     path = Path(run_dir) / "episodes.csv"
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist: not a train-policy run directory")
-    with open(path) as file:
-        return list(csv.DictReader(file))
+    return read_csv_rows(path)
 
 
 def insertions_per_window(episodes: list[dict[str, str]], window: int = 10_000) -> list[int]:

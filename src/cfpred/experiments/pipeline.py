@@ -73,11 +73,6 @@ def _stage(name: str, durations: dict[str, float]) -> Iterator[None]:
     durations[name] = round(time.perf_counter() - start, 1)
 
 
-def _as_json(config: Any) -> dict[str, Any]:
-    """A dataclass's fields as they read back from JSON (tuples as lists), to compare with a stored config."""
-    return json.loads(json.dumps(dataclasses.asdict(config)))
-
-
 def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
     """Loads ``out/dataset``, collecting it first if it is missing.
 
@@ -99,9 +94,7 @@ def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
         raise DatasetError(f"{error}; remove {path} to collect it again") from error
     if "cfpred_collection_config" not in dataset.metadata:
         raise DatasetError(f"{path} lacks its collection config (cfpred_collection_config); remove {path}")
-    # A field the stored config lacks was added later; its default is what the older code did.
-    stored = {**_as_json(CollectionConfig()), **json.loads(dataset.metadata["cfpred_collection_config"])}
-    differences = {key: (stored[key], wanted) for key, wanted in _as_json(config).items() if stored[key] != wanted}
+    differences = config.differences_from(dataset.metadata["cfpred_collection_config"])
     if differences:
         listed = ", ".join(f"{key} {found!r} (wanted {wanted!r})" for key, (found, wanted) in differences.items())
         raise DatasetError(f"{path} was collected with another configuration than profile and seed ask for: "
@@ -134,7 +127,8 @@ def policy_stage(path: Path, gvf_dir: Path, profile: PipelineProfile, seed: int)
     return train_policy(config, path, resume=(path / "config.json").exists())
 
 
-def _read_csv(path: Path) -> list[dict[str, str]]:
+def read_csv_rows(path: Path) -> list[dict[str, str]]:
+    """The rows of a CSV log as dicts; none if the file does not exist yet (a run that has just started)."""
     import csv
 
     if not path.is_file():
@@ -155,10 +149,10 @@ def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) ->
 
     figure, axis = plt.subplots(figsize=(6, 3.5), dpi=100)
     for label, policy_dir in runs.items():
-        episodes = _read_csv(policy_dir / "episodes.csv")
+        episodes = read_csv_rows(policy_dir / "episodes.csv")
         axis.plot([int(e["step"]) for e in episodes], [float(e["success_rate_100"]) for e in episodes],
                   label=f"{label}: last 100 episodes" if len(runs) == 1 else label)
-        evaluations = _read_csv(policy_dir / "eval.csv") if len(runs) == 1 else []
+        evaluations = read_csv_rows(policy_dir / "eval.csv") if len(runs) == 1 else []
         if evaluations:
             axis.plot([int(e["step"]) for e in evaluations], [float(e["success_rate"]) for e in evaluations], "o--",
                       label="deterministic evaluation")
