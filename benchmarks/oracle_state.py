@@ -1,7 +1,7 @@
 """SAC on the true relative pose instead of psi: separates control and reward from perception.
 
 The state is [relative_pose / (0.1 m, 0.3 rad), F / torque limits] (13-D) from the simulator, the reward is
-the same :class:`~cfpred.rl.wrappers.AuxiliaryRewardWrapper` with the true pose in place of psi, and SAC
+the same :class:`~cfpred.rl.wrappers.AuxiliaryRewardWrapper` with the true pose in place of psi, and SAC (SBX)
 has the settings of ``PolicyTrainConfig``. If this does not learn, no GVF will; if it does, the gap to
 ``benchmarks/learning.py`` is what perception costs. No image is rendered, so it runs about 1.3x faster.
 
@@ -19,17 +19,18 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch
-from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 
 from cfpred.bench.table import format_table
 from cfpred.envs import MAX_EPISODE_STEPS
 from cfpred.envs.peg_in_hole import PegInHoleEnv
-from cfpred.rl.train import SUCCESS_WINDOW, PolicyTrainConfig
+from cfpred.rl.agents import build_agent
+from cfpred.rl.config import PolicyTrainConfig
+from cfpred.rl.train import SUCCESS_WINDOW
 from cfpred.rl.wrappers import AuxiliaryRewardWrapper, InfoStateWrapper, ScaledActionWrapper
 from cfpred.sim.robot import JOINT_TORQUE_LIMITS
 from cfpred.sim.scene import SceneConfig
+from cfpred.threads import use_available_cores
 
 POSE_SCALE = np.array([0.1, 0.1, 0.1, 0.3, 0.3, 0.3], np.float32)
 
@@ -76,7 +77,7 @@ def main() -> None:
     parser.add_argument("--chamfer", type=float, default=SceneConfig.chamfer)
     parser.add_argument("--target-entropy", type=float, default=PolicyTrainConfig.target_entropy)
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    use_available_cores()
     config = PolicyTrainConfig(gvf="", seed=args.seed, alpha_offset=args.alpha_offset,
                                success_reward=args.success_reward, target_entropy=args.target_entropy)
     env = PegInHoleEnv(observe_image=False, scene=SceneConfig(chamfer=args.chamfer))
@@ -85,7 +86,7 @@ def main() -> None:
                               config.action_scale)
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
-    model = SAC("MlpPolicy", env, **config.sac_kwargs())
+    model = build_agent(config.algo, env, config.agent_kwargs())
     print(f"SAC on the true relative pose: alpha_offset {args.alpha_offset}, success reward {args.success_reward}, "
           f"chamfer {args.chamfer} m, lambda {args.lam}, target entropy {model.target_entropy}, seed {args.seed}")
     log = _SuccessLog(10_000)

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import click
+
+from cfpred.rl.config import ALGORITHMS
 
 
 @click.group()
@@ -128,49 +131,75 @@ def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...],
         click.echo(json.dumps(report))
 
 
+def _policy_default(name: str) -> Any:
+    """The default of ``PolicyTrainConfig.name``: the config is the one place it is written."""
+    from cfpred.rl.config import PolicyTrainConfig
+
+    field = PolicyTrainConfig.__dataclass_fields__[name]
+    return field.default
+
+
 @cli.command("train-policy")
 @click.option("--gvf", "gvf_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Frozen GVF model directory.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run directory.")
-@click.option("--steps", type=click.IntRange(min=1), default=200_000, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--lam", type=click.FloatRange(min=0, min_open=True), default=0.3, show_default=True,
+@click.option("--steps", type=click.IntRange(min=1), default=_policy_default("steps"), show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=_policy_default("seed"), show_default=True)
+@click.option("--algo", type=click.Choice(list(ALGORITHMS)), default=_policy_default("algo"), show_default=True,
+              help="SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.")
+@click.option("--lam", type=click.FloatRange(min=0, min_open=True), default=_policy_default("lam"), show_default=True,
               help="lambda of the auxiliary reward exp(-lambda ||psi||).")
-@click.option("--success-reward", type=float, default=10.0, show_default=True)
-@click.option("--alpha-offset", type=float, default=1.0, show_default=True,
+@click.option("--success-reward", type=float, default=_policy_default("success_reward"), show_default=True)
+@click.option("--alpha-offset", type=float, default=_policy_default("alpha_offset"), show_default=True,
               help="Subtracted from alpha on steps without success; 0 is the paper's literal reward.")
 @click.option("--terminal-reward-only", is_flag=True,
               help="Reward only success (+success-reward, else 0): the baseline without the auxiliary reward.")
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
-@click.option("--action-scale", type=click.FloatRange(min=0, max=1, min_open=True), default=0.3, show_default=True,
+@click.option("--action-scale", type=click.FloatRange(min=0, max=1, min_open=True),
+              default=_policy_default("action_scale"), show_default=True,
               help="The policy's unit action as a fraction of the env's 1 rad/s.")
-@click.option("--target-entropy", type=float, default=None,
-              help="Entropy SAC's temperature aims for; default SB3's -dim(actions) = -7.")
-@click.option("--hidden", type=str, default="64,64", show_default=True,
+@click.option("--target-entropy", type=float, default=_policy_default("target_entropy"),
+              help="Entropy the temperature aims for; default -dim(actions) = -7.")
+@click.option("--hidden", type=str, default=",".join(map(str, _policy_default("hidden_sizes"))), show_default=True,
               help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.")
+@click.option("--layer-norm", is_flag=True, help="Layer normalisation in the critics.")
+@click.option("--train-freq", type=click.IntRange(min=1), default=_policy_default("train_freq"), show_default=True,
+              help="Env steps between updates.")
+@click.option("--gradient-steps", type=click.IntRange(min=1), default=_policy_default("gradient_steps"),
+              show_default=True, help="Gradient steps per update (update-to-data ratio: gradient-steps / train-freq).")
+@click.option("--n-steps", type=click.IntRange(min=1), default=_policy_default("n_steps"), show_default=True,
+              help="n of the critics' n-step returns.")
+@click.option("--learning-starts", type=click.IntRange(min=0), default=_policy_default("learning_starts"),
+              show_default=True, help="Steps of uniform random actions before the first update.")
+@click.option("--prior-data", type=click.Path(file_okay=False, exists=True), default=None,
+              help="Dataset whose transitions prefill the replay buffer (e.g. the GVF's own dataset).")
+@click.option("--parallel", is_flag=True,
+              help="Gradient steps in a second process on a second core while this one acts (needs 2 cores).")
+@click.option("--checkpoint-interval", type=click.IntRange(min=1), default=_policy_default("checkpoint_interval"),
+              show_default=True, help="Steps between checkpoints (taken at the next episode end).")
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
-def train_policy_command(gvf_dir: Path, out: Path, steps: int, seed: int, lam: float, success_reward: float,
-                         alpha_offset: float, terminal_reward_only: bool, no_force: bool, action_scale: float,
-                         target_entropy: float | None, hidden: str, resume: bool, as_json: bool) -> None:
-    """Train SAC online on [psi, F] with the auxiliary reward."""
+def train_policy_command(gvf_dir: Path, out: Path, hidden: str, terminal_reward_only: bool, no_force: bool,
+                         resume: bool, as_json: bool, **options: Any) -> None:
+    """Train SAC (or CrossQ, TQC) online on [psi, F] with the auxiliary reward."""
     from cfpred.gvf import GVFModelError
-    from cfpred.rl.train import PolicyTrainConfig, train_policy
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.train import train_policy
+    from cfpred.threads import use_available_cores
 
+    use_available_cores()
     try:
         hidden_sizes = tuple(int(h) for h in hidden.split(",") if h.strip())
     except ValueError as error:
         raise click.BadParameter(f"--hidden must be comma-separated integers, got {hidden!r}") from error
     try:
-        config = PolicyTrainConfig(gvf=str(gvf_dir), steps=steps, seed=seed, lam=lam, success_reward=success_reward,
-                                   alpha_offset=alpha_offset, auxiliary_reward=not terminal_reward_only,
-                                   include_force=not no_force, hidden_sizes=hidden_sizes,
-                                   action_scale=action_scale, target_entropy=target_entropy)
+        config = PolicyTrainConfig(gvf=str(gvf_dir), hidden_sizes=hidden_sizes, auxiliary_reward=not terminal_reward_only,
+                                   include_force=not no_force, **options)
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error
     click.echo(f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
-               f"{summary['steps']} steps")
+               f"{summary['steps']} steps; steps to 80 %: {summary['steps_to_80']}")
     if as_json:
         click.echo(json.dumps(summary))
 
@@ -191,9 +220,10 @@ def pipeline(out: Path, profile: str, seed: int) -> None:
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error
     policy = summary["policy"]
-    click.echo(f"report in {out / 'report'}: final success rate {policy['final_success_rate_100']:.2f}, "
-               f"steps to 50% {policy['steps_to_50']}, GVF R^2 by gamma "
-               + ", ".join(f"{r['gamma']}: {r['r2']:.2f}" for r in summary["gvf_evaluation"]))
+    click.echo("GVF R^2 by gamma: " + ", ".join(f"{r['gamma']}: {r['r2']:.2f}" for r in summary["gvf_evaluation"]))
+    click.echo(f"success rate of the last 100 training episodes {policy['final_success_rate_100']:.2f} after "
+               f"{policy['steps']:,} online steps; steps to 80 %: {policy['steps_to_80'] or 'not reached'}; "
+               f"report in {out / 'report'}")
 
 
 @cli.group()
@@ -219,7 +249,7 @@ def _add_benchmark(name: str, module: str, summary: str, default_steps: int) -> 
 
 _add_benchmark("env", "env_speed", "Env speed on one core: physics, rendering, env steps/s and the ratio to the limit.", 2000)
 _add_benchmark("gvf", "gvf_speed", "GVF training samples/s and inference latency / throughput.", 100)
-_add_benchmark("online", "online_speed", "Online env steps/s with SAC updates, against bare SB3 SAC on a toy env.", 2000)
+_add_benchmark("online", "online_speed", "Online env steps/s: env + GVF alone, the training loop, and bare SB3 / SBX SAC on a toy env.", 2000)
 
 
 def main(argv: list[str] | None = None) -> None:

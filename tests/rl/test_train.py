@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cfpred.rl import train as train_module
@@ -13,19 +15,19 @@ from cfpred.rl.train import PolicyTrainConfig, steps_to, train_policy
 
 
 def _config(gvf: Path, **overrides) -> PolicyTrainConfig:
-    values = dict(gvf=str(gvf), steps=400, learning_starts=100, batch_size=32, eval_interval=200, eval_episodes=1,
-                  checkpoint_interval=200, buffer_size=1000)
+    values = {"gvf": str(gvf), "steps": 400, "learning_starts": 100, "batch_size": 32, "eval_interval": 200,
+              "eval_episodes": 1, "checkpoint_interval": 200, "buffer_size": 1000}
     return PolicyTrainConfig(**{**values, **overrides})
 
 
 def test_tiny_run_writes_the_documented_run_directory(tiny_gvf_dir: Path, tmp_path: Path) -> None:
     summary = train_policy(_config(tiny_gvf_dir), tmp_path / "run", progress=False)
     run = tmp_path / "run"
-    for name in ("config.json", "episodes.csv", "eval.csv", "tensorboard", "checkpoint/model.zip",
-                 "checkpoint/replay_buffer.pkl", "checkpoint/state.json", "policy.zip", "summary.json"):
+    for name in ("config.json", "episodes.csv", "eval.csv", "tensorboard", "checkpoint/learner.msgpack",
+                 "checkpoint/replay_buffer.pkl", "checkpoint/state.json", "policy.msgpack", "summary.json"):
         assert (run / name).exists(), name
     assert summary["steps"] == 400 and summary["episodes"] == 4
-    assert set(summary) >= {"final_success_rate_100", "steps", "steps_to_50", "steps_to_80"}
+    assert set(summary) >= {"final_success_rate_100", "steps", "steps_to_50", "steps_to_80", "steps_to_90"}
     config = json.loads((run / "config.json").read_text())
     assert config["config"]["seed"] == 0 and config["gvf_model_hash"] and config["observation_size"] == 31
     with open(run / "episodes.csv") as file:
@@ -34,26 +36,62 @@ def test_tiny_run_writes_the_documented_run_directory(tiny_gvf_dir: Path, tmp_pa
     assert set(rows[0]) == {"step", "episode", "success", "return", "length", "success_rate_100"}
 
 
-def test_interrupted_run_resumes_to_the_same_total(tiny_gvf_dir: Path, tmp_path: Path, monkeypatch) -> None:
+@pytest.mark.parametrize(("algo", "parallel"), [("sac", False), ("crossq", False), ("tqc", False), ("sac", True)])
+def test_interrupted_run_resumes_to_the_uninterrupted_run(algo: str, parallel: bool, tiny_gvf_dir: Path,
+                                                          tmp_path: Path, monkeypatch) -> None:
+    """Killed after its checkpoint at 200 steps, a resumed run ends bit for bit where an uninterrupted one does,
+    with the learner in this process or in its own."""
+    config = _config(tiny_gvf_dir, algo=algo, gradient_steps=2, train_freq=2, parallel=parallel)
+    affinity = os.sched_getaffinity(0)
+    uninterrupted = train_policy(config, tmp_path / "whole", progress=False)
     run = tmp_path / "run"
-    original = train_module._Callback._on_step
+    original = train_module.PolicyTrainer._update
 
-    def crash_after_300(self):
-        if self.model.num_timesteps == 300:
+    def crash_at_300(self):
+        if self.steps == 300:
             raise KeyboardInterrupt
-        return original(self)
+        original(self)
 
-    monkeypatch.setattr(train_module._Callback, "_on_step", crash_after_300)
+    monkeypatch.setattr(train_module.PolicyTrainer, "_update", crash_at_300)
     with pytest.raises(KeyboardInterrupt):
-        train_policy(_config(tiny_gvf_dir), run, progress=False)
+        train_policy(config, run, progress=False)
+    assert os.sched_getaffinity(0) == affinity  # a parallel run gives its cores back, even when killed
     assert json.loads((run / "checkpoint" / "state.json").read_text())["steps"] == 200
-    monkeypatch.setattr(train_module._Callback, "_on_step", original)
+    monkeypatch.setattr(train_module.PolicyTrainer, "_update", original)
     with pytest.raises(FileExistsError, match="--resume"):
-        train_policy(_config(tiny_gvf_dir), run, progress=False)
-    summary = train_policy(_config(tiny_gvf_dir), run, resume=True, progress=False)
-    assert summary["steps"] == 400
+        train_policy(config, run, progress=False)
+    resumed = train_policy(config, run, resume=True, progress=False)
+    assert resumed.pop("wall_seconds") > 0 and uninterrupted.pop("wall_seconds") > 0
+    assert resumed == uninterrupted
+    assert (run / "episodes.csv").read_text() == (tmp_path / "whole" / "episodes.csv").read_text()
+    assert (run / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()
     with pytest.raises(ValueError, match="another configuration"):
-        train_policy(_config(tiny_gvf_dir, lam=3.0), run, resume=True, progress=False)
+        train_policy(_config(tiny_gvf_dir, algo=algo, lam=3.0), run, resume=True, progress=False)
+
+
+def test_a_kill_between_the_checkpoint_swaps_keeps_the_old_checkpoint(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    train_policy(_config(tiny_gvf_dir, steps=200), run, progress=False)
+    (run / "checkpoint").rename(run / "checkpoint.old")  # as a kill after the first rename leaves it
+    trainer = train_module.PolicyTrainer(_config(tiny_gvf_dir, steps=200), run)
+    assert trainer.try_resume() and trainer.steps == 200
+
+
+def test_bad_configurations_are_refused(tiny_gvf_dir: Path) -> None:
+    for overrides, message in [({"algo": "ppo"}, "unknown algo"), ({"gradient_steps": 0}, "gradient_steps"),
+                               ({"hidden_sizes": (0,)}, "hidden sizes"), ({"lam": float("inf")}, "lam"),
+                               ({"target_entropy": float("nan")}, "target_entropy"), ({"seed": -1}, "seed")]:
+        with pytest.raises(ValueError, match=message):
+            _config(tiny_gvf_dir, **overrides)
+
+
+def test_a_finished_run_loads_and_acts_deterministically(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    train_policy(_config(tiny_gvf_dir, steps=200), tmp_path / "run", progress=False)
+    _, env, agent = train_module.load_finished_run(tmp_path / "run")
+    observation, _ = env.reset(seed=0)
+    first, _ = agent.predict(observation, deterministic=True)
+    second, _ = agent.predict(observation, deterministic=True)
+    assert first.shape == (7,) and np.all(np.abs(first) <= 1) and np.array_equal(first, second)
 
 
 def test_steps_to_threshold_needs_a_full_window() -> None:
@@ -64,7 +102,7 @@ def test_steps_to_threshold_needs_a_full_window() -> None:
 
 
 def test_defaults_agree_across_the_cli_the_config_and_the_wrappers() -> None:
-    """The CLI hard-codes its defaults (it must not import SB3 to build its help); they must not drift."""
+    """The CLI takes its defaults from the config, and the wrappers' defaults must agree with both."""
     import inspect
 
     import click
@@ -88,3 +126,26 @@ def test_defaults_agree_across_the_cli_the_config_and_the_wrappers() -> None:
         for name in ("lam", "success_reward", "alpha_offset", "action_scale"):
             if name in parameters:
                 assert parameters[name].default == getattr(defaults, name), (function.__qualname__, name)
+
+
+def test_the_parallel_learner_acts_one_update_later_than_the_synchronous_one(tiny_gvf_dir: Path,
+                                                                             tmp_path: Path) -> None:
+    """Same seed, same data until the first update is acted on; then the lag of one update shows."""
+    local = train_policy(_config(tiny_gvf_dir, steps=300), tmp_path / "local", progress=False)
+    parallel = train_policy(_config(tiny_gvf_dir, steps=300, parallel=True), tmp_path / "parallel", progress=False)
+    assert local["steps"] == parallel["steps"] == 300
+    assert (tmp_path / "local" / "policy.msgpack").read_bytes() != (tmp_path / "parallel" / "policy.msgpack").read_bytes()
+    with open(tmp_path / "local" / "episodes.csv") as a, open(tmp_path / "parallel" / "episodes.csv") as b:
+        first_local, first_parallel = next(csv.DictReader(a)), next(csv.DictReader(b))
+    assert first_local == first_parallel  # the first 100 steps are warm-up: no policy acted yet
+
+
+def test_prior_data_prefills_the_replay_buffer(tiny_gvf_dir: Path, tiny_dataset_dir: Path, tmp_path: Path) -> None:
+    from cfpred.rl.prior import prior_transitions
+
+    config = _config(tiny_gvf_dir, steps=100, prior_data=str(tiny_dataset_dir))
+    trainer = train_module.PolicyTrainer(config, tmp_path / "run")
+    expected = len(prior_transitions(tiny_dataset_dir, trainer.env, config.action_scale))
+    trainer._prefill()
+    assert trainer.agent.replay_buffer.size() == expected > 0
+    trainer.close()

@@ -4,18 +4,25 @@ the insertions of any train-policy run per window of online steps.
 The dataset and the GVF are those of ``pipeline --profile paper --seed 0`` in ``OUT/offline`` (built if
 missing, resumed if interrupted); SAC then runs once per seed in ``OUT/seed_S/policy``, and
 ``OUT/success_rate.png`` draws every seed's curve. Per seed it prints
-the online steps to 50 % and 80 % success (last 100 episodes) and the final rate. Target of the issue:
-80 % within 200k online steps on at least 2 of 3 seeds.
+the online steps to 50 %, 80 % and 90 % success (last 100 episodes), the final rate, the deterministic
+evaluation and the wall time. :func:`sweep_report` tabulates a sweep of configurations over seeds.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 from cfpred.bench.table import format_table
-from cfpred.experiments.pipeline import (PROFILES, dataset_stage, gvf_stage, plot_success_curves, policy_stage,
-                                         read_csv_rows)
+from cfpred.experiments.pipeline import (
+    PROFILES,
+    dataset_stage,
+    gvf_stage,
+    plot_success_curves,
+    policy_stage,
+    read_csv_rows,
+)
 
 
 def run_learning_benchmark(out: Path, seeds: tuple[int, ...] = (0, 1, 2), profile_name: str = "paper") -> list[dict[str, Any]]:
@@ -31,13 +38,46 @@ def run_learning_benchmark(out: Path, seeds: tuple[int, ...] = (0, 1, 2), profil
     return results
 
 
-def report(results: list[dict[str, Any]]) -> str:
-    """The per-seed table and the count of seeds reaching 80 %."""
-    rows = [[r["seed"], str(r["steps_to_50"]), str(r["steps_to_80"]), r["final_success_rate_100"], r["steps"]]
-            for r in results]
-    reached = sum(r["steps_to_80"] is not None and r["steps_to_80"] <= 200_000 for r in results)
-    return (format_table(["seed", "steps to 50 %", "steps to 80 %", "final rate (last 100)", "steps"], rows)
-            + f"\nseeds reaching 80 % within 200k steps: {reached} of {len(results)}")
+def _optional(value: Any) -> str:
+    return "-" if value is None else str(value)
+
+
+def report(results: list[dict[str, Any]], threshold: float = 0.9, within: int = 100_000) -> str:
+    """The per-seed table and the count of seeds whose last 100 episodes reach ``threshold`` within ``within``."""
+    rows = [[r["seed"], _optional(r["steps_to_50"]), _optional(r["steps_to_80"]), _optional(r.get("steps_to_90")),
+             r["final_success_rate_100"], _optional(r.get("final_eval_success_rate")), r["steps"],
+             _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None)] for r in results]
+    key = f"steps_to_{round(threshold * 100)}"
+    reached = sum(r.get(key) is not None and r[key] <= within for r in results)
+    return (format_table(["seed", "steps to 50 %", "steps to 80 %", "steps to 90 %", "final rate (last 100)",
+                          "deterministic eval", "steps", "wall (min)"], rows)
+            + f"\nseeds reaching {threshold:.0%} within {within:,} steps: {reached} of {len(results)}")
+
+
+def sweep_report(root: Path) -> str:
+    """One row per run of a sweep laid out as ``ROOT/CONFIG/seed_S/summary.json``, and one per config with the
+    median over its seeds; configs in the order of their median steps to 80 % (unreached counts as never)."""
+    import statistics
+
+    runs: dict[str, list[dict[str, Any]]] = {}
+    for summary_file in sorted(Path(root).glob("*/seed_*/summary.json")):
+        config_name, seed = summary_file.parent.parent.name, int(summary_file.parent.name.removeprefix("seed_"))
+        runs.setdefault(config_name, []).append({"seed": seed, **json.loads(summary_file.read_text())})
+    if not runs:
+        raise FileNotFoundError(f"{root} holds no CONFIG/seed_S/summary.json")
+
+    def median_steps(results: list[dict[str, Any]], key: str) -> float:
+        return statistics.median(r[key] if r[key] is not None else float("inf") for r in results)
+
+    rows = []
+    for name in sorted(runs, key=lambda n: (median_steps(runs[n], "steps_to_80"), n)):
+        for r in sorted(runs[name], key=lambda r: r["seed"]):
+            rows.append([name, r["seed"], _optional(r["steps_to_50"]), _optional(r["steps_to_80"]),
+                         _optional(r.get("steps_to_90")), r["final_success_rate_100"],
+                         _optional(r.get("final_eval_success_rate")), r["steps"],
+                         _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None)])
+    return format_table(["config", "seed", "steps to 50 %", "steps to 80 %", "steps to 90 %", "final rate (last 100)",
+                         "deterministic eval", "steps", "wall (min)"], rows)
 
 
 def read_episodes(run_dir: Path) -> list[dict[str, str]]:

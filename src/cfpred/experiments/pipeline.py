@@ -11,9 +11,11 @@ import contextlib
 import dataclasses
 import json
 import time
-from pathlib import Path
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any, Literal
+
+from cfpred.seeding import stream_seed
 
 ProfileName = Literal["quick", "paper"]
 
@@ -35,6 +37,8 @@ class PipelineProfile:
         policy_eval_interval: Steps between deterministic policy evaluations.
         randomize_slot: Whether the slot's pose changes per episode, offline and online. False is the
             protocol of the paper's real-world training (the slot fixed; joints and grasp still random).
+        agent: ``PolicyTrainConfig`` fields the online stage sets beyond its defaults (the learner's
+            algorithm, update-to-data ratio, ...), chosen by the sweep in ``docs/online_learning.md``.
     """
 
     runs: int
@@ -47,6 +51,7 @@ class PipelineProfile:
     pbvs_fraction: float = 0.5
     handover_fraction: float = 0.0
     randomize_slot: bool = True
+    agent: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
 PROFILES: dict[str, PipelineProfile] = {
@@ -117,13 +122,14 @@ def gvf_stage(out: Path, dataset, profile: PipelineProfile, seed: int):
 
 def policy_stage(path: Path, gvf_dir: Path, profile: PipelineProfile, seed: int) -> dict[str, Any]:
     """The summary of the SAC run in ``path``, training (or resuming) it first if it is not complete."""
-    from cfpred.rl.train import PolicyTrainConfig, train_policy
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.train import train_policy
 
     if (path / "summary.json").is_file():
         return json.loads((path / "summary.json").read_text())
     config = PolicyTrainConfig(gvf=str(gvf_dir), steps=profile.policy_steps, seed=seed,
                                eval_interval=profile.policy_eval_interval, checkpoint_interval=5_000,
-                               env_kwargs={} if profile.randomize_slot else {"randomize_slot": False})
+                               env_kwargs={} if profile.randomize_slot else {"randomize_slot": False}, **profile.agent)
     return train_policy(config, path, resume=(path / "config.json").exists())
 
 
@@ -173,7 +179,7 @@ def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
     from cfpred.video import side_by_side, write_video
 
     _, env, policy = load_finished_run(out / "policy", render_mode="rgb_array")
-    observation, _ = env.reset(seed=seed + 2_000_000)
+    observation, _ = env.reset(seed=stream_seed(seed, "report-rollout"))
     frames = [side_by_side(env.get_wrapper_attr("last_observation")["image"], env.render())]
     done, info = False, {}
     while not done:

@@ -1,15 +1,21 @@
-"""``cfpred train-policy``: SAC (Stable-Baselines3) online on [psi_t, F_t] with the auxiliary reward.
+"""``cfpred train-policy``: SAC, CrossQ or TQC (SBX, JAX) online on [psi_t, F_t] with the auxiliary reward.
 
 A run directory holds:
 
 | file | what |
 |------|------|
-| config.json | the full run config: GVF model path and hash, env config, SAC hyper-parameters, seed |
+| config.json | the full run config: GVF model path and hash, env config, agent hyper-parameters, seed |
 | episodes.csv | one row per training episode: step, success, return, length, success rate of the last 100 |
 | eval.csv | periodic deterministic evaluation: step, success rate, mean return |
-| tensorboard/ | SB3's scalars plus rollout/success_rate_100 |
-| checkpoint/ | model.zip, replay_buffer.pkl, state.json: what ``--resume`` continues from |
-| policy.zip, summary.json | the final policy and the figures (``final_success_rate_100``, ``steps_to_50`` ...) |
+| tensorboard/ | the agent's losses plus rollout/success_rate_100 and eval/success_rate |
+| checkpoint/ | learner.msgpack, replay_buffer.pkl, state.json: what ``--resume`` continues from |
+| policy.msgpack, summary.json | the final learner state and the figures (``final_success_rate_100``, ``steps_to_50`` ...) |
+
+The loop is cfpred's own (not SB3's ``learn``): each training episode ``i`` resets the env with its own seed
+from the ``train-episodes`` stream, and checkpoints are taken only between episodes, with every random
+state that decides the rest of the run (JAX keys, the warm-up action generator, NumPy's global generator
+that SB3's replay buffer samples from). So a run resumed from a checkpoint is the same run, step for step,
+as one that was never interrupted (``tests/rl/test_train.py``).
 """
 
 from __future__ import annotations
@@ -21,102 +27,25 @@ import hashlib
 import json
 import os
 import shutil
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
 
 from cfpred.gvf.model import load as load_gvf
+from cfpred.rl.agents import actor_bytes, build_agent, explore, set_actor
+from cfpred.rl.config import PolicyTrainConfig
+from cfpred.rl.learners import LocalLearner, RemoteLearner
+from cfpred.seeding import stream_rng, stream_seed
 
 if TYPE_CHECKING:
     import gymnasium as gym
-    from stable_baselines3 import SAC
+    from sbx.common.off_policy_algorithm import OffPolicyAlgorithmJax
 
 SUCCESS_WINDOW = 100
-
-
-@dataclasses.dataclass(frozen=True)
-class PolicyTrainConfig:
-    """Everything that decides a policy-training run (saved as ``config.json``).
-
-    Attributes:
-        gvf: Directory of the frozen GVF model.
-        steps: Online env steps.
-        seed: Seed of SAC, the env's episodes and the evaluation episodes.
-        lam: lambda of the auxiliary reward exp(-lambda ||psi||).
-        success_reward: Reward on success.
-        alpha_offset: Subtracted from alpha on steps without success (see ``AuxiliaryRewardWrapper``).
-        auxiliary_reward: False trains on the terminal reward alone, the baseline alpha is measured against.
-        action_scale: The policy's unit action as a fraction of the env's (1 rad/s); see
-            ``ScaledActionWrapper``. SAC's early, nearly uniform actions at full scale carry the arm out of
-            the offline data's states within a few steps, where psi says nothing.
-        include_force: Put the joint torques F_t into the state (False: the paper's ablation).
-        hidden_sizes: Hidden layers of the actor and both critics; () is the paper's purely linear policy.
-        learning_rate: Adam step size of SAC.
-        buffer_size: Replay buffer capacity.
-        batch_size: SAC minibatch size.
-        gamma: Discount of the control task.
-        tau: Polyak coefficient of the critics' targets.
-        learning_starts: Steps of random actions before updates start.
-        target_entropy: The policy entropy SAC's temperature steers to; None is SB3's -dim(actions).
-        train_freq: Env steps between SAC updates (one gradient step each).
-        eval_interval: Steps between deterministic evaluations.
-        eval_episodes: Episodes per evaluation.
-        checkpoint_interval: Steps between checkpoints.
-        env_kwargs: Extra arguments of the peg-in-hole env.
-    """
-
-    gvf: str
-    steps: int = 200_000
-    seed: int = 0
-    lam: float = 0.3
-    success_reward: float = 10.0
-    alpha_offset: float = 1.0
-    auxiliary_reward: bool = True
-    action_scale: float = 0.3
-    include_force: bool = True
-    hidden_sizes: tuple[int, ...] = (64, 64)
-    learning_rate: float = 3e-4
-    buffer_size: int = 200_000
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
-    learning_starts: int = 1_000
-    target_entropy: float | None = None
-    train_freq: int = 1
-    eval_interval: int = 10_000
-    eval_episodes: int = 10
-    checkpoint_interval: int = 10_000
-    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        for name in ("steps", "buffer_size", "batch_size", "train_freq", "eval_interval", "eval_episodes",
-                     "checkpoint_interval"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not self.lam > 0:
-            raise ValueError(f"lam must be positive, got {self.lam}")
-        if not 0 < self.action_scale <= 1:
-            raise ValueError(f"action_scale must be in (0, 1], got {self.action_scale}")
-        object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
-
-    def sac_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of Stable-Baselines3's ``SAC`` (after the policy and the env) for this run."""
-        return {"learning_rate": self.learning_rate, "buffer_size": self.buffer_size, "batch_size": self.batch_size,
-                "gamma": self.gamma, "tau": self.tau, "learning_starts": self.learning_starts,
-                "train_freq": self.train_freq, "gradient_steps": 1, "seed": self.seed, "verbose": 0,
-                "target_entropy": "auto" if self.target_entropy is None else self.target_entropy,
-                # Fused Adam: one kernel per optimiser step instead of a loop over tensors, about 10 % more
-                # env steps/s with these small networks (measured side by side on one core).
-                "policy_kwargs": {"net_arch": {"pi": list(self.hidden_sizes), "qf": list(self.hidden_sizes)},
-                                  "optimizer_kwargs": {"fused": True}}}
-
-    def env_options(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`cfpred.rl.wrappers.make_counterfactual_env` for this run."""
-        return {"include_force": self.include_force, "lam": self.lam, "success_reward": self.success_reward,
-                "alpha_offset": self.alpha_offset, "auxiliary_reward": self.auxiliary_reward,
-                "action_scale": self.action_scale, **self.env_kwargs}
+TRAIN_EPISODES, EVAL_EPISODES, WARMUP_ACTIONS = "train-episodes", "eval-episodes", "warmup-actions"
+"""The run's random streams (:mod:`cfpred.seeding`): training resets, evaluation resets, warm-up actions."""
 
 
 def _file_hash(path: Path) -> str:
@@ -131,33 +60,78 @@ def steps_to(threshold: float, episodes: list[dict[str, Any]]) -> int | None:
     return None
 
 
+def _write_json(path: Path, value: Any) -> None:
+    temporary = path.with_name(path.name + ".tmp")
+    temporary.write_text(json.dumps(value, indent=2))
+    os.replace(temporary, path)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    if not rows:
+        return
+    temporary = path.with_name(path.name + ".tmp")
+    with open(temporary, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(temporary, path)
+
+
+def evaluate_policy(agent: OffPolicyAlgorithmJax, env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
+    """Deterministic episodes of ``agent`` on ``env``, episode ``i`` seeded from the evaluation stream."""
+    successes, returns = [], []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=stream_seed(seed, EVAL_EPISODES, episode))
+        done, total, info = False, 0.0, {}
+        while not done:
+            action, _ = agent.policy.predict(observation, deterministic=True)
+            observation, reward, terminated, truncated, info = env.step(action)
+            total += float(reward)
+            done = terminated or truncated
+        successes.append(bool(info["is_success"]))
+        returns.append(total)
+    return {"success_rate": float(np.mean(successes)), "mean_return": float(np.mean(returns))}
+
+
 class PolicyTrainer:
-    """Builds the env and SAC for a run directory and trains, checkpoints and resumes."""
+    """Builds the env and the agent for a run directory and trains, checkpoints and resumes."""
 
     def __init__(self, config: PolicyTrainConfig, run_dir: Path) -> None:
-        from stable_baselines3 import SAC
-        from stable_baselines3.common.monitor import Monitor
-
         from cfpred.rl.wrappers import make_counterfactual_env
 
         self.config = config
         self.run_dir = Path(run_dir)
         gvf_dir = Path(config.gvf)
         self.gvf = load_gvf(gvf_dir)
-        make = lambda seed: make_counterfactual_env(  # noqa: E731
-            self.gvf, seed=seed, **config.env_options())
-        self.env = Monitor(make(config.seed))
-        self.eval_env = make(config.seed + 1_000_000)
+        self.env = make_counterfactual_env(self.gvf, **config.env_options())
+        self.eval_env = make_counterfactual_env(self.gvf, **config.env_options())
+        space = self.env.action_space
+        if not (np.all(space.low == -1) and np.all(space.high == 1)):
+            raise ValueError(f"the policy's action space must be Box(-1, 1), got {space}")
         self.run_config = {
             "config": dataclasses.asdict(config),
             "gvf_model_hash": _file_hash(gvf_dir / "model.pt"),
             "gvf_config": json.loads((gvf_dir / "config.json").read_text())["questions"],
             "observation_size": int(self.env.observation_space.shape[0]),
         }
-        self._SAC = SAC
-        self.model = SAC("MlpPolicy", self.env, **config.sac_kwargs())
+        self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
+        self.affinity = os.sched_getaffinity(0)
+        self.learner = self._start_learner()
+        self.warmup_rng = stream_rng(config.seed, WARMUP_ACTIONS)
+        self.steps = 0
+        self.wall_seconds = 0.0
         self.episodes: list[dict[str, Any]] = []
         self.evaluations: list[dict[str, Any]] = []
+
+    def _start_learner(self) -> LocalLearner | RemoteLearner:
+        """The synchronous learner, or with ``config.parallel`` one in a child process on the second core."""
+        if not self.config.parallel:
+            return LocalLearner(self.agent, self.config)
+        cores = sorted(os.sched_getaffinity(0))
+        if len(cores) < 2:
+            raise ValueError(f"parallel training needs two cores in this process's CPU affinity, it has {cores}")
+        os.sched_setaffinity(0, {cores[0]})  # the actor's core; the learner gets the next one
+        return RemoteLearner(self.agent, self.config, cores[1], self.run_dir / "tensorboard" / "learner")
 
     # ------------------------------------------------------------------ persistence
 
@@ -166,161 +140,182 @@ class PolicyTrainer:
         """Where the resumable state lives."""
         return self.run_dir / "checkpoint"
 
-    def _write_json(self, path: Path, value: Any) -> None:
-        temporary = path.with_name(path.name + ".tmp")
-        temporary.write_text(json.dumps(value, indent=2))
-        os.replace(temporary, path)
-
-    def _write_csv(self, path: Path, rows: list[dict[str, Any]]) -> None:
-        if not rows:
-            return
-        temporary = path.with_name(path.name + ".tmp")
-        with open(temporary, "w", newline="") as file:
-            writer = csv.DictWriter(file, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-        os.replace(temporary, path)
-
     def save_checkpoint(self) -> None:
-        """Model, replay buffer and logs so far, each written whole before it replaces the last."""
-        staging = self.run_dir / "checkpoint.tmp"
+        """Learner, replay buffer, random states and logs, written whole before the old checkpoint goes.
+
+        The new checkpoint is staged in ``checkpoint.tmp``; the old one is moved to ``checkpoint.old`` and
+        deleted only once the new one is in place, so a kill at any moment leaves one complete checkpoint.
+        """
+        staging, old = self.run_dir / "checkpoint.tmp", self.run_dir / "checkpoint.old"
         shutil.rmtree(staging, ignore_errors=True)
         staging.mkdir(parents=True)
-        self.model.save(staging / "model.zip")
-        self.model.save_replay_buffer(staging / "replay_buffer.pkl")
-        self._write_json(staging / "state.json", {"steps": int(self.model.num_timesteps), "episodes": self.episodes,
-                                                  "evaluations": self.evaluations})
-        shutil.rmtree(self.checkpoint_dir, ignore_errors=True)
+        self.learner.save(staging)
+        (staging / "actor.msgpack").write_bytes(actor_bytes(self.agent))
+        _write_json(staging / "state.json", {
+            "steps": self.steps, "wall_seconds": self.wall_seconds, "episodes": self.episodes,
+            "evaluations": self.evaluations, "warmup_rng": self.warmup_rng.bit_generator.state})
+        if self.checkpoint_dir.exists():
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(self.checkpoint_dir, old)
         os.replace(staging, self.checkpoint_dir)
+        shutil.rmtree(old, ignore_errors=True)
         self._write_logs()
 
     def _write_logs(self) -> None:
-        self._write_csv(self.run_dir / "episodes.csv", self.episodes)
-        self._write_csv(self.run_dir / "eval.csv", self.evaluations)
+        _write_csv(self.run_dir / "episodes.csv", self.episodes)
+        _write_csv(self.run_dir / "eval.csv", self.evaluations)
+
+    def _complete_checkpoint(self) -> Path | None:
+        """The newest complete checkpoint directory (``checkpoint``, else a ``checkpoint.old`` left by a kill)."""
+        for directory in (self.checkpoint_dir, self.run_dir / "checkpoint.old"):
+            if (directory / "state.json").is_file():
+                return directory
+        return None
 
     def try_resume(self) -> bool:
-        """Continues from the checkpoint if there is one; refuses one of another configuration."""
-        if not (self.checkpoint_dir / "state.json").is_file():
+        """Continues from the newest complete checkpoint if there is one; refuses one of another configuration."""
+        directory = self._complete_checkpoint()
+        if directory is None:
             return False
         saved = json.loads((self.run_dir / "config.json").read_text())
         if saved != json.loads(json.dumps(self.run_config)):
             raise ValueError(f"{self.run_dir} holds a run of another configuration; use another --out")
-        self.model = self._SAC.load(self.checkpoint_dir / "model.zip", env=self.env)
-        self.model.load_replay_buffer(self.checkpoint_dir / "replay_buffer.pkl")
-        state = json.loads((self.checkpoint_dir / "state.json").read_text())
-        self.episodes, self.evaluations = state["episodes"], state["evaluations"]
+        self.learner.load(directory)
+        set_actor(self.agent, (directory / "actor.msgpack").read_bytes(), noise_key=True)
+        state = json.loads((directory / "state.json").read_text())
+        self.steps, self.episodes, self.evaluations = state["steps"], state["episodes"], state["evaluations"]
+        self.wall_seconds = state["wall_seconds"]
+        self.warmup_rng.bit_generator.state = state["warmup_rng"]
         return True
 
     # ------------------------------------------------------------------ training
 
-    def evaluate(self) -> dict[str, Any]:
-        """Deterministic episodes on the evaluation env (seeds fixed per evaluation index)."""
-        successes, returns = [], []
-        for episode in range(self.config.eval_episodes):
-            observation, _ = self.eval_env.reset(seed=self.config.seed + 1_000_000 + episode)
-            done, total, info = False, 0.0, {}
-            while not done:
-                action, _ = self.model.predict(observation, deterministic=True)
-                observation, reward, terminated, truncated, info = self.eval_env.step(action)
-                total += float(reward)
-                done = terminated or truncated
-            successes.append(bool(info["is_success"]))
-            returns.append(total)
-        return {"step": int(self.model.num_timesteps), "success_rate": float(np.mean(successes)),
-                "mean_return": float(np.mean(returns))}
+    def _prefill(self) -> None:
+        """Puts the prior data's transitions into the replay buffer (``config.prior_data``), at a fresh start."""
+        if self.config.prior_data is None:
+            return
+        from cfpred.rl.prior import prior_transitions
+
+        for transition in prior_transitions(Path(self.config.prior_data), self.env, self.config.action_scale):
+            self.learner.add(transition)
+
+    def _act(self, observation: np.ndarray) -> np.ndarray:
+        """Uniform random actions before ``learning_starts``, then samples of the policy."""
+        if self.steps < self.config.learning_starts:
+            return self.warmup_rng.uniform(-1.0, 1.0, self.env.action_space.shape).astype(np.float32)
+        return explore(self.agent, observation)
+
+    def _update(self) -> None:
+        """Asks the learner for its update every ``train_freq`` env steps (it skips those of the warm-up)."""
+        if self.steps % self.config.train_freq == 0:
+            self.learner.update(self.steps)
+
+    def _evaluate(self) -> None:
+        evaluation = {"step": self.steps, **evaluate_policy(self.agent, self.eval_env, self.config.seed,
+                                                            self.config.eval_episodes)}
+        self.evaluations.append(evaluation)
+        self.agent.logger.record("eval/success_rate", evaluation["success_rate"])
+
+    def _run_episode(self, window: collections.deque, bar: Any) -> None:
+        """Plays training episode ``len(self.episodes)`` (or until ``config.steps``), learning as it goes."""
+        config = self.config
+        observation, _ = self.env.reset(seed=stream_seed(config.seed, TRAIN_EPISODES, len(self.episodes)))
+        done, total, length, info = False, 0.0, 0, {}
+        while not done and self.steps < config.steps:
+            action = self._act(observation)
+            next_observation, reward, terminated, truncated, info = self.env.step(action)
+            done = terminated or truncated
+            self.learner.add((observation, next_observation, action, float(reward), terminated, truncated))
+            observation, total, length, self.steps = next_observation, total + float(reward), length + 1, self.steps + 1
+            self._update()
+            if self.steps % config.eval_interval == 0:
+                self._evaluate()
+            bar.update(1)
+        if done:
+            window.append(bool(info["is_success"]))
+            rate = float(np.mean(window))
+            self.episodes.append({"step": self.steps, "episode": len(self.episodes) + 1,
+                                  "success": bool(info["is_success"]), "return": total, "length": length,
+                                  "success_rate_100": rate})
+            self.agent.logger.record("rollout/success_rate_100", rate)
+            self.agent.logger.dump(self.steps)
+            bar.set_postfix(success_100=f"{rate:.2f}")
 
     def train(self, resume: bool = False, progress: bool = True) -> dict[str, Any]:
         """Trains to ``config.steps`` (continuing a checkpoint with ``resume``); returns the summary."""
+        try:
+            return self._train(resume, progress)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stops the learner (a child process in parallel mode) and gives this process its cores back."""
+        self.learner.close()
+        os.sched_setaffinity(0, self.affinity)
+
+    def _train(self, resume: bool, progress: bool) -> dict[str, Any]:
         from stable_baselines3.common.logger import configure
+        from tqdm import tqdm
 
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if (self.run_dir / "config.json").exists() and not resume:
             raise FileExistsError(f"{self.run_dir} already holds a run; pass --resume to continue it")
         if not (resume and self.try_resume()):
-            self._write_json(self.run_dir / "config.json", self.run_config)
-        self.model.set_logger(configure(str(self.run_dir / "tensorboard"), ["tensorboard"]))
-        remaining = self.config.steps - int(self.model.num_timesteps)
-        if remaining > 0:
-            self.model.learn(total_timesteps=remaining, callback=_Callback(self, progress), reset_num_timesteps=False)
-        if not self.evaluations or self.evaluations[-1]["step"] != self.model.num_timesteps:
-            self.evaluations.append(self.evaluate())
+            _write_json(self.run_dir / "config.json", self.run_config)
+            self._prefill()
+        started = time.perf_counter() - self.wall_seconds
+        self.agent.set_logger(configure(str(self.run_dir / "tensorboard"), ["tensorboard"]))
+        window = collections.deque((e["success"] for e in self.episodes[-SUCCESS_WINDOW:]), maxlen=SUCCESS_WINDOW)
+        next_checkpoint = (self.steps // self.config.checkpoint_interval + 1) * self.config.checkpoint_interval
+        with tqdm(total=self.config.steps, initial=self.steps, desc="train-policy", unit="step",
+                  disable=not progress) as bar:
+            while self.steps < self.config.steps:
+                self._run_episode(window, bar)
+                self.wall_seconds = time.perf_counter() - started
+                if self.steps >= next_checkpoint and self.steps < self.config.steps:
+                    self.save_checkpoint()
+                    next_checkpoint = (self.steps // self.config.checkpoint_interval + 1) * self.config.checkpoint_interval
+        if not self.evaluations or self.evaluations[-1]["step"] != self.steps:
+            self._evaluate()
+        self.wall_seconds = time.perf_counter() - started
         self.save_checkpoint()
-        self.model.save(self.run_dir / "policy.zip")
+        (self.run_dir / "policy.msgpack").write_bytes(actor_bytes(self.agent))
         summary = self.summary()
-        self._write_json(self.run_dir / "summary.json", summary)
+        _write_json(self.run_dir / "summary.json", summary)
         return summary
 
     def summary(self) -> dict[str, Any]:
         """The run's figures."""
         last = self.episodes[-SUCCESS_WINDOW:]
         return {
-            "steps": int(self.model.num_timesteps),
+            "steps": self.steps,
             "episodes": len(self.episodes),
             "final_success_rate_100": float(np.mean([e["success"] for e in last])) if last else 0.0,
             "steps_to_50": steps_to(0.5, self.episodes),
             "steps_to_80": steps_to(0.8, self.episodes),
+            "steps_to_90": steps_to(0.9, self.episodes),
             "final_eval_success_rate": self.evaluations[-1]["success_rate"] if self.evaluations else None,
+            "wall_seconds": round(self.wall_seconds, 1),
         }
 
 
-class _Callback(BaseCallback):
-    """Records episodes (the paper's success rate of the last 100), evaluates and checkpoints."""
-
-    def __init__(self, trainer: PolicyTrainer, progress: bool) -> None:
-        super().__init__()
-        self.trainer = trainer
-        self.window = collections.deque((e["success"] for e in trainer.episodes[-SUCCESS_WINDOW:]),
-                                        maxlen=SUCCESS_WINDOW)
-        self.progress = progress
-        self.bar = None
-
-    def _on_training_start(self) -> None:
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=self.trainer.config.steps, initial=int(self.model.num_timesteps), desc="train-policy",
-                        unit="step", disable=not self.progress)
-
-    def _on_step(self) -> bool:
-        trainer, step = self.trainer, int(self.model.num_timesteps)
-        for done, info in zip(self.locals["dones"], self.locals["infos"]):
-            if done and "episode" in info:
-                self.window.append(bool(info["is_success"]))
-                rate = float(np.mean(self.window))
-                trainer.episodes.append({"step": step, "episode": len(trainer.episodes) + 1,
-                                         "success": bool(info["is_success"]), "return": float(info["episode"]["r"]),
-                                         "length": int(info["episode"]["l"]), "success_rate_100": rate})
-                self.logger.record("rollout/success_rate_100", rate)
-                self.bar.set_postfix(success_100=f"{rate:.2f}")
-        if step % trainer.config.eval_interval == 0:
-            evaluation = trainer.evaluate()
-            trainer.evaluations.append(evaluation)
-            self.logger.record("eval/success_rate", evaluation["success_rate"])
-        if step % trainer.config.checkpoint_interval == 0:
-            trainer.save_checkpoint()
-        self.bar.update(1)
-        return True
-
-    def _on_training_end(self) -> None:
-        self.bar.close()
-
-
-def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, SAC]:
+def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, OffPolicyAlgorithmJax]:
     """A finished run's config, a fresh env built as its training env was (plus ``env_kwargs``, e.g.
-    ``render_mode``), and its final policy.
+    ``render_mode``), and its final agent (act with ``agent.policy.predict(observation, deterministic=True)``).
 
     Raises:
-        FileNotFoundError: the run has no ``policy.zip`` (it has not been trained to the end).
+        FileNotFoundError: the run has no ``policy.msgpack`` (it has not been trained to the end).
     """
-    from stable_baselines3 import SAC
-
     from cfpred.rl.wrappers import make_counterfactual_env
 
     run_dir = Path(run_dir)
-    if not (run_dir / "policy.zip").is_file():
-        raise FileNotFoundError(f"{run_dir} has no policy.zip: train it to the end with `cfpred train-policy` first")
+    if not (run_dir / "policy.msgpack").is_file():
+        raise FileNotFoundError(f"{run_dir} has no policy.msgpack: train it to the end with `cfpred train-policy` first")
     config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
     env = make_counterfactual_env(load_gvf(config.gvf), **config.env_options(), **env_kwargs)
-    return config, env, SAC.load(run_dir / "policy.zip")
+    agent = build_agent(config.algo, env, {**config.agent_kwargs(), "buffer_size": 1})
+    set_actor(agent, (run_dir / "policy.msgpack").read_bytes(), noise_key=True)
+    return config, env, agent
 
 
 def train_policy(config: PolicyTrainConfig, run_dir: Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:

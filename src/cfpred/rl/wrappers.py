@@ -92,10 +92,14 @@ class CounterfactualStateWrapper(InfoStateWrapper):
         self.last_observation = observation  # the raw Dict (image included), e.g. for videos
         psi = self.model.predict(observation).astype(np.float32)
         info["psi"] = psi
+        return self.policy_state(psi, observation["torques"])
+
+    def policy_state(self, psi: np.ndarray, torques: np.ndarray) -> np.ndarray:
+        """The policy's state for psi and the joint torques, one (``(24,)``, ``(7,)``) or a batch (``(N, .)``)."""
         parts = [psi / self.psi_scale]
         if self.include_force:
-            parts.append(observation["torques"] / self.torque_scale)
-        return np.concatenate(parts).astype(np.float32)
+            parts.append(torques / self.torque_scale)
+        return np.concatenate(parts, axis=-1).astype(np.float32)
 
 
 class AuxiliaryRewardWrapper(gym.Wrapper):
@@ -134,17 +138,25 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
         self.alpha_offset = alpha_offset
         self.auxiliary = auxiliary
 
+    def alpha_of(self, psi: np.ndarray) -> np.ndarray:
+        """alpha_t = exp(-lambda ||psi_t||) for one psi (``(24,)``) or a batch (``(N, 24)``)."""
+        return np.exp(-self.lam * np.linalg.norm(psi, axis=-1))
+
+    def reward_of(self, alpha: np.ndarray, success: np.ndarray) -> np.ndarray:
+        """r_t for alpha_t and the success flags, one or a batch."""
+        otherwise = alpha - self.alpha_offset if self.auxiliary else np.zeros_like(alpha)
+        return np.where(success, self.success_reward, otherwise)
+
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Steps and replaces the reward; the raw terms go into ``info``."""
         observation, _, terminated, truncated, info = self.env.step(action)
         if "psi" not in info:
             raise RuntimeError("AuxiliaryRewardWrapper needs info['psi']: wrap a CounterfactualStateWrapper")
-        alpha = float(np.exp(-self.lam * np.linalg.norm(info["psi"])))
+        alpha = float(self.alpha_of(info["psi"]))
         success = bool(info["is_success"])
         info["reward_alpha"] = alpha
         info["reward_success"] = self.success_reward if success else 0.0
-        reward = self.success_reward if success else (alpha - self.alpha_offset if self.auxiliary else 0.0)
-        return observation, reward, terminated, truncated, info
+        return observation, float(self.reward_of(np.float64(alpha), np.bool_(success))), terminated, truncated, info
 
 
 class ScaledActionWrapper(gym.ActionWrapper):

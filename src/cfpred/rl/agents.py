@@ -1,0 +1,161 @@
+"""The online learners: SBX's SAC, CrossQ and TQC (JAX), built from a :class:`PolicyTrainConfig`-like spec,
+and their state saved and restored exactly.
+
+SBX (the JAX Stable-Baselines, kept by SB3's authors) has SB3's API with updates several times cheaper on
+a CPU (``benchmarks/online_speed.py``). cfpred drives the agent itself (``cfpred.rl.train``): it acts with
+``agent.policy.predict``, adds transitions to ``agent.replay_buffer`` and calls ``agent.train``; SB3's
+``learn`` loop, its callbacks and its own checkpoint format are not used.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from cfpred.rl.config import ALGORITHMS, AlgorithmName
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+    from sbx.common.off_policy_algorithm import OffPolicyAlgorithmJax
+
+
+
+def algorithm_class(name: AlgorithmName) -> type[OffPolicyAlgorithmJax]:
+    """SBX's class for ``name``.
+
+    Raises:
+        ValueError: ``name`` is not one of :data:`ALGORITHMS`.
+    """
+    import sbx
+
+    classes = {"sac": sbx.SAC, "crossq": sbx.CrossQ, "tqc": sbx.TQC}
+    if name not in classes:
+        raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGORITHMS)}")
+    return classes[name]
+
+
+def build_agent(name: AlgorithmName, env: gym.Env, kwargs: dict[str, Any]) -> OffPolicyAlgorithmJax:
+    """A fresh SBX agent of algorithm ``name`` on ``env`` with ``kwargs`` (see ``PolicyTrainConfig.agent_kwargs``)."""
+    return algorithm_class(name)("MlpPolicy", env, **kwargs)
+
+
+_NETWORK_STATES = ("actor_state", "qf_state", "qf1_state", "qf2_state")
+"""The policy attributes that hold train states: TQC has two quantile critics, SAC and CrossQ one ensemble."""
+
+
+def _sample_and_advance(sample_action: Any, actor_state: Any, observation: Any, key: Any) -> tuple[Any, Any]:
+    """One policy sample for one observation, and the next key: a single compiled call per env step."""
+    import jax
+
+    key, noise_key = jax.random.split(key)
+    return sample_action(actor_state, observation[None], noise_key)[0], key
+
+
+_compiled_sample: Any = None
+
+
+def explore(agent: OffPolicyAlgorithmJax, observation: np.ndarray) -> np.ndarray:
+    """A sample of the agent's policy for one observation, advancing the policy's noise key.
+
+    The same draw as SBX's ``policy.predict(deterministic=False)`` makes, in one compiled call instead of
+    three dispatches (key split, sample, clip): about 0.6 ms less per env step on one core.
+    """
+    global _compiled_sample
+    if _compiled_sample is None:
+        import jax
+
+        _compiled_sample = jax.jit(_sample_and_advance, static_argnums=0)
+    policy = agent.policy
+    action, policy.noise_key = _compiled_sample(type(policy).sample_action, policy.actor_state, observation,
+                                                policy.noise_key)
+    return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+
+
+def _learner_state(agent: OffPolicyAlgorithmJax) -> dict[str, Any]:
+    """Everything of the agent that training changes: networks, optimisers, temperature and JAX keys."""
+    networks = {name: getattr(agent.policy, name) for name in _NETWORK_STATES if hasattr(agent.policy, name)}
+    return {"networks": networks, "ent_coef": agent.ent_coef_state, "key": agent.key,
+            "policy_key": agent.policy.key, "noise_key": agent.policy.noise_key, "n_updates": np.int64(agent._n_updates)}
+
+
+def save_learner(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+    """Writes the learner state (:func:`_learner_state`) to ``path`` as flax bytes."""
+    import flax.serialization
+
+    Path(path).write_bytes(flax.serialization.to_bytes(_learner_state(agent)))
+
+
+def load_learner(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+    """Restores a state written by :func:`save_learner` into ``agent``, built with the same configuration.
+
+    Raises:
+        ValueError: the file does not hold the state of an agent of this configuration.
+    """
+    import flax.serialization
+
+    try:
+        state = flax.serialization.from_bytes(_learner_state(agent), Path(path).read_bytes())
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{path} is not a learner state of this configuration: {error}") from error
+    for name, network in state["networks"].items():
+        setattr(agent.policy, name, network)
+    agent.ent_coef_state, agent.key = state["ent_coef"], state["key"]
+    agent.policy.key, agent.policy.noise_key = state["policy_key"], state["noise_key"]
+    agent._n_updates = int(state["n_updates"])
+
+
+def _actor_variables(agent: OffPolicyAlgorithmJax) -> dict[str, Any]:
+    """What acting reads: the actor's parameters (and CrossQ's batch statistics), no optimiser state."""
+    state = agent.policy.actor_state
+    variables = {"params": state.params}
+    if hasattr(state, "batch_stats"):
+        variables["batch_stats"] = state.batch_stats
+    return variables
+
+
+def actor_bytes(agent: OffPolicyAlgorithmJax) -> bytes:
+    """The acting part of the agent (the actor's variables and the exploration key) as flax bytes."""
+    import flax.serialization
+
+    return flax.serialization.to_bytes({"actor": _actor_variables(agent), "noise_key": agent.policy.noise_key})
+
+
+def set_actor(agent: OffPolicyAlgorithmJax, data: bytes, noise_key: bool = False) -> None:
+    """Loads an actor written by :func:`actor_bytes` into ``agent``; its exploration key too if ``noise_key``.
+
+    Raises:
+        ValueError: the bytes are not an actor of this configuration.
+    """
+    import flax.serialization
+
+    target = {"actor": _actor_variables(agent), "noise_key": agent.policy.noise_key}
+    try:
+        state = flax.serialization.from_bytes(target, data)
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"not an actor of this configuration: {error}") from error
+    agent.policy.actor_state = agent.policy.actor_state.replace(**state["actor"])
+    if noise_key:
+        agent.policy.noise_key = state["noise_key"]
+
+
+def save_replay_buffer(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+    """Pickles the replay buffer (its arrays, position and fill flag)."""
+    with open(path, "wb") as file:
+        pickle.dump(agent.replay_buffer, file, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def load_replay_buffer(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+    """Restores a replay buffer written by :func:`save_replay_buffer`.
+
+    Raises:
+        ValueError: the buffer's observation or action shape is not the agent's.
+    """
+    with open(path, "rb") as file:
+        buffer = pickle.load(file)  # noqa: S301 - our own checkpoint, written by save_replay_buffer
+    if buffer.obs_shape != agent.replay_buffer.obs_shape or buffer.action_dim != agent.replay_buffer.action_dim:
+        raise ValueError(f"{path} holds a replay buffer of observations {buffer.obs_shape} and {buffer.action_dim}-D "
+                         f"actions; the agent has {agent.replay_buffer.obs_shape} and {agent.replay_buffer.action_dim}")
+    agent.replay_buffer = buffer

@@ -1,0 +1,125 @@
+"""The configuration of a policy-training run: the one place its defaults are written.
+
+Light on purpose (no JAX, torch or SB3 import), so that the ``cfpred`` command builds its options from it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Literal
+
+AlgorithmName = Literal["sac", "crossq", "tqc"]
+ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq", "tqc")
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicyTrainConfig:
+    """Everything that decides a policy-training run (saved as ``config.json``).
+
+    Attributes:
+        gvf: Directory of the frozen GVF model.
+        steps: Online env steps.
+        seed: Seed of the agent, the env's episodes and the evaluation episodes.
+        algo: The learner: ``sac``, ``crossq`` (no target networks, batch renormalisation) or ``tqc``
+            (truncated quantile critics), all from SBX.
+        lam: lambda of the auxiliary reward exp(-lambda ||psi||).
+        success_reward: Reward on success.
+        alpha_offset: Subtracted from alpha on steps without success (see ``AuxiliaryRewardWrapper``).
+        auxiliary_reward: False trains on the terminal reward alone, the baseline alpha is measured against.
+        action_scale: The policy's unit action as a fraction of the env's (1 rad/s); see
+            ``ScaledActionWrapper``. The agent's early, nearly uniform actions at full scale carry the arm out
+            of the offline data's states within a few steps, where psi says nothing.
+        include_force: Put the joint torques F_t into the state (False: the paper's ablation).
+        hidden_sizes: Hidden layers of the actor and the critics; () is a purely linear actor and critic.
+        layer_norm: Layer normalisation in the critics (stabilises high update-to-data ratios).
+        learning_rate: Adam step size of actor, critics and temperature.
+        buffer_size: Replay buffer capacity.
+        batch_size: Minibatch size.
+        gamma: Discount of the control task.
+        tau: Polyak coefficient of the critics' targets (SAC and TQC; CrossQ has no target networks).
+        n_steps: Length of the n-step returns in the critics' targets (1: one-step TD).
+        learning_starts: Steps of uniform random actions before updates start.
+        target_entropy: The policy entropy the temperature steers to; None is -dim(actions).
+        train_freq: Env steps between updates.
+        gradient_steps: Gradient steps per update: the update-to-data ratio is gradient_steps / train_freq.
+            One JIT-compiled call runs them all, so train_freq = gradient_steps = 4 costs less time than
+            1 and 1 at the same ratio.
+        parallel: Run the gradient steps in a child process on a second core while this process acts (see
+            ``cfpred.rl.learners``): the policy then acts one update (``train_freq`` steps) later than in the
+            synchronous mode, and the run is as deterministic.
+        prior_data: A dataset directory (usually the one the GVF learned from) whose transitions prefill the
+            replay buffer before the first online step (``cfpred.rl.prior``), as RLPD and SERL do with prior
+            data; None learns from online data alone, as the paper does.
+        eval_interval: Steps between deterministic evaluations.
+        eval_episodes: Episodes per evaluation.
+        checkpoint_interval: Steps between checkpoints (taken at the first episode end past each interval).
+        env_kwargs: Extra arguments of the peg-in-hole env.
+    """
+
+    gvf: str
+    steps: int = 200_000
+    seed: int = 0
+    algo: AlgorithmName = "sac"
+    lam: float = 0.3
+    success_reward: float = 10.0
+    alpha_offset: float = 1.0
+    auxiliary_reward: bool = True
+    action_scale: float = 0.3
+    include_force: bool = True
+    hidden_sizes: tuple[int, ...] = (64, 64)
+    layer_norm: bool = False
+    learning_rate: float = 3e-4
+    buffer_size: int = 200_000
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    n_steps: int = 1
+    learning_starts: int = 1_000
+    target_entropy: float | None = None
+    train_freq: int = 1
+    gradient_steps: int = 1
+    parallel: bool = False
+    prior_data: str | None = None
+    eval_interval: int = 10_000
+    eval_episodes: int = 10
+    checkpoint_interval: int = 10_000
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "buffer_size", "batch_size", "train_freq", "gradient_steps", "n_steps", "eval_interval",
+                     "eval_episodes", "checkpoint_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"unknown algo {self.algo!r}; choose one of {', '.join(ALGORITHMS)}")
+        if not (math.isfinite(self.lam) and self.lam > 0):
+            raise ValueError(f"lam must be positive and finite, got {self.lam}")
+        if not 0 < self.action_scale <= 1:
+            raise ValueError(f"action_scale must be in (0, 1], got {self.action_scale}")
+        if self.target_entropy is not None and not math.isfinite(self.target_entropy):
+            raise ValueError(f"target_entropy must be finite or None, got {self.target_entropy}")
+        if any(int(h) < 1 for h in self.hidden_sizes):
+            raise ValueError(f"hidden sizes must be >= 1, got {self.hidden_sizes}")
+        object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))
+
+    def agent_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of the SBX algorithm (after the policy and the env) for this run."""
+        kwargs: dict[str, Any] = {
+            "learning_rate": self.learning_rate, "buffer_size": self.buffer_size, "batch_size": self.batch_size,
+            "gamma": self.gamma, "learning_starts": self.learning_starts, "train_freq": self.train_freq,
+            "gradient_steps": self.gradient_steps, "n_steps": self.n_steps, "seed": self.seed, "verbose": 0,
+            "target_entropy": "auto" if self.target_entropy is None else self.target_entropy,
+            "policy_kwargs": {"net_arch": {"pi": list(self.hidden_sizes), "qf": list(self.hidden_sizes)},
+                              "layer_norm": self.layer_norm}}
+        if self.algo != "crossq":
+            kwargs["tau"] = self.tau
+        return kwargs
+
+    def env_options(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`cfpred.rl.wrappers.make_counterfactual_env` for this run."""
+        return {"include_force": self.include_force, "lam": self.lam, "success_reward": self.success_reward,
+                "alpha_offset": self.alpha_offset, "auxiliary_reward": self.auxiliary_reward,
+                "action_scale": self.action_scale, **self.env_kwargs}
