@@ -45,8 +45,9 @@ class TruePoseStateWrapper(InfoStateWrapper):
     def state(self, observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         """The true pose and the torques, scaled to order one."""
         info["psi"] = info["relative_pose"]
-        return np.concatenate([info["relative_pose"] / POSE_SCALE,
-                               observation["torques"] / JOINT_TORQUE_LIMITS]).astype(np.float32)
+        return np.concatenate(
+            [info["relative_pose"] / POSE_SCALE, observation["torques"] / JOINT_TORQUE_LIMITS]
+        ).astype(np.float32)
 
 
 class _SuccessLog(BaseCallback):
@@ -61,7 +62,9 @@ class _SuccessLog(BaseCallback):
                 self.episodes += 1
         if self.num_timesteps % self.interval == 0:
             self.rows.append([self.num_timesteps, self.episodes, float(np.mean(self.window)) if self.window else 0.0])
-            print(f"{self.num_timesteps} steps, {self.episodes} episodes, success rate {self.rows[-1][2]:.2f}", flush=True)
+            print(
+                f"{self.num_timesteps} steps, {self.episodes} episodes, success rate {self.rows[-1][2]:.2f}", flush=True
+            )
         return True
 
 
@@ -69,26 +72,38 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=80_000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--lam", type=float, default=5.0,
-                        help="lambda on the 6-D true pose; psi stacks it at four time scales, so its norm is about "
-                             "20x larger and the GVF runs' lambda (0.3) is about this in pose units")
+    parser.add_argument(
+        "--lam",
+        type=float,
+        default=5.0,
+        help="lambda on the 6-D true pose; psi stacks it at four time scales, so its norm is about "
+        "20x larger and the GVF runs' lambda (0.3) is about this in pose units",
+    )
     parser.add_argument("--alpha-offset", type=float, default=PolicyTrainConfig.alpha_offset)
     parser.add_argument("--success-reward", type=float, default=PolicyTrainConfig.success_reward)
     parser.add_argument("--chamfer", type=float, default=SceneConfig.chamfer)
     parser.add_argument("--target-entropy", type=float, default=PolicyTrainConfig.target_entropy)
     args = parser.parse_args()
     use_available_cores()
-    config = PolicyTrainConfig(gvf="", seed=args.seed, alpha_offset=args.alpha_offset,
-                               success_reward=args.success_reward, target_entropy=args.target_entropy)
+    config = PolicyTrainConfig(
+        gvf="",
+        seed=args.seed,
+        alpha_offset=args.alpha_offset,
+        success_reward=args.success_reward,
+        target_entropy=args.target_entropy,
+    )
     env = PegInHoleEnv(observe_image=False, scene=SceneConfig(chamfer=args.chamfer))
     env = TruePoseStateWrapper(gym.wrappers.TimeLimit(env, MAX_EPISODE_STEPS))
-    env = ScaledActionWrapper(AuxiliaryRewardWrapper(env, args.lam, config.success_reward, config.alpha_offset),
-                              config.action_scale)
+    env = ScaledActionWrapper(
+        AuxiliaryRewardWrapper(env, args.lam, config.success_reward, config.alpha_offset), config.action_scale
+    )
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
     model = build_agent(config.algo, env, config.agent_kwargs())
-    print(f"SAC on the true relative pose: alpha_offset {args.alpha_offset}, success reward {args.success_reward}, "
-          f"chamfer {args.chamfer} m, lambda {args.lam}, target entropy {model.target_entropy}, seed {args.seed}")
+    print(
+        f"SAC on the true relative pose: alpha_offset {args.alpha_offset}, success reward {args.success_reward}, "
+        f"chamfer {args.chamfer} m, lambda {args.lam}, target entropy {model.target_entropy}, seed {args.seed}"
+    )
     log = _SuccessLog(10_000)
     model.learn(args.steps, callback=log)
     print(format_table(["step", "episodes", "success rate (last 100)"], log.rows))

@@ -15,8 +15,13 @@ if __name__ == "__main__":
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--gvf", type=Path, action="append", default=[],
-                        help="another GVF model to score on the same states (repeatable)")
+    parser.add_argument(
+        "--gvf",
+        type=Path,
+        action="append",
+        default=[],
+        help="another GVF model to score on the same states (repeatable)",
+    )
     args = parser.parse_args()
     use_available_cores()
     print(report(replay_policy(args.run_dir, args.episodes, args.seed, other_gvfs=tuple(args.gvf))))

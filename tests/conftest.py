@@ -6,9 +6,9 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import pytest  # noqa: E402
+import pytest
 
-from cfpred.envs.peg_in_hole import PegInHoleEnv  # noqa: E402
+from cfpred.envs.peg_in_hole import PegInHoleEnv
 
 
 @pytest.fixture
@@ -44,7 +44,13 @@ def tiny_gvf_dir(tiny_dataset_dir, tmp_path_factory):
     from cfpred.gvf import GVFTrainConfig, train_gvf
 
     out = tmp_path_factory.mktemp("gvf") / "tiny"
-    config = GVFTrainConfig(steps=20, batch_size=16, discriminator_warmup_steps=5, rho_refresh_interval=10,
-                            checkpoint_interval=10, holdout_fraction=0.25)
+    config = GVFTrainConfig(
+        steps=20,
+        batch_size=16,
+        discriminator_warmup_steps=5,
+        rho_refresh_interval=10,
+        checkpoint_interval=10,
+        holdout_fraction=0.25,
+    )
     train_gvf(load_dataset(tiny_dataset_dir), out, config, progress=False)
     return out

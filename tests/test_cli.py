@@ -13,8 +13,9 @@ from cfpred.cli import cli
 
 def test_rollout_json_last_line_has_the_results(tmp_path: Path) -> None:
     video = tmp_path / "pbvs.gif"
-    result = CliRunner().invoke(cli, ["rollout", "--controller", "pbvs", "--episodes", "2", "--seed", "0",
-                                      "--video", str(video), "--json"])
+    result = CliRunner().invoke(
+        cli, ["rollout", "--controller", "pbvs", "--episodes", "2", "--seed", "0", "--video", str(video), "--json"]
+    )
     assert result.exit_code == 0, result.output
     summary = json.loads(result.output.strip().splitlines()[-1])
     assert summary["episodes"] == 2

@@ -20,8 +20,8 @@ def test_threads_follow_the_affinity_mask() -> None:
 
 
 def test_xla_flags_name_the_thread_count() -> None:
-    assert xla_flags(1) == "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-    assert xla_flags(2) == "intra_op_parallelism_threads=2"
+    assert xla_flags(1) == "--xla_cpu_multi_thread_eigen=false"
+    assert xla_flags(2) == ""
 
 
 def test_xla_flags_are_set_before_jax_starts() -> None:
@@ -29,9 +29,12 @@ def test_xla_flags_are_set_before_jax_starts() -> None:
     import subprocess
     import sys
 
-    script = ("import os; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
-              "from cfpred.threads import use_available_cores; use_available_cores(); print(os.environ['XLA_FLAGS'])")
-    environment = {**os.environ, "XLA_FLAGS": "--xla_dump_to=/tmp/x intra_op_parallelism_threads=9"}
-    printed = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True,
-                             check=True).stdout.strip()
-    assert printed == "--xla_dump_to=/tmp/x --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+    script = (
+        "import os; os.sched_setaffinity(0, {min(os.sched_getaffinity(0))}); "
+        "from cfpred.threads import use_available_cores; use_available_cores(); print(os.environ['XLA_FLAGS'])"
+    )
+    environment = {**os.environ, "XLA_FLAGS": "--xla_dump_to=/tmp/x --xla_cpu_multi_thread_eigen=true"}
+    printed = subprocess.run(
+        [sys.executable, "-c", script], env=environment, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    assert printed == "--xla_dump_to=/tmp/x --xla_cpu_multi_thread_eigen=false"

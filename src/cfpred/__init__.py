@@ -10,7 +10,7 @@ import os
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl"
 
-from cfpred.envs import ENV_IDS, register_envs  # noqa: E402
+from cfpred.envs import ENV_IDS, register_envs
 
 __version__ = "0.1.0"
 

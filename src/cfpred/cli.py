@@ -10,6 +10,9 @@ import click
 
 from cfpred.rl.config import ALGORITHMS
 
+POSE_COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
+"""The relative pose's components, the GVF cumulant's order (position, then rotation vector)."""
+
 
 @click.group()
 @click.version_option(package_name="cfpred")
@@ -18,12 +21,22 @@ def cli() -> None:
 
 
 @cli.command()
-@click.option("--controller", "controller_name", type=click.Choice(["pbvs", "random"]), default="pbvs",
-              show_default=True, help="Which controller drives the arm.")
+@click.option(
+    "--controller",
+    "controller_name",
+    type=click.Choice(["pbvs", "random"]),
+    default="pbvs",
+    show_default=True,
+    help="Which controller drives the arm.",
+)
 @click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True, help="Episode i uses seed + i.")
-@click.option("--video", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the first episodes (eye-in-hand | third-person) to this .gif or .mp4.")
+@click.option(
+    "--video",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the first episodes (eye-in-hand | third-person) to this .gif or .mp4.",
+)
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the results.")
 def rollout(controller_name: str, episodes: int, seed: int, video: Path | None, as_json: bool) -> None:
     """Run a controller for seeded episodes and print the success rate."""
@@ -41,8 +54,10 @@ def rollout(controller_name: str, episodes: int, seed: int, video: Path | None, 
         raise click.UsageError(str(error)) from error
     finally:
         env.close()
-    click.echo(f"{controller_name}: success rate {summary.success_rate:.2f} over {summary.episodes} episodes, "
-               f"mean {summary.mean_steps:.1f} steps")
+    click.echo(
+        f"{controller_name}: success rate {summary.success_rate:.2f} over {summary.episodes} episodes, "
+        f"mean {summary.mean_steps:.1f} steps"
+    )
     if video is not None:
         click.echo(f"video written to {video}")
     if as_json:
@@ -50,12 +65,26 @@ def rollout(controller_name: str, episodes: int, seed: int, video: Path | None, 
 
 
 @cli.command()
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory to create.")
-@click.option("--runs", type=click.IntRange(min=1), default=400, show_default=True, help="Episodes (100 steps at most).")
-@click.option("--pbvs-fraction", type=click.FloatRange(0.0, 1.0), default=0.5, show_default=True,
-              help="Fraction of runs driven by PBVS alone.")
-@click.option("--handover-fraction", type=click.FloatRange(0.0, 1.0), default=0.0, show_default=True,
-              help="Fraction of runs in which PBVS hands over to the random controller after 10 to 40 steps.")
+@click.option(
+    "--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory to create."
+)
+@click.option(
+    "--runs", type=click.IntRange(min=1), default=400, show_default=True, help="Episodes (100 steps at most)."
+)
+@click.option(
+    "--pbvs-fraction",
+    type=click.FloatRange(0.0, 1.0),
+    default=0.5,
+    show_default=True,
+    help="Fraction of runs driven by PBVS alone.",
+)
+@click.option(
+    "--handover-fraction",
+    type=click.FloatRange(0.0, 1.0),
+    default=0.0,
+    show_default=True,
+    help="Fraction of runs in which PBVS hands over to the random controller after 10 to 40 steps.",
+)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--image-size", type=click.IntRange(16, 256), default=84, show_default=True)
 def collect(out: Path, runs: int, pbvs_fraction: float, handover_fraction: float, seed: int, image_size: int) -> None:
@@ -64,8 +93,13 @@ def collect(out: Path, runs: int, pbvs_fraction: float, handover_fraction: float
     from cfpred.data import collect as collect_dataset
 
     try:
-        config = CollectionConfig(runs=runs, pbvs_fraction=pbvs_fraction, handover_fraction=handover_fraction,
-                                  seed=seed, image_size=image_size)
+        config = CollectionConfig(
+            runs=runs,
+            pbvs_fraction=pbvs_fraction,
+            handover_fraction=handover_fraction,
+            seed=seed,
+            image_size=image_size,
+        )
         collect_dataset(out, config)
     except (FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error
@@ -76,13 +110,19 @@ def collect(out: Path, runs: int, pbvs_fraction: float, handover_fraction: float
 @click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Model directory.")
 @click.option("--steps", type=click.IntRange(min=1), default=10_000, show_default=True)
-@click.option("--correction", type=click.Choice(["ir", "is", "none"]), default="ir", show_default=True,
-              help="Importance resampling, importance-weighted TD, or no correction.")
+@click.option(
+    "--correction",
+    type=click.Choice(["ir", "is", "none"]),
+    default="ir",
+    show_default=True,
+    help="Importance resampling, importance-weighted TD, or no correction.",
+)
 @click.option("--batch-size", type=click.IntRange(min=1), default=128, show_default=True)
 @click.option("--separate-networks", is_flag=True, help="One network per gamma (the paper's one run per gamma).")
 @click.option("--seed", type=int, default=0, show_default=True)
-def train_gvf_command(dataset_dir: Path, out: Path, steps: int, correction: str, batch_size: int,
-                      separate_networks: bool, seed: int) -> None:
+def train_gvf_command(
+    dataset_dir: Path, out: Path, steps: int, correction: str, batch_size: int, separate_networks: bool, seed: int
+) -> None:
     """Learn counterfactual GVFs offline (Algorithm 1); resumes from OUT's checkpoint."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.gvf import GVFTrainConfig, train_gvf
@@ -91,8 +131,13 @@ def train_gvf_command(dataset_dir: Path, out: Path, steps: int, correction: str,
     use_available_cores()
     try:
         dataset = load_dataset(dataset_dir)
-        config = GVFTrainConfig(steps=steps, correction=correction, batch_size=batch_size,  # type: ignore[arg-type]
-                                separate_networks=separate_networks, seed=seed)
+        config = GVFTrainConfig(
+            steps=steps,
+            correction=correction,
+            batch_size=batch_size,  # type: ignore[arg-type]
+            separate_networks=separate_networks,
+            seed=seed,
+        )
         train_gvf(dataset, out, config, dataset_path=str(dataset_dir))
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error
@@ -101,32 +146,70 @@ def train_gvf_command(dataset_dir: Path, out: Path, steps: int, correction: str,
 
 @cli.command("eval-gvf")
 @click.option("--model", "model_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
-@click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
-@click.option("--compare", "compare_dirs", type=click.Path(file_okay=False, path_type=Path), multiple=True,
-              help="Other models (e.g. trained with --correction none) scored on the same targets.")
+@click.option(
+    "--dataset",
+    "dataset_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Score on held-out states of this dataset (the model's own).",
+)
+@click.option(
+    "--on-policy",
+    "policy_run",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Score on states that this finished train-policy run's policy visits instead.",
+)
+@click.option(
+    "--compare",
+    "compare_dirs",
+    type=click.Path(file_okay=False, path_type=Path),
+    multiple=True,
+    help="Other models (e.g. trained with --correction none) scored on the same targets.",
+)
 @click.option("--states", type=click.IntRange(min=2), default=100, show_default=True)
 @click.option("--rollouts", type=click.IntRange(min=1), default=16, show_default=True)
 @click.option("--horizon", type=click.IntRange(min=1), default=100, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
-def eval_gvf(model_dir: Path, dataset_dir: Path, compare_dirs: tuple[Path, ...], states: int, rollouts: int,
-             horizon: int, seed: int, as_json: bool) -> None:
-    """Score GVF models against Monte-Carlo demon returns on held-out states."""
+def eval_gvf(
+    model_dir: Path,
+    dataset_dir: Path | None,
+    policy_run: Path | None,
+    compare_dirs: tuple[Path, ...],
+    states: int,
+    rollouts: int,
+    horizon: int,
+    seed: int,
+    as_json: bool,
+) -> None:
+    """Score GVF models against Monte-Carlo demon returns on held-out states or a policy's states."""
     from cfpred.bench.table import format_table
     from cfpred.data import DatasetError, load_dataset
     from cfpred.gvf import GVFModelError
-    from cfpred.gvf.evaluation import evaluate_models
+    from cfpred.gvf.evaluation import evaluate_models, evaluate_on_policy_states
 
+    if (dataset_dir is None) == (policy_run is None):
+        raise click.UsageError("give exactly one of --dataset (held-out states) and --on-policy (a policy's states)")
     try:
-        dataset = load_dataset(dataset_dir)
-        report = evaluate_models([model_dir, *compare_dirs], dataset, states, rollouts, horizon, seed)
-    except (DatasetError, GVFModelError, ValueError) as error:
+        if policy_run is not None:
+            report = evaluate_on_policy_states([model_dir, *compare_dirs], policy_run, states, rollouts, horizon, seed)
+        else:
+            dataset = load_dataset(dataset_dir)
+            report = evaluate_models([model_dir, *compare_dirs], dataset, states, rollouts, horizon, seed)
+    except (DatasetError, GVFModelError, FileNotFoundError, ValueError) as error:
         raise click.UsageError(str(error)) from error
-    rows = [[m["model"], m["correction"], r["gamma"], r["r2"], r["nrmse"], r["mc_noise"]]
-            for m in report["models"] for r in m["per_gamma"]]
-    click.echo(f"GVF vs Monte-Carlo demon returns: {report['states']} held-out states, {rollouts} rollouts, "
-               f"horizon {horizon}")
-    click.echo(format_table(["model", "correction", "gamma", "R^2", "NRMSE", "MC noise"], rows))
+    rows = [
+        [m["model"], m["correction"], r["gamma"], r["r2"], r["nrmse"], r["mc_noise"], *r["r2_per_component"]]
+        for m in report["models"]
+        for r in m["per_gamma"]
+    ]
+    click.echo(
+        f"GVF vs Monte-Carlo demon returns: {report['states']} {'policy' if policy_run else 'held-out'} states, "
+        f"{rollouts} rollouts, horizon {horizon}"
+    )
+    components = [f"R^2 {name}" for name in POSE_COMPONENTS]
+    click.echo(format_table(["model", "correction", "gamma", "R^2", "NRMSE", "MC noise", *components], rows))
     if as_json:
         click.echo(json.dumps(report))
 
@@ -140,47 +223,123 @@ def _policy_default(name: str) -> Any:
 
 
 @cli.command("train-policy")
-@click.option("--gvf", "gvf_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Frozen GVF model directory.")
+@click.option(
+    "--gvf",
+    "gvf_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Frozen GVF model directory.",
+)
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run directory.")
 @click.option("--steps", type=click.IntRange(min=1), default=_policy_default("steps"), show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=_policy_default("seed"), show_default=True)
-@click.option("--algo", type=click.Choice(list(ALGORITHMS)), default=_policy_default("algo"), show_default=True,
-              help="SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.")
-@click.option("--lam", type=click.FloatRange(min=0, min_open=True), default=_policy_default("lam"), show_default=True,
-              help="lambda of the auxiliary reward exp(-lambda ||psi||).")
+@click.option(
+    "--algo",
+    type=click.Choice(list(ALGORITHMS)),
+    default=_policy_default("algo"),
+    show_default=True,
+    help="SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.",
+)
+@click.option(
+    "--lam",
+    type=click.FloatRange(min=0, min_open=True),
+    default=_policy_default("lam"),
+    show_default=True,
+    help="lambda of the auxiliary reward exp(-lambda ||psi||).",
+)
 @click.option("--success-reward", type=float, default=_policy_default("success_reward"), show_default=True)
-@click.option("--alpha-offset", type=float, default=_policy_default("alpha_offset"), show_default=True,
-              help="Subtracted from alpha on steps without success; 0 is the paper's literal reward.")
-@click.option("--terminal-reward-only", is_flag=True,
-              help="Reward only success (+success-reward, else 0): the baseline without the auxiliary reward.")
+@click.option(
+    "--alpha-offset",
+    type=float,
+    default=_policy_default("alpha_offset"),
+    show_default=True,
+    help="Subtracted from alpha on steps without success; 0 is the paper's literal reward.",
+)
+@click.option(
+    "--terminal-reward-only",
+    is_flag=True,
+    help="Reward only success (+success-reward, else 0): the baseline without the auxiliary reward.",
+)
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
-@click.option("--action-scale", type=click.FloatRange(min=0, max=1, min_open=True),
-              default=_policy_default("action_scale"), show_default=True,
-              help="The policy's unit action as a fraction of the env's 1 rad/s.")
-@click.option("--target-entropy", type=float, default=_policy_default("target_entropy"),
-              help="Entropy the temperature aims for; default -dim(actions) = -7.")
-@click.option("--hidden", type=str, default=",".join(map(str, _policy_default("hidden_sizes"))), show_default=True,
-              help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.")
+@click.option(
+    "--action-scale",
+    type=click.FloatRange(min=0, max=1, min_open=True),
+    default=_policy_default("action_scale"),
+    show_default=True,
+    help="The policy's unit action as a fraction of the env's 1 rad/s.",
+)
+@click.option(
+    "--target-entropy",
+    type=float,
+    default=_policy_default("target_entropy"),
+    help="Entropy the temperature aims for; default -dim(actions) = -7.",
+)
+@click.option(
+    "--hidden",
+    type=str,
+    default=",".join(map(str, _policy_default("hidden_sizes"))),
+    show_default=True,
+    help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.",
+)
 @click.option("--layer-norm", is_flag=True, help="Layer normalisation in the critics.")
-@click.option("--train-freq", type=click.IntRange(min=1), default=_policy_default("train_freq"), show_default=True,
-              help="Env steps between updates.")
-@click.option("--gradient-steps", type=click.IntRange(min=1), default=_policy_default("gradient_steps"),
-              show_default=True, help="Gradient steps per update (update-to-data ratio: gradient-steps / train-freq).")
-@click.option("--n-steps", type=click.IntRange(min=1), default=_policy_default("n_steps"), show_default=True,
-              help="n of the critics' n-step returns.")
-@click.option("--learning-starts", type=click.IntRange(min=0), default=_policy_default("learning_starts"),
-              show_default=True, help="Steps of uniform random actions before the first update.")
-@click.option("--prior-data", type=click.Path(file_okay=False, exists=True), default=None,
-              help="Dataset whose transitions prefill the replay buffer (e.g. the GVF's own dataset).")
-@click.option("--parallel", is_flag=True,
-              help="Gradient steps in a second process on a second core while this one acts (needs 2 cores).")
-@click.option("--checkpoint-interval", type=click.IntRange(min=1), default=_policy_default("checkpoint_interval"),
-              show_default=True, help="Steps between checkpoints (taken at the next episode end).")
+@click.option(
+    "--train-freq",
+    type=click.IntRange(min=1),
+    default=_policy_default("train_freq"),
+    show_default=True,
+    help="Env steps between updates.",
+)
+@click.option(
+    "--gradient-steps",
+    type=click.IntRange(min=1),
+    default=_policy_default("gradient_steps"),
+    show_default=True,
+    help="Gradient steps per update (update-to-data ratio: gradient-steps / train-freq).",
+)
+@click.option(
+    "--n-steps",
+    type=click.IntRange(min=1),
+    default=_policy_default("n_steps"),
+    show_default=True,
+    help="n of the critics' n-step returns.",
+)
+@click.option(
+    "--learning-starts",
+    type=click.IntRange(min=0),
+    default=_policy_default("learning_starts"),
+    show_default=True,
+    help="Steps of uniform random actions before the first update.",
+)
+@click.option(
+    "--prior-data",
+    type=click.Path(file_okay=False, exists=True),
+    default=None,
+    help="Dataset whose transitions prefill the replay buffer (e.g. the GVF's own dataset).",
+)
+@click.option(
+    "--parallel",
+    is_flag=True,
+    help="Gradient steps in a second process on a second core while this one acts (needs 2 cores).",
+)
+@click.option(
+    "--checkpoint-interval",
+    type=click.IntRange(min=1),
+    default=_policy_default("checkpoint_interval"),
+    show_default=True,
+    help="Steps between checkpoints (taken at the next episode end).",
+)
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
-def train_policy_command(gvf_dir: Path, out: Path, hidden: str, terminal_reward_only: bool, no_force: bool,
-                         resume: bool, as_json: bool, **options: Any) -> None:
+def train_policy_command(
+    gvf_dir: Path,
+    out: Path,
+    hidden: str,
+    terminal_reward_only: bool,
+    no_force: bool,
+    resume: bool,
+    as_json: bool,
+    **options: Any,
+) -> None:
     """Train SAC (or CrossQ, TQC) online on [psi, F] with the auxiliary reward."""
     from cfpred.gvf import GVFModelError
     from cfpred.rl.config import PolicyTrainConfig
@@ -193,13 +352,20 @@ def train_policy_command(gvf_dir: Path, out: Path, hidden: str, terminal_reward_
     except ValueError as error:
         raise click.BadParameter(f"--hidden must be comma-separated integers, got {hidden!r}") from error
     try:
-        config = PolicyTrainConfig(gvf=str(gvf_dir), hidden_sizes=hidden_sizes, auxiliary_reward=not terminal_reward_only,
-                                   include_force=not no_force, **options)
+        config = PolicyTrainConfig(
+            gvf=str(gvf_dir),
+            hidden_sizes=hidden_sizes,
+            auxiliary_reward=not terminal_reward_only,
+            include_force=not no_force,
+            **options,
+        )
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error
-    click.echo(f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
-               f"{summary['steps']} steps; steps to 80 %: {summary['steps_to_80']}")
+    click.echo(
+        f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
+        f"{summary['steps']} steps; steps to 80 %: {summary['steps_to_80']}"
+    )
     if as_json:
         click.echo(json.dumps(summary))
 
@@ -221,9 +387,11 @@ def pipeline(out: Path, profile: str, seed: int) -> None:
         raise click.UsageError(str(error)) from error
     policy = summary["policy"]
     click.echo("GVF R^2 by gamma: " + ", ".join(f"{r['gamma']}: {r['r2']:.2f}" for r in summary["gvf_evaluation"]))
-    click.echo(f"success rate of the last 100 training episodes {policy['final_success_rate_100']:.2f} after "
-               f"{policy['steps']:,} online steps; steps to 80 %: {policy['steps_to_80'] or 'not reached'}; "
-               f"report in {out / 'report'}")
+    click.echo(
+        f"success rate of the last 100 training episodes {policy['final_success_rate_100']:.2f} after "
+        f"{policy['steps']:,} online steps; steps to 80 %: {policy['steps_to_80'] or 'not reached'}; "
+        f"report in {out / 'report'}"
+    )
 
 
 @cli.group()
@@ -247,9 +415,16 @@ def _add_benchmark(name: str, module: str, summary: str, default_steps: int) -> 
             click.echo(json.dumps(figures))
 
 
-_add_benchmark("env", "env_speed", "Env speed on one core: physics, rendering, env steps/s and the ratio to the limit.", 2000)
+_add_benchmark(
+    "env", "env_speed", "Env speed on one core: physics, rendering, env steps/s and the ratio to the limit.", 2000
+)
 _add_benchmark("gvf", "gvf_speed", "GVF training samples/s and inference latency / throughput.", 100)
-_add_benchmark("online", "online_speed", "Online env steps/s: env + GVF alone, the training loop, and bare SB3 / SBX SAC on a toy env.", 2000)
+_add_benchmark(
+    "online",
+    "online_speed",
+    "Online env steps/s: env + GVF alone, the training loop, and bare SB3 / SBX SAC on a toy env.",
+    2000,
+)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -9,11 +9,12 @@ import torch
 
 
 def xla_flags(threads: int) -> str:
-    """XLA's CPU flags for ``threads`` intra-op threads (Eigen's own thread pool off for one thread)."""
-    flags = [f"intra_op_parallelism_threads={threads}"]
-    if threads == 1:
-        flags.insert(0, "--xla_cpu_multi_thread_eigen=false")
-    return " ".join(flags)
+    """XLA's CPU flags for ``threads`` cores: Eigen's thread pool off for one core, else none.
+
+    XLA sizes its own thread pool from the process's CPU affinity, so a process under ``taskset -c 0``
+    already gets one pool thread; Eigen's intra-op pool is the part that the flag turns off.
+    """
+    return "--xla_cpu_multi_thread_eigen=false" if threads == 1 else ""
 
 
 def use_available_cores() -> int:
@@ -27,7 +28,6 @@ def use_available_cores() -> int:
     threads = max(1, len(os.sched_getaffinity(0)))
     torch.set_num_threads(threads)
     if "jax" not in sys.modules:
-        inherited = " ".join(flag for flag in os.environ.get("XLA_FLAGS", "").split()
-                             if "multi_thread_eigen" not in flag and "intra_op_parallelism" not in flag)
-        os.environ["XLA_FLAGS"] = f"{inherited} {xla_flags(threads)}".strip()
+        inherited = [flag for flag in os.environ.get("XLA_FLAGS", "").split() if "multi_thread_eigen" not in flag]
+        os.environ["XLA_FLAGS"] = " ".join([*inherited, xla_flags(threads)]).strip()
     return threads

@@ -45,7 +45,7 @@ def test_multivariate_density_is_product_of_components() -> None:
     mean = np.array([0.1, -0.3, 0.7])
     joint = BoxActionDistribution(mean, 0.2)
     action = np.array([0.0, -0.1, 0.95])
-    components = sum(BoxActionDistribution(mean[i:i + 1], 0.2).log_prob(action[i:i + 1]) for i in range(3))
+    components = sum(BoxActionDistribution(mean[i : i + 1], 0.2).log_prob(action[i : i + 1]) for i in range(3))
     assert joint.log_prob(action) == pytest.approx(components)
 
 
@@ -55,11 +55,14 @@ def test_uniform_density_and_outside_the_box() -> None:
     assert distribution.log_prob(np.full(7, 1.5)) == -math.inf
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"mean": np.array([2.0]), "std": 0.1}, "mean"),
-    ({"mean": np.array([0.0]), "std": 0.0}, "std"),
-    ({"mean": np.array([0.0]), "std": 0.1, "uniform_weight": 1.5}, "uniform_weight"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"mean": np.array([2.0]), "std": 0.1}, "mean"),
+        ({"mean": np.array([0.0]), "std": 0.0}, "std"),
+        ({"mean": np.array([0.0]), "std": 0.1, "uniform_weight": 1.5}, "uniform_weight"),
+    ],
+)
 def test_bad_parameters_raise(kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):
         BoxActionDistribution(**kwargs)

@@ -128,12 +128,23 @@ def test_bad_collection_config_raises() -> None:
 
 
 def test_handover_runs_are_named_and_hand_over(tmp_path: Path) -> None:
-    config = CollectionConfig(runs=4, seed=1, max_steps=12, pbvs_fraction=0.25, handover_fraction=0.5,
-                              handover_steps=(4, 4))
+    config = CollectionConfig(
+        runs=4, seed=1, max_steps=12, pbvs_fraction=0.25, handover_fraction=0.5, handover_steps=(4, 4)
+    )
     assert sorted(config.controller_names()) == ["pbvs", "pbvs_then_random", "pbvs_then_random", "random"]
     # Without handover runs the controller order is the one datasets had before the option existed.
-    assert CollectionConfig(runs=10).controller_names() == ["pbvs", "random", "pbvs", "random", "pbvs", "random",
-                                                            "random", "pbvs", "random", "pbvs"]
+    assert CollectionConfig(runs=10).controller_names() == [
+        "pbvs",
+        "random",
+        "pbvs",
+        "random",
+        "pbvs",
+        "random",
+        "random",
+        "pbvs",
+        "random",
+        "pbvs",
+    ]
     dataset = load_dataset(collect(tmp_path / "handover", config, progress=False))
     assert sorted(dataset.episode_controllers) == sorted(config.controller_names())
     # After the handover the random controller's box (0.2 by default) bounds every action; PBVS's does not.
@@ -150,5 +161,7 @@ def test_differences_from_a_stored_config_fill_fields_added_later_with_their_def
     assert stored.differences_from(json.dumps(as_stored)) == {}
     assert stored.differences_from(json.dumps(older)) == {}  # written before the handover fields existed
     wanted = CollectionConfig(runs=40, seed=3, handover_fraction=0.25, handover_steps=(5, 9))
-    assert wanted.differences_from(json.dumps(older)) == {"handover_fraction": (0.0, 0.25),
-                                                          "handover_steps": ([10, 40], [5, 9])}
+    assert wanted.differences_from(json.dumps(older)) == {
+        "handover_fraction": (0.0, 0.25),
+        "handover_steps": ([10, 40], [5, 9]),
+    }

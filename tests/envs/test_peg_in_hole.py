@@ -22,7 +22,7 @@ from cfpred.sim.kinematics import PandaKinematics, damped_pinv
 def test_registered_env_makes_with_time_limit(env_id: str) -> None:
     env = gym.make(env_id)
     assert env.spec.max_episode_steps == MAX_EPISODE_STEPS
-    observation, info = env.reset(seed=0)
+    observation, _ = env.reset(seed=0)
     assert env.observation_space.contains(observation)
     env.close()
 
@@ -49,7 +49,7 @@ def test_documented_observation_table_matches_spaces(env: PegInHoleEnv) -> None:
     assert set(documented) == set(env.observation_space.spaces)
     for key, space in env.observation_space.spaces.items():
         shape, dtype = documented[key]
-        assert eval(shape, {"image_size": env.image_size}) == space.shape  # noqa: S307 - our own docstring
+        assert eval(shape, {"image_size": env.image_size}) == space.shape
         assert dtype == space.dtype.name
 
 
@@ -61,7 +61,7 @@ def test_documented_arguments_match_constructor_defaults() -> None:
     for name, default in documented.items():
         actual = parameters[name].default
         if isinstance(actual, (int, float, bool, str, tuple)) or actual is None:
-            assert eval(default) == actual, name  # noqa: S307 - literals from our own docstring
+            assert eval(default) == actual, name
         else:
             assert default == f"{type(actual).__name__}()", name
 
@@ -124,13 +124,13 @@ def test_commanded_joint_velocities_are_tracked_in_free_space(env_no_image: PegI
     action = np.array([0.2, -0.2, 0.2, 0.2, -0.3, 0.3, 0.3], dtype=np.float32)
     env_no_image.step(action)  # let the servo settle from rest
     before = env_no_image.arm.joint_positions
-    observation, *_ , info = env_no_image.step(action)
+    observation, *_, info = env_no_image.step(action)
     assert not info["contact"]
     measured = (observation["joints"] - before) / CONTROL_DT
     np.testing.assert_allclose(measured, action * env_no_image.velocity_scale, rtol=0.05, atol=0.01)
 
 
-def _descend(env: PegInHoleEnv, speed: float, steps: int, lateral: np.ndarray = np.zeros(2)) -> list[dict]:
+def _descend(env: PegInHoleEnv, speed: float, steps: int, lateral: tuple[float, float] = (0.0, 0.0)) -> list[dict]:
     """Moves the end-effector straight down (plus a lateral velocity) with Jacobian control."""
     kinematics = PandaKinematics()
     infos, observations = [], []
@@ -237,9 +237,17 @@ def test_relative_pose_is_zero_exactly_at_the_target(env_no_image: PegInHoleEnv)
     _, info = env_no_image.reset(seed=2)
     data = env_no_image.data
     ee = site_transform(data, env_no_image._ee_site)
-    relative = transforms.homogeneous(info["relative_pose"][:3], transforms.rotvec_to_rotation(info["relative_pose"][3:]))
-    result = solve_ik(env_no_image.model, data, env_no_image._ee_site, ee @ relative,
-                      env_no_image.arm.joint_positions, env_no_image.arm.joint_positions)
+    relative = transforms.homogeneous(
+        info["relative_pose"][:3], transforms.rotvec_to_rotation(info["relative_pose"][3:])
+    )
+    result = solve_ik(
+        env_no_image.model,
+        data,
+        env_no_image._ee_site,
+        ee @ relative,
+        env_no_image.arm.joint_positions,
+        env_no_image.arm.joint_positions,
+    )
     assert result.converged(1e-4, 1e-3)
     mujoco.mj_forward(env_no_image.model, data)
     info = env_no_image._info()
@@ -247,11 +255,14 @@ def test_relative_pose_is_zero_exactly_at_the_target(env_no_image: PegInHoleEnv)
     np.testing.assert_allclose(data.site("peg_tip").xpos, data.site("hole_entrance").xpos, atol=2e-4)
 
 
-@pytest.mark.parametrize("bad_action, message", [
-    (np.zeros(6, np.float32), "shape"),
-    (np.array([0, 0, np.nan, 0, 0, 0, 0], np.float32), "finite"),
-    (np.array([0, 0, np.inf, 0, 0, 0, 0], np.float32), "finite"),
-])
+@pytest.mark.parametrize(
+    "bad_action, message",
+    [
+        (np.zeros(6, np.float32), "shape"),
+        (np.array([0, 0, np.nan, 0, 0, 0, 0], np.float32), "finite"),
+        (np.array([0, 0, np.inf, 0, 0, 0, 0], np.float32), "finite"),
+    ],
+)
 def test_bad_actions_raise_and_leave_the_simulation_untouched(env: PegInHoleEnv, bad_action, message) -> None:
     env.reset(seed=0)
     before = env.get_state()
@@ -282,16 +293,19 @@ def test_bad_state_is_refused(env_no_image: PegInHoleEnv) -> None:
         env_no_image.set_state(state)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"image_size": 512}, "image_size"),
-    ({"image_size": 8}, "image_size"),
-    ({"max_joint_velocity": -1.0}, "max_joint_velocity"),
-    ({"slot_x_range": (0.6, 0.4)}, "slot_x_range"),
-    ({"slot_yaw_range": (-2.0, 0.0)}, "slot_yaw_range"),
-    ({"success_depth": 1.0}, "success_depth"),
-    ({"render_mode": "human"}, "render_mode"),
-    ({"start_tilt_max": 2.0}, "start_tilt_max"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"image_size": 512}, "image_size"),
+        ({"image_size": 8}, "image_size"),
+        ({"max_joint_velocity": -1.0}, "max_joint_velocity"),
+        ({"slot_x_range": (0.6, 0.4)}, "slot_x_range"),
+        ({"slot_yaw_range": (-2.0, 0.0)}, "slot_yaw_range"),
+        ({"success_depth": 1.0}, "success_depth"),
+        ({"render_mode": "human"}, "render_mode"),
+        ({"start_tilt_max": 2.0}, "start_tilt_max"),
+    ],
+)
 def test_bad_constructor_arguments_raise_clear_errors(kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):
         PegInHoleEnv(**kwargs)

@@ -10,8 +10,18 @@ import pytest
 
 from cfpred.experiments.pipeline import PROFILES, PipelineProfile, run_pipeline
 
-TINY = PipelineProfile(runs=4, gvf_steps=20, policy_steps=300, eval_states=3, eval_rollouts=2, eval_horizon=5,
-                       policy_eval_interval=300)
+TINY = PipelineProfile(
+    runs=4,
+    gvf_steps=20,
+    policy_steps=300,
+    eval_states=3,
+    eval_rollouts=2,
+    eval_horizon=5,
+    policy_eval_interval=300,
+    agent={"train_freq": 2, "gradient_steps": 4, "learning_starts": 100, "batch_size": 32},
+    prior_data=True,
+    parallel=False,
+)
 
 
 def test_pipeline_writes_the_report_and_resumes(tmp_path: Path, monkeypatch) -> None:
@@ -24,6 +34,8 @@ def test_pipeline_writes_the_report_and_resumes(tmp_path: Path, monkeypatch) -> 
     assert summary["dataset"]["episodes"] == 4
     assert [r["gamma"] for r in summary["gvf_evaluation"]] == [0.0, 0.5, 0.9, 0.95]
     assert summary["policy"]["steps"] == 300
+    config = json.loads((tmp_path / "policy" / "config.json").read_text())["config"]
+    assert config["prior_data"] == str(tmp_path / "dataset") and config["gradient_steps"] == 4
     assert json.loads((report / "summary.json").read_text())["policy"] == summary["policy"]
 
     # A rerun finds every stage done: nothing is trained again.
@@ -48,8 +60,9 @@ def test_a_fixed_slot_profile_fixes_the_slot_offline_and_online(tmp_path: Path) 
     assert config["env_kwargs"] == {"randomize_slot": False}
 
 
-def test_a_dataset_collected_otherwise_is_refused_before_any_training(tmp_path: Path, tiny_dataset_dir: Path,
-                                                                     monkeypatch) -> None:
+def test_a_dataset_collected_otherwise_is_refused_before_any_training(
+    tmp_path: Path, tiny_dataset_dir: Path, monkeypatch
+) -> None:
     import shutil
 
     from cfpred.data import DatasetError
@@ -61,7 +74,10 @@ def test_a_dataset_collected_otherwise_is_refused_before_any_training(tmp_path: 
 
 
 def test_profiles_are_sized_as_documented() -> None:
-    assert PROFILES["paper"].runs == 400 and PROFILES["paper"].policy_steps == 200_000
+    assert PROFILES["paper"].runs == 400 and PROFILES["paper"].policy_steps == 100_000
+    assert PROFILES["quick"].policy_steps == 80_000
+    for profile in PROFILES.values():  # the learner the sweep chose: SAC, 2 gradient steps per env step, prior data
+        assert profile.agent == {"train_freq": 4, "gradient_steps": 8} and profile.prior_data and profile.parallel
     assert PROFILES["paper"].handover_fraction == 0.0  # the paper's data: PBVS runs and random runs
     assert PROFILES["quick"].runs == 400 and PROFILES["quick"].handover_fraction == 0.25
     assert PROFILES["paper"].randomize_slot and PROFILES["quick"].randomize_slot

@@ -14,9 +14,20 @@ from cfpred.rl.train import PolicyTrainConfig, train_policy
 
 def test_replay_reports_each_episode_for_every_gvf(tiny_gvf_dir: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
-    train_policy(PolicyTrainConfig(gvf=str(tiny_gvf_dir), steps=150, learning_starts=100, batch_size=16,
-                                   eval_interval=150, eval_episodes=1, checkpoint_interval=150, buffer_size=500),
-                 run, progress=False)
+    train_policy(
+        PolicyTrainConfig(
+            gvf=str(tiny_gvf_dir),
+            steps=150,
+            learning_starts=100,
+            batch_size=16,
+            eval_interval=150,
+            eval_episodes=1,
+            checkpoint_interval=150,
+            buffer_size=500,
+        ),
+        run,
+        progress=False,
+    )
     copy = tmp_path / "same_gvf"
     shutil.copytree(tiny_gvf_dir, copy)
 

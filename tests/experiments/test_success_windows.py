@@ -16,8 +16,16 @@ def _write_run(run_dir: Path, ends_and_successes: list[tuple[int, bool]]) -> Pat
         writer = csv.DictWriter(file, ["step", "episode", "success", "return", "length", "success_rate_100"])
         writer.writeheader()
         for index, (step, success) in enumerate(ends_and_successes, start=1):
-            writer.writerow({"step": step, "episode": index, "success": success, "return": 0.0, "length": 50,
-                             "success_rate_100": 0.5})
+            writer.writerow(
+                {
+                    "step": step,
+                    "episode": index,
+                    "success": success,
+                    "return": 0.0,
+                    "length": 50,
+                    "success_rate_100": 0.5,
+                }
+            )
     return run_dir
 
 

@@ -36,8 +36,9 @@ def test_one_step_returns_are_the_next_cumulant_for_every_gamma(tiny_dataset_dir
 
 def test_longer_horizons_discount_more(tiny_dataset_dir: Path) -> None:
     dataset = load_dataset(tiny_dataset_dir)
-    targets = monte_carlo_targets(dataset, GVFQuestions(), np.array([2]), rollouts=2, horizon=20, seed=0,
-                                  progress=False)
+    targets = monte_carlo_targets(
+        dataset, GVFQuestions(), np.array([2]), rollouts=2, horizon=20, seed=0, progress=False
+    )
     magnitude = np.abs(targets.returns[0]).sum(-1)
     assert magnitude[3] > magnitude[2] > magnitude[1] > magnitude[0]  # gamma 0.95 sums the most
 
@@ -54,21 +55,73 @@ def test_states_come_from_held_out_episodes_only(tiny_dataset_dir: Path) -> None
 def test_cli_trains_and_evaluates_side_by_side(tiny_dataset_dir: Path, tmp_path: Path) -> None:
     runner = CliRunner()
     for correction in ("ir", "none"):
-        result = runner.invoke(cli, ["train-gvf", "--dataset", str(tiny_dataset_dir), "--out",
-                                     str(tmp_path / correction), "--steps", "12", "--batch-size", "8",
-                                     "--correction", correction])
+        result = runner.invoke(
+            cli,
+            [
+                "train-gvf",
+                "--dataset",
+                str(tiny_dataset_dir),
+                "--out",
+                str(tmp_path / correction),
+                "--steps",
+                "12",
+                "--batch-size",
+                "8",
+                "--correction",
+                correction,
+            ],
+        )
         assert result.exit_code == 0, result.output
-    result = runner.invoke(cli, ["eval-gvf", "--model", str(tmp_path / "ir"), "--compare", str(tmp_path / "none"),
-                                 "--dataset", str(tiny_dataset_dir), "--states", "3", "--rollouts", "2",
-                                 "--horizon", "5", "--json"])
+    result = runner.invoke(
+        cli,
+        [
+            "eval-gvf",
+            "--model",
+            str(tmp_path / "ir"),
+            "--compare",
+            str(tmp_path / "none"),
+            "--dataset",
+            str(tiny_dataset_dir),
+            "--states",
+            "3",
+            "--rollouts",
+            "2",
+            "--horizon",
+            "5",
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     report = json.loads(result.output.strip().splitlines()[-1])
     assert [m["correction"] for m in report["models"]] == ["ir", "none"]
     assert [r["gamma"] for r in report["models"][0]["per_gamma"]] == [0.0, 0.5, 0.9, 0.95]
     assert all(np.isfinite(r["r2"]) for m in report["models"] for r in m["per_gamma"])
+    for per_gamma in report["models"][0]["per_gamma"]:  # the average is the mean of the six components
+        assert len(per_gamma["r2_per_component"]) == 6
+        assert per_gamma["r2"] == pytest.approx(np.mean(per_gamma["r2_per_component"]))
+    assert "R^2 x" in result.output and "R^2 rz" in result.output
 
 
 def test_cli_reports_a_bad_dataset_clearly(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["train-gvf", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "m")])
     assert result.exit_code == 2
     assert "does not exist" in result.output
+
+
+def test_cli_scores_a_gvf_on_the_states_a_policy_visits(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.train import train_policy
+
+    config = PolicyTrainConfig(
+        gvf=str(tiny_gvf_dir), steps=200, learning_starts=100, batch_size=32, eval_interval=200, eval_episodes=1
+    )
+    train_policy(config, tmp_path / "run", progress=False)
+    arguments = ["eval-gvf", "--model", str(tiny_gvf_dir), "--states", "4", "--rollouts", "2", "--horizon", "5"]
+    result = CliRunner().invoke(cli, [*arguments, "--on-policy", str(tmp_path / "run"), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output.strip().splitlines()[-1])
+    assert report["states"] == 4 and report["state_source"] == f"policy of {tmp_path / 'run'}"
+    assert "4 policy states" in result.output
+    assert all(len(r["r2_per_component"]) == 6 for r in report["models"][0]["per_gamma"])
+    neither = CliRunner().invoke(cli, arguments)
+    assert neither.exit_code == 2 and "exactly one of --dataset" in neither.output

@@ -17,11 +17,24 @@ from cfpred.gvf.questions import demon_from_config
 from cfpred.gvf.synthetic import LinearGaussianProblem
 
 PROBLEM = LinearGaussianProblem()
-QUESTIONS = GVFQuestions(gammas=(0.0, 0.5, 0.9), cumulant_key="cumulant", cumulant_dim=2,
-                         demon=PreviousActionGaussianDemon(PROBLEM.demon_std))
-SYNTHETIC_CONFIG = GVFTrainConfig(steps=3000, batch_size=256, hidden_size=64, discriminator_warmup_steps=600,
-                                  rho_refresh_interval=500, holdout_fraction=0.0, checkpoint_interval=10**6,
-                                  learning_rate=1e-3, discriminator_learning_rate=1e-3, target_update_rate=0.01)
+QUESTIONS = GVFQuestions(
+    gammas=(0.0, 0.5, 0.9),
+    cumulant_key="cumulant",
+    cumulant_dim=2,
+    demon=PreviousActionGaussianDemon(PROBLEM.demon_std),
+)
+SYNTHETIC_CONFIG = GVFTrainConfig(
+    steps=3000,
+    batch_size=256,
+    hidden_size=64,
+    discriminator_warmup_steps=600,
+    rho_refresh_interval=500,
+    holdout_fraction=0.0,
+    checkpoint_interval=10**6,
+    learning_rate=1e-3,
+    discriminator_learning_rate=1e-3,
+    target_update_rate=0.01,
+)
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +59,7 @@ def _nrmse(learner: GVFLearner) -> list[float]:
     errors = []
     for g, gamma in enumerate(QUESTIONS.gammas):
         truth = PROBLEM.true_values(states, prev_actions, gamma)
-        errors.append(float(np.sqrt(((psi[:, 2 * g:2 * g + 2] - truth) ** 2).mean()) / truth.std()))
+        errors.append(float(np.sqrt(((psi[:, 2 * g : 2 * g + 2] - truth) ** 2).mean()) / truth.std()))
     return errors
 
 
@@ -73,16 +86,19 @@ def test_discriminator_recovers_the_behaviour_density_ratio(synthetic_learners) 
     states = data.states(data.obs_index[index])
     estimated = learner.log_rho(learner.model.state_features(*states), data.actions[index], states[2]).numpy()
     dataset = PROBLEM.dataset(20_000, seed=0)
-    exact = (QUESTIONS.demon.log_prob(data.actions[index], states[2]).numpy()
-             - dataset.infos["behaviour_log_prob"][dataset.next_obs_index[:4000]])
+    exact = (
+        QUESTIONS.demon.log_prob(data.actions[index], states[2]).numpy()
+        - dataset.infos["behaviour_log_prob"][dataset.next_obs_index[:4000]]
+    )
     assert np.corrcoef(estimated, exact)[0, 1] > 0.98
     assert np.median(np.abs(estimated - exact)) < 0.3
 
 
 def test_resumed_training_equals_uninterrupted_training(tmp_path: Path, monkeypatch) -> None:
     dataset = PROBLEM.dataset(2000, seed=3)
-    config = dataclasses.replace(SYNTHETIC_CONFIG, steps=80, discriminator_warmup_steps=20, rho_refresh_interval=30,
-                                 checkpoint_interval=25)
+    config = dataclasses.replace(
+        SYNTHETIC_CONFIG, steps=80, discriminator_warmup_steps=20, rho_refresh_interval=30, checkpoint_interval=25
+    )
     uninterrupted = GVFLearner(dataset, tmp_path / "a", config, QUESTIONS).train(progress=False)
 
     original = GVFLearner.gvf_update
@@ -113,8 +129,14 @@ def test_resume_refuses_a_checkpoint_of_another_configuration(tmp_path: Path) ->
 
 def test_image_model_on_real_data_saves_loads_and_predicts(tiny_dataset_dir: Path, tmp_path: Path) -> None:
     dataset = load_dataset(tiny_dataset_dir)
-    config = GVFTrainConfig(steps=30, batch_size=16, discriminator_warmup_steps=10, rho_refresh_interval=10,
-                            checkpoint_interval=15, holdout_fraction=0.25)
+    config = GVFTrainConfig(
+        steps=30,
+        batch_size=16,
+        discriminator_warmup_steps=10,
+        rho_refresh_interval=10,
+        checkpoint_interval=15,
+        holdout_fraction=0.25,
+    )
     model = GVFLearner(dataset, tmp_path, config).train(progress=False)
     saved = json.loads((tmp_path / "config.json").read_text())
     assert saved["training"]["correction"] == "ir" and saved["holdout_episodes"] == [3]
@@ -173,8 +195,12 @@ def test_demon_density_is_the_papers_gaussian() -> None:
 
 def test_unknown_cumulant_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="not an info"):
-        GVFLearner(PROBLEM.dataset(100, seed=0), tmp_path, SYNTHETIC_CONFIG,
-                   dataclasses.replace(QUESTIONS, cumulant_key="force"))
+        GVFLearner(
+            PROBLEM.dataset(100, seed=0),
+            tmp_path,
+            SYNTHETIC_CONFIG,
+            dataclasses.replace(QUESTIONS, cumulant_key="force"),
+        )
 
 
 def test_bad_train_config_raises() -> None:

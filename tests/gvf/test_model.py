@@ -13,8 +13,11 @@ def test_forward_with_features_matches_the_separate_passes(separate_networks: bo
     torch.manual_seed(0)
     questions = GVFQuestions()
     outputs = questions.cumulant_dim if separate_networks else questions.num_outputs
-    model = GVFModel(questions, NetworkConfig(image_size=36, joint_dim=7, action_dim=7, num_outputs=outputs,
-                                              hidden_size=32), separate_networks)
+    model = GVFModel(
+        questions,
+        NetworkConfig(image_size=36, joint_dim=7, action_dim=7, num_outputs=outputs, hidden_size=32),
+        separate_networks,
+    )
     images = torch.randint(0, 256, (5, 36, 36, 3), dtype=torch.uint8)
     joints, prev_actions = torch.randn(5, 7), torch.rand(5, 7) * 2 - 1
     prediction, features = model.forward_normalised_with_features(images, joints, prev_actions)

@@ -25,7 +25,7 @@ def test_prior_transitions_match_a_replay_through_the_online_env(tiny_gvf_dir, t
     assert expressible[steps].all()
     ours = [t for t, i in zip(transitions, np.flatnonzero(expressible), strict=True) if i in set(steps)]
     state, _ = env.reset(seed=int(dataset.episode_seeds[episode]))
-    for (prior_state, prior_next, action, reward, terminated, truncated), i in zip(ours, steps, strict=True):
+    for (prior_state, prior_next, _, reward, terminated, _), i in zip(ours, steps, strict=True):
         np.testing.assert_allclose(state, prior_state, rtol=1e-4, atol=1e-5)
         state, online_reward, online_terminated, _, _ = env.step(dataset.actions[i] / 0.3)
         np.testing.assert_allclose(state, prior_next, rtol=1e-4, atol=1e-5)

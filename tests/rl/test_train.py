@@ -15,16 +15,33 @@ from cfpred.rl.train import PolicyTrainConfig, steps_to, train_policy
 
 
 def _config(gvf: Path, **overrides) -> PolicyTrainConfig:
-    values = {"gvf": str(gvf), "steps": 400, "learning_starts": 100, "batch_size": 32, "eval_interval": 200,
-              "eval_episodes": 1, "checkpoint_interval": 200, "buffer_size": 1000}
+    values = {
+        "gvf": str(gvf),
+        "steps": 400,
+        "learning_starts": 100,
+        "batch_size": 32,
+        "eval_interval": 200,
+        "eval_episodes": 1,
+        "checkpoint_interval": 200,
+        "buffer_size": 1000,
+    }
     return PolicyTrainConfig(**{**values, **overrides})
 
 
 def test_tiny_run_writes_the_documented_run_directory(tiny_gvf_dir: Path, tmp_path: Path) -> None:
     summary = train_policy(_config(tiny_gvf_dir), tmp_path / "run", progress=False)
     run = tmp_path / "run"
-    for name in ("config.json", "episodes.csv", "eval.csv", "tensorboard", "checkpoint/learner.msgpack",
-                 "checkpoint/replay_buffer.pkl", "checkpoint/state.json", "policy.msgpack", "summary.json"):
+    for name in (
+        "config.json",
+        "episodes.csv",
+        "eval.csv",
+        "tensorboard",
+        "checkpoint/learner.msgpack",
+        "checkpoint/replay_buffer.pkl",
+        "checkpoint/state.json",
+        "policy.msgpack",
+        "summary.json",
+    ):
         assert (run / name).exists(), name
     assert summary["steps"] == 400 and summary["episodes"] == 4
     assert set(summary) >= {"final_success_rate_100", "steps", "steps_to_50", "steps_to_80", "steps_to_90"}
@@ -37,8 +54,9 @@ def test_tiny_run_writes_the_documented_run_directory(tiny_gvf_dir: Path, tmp_pa
 
 
 @pytest.mark.parametrize(("algo", "parallel"), [("sac", False), ("crossq", False), ("tqc", False), ("sac", True)])
-def test_interrupted_run_resumes_to_the_uninterrupted_run(algo: str, parallel: bool, tiny_gvf_dir: Path,
-                                                          tmp_path: Path, monkeypatch) -> None:
+def test_interrupted_run_resumes_to_the_uninterrupted_run(
+    algo: str, parallel: bool, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
     """Killed after its checkpoint at 200 steps, a resumed run ends bit for bit where an uninterrupted one does,
     with the learner in this process or in its own."""
     config = _config(tiny_gvf_dir, algo=algo, gradient_steps=2, train_freq=2, parallel=parallel)
@@ -78,9 +96,14 @@ def test_a_kill_between_the_checkpoint_swaps_keeps_the_old_checkpoint(tiny_gvf_d
 
 
 def test_bad_configurations_are_refused(tiny_gvf_dir: Path) -> None:
-    for overrides, message in [({"algo": "ppo"}, "unknown algo"), ({"gradient_steps": 0}, "gradient_steps"),
-                               ({"hidden_sizes": (0,)}, "hidden sizes"), ({"lam": float("inf")}, "lam"),
-                               ({"target_entropy": float("nan")}, "target_entropy"), ({"seed": -1}, "seed")]:
+    for overrides, message in [
+        ({"algo": "ppo"}, "unknown algo"),
+        ({"gradient_steps": 0}, "gradient_steps"),
+        ({"hidden_sizes": (0,)}, "hidden sizes"),
+        ({"lam": float("inf")}, "lam"),
+        ({"target_entropy": float("nan")}, "target_entropy"),
+        ({"seed": -1}, "seed"),
+    ]:
         with pytest.raises(ValueError, match=message):
             _config(tiny_gvf_dir, **overrides)
 
@@ -113,7 +136,12 @@ def test_defaults_agree_across_the_cli_the_config_and_the_wrappers() -> None:
     defaults = PolicyTrainConfig(gvf="")
     cli = {param.name: param.default for param in train_policy_command.params}
     assert (cli["steps"], cli["lam"], cli["success_reward"], cli["alpha_offset"], cli["action_scale"]) == (
-        defaults.steps, defaults.lam, defaults.success_reward, defaults.alpha_offset, defaults.action_scale)
+        defaults.steps,
+        defaults.lam,
+        defaults.success_reward,
+        defaults.alpha_offset,
+        defaults.action_scale,
+    )
     assert cli["target_entropy"] is defaults.target_entropy is None
     context = click.Context(train_policy_command)
     flags = {param.name: param.get_default(context) for param in train_policy_command.params}
@@ -128,13 +156,16 @@ def test_defaults_agree_across_the_cli_the_config_and_the_wrappers() -> None:
                 assert parameters[name].default == getattr(defaults, name), (function.__qualname__, name)
 
 
-def test_the_parallel_learner_acts_one_update_later_than_the_synchronous_one(tiny_gvf_dir: Path,
-                                                                             tmp_path: Path) -> None:
+def test_the_parallel_learner_acts_one_update_later_than_the_synchronous_one(
+    tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
     """Same seed, same data until the first update is acted on; then the lag of one update shows."""
     local = train_policy(_config(tiny_gvf_dir, steps=300), tmp_path / "local", progress=False)
     parallel = train_policy(_config(tiny_gvf_dir, steps=300, parallel=True), tmp_path / "parallel", progress=False)
     assert local["steps"] == parallel["steps"] == 300
-    assert (tmp_path / "local" / "policy.msgpack").read_bytes() != (tmp_path / "parallel" / "policy.msgpack").read_bytes()
+    assert (tmp_path / "local" / "policy.msgpack").read_bytes() != (
+        tmp_path / "parallel" / "policy.msgpack"
+    ).read_bytes()
     with open(tmp_path / "local" / "episodes.csv") as a, open(tmp_path / "parallel" / "episodes.csv") as b:
         first_local, first_parallel = next(csv.DictReader(a)), next(csv.DictReader(b))
     assert first_local == first_parallel  # the first 100 steps are warm-up: no policy acted yet

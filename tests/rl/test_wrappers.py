@@ -54,15 +54,22 @@ def test_gvf_runs_once_per_step(tiny_gvf_dir, monkeypatch) -> None:
 
 
 @pytest.mark.parametrize(("alpha_offset", "auxiliary"), [(1.0, True), (0.0, True), (1.0, False)])
-def test_rewards_are_alpha_minus_offset_until_success_then_the_success_reward(tiny_gvf_dir, alpha_offset,
-                                                                              auxiliary) -> None:
-    env = make_counterfactual_env(load(tiny_gvf_dir), lam=2.0, success_reward=10.0, alpha_offset=alpha_offset,
-                                  auxiliary_reward=auxiliary, action_scale=1.0)
+def test_rewards_are_alpha_minus_offset_until_success_then_the_success_reward(
+    tiny_gvf_dir, alpha_offset, auxiliary
+) -> None:
+    env = make_counterfactual_env(
+        load(tiny_gvf_dir),
+        lam=2.0,
+        success_reward=10.0,
+        alpha_offset=alpha_offset,
+        auxiliary_reward=auxiliary,
+        action_scale=1.0,
+    )
     controller = PBVSController(seed=0)
     _, info = env.reset(seed=0)
     for _ in range(100):
         action, _ = controller.act(env.get_wrapper_attr("last_observation"), info)
-        _, reward, terminated, truncated, info = env.step(action)
+        _, reward, terminated, _, info = env.step(action)
         expected_alpha = np.exp(-2.0 * np.linalg.norm(info["psi"]))
         assert info["reward_alpha"] == pytest.approx(expected_alpha)
         assert 0 < info["reward_alpha"] <= 1

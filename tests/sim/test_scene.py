@@ -73,14 +73,17 @@ def test_peg_does_not_collide_with_the_hand() -> None:
     assert not (peg.contype & finger.conaffinity or finger.contype & peg.conaffinity)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"clearance": -0.001}, "clearance"),
-    ({"timestep": 0.0}, "timestep"),
-    ({"slot_width": 0.03}, "slot_width"),
-    ({"chamfer": 0.03}, "chamfer"),
-    ({"chamfer": float("nan")}, "chamfer"),
-    ({"friction": 0.0}, "friction"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"clearance": -0.001}, "clearance"),
+        ({"timestep": 0.0}, "timestep"),
+        ({"slot_width": 0.03}, "slot_width"),
+        ({"chamfer": 0.03}, "chamfer"),
+        ({"chamfer": float("nan")}, "chamfer"),
+        ({"friction": 0.0}, "friction"),
+    ],
+)
 def test_bad_scene_config_raises(kwargs, message) -> None:
     with pytest.raises(ValueError, match=message):
         SceneConfig(**kwargs)

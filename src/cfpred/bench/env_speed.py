@@ -128,11 +128,22 @@ def report(figures: dict[str, Any]) -> str:
     """The benchmark table."""
     rows = [
         ["physics steps/s (scene, random motion)", figures["physics_steps_per_s"], "", ""],
-        *[[f"render frames/s, eye-in-hand {size} x {size}", fps, "", ""] for size, fps in figures["render_fps"].items()],
-        ["env steps/s, 84 x 84 image", figures["env_steps_per_s_image"], figures["limit_steps_per_s_image"],
-         figures["ratio_to_limit_image"]],
-        ["env steps/s, no image", figures["env_steps_per_s_no_image"], figures["limit_steps_per_s_no_image"],
-         figures["ratio_to_limit_no_image"]],
+        *[
+            [f"render frames/s, eye-in-hand {size} x {size}", fps, "", ""]
+            for size, fps in figures["render_fps"].items()
+        ],
+        [
+            "env steps/s, 84 x 84 image",
+            figures["env_steps_per_s_image"],
+            figures["limit_steps_per_s_image"],
+            figures["ratio_to_limit_image"],
+        ],
+        [
+            "env steps/s, no image",
+            figures["env_steps_per_s_no_image"],
+            figures["limit_steps_per_s_no_image"],
+            figures["ratio_to_limit_no_image"],
+        ],
         ["reset (ms, IK + checks)", figures["reset_ms"], "", ""],
     ]
     title = f"PegInHole-v0 speed on one core (cpu {figures['core']}, frame_skip {figures['frame_skip']})"

@@ -33,8 +33,9 @@ def measure(steps: int = 100, runs: int = 4, seed: int = 0) -> dict[str, Any]:
     threads = use_available_cores()
     with tempfile.TemporaryDirectory() as scratch:
         dataset = load_dataset(collect(Path(scratch) / "data", CollectionConfig(runs=runs, seed=seed), progress=False))
-        config = GVFTrainConfig(steps=steps, discriminator_warmup_steps=0, checkpoint_interval=10**9,
-                                rho_refresh_interval=10**9, seed=seed)
+        config = GVFTrainConfig(
+            steps=steps, discriminator_warmup_steps=0, checkpoint_interval=10**9, rho_refresh_interval=10**9, seed=seed
+        )
         learner = GVFLearner(dataset, Path(scratch) / "model", config)
         learner.step = 1  # past the warm-up: the full corrected update
         learner.refresh_all_rho()
@@ -71,5 +72,4 @@ def report(figures: dict[str, Any]) -> str:
         ["inference throughput, batch 256 (frames/s)", figures["inference_frames_per_s_batch_256"], ""],
         ["GVF network parameters", float(figures["parameters"]), ""],
     ]
-    return (f"GVF speed on {figures['threads']} CPU threads\n"
-            + format_table(["measure", "value", "target"], rows))
+    return f"GVF speed on {figures['threads']} CPU threads\n" + format_table(["measure", "value", "target"], rows)

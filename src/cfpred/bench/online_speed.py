@@ -87,8 +87,9 @@ def _env_alone(gvf_dir: Path, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def _cfpred_loop(gvf_dir: Path, steps: int, learning_starts: int, seed: int, train_freq: int,
-                 parallel: bool = False) -> float:
+def _cfpred_loop(
+    gvf_dir: Path, steps: int, learning_starts: int, seed: int, train_freq: int, parallel: bool = False
+) -> float:
     """Steps/s of ``PolicyTrainer``'s episodes after ``learning_starts`` (and 200 compiling steps)."""
     import collections
 
@@ -96,9 +97,16 @@ def _cfpred_loop(gvf_dir: Path, steps: int, learning_starts: int, seed: int, tra
 
     from cfpred.rl.train import PolicyTrainer
 
-    config = PolicyTrainConfig(gvf=str(gvf_dir), seed=seed, learning_starts=learning_starts, steps=10**9,
-                               train_freq=train_freq, gradient_steps=train_freq, eval_interval=10**9,
-                               parallel=parallel)
+    config = PolicyTrainConfig(
+        gvf=str(gvf_dir),
+        seed=seed,
+        learning_starts=learning_starts,
+        steps=10**9,
+        train_freq=train_freq,
+        gradient_steps=train_freq,
+        eval_interval=10**9,
+        parallel=parallel,
+    )
     with tempfile.TemporaryDirectory() as scratch:
         trainer = PolicyTrainer(config, Path(scratch))
         from stable_baselines3.common.logger import configure
@@ -127,8 +135,9 @@ def measure(steps: int = 2000, learning_starts: int = 300, seed: int = 0) -> dic
     os.sched_setaffinity(0, {cores[0]})
     threads = use_available_cores()
     questions = GVFQuestions()
-    model = GVFModel(questions, NetworkConfig(image_size=84, joint_dim=7, action_dim=7,
-                                              num_outputs=questions.num_outputs))
+    model = GVFModel(
+        questions, NetworkConfig(image_size=84, joint_dim=7, action_dim=7, num_outputs=questions.num_outputs)
+    )
     with tempfile.TemporaryDirectory() as scratch:
         save(model, Path(scratch))
         figures = {
@@ -138,7 +147,9 @@ def measure(steps: int = 2000, learning_starts: int = 300, seed: int = 0) -> dic
         }
         if len(cores) > 1:
             os.sched_setaffinity(0, set(cores[:2]))
-            figures["cfpred_loop_parallel"] = _cfpred_loop(Path(scratch), steps, learning_starts, seed, 4, parallel=True)
+            figures["cfpred_loop_parallel"] = _cfpred_loop(
+                Path(scratch), steps, learning_starts, seed, 4, parallel=True
+            )
             os.sched_setaffinity(0, {cores[0]})
     figures["sb3_sac_toy"] = _bare_library("sb3", steps, learning_starts, seed)
     figures["sbx_sac_toy"] = _bare_library("sbx", steps, learning_starts, seed)
@@ -159,5 +170,7 @@ def report(figures: dict[str, Any]) -> str:
     """The benchmark table: steps/s and the ratio to the env + GVF limit."""
     limit = figures["env_gvf_random_actions"]
     rows = [[label, figures[key], figures[key] / limit] for key, label in ROWS.items() if key in figures]
-    return (f"Online env steps/s, {figures['threads']} thread per process, {figures['steps']} timed steps per row, "
-            "update-to-data ratio 1\n" + format_table(["run", "steps/s", "ratio to the limit"], rows))
+    return (
+        f"Online env steps/s, {figures['threads']} thread per process, {figures['steps']} timed steps per row, "
+        "update-to-data ratio 1\n" + format_table(["run", "steps/s", "ratio to the limit"], rows)
+    )

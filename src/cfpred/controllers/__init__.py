@@ -23,5 +23,13 @@ def make_controller(name: ControllerName, max_joint_velocity: float = 1.0, seed:
     raise ValueError(f"unknown controller {name!r}; choose one of {CONTROLLER_NAMES}")
 
 
-__all__ = ["BoxActionDistribution", "CONTROLLER_NAMES", "Controller", "ControllerName", "HandoverController",
-           "PBVSController", "RandomController", "make_controller"]
+__all__ = [
+    "CONTROLLER_NAMES",
+    "BoxActionDistribution",
+    "Controller",
+    "ControllerName",
+    "HandoverController",
+    "PBVSController",
+    "RandomController",
+    "make_controller",
+]

@@ -83,5 +83,6 @@ class BoxActionDistribution:
             return log_normal
         if self.uniform_weight == 1.0:
             return log_uniform
-        return float(np.logaddexp(math.log(self.uniform_weight) + log_uniform,
-                                  math.log1p(-self.uniform_weight) + log_normal))
+        return float(
+            np.logaddexp(math.log(self.uniform_weight) + log_uniform, math.log1p(-self.uniform_weight) + log_normal)
+        )

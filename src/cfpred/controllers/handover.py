@@ -27,8 +27,9 @@ class HandoverController(Controller):
         seed: Seed of the generator that draws the handover step and samples the actions.
     """
 
-    def __init__(self, first: Controller, second: Controller, handover_steps: tuple[int, int],
-                 seed: int | None = None) -> None:
+    def __init__(
+        self, first: Controller, second: Controller, handover_steps: tuple[int, int], seed: int | None = None
+    ) -> None:
         super().__init__(seed)
         low, high = handover_steps
         if not 0 <= low <= high:

@@ -49,7 +49,8 @@ class CollectionConfig:
             drawn from ``handover_steps``; the rest (``1 - pbvs_fraction - handover_fraction``) are random
             alone. The default 0 is the paper's data (PBVS and random runs). PBVS comes within 3 cm of
             the target by step 12 to 27 and within 1 cm by step 24 to 40 (10th to 90th percentile, the
-            default dataset's 200 PBVS runs; an ad-hoc count), so these runs add random-action data around the hole, where
+            default dataset's 200 PBVS runs; an ad-hoc count), so these runs add random-action data around
+            the hole, where
             an online policy goes and where neither controller alone leaves many samples (the
             README's quick-profile section measures what that does to SAC).
         handover_steps: Inclusive range of the step at which PBVS hands over (a uniform draw per episode).
@@ -88,8 +89,10 @@ class CollectionConfig:
         if not 0.0 <= self.pbvs_fraction <= 1.0:
             raise ValueError(f"pbvs_fraction must be in [0, 1], got {self.pbvs_fraction}")
         if not 0.0 <= self.handover_fraction <= 1.0 - self.pbvs_fraction + 1e-9:  # 1e-9: float sums
-            raise ValueError(f"handover_fraction must be in [0, 1 - pbvs_fraction] = "
-                             f"[0, {1.0 - self.pbvs_fraction:g}], got {self.handover_fraction}")
+            raise ValueError(
+                f"handover_fraction must be in [0, 1 - pbvs_fraction] = "
+                f"[0, {1.0 - self.pbvs_fraction:g}], got {self.handover_fraction}"
+            )
         low, high = self.handover_steps
         if not 0 <= low <= high:
             raise ValueError(f"handover_steps must satisfy 0 <= low <= high, got {self.handover_steps}")
@@ -112,6 +115,7 @@ class CollectionConfig:
             lists); empty when the dataset was collected with this config. A field the stored config lacks
             was added to cfpred later, so its default is what the older code did.
         """
+
         def as_json(config: CollectionConfig) -> dict[str, Any]:
             return json.loads(json.dumps(dataclasses.asdict(config)))
 
@@ -126,8 +130,14 @@ class CollectionConfig:
 def _code_version() -> str:
     """cfpred's version, with the git commit when run from a checkout."""
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, timeout=5, check=True).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).parent,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
         return f"{cfpred.__version__}+g{commit}"
     except (OSError, subprocess.SubprocessError):
         return cfpred.__version__
@@ -137,14 +147,19 @@ def _make_controller(name: str, config: CollectionConfig) -> Controller:
     """The controller of an episode named ``name`` by :meth:`CollectionConfig.controller_names`."""
     if name == "pbvs":
         return PBVSController(noise_std=config.pbvs_noise_std)
-    random = RandomController(redraw_probability=config.random_redraw_probability,
-                              perturbation_std=config.random_perturbation_std, max_action=config.random_max_action)
+    random = RandomController(
+        redraw_probability=config.random_redraw_probability,
+        perturbation_std=config.random_perturbation_std,
+        max_action=config.random_max_action,
+    )
     if name == "pbvs_then_random":
         return HandoverController(PBVSController(noise_std=config.pbvs_noise_std), random, config.handover_steps)
     return random
 
 
-def run_collection_episode(env: PegInHoleEnv, controller: Controller, seed: int, max_steps: int) -> dict[str, np.ndarray]:
+def run_collection_episode(
+    env: PegInHoleEnv, controller: Controller, seed: int, max_steps: int
+) -> dict[str, np.ndarray]:
     """One episode as flat arrays: ``observations/KEY`` and ``infos/KEY`` (T + 1 rows), the rest T rows."""
     observation, info = env.reset(seed=seed)
     controller.reset(seed=seed)
@@ -198,8 +213,13 @@ def _assemble(shards: Path, destination: Path, config: CollectionConfig, env: Pe
 
     env_spec = dataclasses.replace(gym.spec(PEG_IN_HOLE_ID), kwargs=config.env_kwargs())
     # Images are stored raw: JPEG would make offline images differ from the ones the env gives online.
-    storage = MinariStorage.new(destination / "data", observation_space=env.observation_space,
-                                action_space=env.action_space, env_spec=env_spec, jpeg_encoding=False)
+    storage = MinariStorage.new(
+        destination / "data",
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        env_spec=env_spec,
+        jpeg_encoding=False,
+    )
     names = config.controller_names()
     for index in range(config.runs):
         with np.load(_shard_path(shards, index)) as shard:
@@ -216,16 +236,18 @@ def _assemble(shards: Path, destination: Path, config: CollectionConfig, env: Pe
         )
         storage.update_episodes([buffer])
     storage.update_episode_metadata([{"controller": name} for name in names], episode_indices=range(config.runs))
-    storage.update_metadata({
-        "dataset_id": "cfpred/peg-in-hole-offline-v0",
-        "minari_version": minari.__version__,
-        "cfpred_format_version": DATASET_FORMAT_VERSION,
-        "cfpred_version": _code_version(),
-        "cfpred_collection_config": json.dumps(dataclasses.asdict(config)),
-        "cfpred_env_id": PEG_IN_HOLE_ID,
-        "cfpred_env_kwargs": json.dumps(config.env_kwargs()),
-        "cfpred_state_size": env.state_size,
-    })
+    storage.update_metadata(
+        {
+            "dataset_id": "cfpred/peg-in-hole-offline-v0",
+            "minari_version": minari.__version__,
+            "cfpred_format_version": DATASET_FORMAT_VERSION,
+            "cfpred_version": _code_version(),
+            "cfpred_collection_config": json.dumps(dataclasses.asdict(config)),
+            "cfpred_env_id": PEG_IN_HOLE_ID,
+            "cfpred_env_kwargs": json.dumps(config.env_kwargs()),
+            "cfpred_state_size": env.state_size,
+        }
+    )
 
 
 def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: bool = True) -> Path:
@@ -246,8 +268,10 @@ def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: 
     config_file = partial / "collection_config.json"
     config_json = json.dumps(dataclasses.asdict(config), sort_keys=True)
     if config_file.exists() and config_file.read_text() != config_json:
-        raise ValueError(f"{partial} holds a collection started with another configuration "
-                         f"({config_file.read_text()}); use the same arguments or remove {partial}")
+        raise ValueError(
+            f"{partial} holds a collection started with another configuration "
+            f"({config_file.read_text()}); use the same arguments or remove {partial}"
+        )
     config_file.write_text(config_json)
 
     env = PegInHoleEnv(**config.env_kwargs())

@@ -88,8 +88,10 @@ def _episode_arrays(episode, index: int) -> tuple[dict, dict, np.ndarray, np.nda
     for group, arrays in (("observations", observations), ("infos", infos)):
         for key, value in arrays.items():
             if len(value) != steps + 1:
-                raise DatasetError(f"episode {index}: {group}/{key} has {len(value)} rows, expected {steps + 1} "
-                                   f"(one more than its {steps} actions)")
+                raise DatasetError(
+                    f"episode {index}: {group}/{key} has {len(value)} rows, expected {steps + 1} "
+                    f"(one more than its {steps} actions)"
+                )
     actions = np.asarray(episode.actions, dtype=np.float32)
     if actions.ndim != 2 or actions.shape[1] != 7:
         raise DatasetError(f"episode {index}: actions must be (T, 7), got {actions.shape}")
@@ -98,8 +100,14 @@ def _episode_arrays(episode, index: int) -> tuple[dict, dict, np.ndarray, np.nda
     for key in ("joints", "prev_action"):
         if not np.all(np.isfinite(observations[key])):
             raise DatasetError(f"episode {index}: observations/{key} contains non-finite values")
-    return (observations, infos, actions, np.asarray(episode.rewards), np.asarray(episode.terminations, bool),
-            np.asarray(episode.truncations, bool))
+    return (
+        observations,
+        infos,
+        actions,
+        np.asarray(episode.rewards),
+        np.asarray(episode.terminations, bool),
+        np.asarray(episode.truncations, bool),
+    )
 
 
 def load_dataset(path: Path | str) -> OfflineDataset:
@@ -115,7 +123,11 @@ def load_dataset(path: Path | str) -> OfflineDataset:
         raise DatasetError(f"dataset directory {path} does not exist")
     if not (data_path / "main_data.hdf5").is_file() or not (data_path / "metadata.json").is_file():
         partial = path.with_name(path.name + ".partial")
-        hint = f" (an unfinished collection is at {partial}: rerun `cfpred collect` to resume it)" if partial.exists() else ""
+        hint = (
+            f" (an unfinished collection is at {partial}: rerun `cfpred collect` to resume it)"
+            if partial.exists()
+            else ""
+        )
         raise DatasetError(f"{path} is not a cfpred dataset: expected data/main_data.hdf5 and data/metadata.json{hint}")
     try:
         import minari
@@ -127,8 +139,10 @@ def load_dataset(path: Path | str) -> OfflineDataset:
     except ImportError as error:
         raise ImportError("loading datasets needs minari and h5py: pip install 'cfpred[gvf]'") from error
     except Exception as error:  # h5py and minari raise many types for corrupt files
-        raise DatasetError(f"{path} could not be read as a Minari dataset ({type(error).__name__}: {error}); "
-                           "the file may be truncated or corrupt: collect it again") from error
+        raise DatasetError(
+            f"{path} could not be read as a Minari dataset ({type(error).__name__}: {error}); "
+            "the file may be truncated or corrupt: collect it again"
+        ) from error
     if not episodes:
         raise DatasetError(f"{path} holds no episodes")
     if "cfpred_env_kwargs" not in metadata:

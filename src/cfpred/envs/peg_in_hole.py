@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import gymnasium as gym
 import mujoco
@@ -130,7 +130,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | render_size | (240, 320) | (height, width) of rendered frames |
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     # Reset gives up after this many draws; with the default ranges about one in three is kept.
     _MAX_RESET_DRAWS = 200
@@ -192,18 +192,20 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.scene = scene
         self.render_mode = render_mode
         self.render_size = render_size
-        self.frame_skip = int(round(frame_skip))
+        self.frame_skip = round(frame_skip)
 
         self.model = build_model(scene)
         self.data = mujoco.MjData(self.model)
         self.arm = PandaArm(self.model, self.data)
-        site = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)  # noqa: E731
-        body = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
+        site = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
+        body = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
         self._ee_site, self._tip_site, self._hole_site = site("ee"), site("peg_tip"), site("hole_entrance")
         self._slot_body, self._peg_body = body("slot"), body("peg")
         self._eye_camera = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "eye_in_hand")
-        robot_bodies = {body(name) for name in ("link0", "link1", "link2", "link3", "link4", "link5", "link6",
-                                                "link7", "hand", "peg")}
+        robot_bodies = {
+            body(name)
+            for name in ("link0", "link1", "link2", "link3", "link4", "link5", "link6", "link7", "hand", "peg")
+        }
         self._robot_geoms = np.array([self.model.geom_bodyid[g] in robot_bodies for g in range(self.model.ngeom)])
         self._peg_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "peg")
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -302,12 +304,16 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """
         physics = np.empty(self._physics_state_size)
         mujoco.mj_getState(self.model, self.data, physics, self._state_spec)
-        return np.concatenate([
-            physics,
-            self.model.body_pos[self._slot_body], self.model.body_quat[self._slot_body],
-            self.model.body_pos[self._peg_body], self.model.body_quat[self._peg_body],
-            self._prev_action.astype(np.float64),
-        ])
+        return np.concatenate(
+            [
+                physics,
+                self.model.body_pos[self._slot_body],
+                self.model.body_quat[self._slot_body],
+                self.model.body_pos[self._peg_body],
+                self.model.body_quat[self._peg_body],
+                self._prev_action.astype(np.float64),
+            ]
+        )
 
     def set_state(self, state: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Restores a vector from :meth:`get_state` exactly; returns the observation and info there."""
@@ -318,13 +324,13 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise ValueError("state contains non-finite values")
         n = self._physics_state_size
         mujoco.mj_setState(self.model, self.data, state[:n], self._state_spec)
-        self.model.body_pos[self._slot_body] = state[n:n + 3]
-        self.model.body_quat[self._slot_body] = state[n + 3:n + 7]
-        self.model.body_pos[self._peg_body] = state[n + 7:n + 10]
-        self.model.body_quat[self._peg_body] = state[n + 10:n + 14]
-        self._prev_action = state[n + 14:].astype(np.float32)
+        self.model.body_pos[self._slot_body] = state[n : n + 3]
+        self.model.body_quat[self._slot_body] = state[n + 3 : n + 7]
+        self.model.body_pos[self._peg_body] = state[n + 7 : n + 10]
+        self.model.body_quat[self._peg_body] = state[n + 10 : n + 14]
+        self._prev_action = state[n + 14 :].astype(np.float32)
         if self.layout is None:  # restored into a fresh env: the layout is implied by the poses
-            self.layout = EpisodeLayout(state[n:n + 3].copy(), float("nan"), float("nan"), float("nan"))
+            self.layout = EpisodeLayout(state[n : n + 3].copy(), float("nan"), float("nan"), float("nan"))
         mujoco.mj_forward(self.model, self.data)
         return self._observation(), self._info()
 
@@ -352,7 +358,9 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         # Tilt about the hand's y axis (the fingers' closing direction), so the finger pads stay flat on the peg.
         self.model.body_pos[self._peg_body] = [0.0, 0.0, self._PEG_NOMINAL_OFFSET + layout.grasp_offset]
         self.model.body_quat[self._peg_body] = transforms.rotation_to_quat(
-            transforms.rotation_about_axis(np.array([0.0, 1.0, 0.0]), layout.grasp_tilt) if layout.grasp_tilt else np.eye(3)
+            transforms.rotation_about_axis(np.array([0.0, 1.0, 0.0]), layout.grasp_tilt)
+            if layout.grasp_tilt
+            else np.eye(3)
         )
 
     def _draw_start_configuration(self) -> bool:
@@ -368,8 +376,9 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         distance = rng.uniform(*self.start_distance_range)
         azimuth = rng.uniform(-np.pi, np.pi)
         elevation = rng.uniform(np.deg2rad(40.0), np.deg2rad(90.0))
-        offset = distance * np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
-                                      np.sin(elevation)])
+        offset = distance * np.array(
+            [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
+        )
         tilt_axis_angle = rng.uniform(-np.pi, np.pi)
         tilt_axis = np.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0])
         tip_rotation = (
@@ -418,7 +427,9 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def _info(self) -> dict[str, Any]:
         data = self.data
         ee_p, tip_p, hole_p = (data.site_xpos[i] for i in (self._ee_site, self._tip_site, self._hole_site))
-        ee_r, tip_r, hole_r = (data.site_xmat[i].reshape(3, 3) for i in (self._ee_site, self._tip_site, self._hole_site))
+        ee_r, tip_r, hole_r = (
+            data.site_xmat[i].reshape(3, 3) for i in (self._ee_site, self._tip_site, self._hole_site)
+        )
         # Target end-effector pose: hole @ inv(tip_in_ee) with tip_in_ee = inv(ee) @ tip; then seen from ee:
         # R = ee_r^T hole_r tip_r^T ee_r,  p = ee_r^T (hole_p + hole_r tip_r^T (ee_p - tip_p) - ee_p).
         hole_from_tip = hole_r @ tip_r.T

@@ -25,16 +25,26 @@ from cfpred.experiments.pipeline import (
 )
 
 
-def run_learning_benchmark(out: Path, seeds: tuple[int, ...] = (0, 1, 2), profile_name: str = "paper") -> list[dict[str, Any]]:
+def run_learning_benchmark(
+    out: Path, seeds: tuple[int, ...] = (0, 1, 2), profile_name: str = "paper"
+) -> list[dict[str, Any]]:
     """Runs (or resumes) every seed; returns one summary per seed."""
     profile = PROFILES[profile_name]
     offline = Path(out) / "offline"
     dataset = dataset_stage(offline, profile, seed=0)
     gvf_stage(offline, dataset, profile, seed=0)
-    results = [{"seed": seed, **policy_stage(Path(out) / f"seed_{seed}" / "policy", offline / "gvf", profile, seed)}
-               for seed in seeds]
-    plot_success_curves({f"seed {seed}": Path(out) / f"seed_{seed}" / "policy" for seed in seeds},
-                        Path(out) / "success_rate.png", f"SAC on [psi, F], {profile_name} profile")
+    results = [
+        {
+            "seed": seed,
+            **policy_stage(Path(out) / f"seed_{seed}" / "policy", offline / "gvf", offline / "dataset", profile, seed),
+        }
+        for seed in seeds
+    ]
+    plot_success_curves(
+        {f"seed {seed}": Path(out) / f"seed_{seed}" / "policy" for seed in seeds},
+        Path(out) / "success_rate.png",
+        f"SAC on [psi, F], {profile_name} profile",
+    )
     return results
 
 
@@ -44,14 +54,37 @@ def _optional(value: Any) -> str:
 
 def report(results: list[dict[str, Any]], threshold: float = 0.9, within: int = 100_000) -> str:
     """The per-seed table and the count of seeds whose last 100 episodes reach ``threshold`` within ``within``."""
-    rows = [[r["seed"], _optional(r["steps_to_50"]), _optional(r["steps_to_80"]), _optional(r.get("steps_to_90")),
-             r["final_success_rate_100"], _optional(r.get("final_eval_success_rate")), r["steps"],
-             _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None)] for r in results]
+    rows = [
+        [
+            r["seed"],
+            _optional(r["steps_to_50"]),
+            _optional(r["steps_to_80"]),
+            _optional(r.get("steps_to_90")),
+            r["final_success_rate_100"],
+            _optional(r.get("final_eval_success_rate")),
+            r["steps"],
+            _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None),
+        ]
+        for r in results
+    ]
     key = f"steps_to_{round(threshold * 100)}"
     reached = sum(r.get(key) is not None and r[key] <= within for r in results)
-    return (format_table(["seed", "steps to 50 %", "steps to 80 %", "steps to 90 %", "final rate (last 100)",
-                          "deterministic eval", "steps", "wall (min)"], rows)
-            + f"\nseeds reaching {threshold:.0%} within {within:,} steps: {reached} of {len(results)}")
+    return (
+        format_table(
+            [
+                "seed",
+                "steps to 50 %",
+                "steps to 80 %",
+                "steps to 90 %",
+                "final rate (last 100)",
+                "deterministic eval",
+                "steps",
+                "wall (min)",
+            ],
+            rows,
+        )
+        + f"\nseeds reaching {threshold:.0%} within {within:,} steps: {reached} of {len(results)}"
+    )
 
 
 def sweep_report(root: Path) -> str:
@@ -72,12 +105,33 @@ def sweep_report(root: Path) -> str:
     rows = []
     for name in sorted(runs, key=lambda n: (median_steps(runs[n], "steps_to_80"), n)):
         for r in sorted(runs[name], key=lambda r: r["seed"]):
-            rows.append([name, r["seed"], _optional(r["steps_to_50"]), _optional(r["steps_to_80"]),
-                         _optional(r.get("steps_to_90")), r["final_success_rate_100"],
-                         _optional(r.get("final_eval_success_rate")), r["steps"],
-                         _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None)])
-    return format_table(["config", "seed", "steps to 50 %", "steps to 80 %", "steps to 90 %", "final rate (last 100)",
-                         "deterministic eval", "steps", "wall (min)"], rows)
+            rows.append(
+                [
+                    name,
+                    r["seed"],
+                    _optional(r["steps_to_50"]),
+                    _optional(r["steps_to_80"]),
+                    _optional(r.get("steps_to_90")),
+                    r["final_success_rate_100"],
+                    _optional(r.get("final_eval_success_rate")),
+                    r["steps"],
+                    _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None),
+                ]
+            )
+    return format_table(
+        [
+            "config",
+            "seed",
+            "steps to 50 %",
+            "steps to 80 %",
+            "steps to 90 %",
+            "final rate (last 100)",
+            "deterministic eval",
+            "steps",
+            "wall (min)",
+        ],
+        rows,
+    )
 
 
 def read_episodes(run_dir: Path) -> list[dict[str, str]]:
@@ -117,5 +171,6 @@ def window_report(run_dirs: list[Path], window: int = 10_000) -> str:
         counts = insertions_per_window(episodes, window)
         final = episodes[-1]["success_rate_100"] if episodes else "-"
         rows.append([str(run_dir), ", ".join(map(str, counts)), sum(counts), len(episodes), final])
-    return format_table(["run", f"insertions per {window:,} steps", "insertions", "episodes",
-                         "final rate (last 100)"], rows)
+    return format_table(
+        ["run", f"insertions per {window:,} steps", "insertions", "episodes", "final rate (last 100)"], rows
+    )

@@ -39,6 +39,9 @@ class PipelineProfile:
             protocol of the paper's real-world training (the slot fixed; joints and grasp still random).
         agent: ``PolicyTrainConfig`` fields the online stage sets beyond its defaults (the learner's
             algorithm, update-to-data ratio, ...), chosen by the sweep in ``docs/online_learning.md``.
+        prior_data: Prefill the online replay buffer with the offline dataset's transitions.
+        parallel: Run the online learner in its own process on a second core, when this process may use two
+            cores or more (``PolicyTrainConfig.parallel``); on one core the stage runs synchronously.
     """
 
     runs: int
@@ -52,20 +55,43 @@ class PipelineProfile:
     handover_fraction: float = 0.0
     randomize_slot: bool = True
     agent: dict[str, Any] = dataclasses.field(default_factory=dict)
+    prior_data: bool = False
+    parallel: bool = True
 
+
+# The online learner both profiles use, chosen over 3 seeds each in docs/online_learning.md: SAC with two
+# gradient steps per env step (8 every 4 steps), the offline runs prefilling the replay buffer.
+ONLINE_AGENT: dict[str, Any] = {"train_freq": 4, "gradient_steps": 8}
 
 PROFILES: dict[str, PipelineProfile] = {
-    # 16 minutes on 2 idle cores (1.7 min collecting, 4.2 min GVF, 10 min SAC). The paper's 400 runs, but a quarter
-    # of them PBVS handing over to the random controller after 10 to 40 steps instead of random from the start:
-    # on the paper's mix SAC learns to reach the hole and then stops where psi is wrong, off the data (2
-    # insertions in 60k steps); with the handover runs `make demo` (seed 0) reaches 0.90 of the last 100
-    # episodes at 60k steps, seeds 1 and 2 reach 0.85 and 0.00 (README). Half the paper's GVF training
-    # (held-out error stops falling near 5k steps).
-    "quick": PipelineProfile(runs=400, gvf_steps=5_000, policy_steps=60_000, eval_states=20, eval_rollouts=4,
-                             eval_horizon=60, policy_eval_interval=10_000, handover_fraction=0.25),
-    # The paper's sizes: 400 runs (40k samples at most), 200k online steps.
-    "paper": PipelineProfile(runs=400, gvf_steps=10_000, policy_steps=200_000, eval_states=100, eval_rollouts=16,
-                             eval_horizon=100, policy_eval_interval=10_000),
+    # About 12 minutes on 2 idle cores (collecting, the GVF, 80k online steps with the learner on the second
+    # core). The paper's 400 runs, but a quarter of them PBVS handing over to the random controller after 10
+    # to 40 steps instead of random from the start, for data around the hole (docs/results.md). Half the
+    # paper profile's GVF training (held-out error stops falling near 5k steps).
+    "quick": PipelineProfile(
+        runs=400,
+        gvf_steps=5_000,
+        policy_steps=80_000,
+        eval_states=20,
+        eval_rollouts=4,
+        eval_horizon=60,
+        policy_eval_interval=10_000,
+        handover_fraction=0.25,
+        agent=ONLINE_AGENT,
+        prior_data=True,
+    ),
+    # The paper's data mix and 400 runs (about 33k transitions), 100k online steps.
+    "paper": PipelineProfile(
+        runs=400,
+        gvf_steps=10_000,
+        policy_steps=100_000,
+        eval_states=100,
+        eval_rollouts=16,
+        eval_horizon=100,
+        policy_eval_interval=10_000,
+        agent=ONLINE_AGENT,
+        prior_data=True,
+    ),
 }
 
 
@@ -88,9 +114,13 @@ def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
     from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
 
     path = out / "dataset"
-    config = CollectionConfig(runs=profile.runs, pbvs_fraction=profile.pbvs_fraction,
-                              handover_fraction=profile.handover_fraction, seed=seed,
-                              randomize_slot=profile.randomize_slot)
+    config = CollectionConfig(
+        runs=profile.runs,
+        pbvs_fraction=profile.pbvs_fraction,
+        handover_fraction=profile.handover_fraction,
+        seed=seed,
+        randomize_slot=profile.randomize_slot,
+    )
     if not path.exists():
         collect(path, config)
     try:
@@ -102,8 +132,10 @@ def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
     differences = config.differences_from(dataset.metadata["cfpred_collection_config"])
     if differences:
         listed = ", ".join(f"{key} {found!r} (wanted {wanted!r})" for key, (found, wanted) in differences.items())
-        raise DatasetError(f"{path} was collected with another configuration than profile and seed ask for: "
-                           f"{listed}; remove {out} (or use another --out) to run the pipeline afresh")
+        raise DatasetError(
+            f"{path} was collected with another configuration than profile and seed ask for: "
+            f"{listed}; remove {out} (or use another --out) to run the pipeline afresh"
+        )
     return dataset
 
 
@@ -115,21 +147,32 @@ def gvf_stage(out: Path, dataset, profile: PipelineProfile, seed: int):
     try:
         return load(path)
     except GVFModelError:
-        config = GVFTrainConfig(steps=profile.gvf_steps, seed=seed,
-                                checkpoint_interval=max(1, min(1000, profile.gvf_steps // 3)))
+        config = GVFTrainConfig(
+            steps=profile.gvf_steps, seed=seed, checkpoint_interval=max(1, min(1000, profile.gvf_steps // 3))
+        )
         return train_gvf(dataset, path, config, dataset_path=str(out / "dataset")).eval()
 
 
-def policy_stage(path: Path, gvf_dir: Path, profile: PipelineProfile, seed: int) -> dict[str, Any]:
+def policy_stage(path: Path, gvf_dir: Path, dataset_dir: Path, profile: PipelineProfile, seed: int) -> dict[str, Any]:
     """The summary of the SAC run in ``path``, training (or resuming) it first if it is not complete."""
+    import os
+
     from cfpred.rl.config import PolicyTrainConfig
     from cfpred.rl.train import train_policy
 
     if (path / "summary.json").is_file():
         return json.loads((path / "summary.json").read_text())
-    config = PolicyTrainConfig(gvf=str(gvf_dir), steps=profile.policy_steps, seed=seed,
-                               eval_interval=profile.policy_eval_interval, checkpoint_interval=5_000,
-                               env_kwargs={} if profile.randomize_slot else {"randomize_slot": False}, **profile.agent)
+    config = PolicyTrainConfig(
+        gvf=str(gvf_dir),
+        steps=profile.policy_steps,
+        seed=seed,
+        eval_interval=profile.policy_eval_interval,
+        checkpoint_interval=5_000,
+        env_kwargs={} if profile.randomize_slot else {"randomize_slot": False},
+        prior_data=str(dataset_dir) if profile.prior_data else None,
+        parallel=profile.parallel and len(os.sched_getaffinity(0)) >= 2,
+        **profile.agent,
+    )
     return train_policy(config, path, resume=(path / "config.json").exists())
 
 
@@ -156,12 +199,19 @@ def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) ->
     figure, axis = plt.subplots(figsize=(6, 3.5), dpi=100)
     for label, policy_dir in runs.items():
         episodes = read_csv_rows(policy_dir / "episodes.csv")
-        axis.plot([int(e["step"]) for e in episodes], [float(e["success_rate_100"]) for e in episodes],
-                  label=f"{label}: last 100 episodes" if len(runs) == 1 else label)
+        axis.plot(
+            [int(e["step"]) for e in episodes],
+            [float(e["success_rate_100"]) for e in episodes],
+            label=f"{label}: last 100 episodes" if len(runs) == 1 else label,
+        )
         evaluations = read_csv_rows(policy_dir / "eval.csv") if len(runs) == 1 else []
         if evaluations:
-            axis.plot([int(e["step"]) for e in evaluations], [float(e["success_rate"]) for e in evaluations], "o--",
-                      label="deterministic evaluation")
+            axis.plot(
+                [int(e["step"]) for e in evaluations],
+                [float(e["success_rate"]) for e in evaluations],
+                "o--",
+                label="deterministic evaluation",
+            )
     axis.set_xlabel("online samples")
     axis.set_ylabel("success rate")
     axis.set_ylim(-0.02, 1.02)
@@ -215,25 +265,33 @@ def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = "quick", se
     with _stage("train-gvf", durations):
         gvf_stage(out, dataset, profile, seed)
     with _stage("train-policy", durations):
-        policy = policy_stage(out / "policy", out / "gvf", profile, seed)
+        policy = policy_stage(out / "policy", out / "gvf", out / "dataset", profile, seed)
     with _stage("evaluate", durations):
         evaluation_file = report / "gvf_evaluation.json"
         if evaluation_file.is_file():
             gvf_evaluation = json.loads(evaluation_file.read_text())
         else:
-            gvf_evaluation = evaluate_models([out / "gvf"], dataset, profile.eval_states, profile.eval_rollouts,
-                                             profile.eval_horizon, seed)
+            gvf_evaluation = evaluate_models(
+                [out / "gvf"], dataset, profile.eval_states, profile.eval_rollouts, profile.eval_horizon, seed
+            )
             evaluation_file.write_text(json.dumps(gvf_evaluation, indent=2))
     with _stage("report", durations):
-        plot_success_curves({"training": out / "policy"}, report / "success_rate.png",
-                            "SAC on [psi, F] with the auxiliary reward")
+        plot_success_curves(
+            {"training": out / "policy"}, report / "success_rate.png", "SAC on [psi, F] with the auxiliary reward"
+        )
         rollout_success = _record_rollout(out, report / "rollout.gif", seed)
     summary = {
-        "profile": profile_name, "seed": seed, "sizes": dataclasses.asdict(profile),
-        "dataset": {"episodes": dataset.num_episodes, "transitions": dataset.num_transitions,
-                    "successes": int(dataset.terminated.sum())},
+        "profile": profile_name,
+        "seed": seed,
+        "sizes": dataclasses.asdict(profile),
+        "dataset": {
+            "episodes": dataset.num_episodes,
+            "transitions": dataset.num_transitions,
+            "successes": int(dataset.terminated.sum()),
+        },
         "gvf_evaluation": gvf_evaluation["models"][0]["per_gamma"],
-        "policy": policy, "recorded_rollout_success": rollout_success,
+        "policy": policy,
+        "recorded_rollout_success": rollout_success,
         "stage_seconds": durations,
     }
     (report / "summary.json").write_text(json.dumps(summary, indent=2))

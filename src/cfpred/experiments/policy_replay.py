@@ -22,8 +22,9 @@ EPISODE_SEED_OFFSET = 5_000_000
 """Replay episodes use seeds seed + 5,000,000 + i: none of training's (seed + i) or evaluation's (+1,000,000)."""
 
 
-def replay_policy(run_dir: Path, episodes: int = 30, seed: int = 0, tail: int = 20,
-                  other_gvfs: tuple[Path, ...] = ()) -> list[dict[str, Any]]:
+def replay_policy(
+    run_dir: Path, episodes: int = 30, seed: int = 0, tail: int = 20, other_gvfs: tuple[Path, ...] = ()
+) -> list[dict[str, Any]]:
     """One row per replayed episode (distances in metres); ``psi_error`` maps each GVF directory to its error."""
     from cfpred.gvf import load
     from cfpred.rl.train import load_finished_run
@@ -42,13 +43,21 @@ def replay_policy(run_dir: Path, episodes: int = 30, seed: int = 0, tail: int = 
             lateral.append(info["lateral_error"])
             contact.append(info["peg_contact"])
         raw = env.get_wrapper_attr("last_observation")
-        rows.append({
-            "episode": episode, "success": bool(info["is_success"]), "steps": steps,
-            "depth": float(np.mean(depth[-tail:])), "lateral": float(np.mean(lateral[-tail:])),
-            "peg_contact": float(np.mean(contact[-tail:])), "alpha": float(info["reward_alpha"]),
-            "psi_error": {name: float(np.linalg.norm(model.predict(raw)[:3] - info["relative_pose"][:3]))
-                          for name, model in models.items()},
-        })
+        rows.append(
+            {
+                "episode": episode,
+                "success": bool(info["is_success"]),
+                "steps": steps,
+                "depth": float(np.mean(depth[-tail:])),
+                "lateral": float(np.mean(lateral[-tail:])),
+                "peg_contact": float(np.mean(contact[-tail:])),
+                "alpha": float(info["reward_alpha"]),
+                "psi_error": {
+                    name: float(np.linalg.norm(model.predict(raw)[:3] - info["relative_pose"][:3]))
+                    for name, model in models.items()
+                },
+            }
+        )
     env.close()
     return rows
 
@@ -57,20 +66,44 @@ def report(rows: list[dict[str, Any]]) -> str:
     """Per-episode table (mm) and a summary line per GVF."""
     names = list(rows[0]["psi_error"]) if rows else []
     table = format_table(
-        ["episode", "success", "steps", "depth (mm)", "off axis (mm)", "peg contact", "alpha",
-         *[f"psi error (mm), {name}" for name in names]],
-        [[r["episode"], r["success"], r["steps"], 1000 * r["depth"], 1000 * r["lateral"], r["peg_contact"], r["alpha"],
-          *[1000 * r["psi_error"][name] for name in names]] for r in rows])
+        [
+            "episode",
+            "success",
+            "steps",
+            "depth (mm)",
+            "off axis (mm)",
+            "peg contact",
+            "alpha",
+            *[f"psi error (mm), {name}" for name in names],
+        ],
+        [
+            [
+                r["episode"],
+                r["success"],
+                r["steps"],
+                1000 * r["depth"],
+                1000 * r["lateral"],
+                r["peg_contact"],
+                r["alpha"],
+                *[1000 * r["psi_error"][name] for name in names],
+            ]
+            for r in rows
+        ],
+    )
     lines = [table, f"successes: {sum(r['success'] for r in rows)} of {len(rows)}"]
     failures = [r for r in rows if not r["success"]]
     if failures:
         depth, lateral = (1000 * np.median([r[key] for r in failures]) for key in ("depth", "lateral"))
-        lines.append(f"failures over their last steps: median depth {depth:.3g} mm (negative: above the entrance), "
-                     f"median {lateral:.3g} mm off the axis, peg touching the slot "
-                     f"{np.mean([r['peg_contact'] for r in failures]):.2f} of the time")
+        lines.append(
+            f"failures over their last steps: median depth {depth:.3g} mm (negative: above the entrance), "
+            f"median {lateral:.3g} mm off the axis, peg touching the slot "
+            f"{np.mean([r['peg_contact'] for r in failures]):.2f} of the time"
+        )
     for name in names:
         errors = [1000 * r["psi_error"][name] for r in failures]
         if errors:
-            lines.append(f"{name}: psi gamma-0 position error at the failures' last step, median "
-                         f"{np.median(errors):.3g} mm, 90th percentile {np.percentile(errors, 90):.3g} mm")
+            lines.append(
+                f"{name}: psi gamma-0 position error at the failures' last step, median "
+                f"{np.median(errors):.3g} mm, 90th percentile {np.percentile(errors, 90):.3g} mm"
+            )
     return "\n".join(lines)

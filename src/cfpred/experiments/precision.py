@@ -10,6 +10,7 @@ a policy can do from psi alone and what it must leave to force and compliance.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
@@ -23,35 +24,48 @@ DISTANCE_BINS = (0.0, 0.01, 0.02, 0.05, 0.10, 0.20, np.inf)
 """Edges of the distance bins (m)."""
 
 
-def position_error_by_distance(gvf_dir: Path, dataset_dir: Path, transitions: int = 3000, seed: int = 0,
-                               bins: tuple[float, ...] = DISTANCE_BINS) -> list[dict[str, Any]]:
+def position_error_by_distance(
+    gvf_dir: Path, dataset_dir: Path, transitions: int = 3000, seed: int = 0, bins: tuple[float, ...] = DISTANCE_BINS
+) -> list[dict[str, Any]]:
     """One row per distance bin: transitions in it, median and 90th-percentile position error (m)."""
     dataset = load_dataset(dataset_dir)
     model = load(gvf_dir)
     if 0.0 not in model.questions.gammas:
         raise ValueError(f"the GVF has no gamma = 0 outputs (gammas {model.questions.gammas})")
     first = model.questions.gammas.index(0.0) * model.questions.cumulant_dim
-    chosen = np.sort(np.random.default_rng(seed).choice(dataset.num_transitions,
-                                                         size=min(transitions, dataset.num_transitions),
-                                                         replace=False))
+    chosen = np.sort(
+        np.random.default_rng(seed).choice(
+            dataset.num_transitions, size=min(transitions, dataset.num_transitions), replace=False
+        )
+    )
     rows = dataset.obs_index[chosen]
-    observation = {key: dataset.observations[key][rows] for key in ("image", "joints", "prev_action")
-                   if key in dataset.observations}
+    observation = {
+        key: dataset.observations[key][rows]
+        for key in ("image", "joints", "prev_action")
+        if key in dataset.observations
+    }
     psi = model.predict(observation)
     poses = dataset.infos["relative_pose"]
-    error = np.linalg.norm(psi[:, first:first + 3] - poses[rows + 1, :3], axis=1)
+    error = np.linalg.norm(psi[:, first : first + 3] - poses[rows + 1, :3], axis=1)
     distance = np.linalg.norm(poses[rows, :3], axis=1)
     results = []
-    for low, high in zip(bins[:-1], bins[1:]):
+    for low, high in itertools.pairwise(bins):
         inside = (distance >= low) & (distance < high)
-        results.append({"low": low, "high": high, "transitions": int(inside.sum()),
-                        "median_error": float(np.median(error[inside])) if inside.any() else float("nan"),
-                        "p90_error": float(np.percentile(error[inside], 90)) if inside.any() else float("nan")})
+        results.append(
+            {
+                "low": low,
+                "high": high,
+                "transitions": int(inside.sum()),
+                "median_error": float(np.median(error[inside])) if inside.any() else float("nan"),
+                "p90_error": float(np.percentile(error[inside], 90)) if inside.any() else float("nan"),
+            }
+        )
     return results
 
 
 def report(results: list[dict[str, Any]]) -> str:
     """The table, distances in cm and errors in mm."""
+
     def label(row: dict[str, Any]) -> str:
         high = "" if np.isinf(row["high"]) else f"{100 * row['high']:g}"
         return f"{100 * row['low']:g}-{high} cm" if high else f">= {100 * row['low']:g} cm"

@@ -7,5 +7,14 @@ from cfpred.gvf.learner import CORRECTIONS, GVFLearner, GVFTrainConfig, train_gv
 from cfpred.gvf.model import GVFModel, GVFModelError, load
 from cfpred.gvf.questions import GVFQuestions, PreviousActionGaussianDemon
 
-__all__ = ["CORRECTIONS", "GVFLearner", "GVFModel", "GVFModelError", "GVFQuestions", "GVFTrainConfig",
-           "PreviousActionGaussianDemon", "load", "train_gvf"]
+__all__ = [
+    "CORRECTIONS",
+    "GVFLearner",
+    "GVFModel",
+    "GVFModelError",
+    "GVFQuestions",
+    "GVFTrainConfig",
+    "PreviousActionGaussianDemon",
+    "load",
+    "train_gvf",
+]

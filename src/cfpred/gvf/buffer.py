@@ -26,7 +26,7 @@ class SumTree:
     @property
     def priorities(self) -> np.ndarray:
         """All priorities (a view)."""
-        return self._tree[self._leaves:self._leaves + self.size]
+        return self._tree[self._leaves : self._leaves + self.size]
 
     def update(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         """Sets the priorities of the given items and refreshes their ancestors."""
@@ -50,7 +50,7 @@ class SumTree:
         if np.any(priorities < 0) or not np.all(np.isfinite(priorities)):
             raise ValueError("priorities must be finite and non-negative")
         self._tree[:] = 0.0
-        self._tree[self._leaves:self._leaves + self.size] = priorities
+        self._tree[self._leaves : self._leaves + self.size] = priorities
         for level_start in (1 << k for k in range(int(np.log2(self._leaves)) - 1, -1, -1)):
             nodes = np.arange(level_start, 2 * level_start)
             self._tree[nodes] = self._tree[2 * nodes] + self._tree[2 * nodes + 1]

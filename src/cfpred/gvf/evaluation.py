@@ -45,23 +45,47 @@ def choose_states(dataset: OfflineDataset, holdout: np.ndarray, count: int, seed
     return np.sort(rng.choice(starts, size=min(count, len(starts)), replace=False))
 
 
-def monte_carlo_targets(dataset: OfflineDataset, questions: GVFQuestions, obs_rows: np.ndarray, rollouts: int,
-                        horizon: int, seed: int, progress: bool = True) -> MonteCarloTargets:
-    """Rolls the demon out from each state; see the module docstring."""
+def monte_carlo_targets(
+    dataset: OfflineDataset,
+    questions: GVFQuestions,
+    obs_rows: np.ndarray,
+    rollouts: int,
+    horizon: int,
+    seed: int,
+    progress: bool = True,
+) -> MonteCarloTargets:
+    """Rolls the demon out from each dataset state (observation rows); see the module docstring."""
+    returns, errors = monte_carlo_returns(
+        dataset.env_kwargs, dataset.infos["sim_state"][obs_rows], questions, rollouts, horizon, seed, progress
+    )
+    return MonteCarloTargets(obs_rows, returns, errors)
+
+
+def monte_carlo_returns(
+    env_kwargs: dict[str, Any],
+    sim_states: np.ndarray,
+    questions: GVFQuestions,
+    rollouts: int,
+    horizon: int,
+    seed: int,
+    progress: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean demon returns and their standard errors, (states, gammas, cumulant_dim) each, from each simulator
+    state (``PegInHoleEnv.get_state``) of an env made with ``env_kwargs``."""
     from tqdm import tqdm
 
-    env = PegInHoleEnv(**{**dataset.env_kwargs, "observe_image": False})
+    env = PegInHoleEnv(**{**env_kwargs, "observe_image": False})
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     gammas = np.array(questions.gammas)
     discounts = gammas[None, :] ** np.arange(horizon)[:, None]  # (horizon, gammas); 0 ** 0 == 1
-    returns = np.zeros((len(obs_rows), len(gammas), questions.cumulant_dim))
+    returns = np.zeros((len(sim_states), len(gammas), questions.cumulant_dim))
     errors = np.zeros_like(returns)
     try:
-        for i, row in enumerate(tqdm(obs_rows, desc="monte-carlo", unit="state", disable=not progress)):
+        for i, state in enumerate(tqdm(sim_states, desc="monte-carlo", unit="state", disable=not progress)):
             samples = np.zeros((rollouts, len(gammas), questions.cumulant_dim))
             for k in range(rollouts):
-                observation, _ = env.set_state(dataset.infos["sim_state"][row])
+                observation, _ = env.set_state(state)
                 previous = observation["prev_action"].astype(np.float64)
                 cumulants = np.zeros((horizon, questions.cumulant_dim))
                 for t in range(horizon):
@@ -75,30 +99,113 @@ def monte_carlo_targets(dataset: OfflineDataset, questions: GVFQuestions, obs_ro
             errors[i] = samples.std(0, ddof=1) / np.sqrt(rollouts) if rollouts > 1 else 0.0
     finally:
         env.close()
-    return MonteCarloTargets(obs_rows, returns, errors)
+    return returns, errors
 
 
 def score(model: GVFModel, dataset: OfflineDataset, targets: MonteCarloTargets) -> list[dict[str, float]]:
-    """Per-gamma R^2, NRMSE and Monte-Carlo noise floor of a model against the targets."""
+    """Per-gamma R^2, NRMSE and Monte-Carlo noise floor of a model against the targets, averaged over the
+    cumulant's components, and R^2 per component (``r2_per_component``, in the cumulant's order)."""
     rows = targets.obs_rows
-    observation = {key: dataset.observations[key][rows] for key in ("joints", "prev_action")}
+    observations = {key: dataset.observations[key][rows] for key in ("joints", "prev_action", "image")}
+    return score_observations(model, observations, targets.returns, targets.standard_errors)
+
+
+def score_observations(
+    model: GVFModel, observations: dict[str, np.ndarray], returns: np.ndarray, standard_errors: np.ndarray
+) -> list[dict[str, Any]]:
+    """:func:`score` for any observations (``image``, ``joints``, ``prev_action``, batched) and their returns."""
+    inputs = {key: observations[key] for key in ("joints", "prev_action")}
     if model.image_size:
-        observation["image"] = dataset.observations["image"][rows]
-    psi = model.predict(observation).reshape(targets.returns.shape)
+        inputs["image"] = observations["image"]
+    psi = model.predict(inputs).reshape(returns.shape)
     results = []
     for g, gamma in enumerate(model.questions.gammas):
-        truth, prediction = targets.returns[:, g], psi[:, g]
+        truth, prediction = returns[:, g], psi[:, g]
         spread = truth.std(0).clip(min=1e-12)
         r2 = 1 - ((prediction - truth) ** 2).sum(0) / ((truth - truth.mean(0)) ** 2).sum(0).clip(min=1e-24)
         nrmse = np.sqrt(((prediction - truth) ** 2).mean(0)) / spread
-        noise = targets.standard_errors[:, g].mean(0) / spread
-        results.append({"gamma": gamma, "r2": float(r2.mean()), "nrmse": float(nrmse.mean()),
-                        "mc_noise": float(noise.mean())})
+        noise = standard_errors[:, g].mean(0) / spread
+        results.append(
+            {
+                "gamma": gamma,
+                "r2": float(r2.mean()),
+                "nrmse": float(nrmse.mean()),
+                "mc_noise": float(noise.mean()),
+                "r2_per_component": [float(value) for value in r2],
+            }
+        )
     return results
 
 
-def evaluate_models(model_dirs: list[Path], dataset: OfflineDataset, states: int = 100, rollouts: int = 16,
-                    horizon: int = 100, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+def policy_states(
+    run_dir: Path, count: int, episodes: int, seed: int
+) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, Any]]:
+    """``count`` states that a finished ``train-policy`` run's policy visits: their simulator states, raw
+    observations and the env's arguments, drawn uniformly from the steps of ``episodes`` deterministic
+    episodes. These are the states psi is read on online, which the offline data may cover poorly.
+    """
+    from cfpred.rl.train import load_finished_run
+    from cfpred.seeding import stream_rng, stream_seed
+
+    config, env, agent = load_finished_run(run_dir)
+    sim_states, observations = [], []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=stream_seed(seed, "policy-states", episode))
+        done = False
+        while not done:
+            sim_states.append(env.unwrapped.get_state())
+            observations.append(env.get_wrapper_attr("last_observation"))
+            action, _ = agent.predict(observation, deterministic=True)
+            observation, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+    env.close()
+    rows = np.sort(stream_rng(seed, "policy-state-draw").choice(len(sim_states), min(count, len(sim_states)), False))
+    stacked = {key: np.stack([observations[i][key] for i in rows]) for key in ("image", "joints", "prev_action")}
+    return np.stack([sim_states[i] for i in rows]), stacked, dict(config.env_kwargs)
+
+
+def evaluate_on_policy_states(
+    model_dirs: list[Path],
+    run_dir: Path,
+    states: int = 100,
+    rollouts: int = 16,
+    horizon: int = 100,
+    seed: int = 0,
+    episodes: int = 10,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Scores each model on states visited by a trained policy (see :func:`policy_states`), in the same report
+    format as :func:`evaluate_models`."""
+    models = [load(directory) for directory in model_dirs]
+    sim_states, observations, env_kwargs = policy_states(run_dir, states, episodes, seed)
+    returns, errors = monte_carlo_returns(
+        env_kwargs, sim_states, models[0].questions, rollouts, horizon, seed, progress
+    )
+    return {
+        "states": len(sim_states),
+        "rollouts": rollouts,
+        "horizon": horizon,
+        "state_source": f"policy of {run_dir}",
+        "models": [
+            {
+                "model": str(directory),
+                "correction": read_config(directory)["training"]["correction"],
+                "per_gamma": score_observations(model, observations, returns, errors),
+            }
+            for directory, model in zip(model_dirs, models)
+        ],
+    }
+
+
+def evaluate_models(
+    model_dirs: list[Path],
+    dataset: OfflineDataset,
+    states: int = 100,
+    rollouts: int = 16,
+    horizon: int = 100,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Scores each model on the same held-out states and Monte-Carlo targets.
 
     Raises:
@@ -108,14 +215,23 @@ def evaluate_models(model_dirs: list[Path], dataset: OfflineDataset, states: int
     first = configs[0]
     for directory, config in zip(model_dirs[1:], configs[1:]):
         if config["questions"] != first["questions"] or config["holdout_episodes"] != first["holdout_episodes"]:
-            raise GVFModelError(f"{directory} answers other questions or holds out other episodes than "
-                                f"{model_dirs[0]}: they cannot be compared on the same targets")
+            raise GVFModelError(
+                f"{directory} answers other questions or holds out other episodes than "
+                f"{model_dirs[0]}: they cannot be compared on the same targets"
+            )
     models = [load(directory) for directory in model_dirs]
     rows = choose_states(dataset, np.array(first["holdout_episodes"]), states, seed)
     targets = monte_carlo_targets(dataset, models[0].questions, rows, rollouts, horizon, seed, progress)
     return {
-        "states": len(rows), "rollouts": rollouts, "horizon": horizon,
-        "models": [{"model": str(directory), "correction": config["training"]["correction"],
-                    "per_gamma": score(model, dataset, targets)}
-                   for directory, config, model in zip(model_dirs, configs, models)],
+        "states": len(rows),
+        "rollouts": rollouts,
+        "horizon": horizon,
+        "models": [
+            {
+                "model": str(directory),
+                "correction": config["training"]["correction"],
+                "per_gamma": score(model, dataset, targets),
+            }
+            for directory, config, model in zip(model_dirs, configs, models)
+        ],
     }

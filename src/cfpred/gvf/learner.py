@@ -127,14 +127,17 @@ class _Tensors:
 
     def __init__(self, dataset: OfflineDataset, questions: GVFQuestions, holdout: np.ndarray) -> None:
         if questions.cumulant_key not in dataset.infos:
-            raise ValueError(f"cumulant {questions.cumulant_key!r} is not an info of the dataset; "
-                             f"available: {sorted(dataset.infos)}")
+            raise ValueError(
+                f"cumulant {questions.cumulant_key!r} is not an info of the dataset; available: {sorted(dataset.infos)}"
+            )
         train = ~np.isin(dataset.episode_index, holdout)
         obs_index = dataset.obs_index[train]
         cumulants = np.asarray(dataset.infos[questions.cumulant_key], dtype=np.float32)[obs_index + 1]
         if cumulants.ndim != 2 or cumulants.shape[1] != questions.cumulant_dim:
-            raise ValueError(f"cumulant {questions.cumulant_key!r} has shape {cumulants.shape[1:]}, "
-                             f"questions expect ({questions.cumulant_dim},)")
+            raise ValueError(
+                f"cumulant {questions.cumulant_key!r} has shape {cumulants.shape[1:]}, "
+                f"questions expect ({questions.cumulant_dim},)"
+            )
         observations = dataset.observations
         self.images = torch.from_numpy(observations["image"]) if "image" in observations else None
         self.joints = torch.from_numpy(np.asarray(observations["joints"], np.float32))
@@ -157,23 +160,35 @@ class _Tensors:
 class GVFLearner:
     """Trains a :class:`GVFModel` on an offline dataset, with checkpoints in ``out`` (see the module doc)."""
 
-    def __init__(self, dataset: OfflineDataset, out: Path, config: GVFTrainConfig = GVFTrainConfig(),
-                 questions: GVFQuestions = GVFQuestions(), dataset_path: str | None = None) -> None:
+    def __init__(
+        self,
+        dataset: OfflineDataset,
+        out: Path,
+        config: GVFTrainConfig = GVFTrainConfig(),
+        questions: GVFQuestions = GVFQuestions(),
+        dataset_path: str | None = None,
+    ) -> None:
         self.config = config
         self.questions = questions
         self.out = Path(out)
         self.holdout = holdout_episodes(dataset, config.holdout_fraction)
         self.data = _Tensors(dataset, questions, self.holdout)
-        self.dataset_info = {"path": dataset_path, "fingerprint": dataset_fingerprint(dataset),
-                             "transitions": dataset.num_transitions, "episodes": dataset.num_episodes,
-                             "env_kwargs": dataset.env_kwargs if "cfpred_env_kwargs" in dataset.metadata else {}}
+        self.dataset_info = {
+            "path": dataset_path,
+            "fingerprint": dataset_fingerprint(dataset),
+            "transitions": dataset.num_transitions,
+            "episodes": dataset.num_episodes,
+            "env_kwargs": dataset.env_kwargs if "cfpred_env_kwargs" in dataset.metadata else {},
+        }
 
         torch.manual_seed(config.seed)
         self.rng = np.random.default_rng(config.seed)
         image_size = self.data.images.shape[1] if self.data.images is not None else None
         action_dim = self.data.actions.shape[1]
         network = NetworkConfig(
-            image_size=image_size, joint_dim=self.data.joints.shape[1], action_dim=action_dim,
+            image_size=image_size,
+            joint_dim=self.data.joints.shape[1],
+            action_dim=action_dim,
             num_outputs=questions.cumulant_dim if config.separate_networks else questions.num_outputs,
             hidden_size=config.hidden_size,
         )
@@ -188,8 +203,9 @@ class GVFLearner:
         feature_dim = self.model.state_features(*self.data.states(self.data.obs_index[:1])).shape[1]
         self.discriminator = BehaviourDiscriminator(feature_dim, action_dim, config.hidden_size)
         self.optimiser = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
-        self.discriminator_optimiser = torch.optim.Adam(self.discriminator.parameters(),
-                                                        lr=config.discriminator_learning_rate)
+        self.discriminator_optimiser = torch.optim.Adam(
+            self.discriminator.parameters(), lr=config.discriminator_learning_rate
+        )
         self.tree = SumTree(self.data.size)
         self.tree.set_all(np.ones(self.data.size))
         self.log_eta = -action_dim * math.log(2.0)  # uniform density on [-1, 1]^d
@@ -208,10 +224,10 @@ class GVFLearner:
         """Recomputes rho for every training transition and rebuilds the sum tree."""
         values = []
         for start in range(0, self.data.size, chunk):
-            obs = self.data.obs_index[start:start + chunk]
+            obs = self.data.obs_index[start : start + chunk]
             states = self.data.states(obs)
             features = self.model.state_features(*states)
-            values.append(self.log_rho(features, self.data.actions[start:start + chunk], states[2]))
+            values.append(self.log_rho(features, self.data.actions[start : start + chunk], states[2]))
         self.tree.set_all(self._priorities(torch.cat(values)))
 
     def _priorities(self, log_rho: torch.Tensor) -> np.ndarray:
@@ -284,8 +300,11 @@ class GVFLearner:
     # ------------------------------------------------------------------ checkpoints
 
     def _run_config(self) -> dict[str, Any]:
-        return {"training": dataclasses.asdict(self.config), "dataset": self.dataset_info,
-                "holdout_episodes": self.holdout.tolist()}
+        return {
+            "training": dataclasses.asdict(self.config),
+            "dataset": self.dataset_info,
+            "holdout_episodes": self.holdout.tolist(),
+        }
 
     def save_checkpoint(self) -> None:
         """Writes everything needed to resume, through a temporary file."""
@@ -293,12 +312,14 @@ class GVFLearner:
         state = {
             "step": self.step,
             "run_config": json.dumps(self._run_config(), sort_keys=True),
-            "model": self.model.state_dict(), "target": self.target.state_dict(),
+            "model": self.model.state_dict(),
+            "target": self.target.state_dict(),
             "discriminator": self.discriminator.state_dict(),
             "optimiser": self.optimiser.state_dict(),
             "discriminator_optimiser": self.discriminator_optimiser.state_dict(),
             "priorities": torch.from_numpy(self.tree.priorities.copy()),
-            "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
         }
         temporary = self.out / (CHECKPOINT_FILE + ".tmp")
         torch.save(state, temporary)
@@ -314,8 +335,9 @@ class GVFLearner:
         except (RuntimeError, EOFError, OSError) as error:
             raise ValueError(f"checkpoint {path} is corrupt ({error}); remove it to start again") from error
         if state["run_config"] != json.dumps(self._run_config(), sort_keys=True):
-            raise ValueError(f"{path} was made with another training config or dataset; use another --out "
-                             "or the same arguments")
+            raise ValueError(
+                f"{path} was made with another training config or dataset; use another --out or the same arguments"
+            )
         self.model.load_state_dict(state["model"])
         self.target.load_state_dict(state["target"])
         self.discriminator.load_state_dict(state["discriminator"])
@@ -341,8 +363,10 @@ class GVFLearner:
             scalars: dict[str, float] = {}
             if use_discriminator:
                 scalars["discriminator_loss"], scalars["discriminator_accuracy"] = self.discriminator_update()
-            if use_discriminator and (self.step == self.config.discriminator_warmup_steps
-                                      or (self.correcting and self.step % self.config.rho_refresh_interval == 0)):
+            if use_discriminator and (
+                self.step == self.config.discriminator_warmup_steps
+                or (self.correcting and self.step % self.config.rho_refresh_interval == 0)
+            ):
                 self.refresh_all_rho()
             scalars.update(self.gvf_update())
             self.step += 1
@@ -379,8 +403,13 @@ def _summary_writer(directory: Path):
     return SummaryWriter(str(directory))
 
 
-def train_gvf(dataset: OfflineDataset, out: Path, config: GVFTrainConfig = GVFTrainConfig(),
-              questions: GVFQuestions = GVFQuestions(), dataset_path: str | None = None,
-              progress: bool = True) -> GVFModel:
+def train_gvf(
+    dataset: OfflineDataset,
+    out: Path,
+    config: GVFTrainConfig = GVFTrainConfig(),
+    questions: GVFQuestions = GVFQuestions(),
+    dataset_path: str | None = None,
+    progress: bool = True,
+) -> GVFModel:
     """Trains (or resumes training of) a GVF model into ``out``; see :class:`GVFLearner`."""
     return GVFLearner(dataset, out, config, questions, dataset_path).train(progress=progress)

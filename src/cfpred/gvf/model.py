@@ -57,16 +57,21 @@ class GVFModel(nn.Module):
         """Side of the image input, or None."""
         return self.network_config.image_size
 
-    def state_features(self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
+    def state_features(
+        self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
+    ) -> torch.Tensor:
         """The first network's MLP input (what the behaviour discriminator sees)."""
         return self.networks[0].state_features(images, joints, prev_actions)
 
-    def forward_normalised(self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
+    def forward_normalised(
+        self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
+    ) -> torch.Tensor:
         """psi / output_scale, (B, num_outputs)."""
         return torch.cat([network(images, joints, prev_actions) for network in self.networks], dim=-1)
 
-    def forward_normalised_with_features(self, images: torch.Tensor | None, joints: torch.Tensor,
-                                         prev_actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward_normalised_with_features(
+        self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """(psi / output_scale, the first network's state features), running each encoder once."""
         first, *others = self.networks
         features = first.state_features(images, joints, prev_actions)
@@ -99,27 +104,41 @@ class GVFModel(nn.Module):
             image = np.asarray(observation["image"])
             image = image[None] if single else image
             if image.shape[1:] != (self.image_size, self.image_size, 3) or image.dtype != np.uint8:
-                raise ValueError(f"image must be uint8 ({self.image_size}, {self.image_size}, 3) per observation, "
-                                 f"got {image.dtype} {image.shape[1:]}")
+                raise ValueError(
+                    f"image must be uint8 ({self.image_size}, {self.image_size}, 3) per observation, "
+                    f"got {image.dtype} {image.shape[1:]}"
+                )
             images = torch.from_numpy(image)
         # Large batches go through in chunks, so that memory stays bounded (a dataset's worth of images).
-        psi = np.concatenate([
-            self(None if images is None else images[i:i + _PREDICT_CHUNK], arrays["joints"][i:i + _PREDICT_CHUNK],
-                 arrays["prev_action"][i:i + _PREDICT_CHUNK]).numpy()
-            for i in range(0, len(arrays["joints"]), _PREDICT_CHUNK)
-        ])
+        psi = np.concatenate(
+            [
+                self(
+                    None if images is None else images[i : i + _PREDICT_CHUNK],
+                    arrays["joints"][i : i + _PREDICT_CHUNK],
+                    arrays["prev_action"][i : i + _PREDICT_CHUNK],
+                ).numpy()
+                for i in range(0, len(arrays["joints"]), _PREDICT_CHUNK)
+            ]
+        )
         return psi[0] if single else psi
 
     def to_config(self) -> dict[str, Any]:
         """The JSON config that rebuilds this model (without weights)."""
-        return {"format_version": MODEL_FORMAT_VERSION, "questions": self.questions.to_config(),
-                "network": self.network_config.to_config(), "separate_networks": self.separate_networks}
+        return {
+            "format_version": MODEL_FORMAT_VERSION,
+            "questions": self.questions.to_config(),
+            "network": self.network_config.to_config(),
+            "separate_networks": self.separate_networks,
+        }
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> GVFModel:
         """Builds an untrained model from :meth:`to_config` output."""
-        return cls(GVFQuestions.from_config(config["questions"]), NetworkConfig(**config["network"]),
-                   bool(config["separate_networks"]))
+        return cls(
+            GVFQuestions.from_config(config["questions"]),
+            NetworkConfig(**config["network"]),
+            bool(config["separate_networks"]),
+        )
 
 
 def save(model: GVFModel, directory: Path, extra_config: dict[str, Any] | None = None) -> None:
@@ -144,8 +163,9 @@ def read_config(directory: Path) -> dict[str, Any]:
     except json.JSONDecodeError as error:
         raise GVFModelError(f"{path} is not valid JSON: {error}") from error
     if config.get("format_version") != MODEL_FORMAT_VERSION:
-        raise GVFModelError(f"{path} has format_version {config.get('format_version')!r}, "
-                            f"this cfpred reads {MODEL_FORMAT_VERSION}")
+        raise GVFModelError(
+            f"{path} has format_version {config.get('format_version')!r}, this cfpred reads {MODEL_FORMAT_VERSION}"
+        )
     return config
 
 
@@ -159,8 +179,10 @@ def load(directory: Path | str) -> GVFModel:
     config = read_config(directory)
     weights = directory / WEIGHTS_FILE
     if not weights.is_file():
-        raise GVFModelError(f"{directory} has no {WEIGHTS_FILE}: training has not finished (resume it with "
-                            "`cfpred train-gvf` and the same arguments)")
+        raise GVFModelError(
+            f"{directory} has no {WEIGHTS_FILE}: training has not finished (resume it with "
+            "`cfpred train-gvf` and the same arguments)"
+        )
     model = GVFModel.from_config(config)
     try:
         model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))

@@ -46,9 +46,12 @@ class ImageEncoder(nn.Module):
         super().__init__()
         c1, c2, c3 = channels
         self.conv = nn.Sequential(
-            nn.Conv2d(3, c1, 8, stride=4), nn.ReLU(),
-            nn.Conv2d(c1, c2, 4, stride=2), nn.ReLU(),
-            nn.Conv2d(c2, c3, 3, stride=1), nn.ReLU(),
+            nn.Conv2d(3, c1, 8, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(c1, c2, 4, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(c2, c3, 3, stride=1),
+            nn.ReLU(),
             nn.Flatten(),
         )
         with torch.no_grad():
@@ -76,14 +79,18 @@ class GVFNetwork(nn.Module):
         self.encoder = ImageEncoder(config.image_size, hidden, config.conv_channels) if config.image_size else None
         trunk_in = (hidden if self.encoder else 0) + config.joint_dim + config.action_dim
         self.head = nn.Sequential(
-            nn.Linear(trunk_in, hidden), nn.ReLU(),
-            nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(trunk_in, hidden),
+            nn.ReLU(),
+            nn.Linear(hidden, hidden),
+            nn.ReLU(),
             nn.Linear(hidden, config.num_outputs),
         )
         self.register_buffer("joint_mean", torch.zeros(config.joint_dim))
         self.register_buffer("joint_std", torch.ones(config.joint_dim))
 
-    def state_features(self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
+    def state_features(
+        self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
+    ) -> torch.Tensor:
         """The concatenated input of the MLP: [image features, normalised joints, previous action]."""
         parts = [(joints - self.joint_mean) / self.joint_std, prev_actions]
         if self.encoder is not None:
@@ -110,12 +117,14 @@ class BehaviourDiscriminator(nn.Module):
         super().__init__()
         self.action_dim = action_dim
         self.net = nn.Sequential(
-            nn.Linear(state_feature_dim + 2 * action_dim, hidden_size), nn.ReLU(),
-            nn.Linear(hidden_size, hidden_size), nn.ReLU(),
+            nn.Linear(state_feature_dim + 2 * action_dim, hidden_size),
+            nn.ReLU(),
+            nn.Linear(hidden_size, hidden_size),
+            nn.ReLU(),
             nn.Linear(hidden_size, 1),
         )
 
     def forward(self, state_features: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Logits (B,) of g(a, s)."""
-        prev_actions = state_features[:, -self.action_dim:]
+        prev_actions = state_features[:, -self.action_dim :]
         return self.net(torch.cat([state_features, actions, actions - prev_actions], dim=-1)).squeeze(-1)

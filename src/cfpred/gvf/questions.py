@@ -107,11 +107,19 @@ class GVFQuestions:
 
     def to_config(self) -> dict[str, Any]:
         """A JSON-serialisable description."""
-        return {"gammas": list(self.gammas), "cumulant_key": self.cumulant_key, "cumulant_dim": self.cumulant_dim,
-                "demon": self.demon.to_config()}
+        return {
+            "gammas": list(self.gammas),
+            "cumulant_key": self.cumulant_key,
+            "cumulant_dim": self.cumulant_dim,
+            "demon": self.demon.to_config(),
+        }
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> GVFQuestions:
         """Inverse of :meth:`to_config`."""
-        return cls(gammas=tuple(config["gammas"]), cumulant_key=config["cumulant_key"],
-                   cumulant_dim=int(config["cumulant_dim"]), demon=demon_from_config(config["demon"]))
+        return cls(
+            gammas=tuple(config["gammas"]),
+            cumulant_key=config["cumulant_key"],
+            cumulant_dim=int(config["cumulant_dim"]),
+            demon=demon_from_config(config["demon"]),
+        )

@@ -8,5 +8,10 @@ from cfpred.rl.wrappers import (
     check_gvf_matches_env,
 )
 
-__all__ = ["AuxiliaryRewardWrapper", "CounterfactualStateWrapper", "InfoStateWrapper", "ScaledActionWrapper",
-           "check_gvf_matches_env"]
+__all__ = [
+    "AuxiliaryRewardWrapper",
+    "CounterfactualStateWrapper",
+    "InfoStateWrapper",
+    "ScaledActionWrapper",
+    "check_gvf_matches_env",
+]

@@ -22,7 +22,6 @@ if TYPE_CHECKING:
     from sbx.common.off_policy_algorithm import OffPolicyAlgorithmJax
 
 
-
 def algorithm_class(name: AlgorithmName) -> type[OffPolicyAlgorithmJax]:
     """SBX's class for ``name``.
 
@@ -69,16 +68,23 @@ def explore(agent: OffPolicyAlgorithmJax, observation: np.ndarray) -> np.ndarray
 
         _compiled_sample = jax.jit(_sample_and_advance, static_argnums=0)
     policy = agent.policy
-    action, policy.noise_key = _compiled_sample(type(policy).sample_action, policy.actor_state, observation,
-                                                policy.noise_key)
+    action, policy.noise_key = _compiled_sample(
+        type(policy).sample_action, policy.actor_state, observation, policy.noise_key
+    )
     return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
 
 
 def _learner_state(agent: OffPolicyAlgorithmJax) -> dict[str, Any]:
     """Everything of the agent that training changes: networks, optimisers, temperature and JAX keys."""
     networks = {name: getattr(agent.policy, name) for name in _NETWORK_STATES if hasattr(agent.policy, name)}
-    return {"networks": networks, "ent_coef": agent.ent_coef_state, "key": agent.key,
-            "policy_key": agent.policy.key, "noise_key": agent.policy.noise_key, "n_updates": np.int64(agent._n_updates)}
+    return {
+        "networks": networks,
+        "ent_coef": agent.ent_coef_state,
+        "key": agent.key,
+        "policy_key": agent.policy.key,
+        "noise_key": agent.policy.noise_key,
+        "n_updates": np.int64(agent._n_updates),
+    }
 
 
 def save_learner(agent: OffPolicyAlgorithmJax, path: Path) -> None:
@@ -154,8 +160,10 @@ def load_replay_buffer(agent: OffPolicyAlgorithmJax, path: Path) -> None:
         ValueError: the buffer's observation or action shape is not the agent's.
     """
     with open(path, "rb") as file:
-        buffer = pickle.load(file)  # noqa: S301 - our own checkpoint, written by save_replay_buffer
+        buffer = pickle.load(file)
     if buffer.obs_shape != agent.replay_buffer.obs_shape or buffer.action_dim != agent.replay_buffer.action_dim:
-        raise ValueError(f"{path} holds a replay buffer of observations {buffer.obs_shape} and {buffer.action_dim}-D "
-                         f"actions; the agent has {agent.replay_buffer.obs_shape} and {agent.replay_buffer.action_dim}")
+        raise ValueError(
+            f"{path} holds a replay buffer of observations {buffer.obs_shape} and {buffer.action_dim}-D "
+            f"actions; the agent has {agent.replay_buffer.obs_shape} and {agent.replay_buffer.action_dim}"
+        )
     agent.replay_buffer = buffer

@@ -87,8 +87,17 @@ class PolicyTrainConfig:
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("steps", "buffer_size", "batch_size", "train_freq", "gradient_steps", "n_steps", "eval_interval",
-                     "eval_episodes", "checkpoint_interval"):
+        for name in (
+            "steps",
+            "buffer_size",
+            "batch_size",
+            "train_freq",
+            "gradient_steps",
+            "n_steps",
+            "eval_interval",
+            "eval_episodes",
+            "checkpoint_interval",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.seed < 0:
@@ -108,18 +117,34 @@ class PolicyTrainConfig:
     def agent_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the SBX algorithm (after the policy and the env) for this run."""
         kwargs: dict[str, Any] = {
-            "learning_rate": self.learning_rate, "buffer_size": self.buffer_size, "batch_size": self.batch_size,
-            "gamma": self.gamma, "learning_starts": self.learning_starts, "train_freq": self.train_freq,
-            "gradient_steps": self.gradient_steps, "n_steps": self.n_steps, "seed": self.seed, "verbose": 0,
+            "learning_rate": self.learning_rate,
+            "buffer_size": self.buffer_size,
+            "batch_size": self.batch_size,
+            "gamma": self.gamma,
+            "learning_starts": self.learning_starts,
+            "train_freq": self.train_freq,
+            "gradient_steps": self.gradient_steps,
+            "n_steps": self.n_steps,
+            "seed": self.seed,
+            "verbose": 0,
             "target_entropy": "auto" if self.target_entropy is None else self.target_entropy,
-            "policy_kwargs": {"net_arch": {"pi": list(self.hidden_sizes), "qf": list(self.hidden_sizes)},
-                              "layer_norm": self.layer_norm}}
+            "policy_kwargs": {
+                "net_arch": {"pi": list(self.hidden_sizes), "qf": list(self.hidden_sizes)},
+                "layer_norm": self.layer_norm,
+            },
+        }
         if self.algo != "crossq":
             kwargs["tau"] = self.tau
         return kwargs
 
     def env_options(self) -> dict[str, Any]:
         """Keyword arguments of :func:`cfpred.rl.wrappers.make_counterfactual_env` for this run."""
-        return {"include_force": self.include_force, "lam": self.lam, "success_reward": self.success_reward,
-                "alpha_offset": self.alpha_offset, "auxiliary_reward": self.auxiliary_reward,
-                "action_scale": self.action_scale, **self.env_kwargs}
+        return {
+            "include_force": self.include_force,
+            "lam": self.lam,
+            "success_reward": self.success_reward,
+            "alpha_offset": self.alpha_offset,
+            "auxiliary_reward": self.auxiliary_reward,
+            "action_scale": self.action_scale,
+            **self.env_kwargs,
+        }

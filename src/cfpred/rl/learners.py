@@ -49,8 +49,14 @@ Transition = tuple[np.ndarray, np.ndarray, np.ndarray, float, bool, bool]
 def add_transition(agent: OffPolicyAlgorithmJax, transition: Transition) -> None:
     """Adds one transition to the agent's replay buffer; a truncation (time limit) still bootstraps."""
     observation, next_observation, action, reward, terminated, truncated = transition
-    agent.replay_buffer.add(observation[None], next_observation[None], action[None], np.array([reward]),
-                            np.array([terminated or truncated]), [{"TimeLimit.truncated": truncated and not terminated}])
+    agent.replay_buffer.add(
+        observation[None],
+        next_observation[None],
+        action[None],
+        np.array([reward]),
+        np.array([terminated or truncated]),
+        [{"TimeLimit.truncated": truncated and not terminated}],
+    )
 
 
 def train_agent(agent: OffPolicyAlgorithmJax, config: PolicyTrainConfig, step: int) -> None:
@@ -70,7 +76,7 @@ def _save_numpy_rng(path: Path) -> None:
 def _load_numpy_rng(path: Path) -> None:
     import pickle
 
-    np.random.set_state(pickle.loads(path.read_bytes()))  # noqa: S301 - our own checkpoint
+    np.random.set_state(pickle.loads(path.read_bytes()))
 
 
 def save_learner_files(agent: OffPolicyAlgorithmJax, directory: Path) -> None:
@@ -115,8 +121,9 @@ class LocalLearner:
         """Nothing to stop."""
 
 
-def _learner_process(config: PolicyTrainConfig, spaces: tuple[int, int], core: int | None, tensorboard: str,
-                     connection: Connection) -> None:
+def _learner_process(
+    config: PolicyTrainConfig, spaces: tuple[int, int], core: int | None, tensorboard: str, connection: Connection
+) -> None:
     """The child process: an agent of its own, serving ``add`` / ``train`` / ``save`` / ``load`` / ``stop``."""
     if core is not None:
         os.sched_setaffinity(0, {core})
@@ -182,14 +189,19 @@ class RemoteLearner:
 
     lag = 1
 
-    def __init__(self, agent: OffPolicyAlgorithmJax, config: PolicyTrainConfig, learner_core: int | None,
-                 tensorboard: Path) -> None:
+    def __init__(
+        self, agent: OffPolicyAlgorithmJax, config: PolicyTrainConfig, learner_core: int | None, tensorboard: Path
+    ) -> None:
         self.agent, self.config = agent, config
         context = multiprocessing.get_context("spawn")  # JAX and torch are not fork-safe
         self.connection, child = context.Pipe()
         spaces = (int(agent.observation_space.shape[0]), int(agent.action_space.shape[0]))
-        self.process = context.Process(target=_learner_process, daemon=True, name="cfpred-learner",
-                                       args=(config, spaces, learner_core, str(tensorboard), child))
+        self.process = context.Process(
+            target=_learner_process,
+            daemon=True,
+            name="cfpred-learner",
+            args=(config, spaces, learner_core, str(tensorboard), child),
+        )
         self.process.start()
         child.close()
         self.answers: collections.deque[bytes] = collections.deque()

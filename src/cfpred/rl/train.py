@@ -9,7 +9,7 @@ A run directory holds:
 | eval.csv | periodic deterministic evaluation: step, success rate, mean return |
 | tensorboard/ | the agent's losses plus rollout/success_rate_100 and eval/success_rate |
 | checkpoint/ | learner.msgpack, replay_buffer.pkl, state.json: what ``--resume`` continues from |
-| policy.msgpack, summary.json | the final learner state and the figures (``final_success_rate_100``, ``steps_to_50`` ...) |
+| policy.msgpack, summary.json | the final actor and the figures (``final_success_rate_100``, ``steps_to_80`` ...) |
 
 The loop is cfpred's own (not SB3's ``learn``): each training episode ``i`` resets the env with its own seed
 from the ``train-episodes`` stream, and checkpoints are taken only between episodes, with every random
@@ -38,6 +38,7 @@ from cfpred.rl.agents import actor_bytes, build_agent, explore, set_actor
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.learners import LocalLearner, RemoteLearner
 from cfpred.seeding import stream_rng, stream_seed
+from cfpred.threads import use_available_cores
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -114,24 +115,35 @@ class PolicyTrainer:
             "gvf_config": json.loads((gvf_dir / "config.json").read_text())["questions"],
             "observation_size": int(self.env.observation_space.shape[0]),
         }
-        self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
         self.affinity = os.sched_getaffinity(0)
-        self.learner = self._start_learner()
+        learner_core = self._claim_cores()
+        self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
+        self.learner: LocalLearner | RemoteLearner = (
+            LocalLearner(self.agent, config)
+            if learner_core is None
+            else RemoteLearner(self.agent, config, learner_core, self.run_dir / "tensorboard" / "learner")
+        )
         self.warmup_rng = stream_rng(config.seed, WARMUP_ACTIONS)
         self.steps = 0
         self.wall_seconds = 0.0
         self.episodes: list[dict[str, Any]] = []
         self.evaluations: list[dict[str, Any]] = []
 
-    def _start_learner(self) -> LocalLearner | RemoteLearner:
-        """The synchronous learner, or with ``config.parallel`` one in a child process on the second core."""
+    def _claim_cores(self) -> int | None:
+        """With ``config.parallel``, pins this process (the actor) to its first core, with one torch and, if
+        JAX has not started yet, one XLA thread, and returns the learner's core; None otherwise.
+
+        Raises:
+            ValueError: parallel training with fewer than two cores in this process's CPU affinity.
+        """
         if not self.config.parallel:
-            return LocalLearner(self.agent, self.config)
-        cores = sorted(os.sched_getaffinity(0))
+            return None
+        cores = sorted(self.affinity)
         if len(cores) < 2:
             raise ValueError(f"parallel training needs two cores in this process's CPU affinity, it has {cores}")
-        os.sched_setaffinity(0, {cores[0]})  # the actor's core; the learner gets the next one
-        return RemoteLearner(self.agent, self.config, cores[1], self.run_dir / "tensorboard" / "learner")
+        os.sched_setaffinity(0, {cores[0]})
+        use_available_cores()
+        return cores[1]
 
     # ------------------------------------------------------------------ persistence
 
@@ -151,9 +163,16 @@ class PolicyTrainer:
         staging.mkdir(parents=True)
         self.learner.save(staging)
         (staging / "actor.msgpack").write_bytes(actor_bytes(self.agent))
-        _write_json(staging / "state.json", {
-            "steps": self.steps, "wall_seconds": self.wall_seconds, "episodes": self.episodes,
-            "evaluations": self.evaluations, "warmup_rng": self.warmup_rng.bit_generator.state})
+        _write_json(
+            staging / "state.json",
+            {
+                "steps": self.steps,
+                "wall_seconds": self.wall_seconds,
+                "episodes": self.episodes,
+                "evaluations": self.evaluations,
+                "warmup_rng": self.warmup_rng.bit_generator.state,
+            },
+        )
         if self.checkpoint_dir.exists():
             shutil.rmtree(old, ignore_errors=True)
             os.replace(self.checkpoint_dir, old)
@@ -211,8 +230,10 @@ class PolicyTrainer:
             self.learner.update(self.steps)
 
     def _evaluate(self) -> None:
-        evaluation = {"step": self.steps, **evaluate_policy(self.agent, self.eval_env, self.config.seed,
-                                                            self.config.eval_episodes)}
+        evaluation = {
+            "step": self.steps,
+            **evaluate_policy(self.agent, self.eval_env, self.config.seed, self.config.eval_episodes),
+        }
         self.evaluations.append(evaluation)
         self.agent.logger.record("eval/success_rate", evaluation["success_rate"])
 
@@ -234,9 +255,16 @@ class PolicyTrainer:
         if done:
             window.append(bool(info["is_success"]))
             rate = float(np.mean(window))
-            self.episodes.append({"step": self.steps, "episode": len(self.episodes) + 1,
-                                  "success": bool(info["is_success"]), "return": total, "length": length,
-                                  "success_rate_100": rate})
+            self.episodes.append(
+                {
+                    "step": self.steps,
+                    "episode": len(self.episodes) + 1,
+                    "success": bool(info["is_success"]),
+                    "return": total,
+                    "length": length,
+                    "success_rate_100": rate,
+                }
+            )
             self.agent.logger.record("rollout/success_rate_100", rate)
             self.agent.logger.dump(self.steps)
             bar.set_postfix(success_100=f"{rate:.2f}")
@@ -251,7 +279,9 @@ class PolicyTrainer:
     def close(self) -> None:
         """Stops the learner (a child process in parallel mode) and gives this process its cores back."""
         self.learner.close()
-        os.sched_setaffinity(0, self.affinity)
+        if os.sched_getaffinity(0) != self.affinity:
+            os.sched_setaffinity(0, self.affinity)
+            use_available_cores()
 
     def _train(self, resume: bool, progress: bool) -> dict[str, Any]:
         from stable_baselines3.common.logger import configure
@@ -267,14 +297,17 @@ class PolicyTrainer:
         self.agent.set_logger(configure(str(self.run_dir / "tensorboard"), ["tensorboard"]))
         window = collections.deque((e["success"] for e in self.episodes[-SUCCESS_WINDOW:]), maxlen=SUCCESS_WINDOW)
         next_checkpoint = (self.steps // self.config.checkpoint_interval + 1) * self.config.checkpoint_interval
-        with tqdm(total=self.config.steps, initial=self.steps, desc="train-policy", unit="step",
-                  disable=not progress) as bar:
+        with tqdm(
+            total=self.config.steps, initial=self.steps, desc="train-policy", unit="step", disable=not progress
+        ) as bar:
             while self.steps < self.config.steps:
                 self._run_episode(window, bar)
                 self.wall_seconds = time.perf_counter() - started
                 if self.steps >= next_checkpoint and self.steps < self.config.steps:
                     self.save_checkpoint()
-                    next_checkpoint = (self.steps // self.config.checkpoint_interval + 1) * self.config.checkpoint_interval
+                    next_checkpoint = (
+                        self.steps // self.config.checkpoint_interval + 1
+                    ) * self.config.checkpoint_interval
         if not self.evaluations or self.evaluations[-1]["step"] != self.steps:
             self._evaluate()
         self.wall_seconds = time.perf_counter() - started
@@ -310,7 +343,9 @@ def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConf
 
     run_dir = Path(run_dir)
     if not (run_dir / "policy.msgpack").is_file():
-        raise FileNotFoundError(f"{run_dir} has no policy.msgpack: train it to the end with `cfpred train-policy` first")
+        raise FileNotFoundError(
+            f"{run_dir} has no policy.msgpack: train it to the end with `cfpred train-policy` first"
+        )
     config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
     env = make_counterfactual_env(load_gvf(config.gvf), **config.env_options(), **env_kwargs)
     agent = build_agent(config.algo, env, {**config.agent_kwargs(), "buffer_size": 1})
@@ -318,6 +353,8 @@ def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConf
     return config, env, agent
 
 
-def train_policy(config: PolicyTrainConfig, run_dir: Path, resume: bool = False, progress: bool = True) -> dict[str, Any]:
+def train_policy(
+    config: PolicyTrainConfig, run_dir: Path, resume: bool = False, progress: bool = True
+) -> dict[str, Any]:
     """Trains (or resumes) a policy run; returns its summary."""
     return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)

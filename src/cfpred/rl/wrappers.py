@@ -37,12 +37,16 @@ def check_gvf_matches_env(model: GVFModel, env: gym.Env) -> None:
         if "image" not in space.spaces:
             raise GVFModelError("the GVF model needs images but the env has observe_image=False")
         if space["image"].shape != (model.image_size, model.image_size, 3):
-            raise GVFModelError(f"the GVF model was trained on {model.image_size} x {model.image_size} images, the env "
-                                f"gives {space['image'].shape[:2]}; make the env with image_size={model.image_size}")
+            raise GVFModelError(
+                f"the GVF model was trained on {model.image_size} x {model.image_size} images, the env "
+                f"gives {space['image'].shape[:2]}; make the env with image_size={model.image_size}"
+            )
     network = model.network_config
     if space["joints"].shape != (network.joint_dim,) or env.action_space.shape != (network.action_dim,):
-        raise GVFModelError(f"the GVF model expects {network.joint_dim} joints and {network.action_dim}-D actions, "
-                            f"the env has {space['joints'].shape} and {env.action_space.shape}")
+        raise GVFModelError(
+            f"the GVF model expects {network.joint_dim} joints and {network.action_dim}-D actions, "
+            f"the env has {space['joints'].shape} and {env.action_space.shape}"
+        )
 
 
 class InfoStateWrapper(gym.Wrapper):
@@ -80,8 +84,11 @@ class CounterfactualStateWrapper(InfoStateWrapper):
         check_gvf_matches_env(model, env)
         self.model = model.eval()
         self.include_force = include_force
-        self.psi_scale = model.output_scale.numpy().astype(np.float32) if normalise else np.ones(
-            model.questions.num_outputs, np.float32)
+        self.psi_scale = (
+            model.output_scale.numpy().astype(np.float32)
+            if normalise
+            else np.ones(model.questions.num_outputs, np.float32)
+        )
         self.torque_scale = JOINT_TORQUE_LIMITS.astype(np.float32) if normalise else np.ones(7, np.float32)
         size = model.questions.num_outputs + (len(self.torque_scale) if include_force else 0)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
@@ -126,8 +133,14 @@ class AuxiliaryRewardWrapper(gym.Wrapper):
             the auxiliary reward is measured against; ``info`` still holds alpha_t.
     """
 
-    def __init__(self, env: gym.Env, lam: float = 0.3, success_reward: float = 10.0, alpha_offset: float = 1.0,
-                 auxiliary: bool = True) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        lam: float = 0.3,
+        success_reward: float = 10.0,
+        alpha_offset: float = 1.0,
+        auxiliary: bool = True,
+    ) -> None:
         super().__init__(env)
         if not lam > 0:
             raise ValueError(f"lam must be positive, got {lam}")
@@ -182,9 +195,17 @@ class ScaledActionWrapper(gym.ActionWrapper):
         return self.scale * np.asarray(action)
 
 
-def make_counterfactual_env(model: GVFModel, include_force: bool = True, lam: float = 0.3,
-                            success_reward: float = 10.0, alpha_offset: float = 1.0, auxiliary_reward: bool = True,
-                            action_scale: float = 0.3, seed: int | None = None, **env_kwargs: Any) -> gym.Env:
+def make_counterfactual_env(
+    model: GVFModel,
+    include_force: bool = True,
+    lam: float = 0.3,
+    success_reward: float = 10.0,
+    alpha_offset: float = 1.0,
+    auxiliary_reward: bool = True,
+    action_scale: float = 0.3,
+    seed: int | None = None,
+    **env_kwargs: Any,
+) -> gym.Env:
     """The online env of the paper: peg-in-hole -> [psi, F] state -> auxiliary reward, with the time limit.
 
     ``action_scale`` (:class:`ScaledActionWrapper`) is the policy's speed as a fraction of the env's unit
@@ -193,8 +214,13 @@ def make_counterfactual_env(model: GVFModel, include_force: bool = True, lam: fl
     from cfpred.envs import MAX_EPISODE_STEPS
 
     env = gym.wrappers.TimeLimit(PegInHoleEnv(image_size=model.image_size or 84, **env_kwargs), MAX_EPISODE_STEPS)
-    env = AuxiliaryRewardWrapper(CounterfactualStateWrapper(env, model, include_force), lam=lam,
-                                 success_reward=success_reward, alpha_offset=alpha_offset, auxiliary=auxiliary_reward)
+    env = AuxiliaryRewardWrapper(
+        CounterfactualStateWrapper(env, model, include_force),
+        lam=lam,
+        success_reward=success_reward,
+        alpha_offset=alpha_offset,
+        auxiliary=auxiliary_reward,
+    )
     env = ScaledActionWrapper(env, action_scale)
     if seed is not None:
         env.action_space.seed(seed)

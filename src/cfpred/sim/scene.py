@@ -65,15 +65,25 @@ class SceneConfig:
     timestep: float = 1.0 / 600.0
 
     def __post_init__(self) -> None:
-        positive = ("peg_width", "peg_length", "peg_mass", "clearance", "hole_depth", "friction", "slot_width",
-                    "slot_base", "timestep")
+        positive = (
+            "peg_width",
+            "peg_length",
+            "peg_mass",
+            "clearance",
+            "hole_depth",
+            "friction",
+            "slot_width",
+            "slot_base",
+            "timestep",
+        )
         for name in positive:
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"SceneConfig.{name} must be a positive finite number, got {value!r}")
         if not (np.isfinite(self.chamfer) and 0 <= self.chamfer <= self.hole_depth / 2):
-            raise ValueError(f"SceneConfig.chamfer must be in [0, hole_depth / 2 = {self.hole_depth / 2}] m, "
-                             f"got {self.chamfer!r}")
+            raise ValueError(
+                f"SceneConfig.chamfer must be in [0, hole_depth / 2 = {self.hole_depth / 2}] m, got {self.chamfer!r}"
+            )
         if self.hole_width + 2 * self.chamfer + 0.02 > self.slot_width:
             raise ValueError(
                 f"SceneConfig.slot_width={self.slot_width} leaves walls thinner than 1 cm around a hole of "
@@ -98,14 +108,16 @@ def robot_spec() -> mujoco.MjSpec:
     return mujoco.MjSpec.from_string(xml)
 
 
-def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+def look_at_quat(
+    position: np.ndarray, target: np.ndarray, up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+) -> np.ndarray:
     """Quaternion (w, x, y, z) of a MuJoCo camera at ``position`` looking at ``target``.
 
     MuJoCo cameras look along their local -z axis with +y up in the image.
     """
     forward = np.asarray(target, float) - np.asarray(position, float)
     forward /= np.linalg.norm(forward)
-    right = np.cross(forward, up)
+    right = np.cross(forward, np.asarray(up))
     right /= np.linalg.norm(right)
     true_up = np.cross(right, forward)
     rotation = np.column_stack([right, true_up, -forward])
@@ -114,8 +126,9 @@ def look_at_quat(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.a
     return quat
 
 
-def _add_box(body: mujoco.MjsBody, name: str, half_size, pos, rgba, *, friction: float,
-             quat=(1.0, 0.0, 0.0, 0.0)) -> None:
+def _add_box(
+    body: mujoco.MjsBody, name: str, half_size, pos, rgba, *, friction: float, quat=(1.0, 0.0, 0.0, 0.0)
+) -> None:
     """An environment box that collides with the robot."""
     body.add_geom(
         name=name,
@@ -132,8 +145,9 @@ def _add_box(body: mujoco.MjsBody, name: str, half_size, pos, rgba, *, friction:
     )
 
 
-def _add_square_ring(body: mujoco.MjsBody, name: str, inner: float, outer: float, z_low: float, z_high: float,
-                     rgba, friction: float) -> None:
+def _add_square_ring(
+    body: mujoco.MjsBody, name: str, inner: float, outer: float, z_low: float, z_high: float, rgba, friction: float
+) -> None:
     """Four boxes around a square opening of half-side ``inner``, out to half-side ``outer``, from z_low to z_high."""
     thickness, half_height, z = outer - inner, (z_high - z_low) / 2, (z_high + z_low) / 2
     offset = inner + thickness / 2
@@ -153,12 +167,19 @@ def _add_slot(world: mujoco.MjsBody, config: SceneConfig) -> None:
     slot = world.add_body(name="slot", pos=[0.5, 0.0, 0.0])
     half_outer, half_hole, chamfer = config.slot_width / 2, config.hole_width / 2, config.chamfer
     top, colour = config.slot_height, (0.15, 0.35, 0.75, 1.0)
-    _add_box(slot, "slot_base", (half_outer, half_outer, config.slot_base / 2), (0, 0, config.slot_base / 2), colour,
-             friction=config.friction)
+    _add_box(
+        slot,
+        "slot_base",
+        (half_outer, half_outer, config.slot_base / 2),
+        (0, 0, config.slot_base / 2),
+        colour,
+        friction=config.friction,
+    )
     _add_square_ring(slot, "slot_wall", half_hole + chamfer, half_outer, config.slot_base, top, colour, config.friction)
     if chamfer > 0:
-        _add_square_ring(slot, "slot_lip", half_hole, half_hole + chamfer, config.slot_base, top - chamfer, colour,
-                         config.friction)
+        _add_square_ring(
+            slot, "slot_lip", half_hole, half_hole + chamfer, config.slot_base, top - chamfer, colour, config.friction
+        )
         bevel_colour = (0.35, 0.6, 0.95, 1.0)  # lighter, so that the funnel shows in the wrist image
         half_length, half_thickness = chamfer / np.sqrt(2), chamfer / 2
         # Plate centre: the bevel's midpoint moved half a thickness along its inward normal (into the wall).
@@ -170,17 +191,29 @@ def _add_slot(world: mujoco.MjsBody, config: SceneConfig) -> None:
             axis = np.array([-direction[1], direction[0], 0.0])
             quat = np.concatenate([[np.cos(np.pi / 8)], -np.sin(np.pi / 8) * axis])
             size = (half_length, span, half_thickness) if direction[1] == 0 else (span, half_length, half_thickness)
-            _add_box(slot, f"slot_chamfer_{name}", size, (radial * direction[0], radial * direction[1], z),
-                     bevel_colour, friction=config.friction, quat=quat)
+            _add_box(
+                slot,
+                f"slot_chamfer_{name}",
+                size,
+                (radial * direction[0], radial * direction[1], z),
+                bevel_colour,
+                friction=config.friction,
+                quat=quat,
+            )
     # A bright rim on the hole's floor, so the hole stands out in the eye-in-hand image.
     slot.add_geom(
-        name="hole_floor_marker", type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[half_hole, half_hole, 0.0005], pos=[0, 0, config.slot_base + 0.0005],
-        rgba=[0.95, 0.8, 0.1, 1.0], contype=0, conaffinity=0,
+        name="hole_floor_marker",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[half_hole, half_hole, 0.0005],
+        pos=[0, 0, config.slot_base + 0.0005],
+        rgba=[0.95, 0.8, 0.1, 1.0],
+        contype=0,
+        conaffinity=0,
     )
     # z into the hole: rotate the slot frame by pi about x.
-    slot.add_site(name="hole_entrance", pos=[0, 0, top], quat=[0, 1, 0, 0], size=[0.004, 0, 0],
-                  rgba=[0, 1, 0, 1], group=4)
+    slot.add_site(
+        name="hole_entrance", pos=[0, 0, top], quat=[0, 1, 0, 0], size=[0.004, 0, 0], rgba=[0, 1, 0, 1], group=4
+    )
 
 
 def _add_peg(hand: mujoco.MjsBody, config: SceneConfig) -> None:
@@ -188,10 +221,16 @@ def _add_peg(hand: mujoco.MjsBody, config: SceneConfig) -> None:
     peg = hand.add_body(name="peg", pos=[0, 0, 0.1])
     half = config.peg_width / 2
     peg.add_geom(
-        name="peg", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, config.peg_length / 2],
-        rgba=[0.85, 0.2, 0.15, 1.0], mass=config.peg_mass, friction=[config.friction, 0.005, 0.0001],
-        contype=_ROBOT_CONTYPE, conaffinity=_ROBOT_CONAFFINITY,
-        solref=list(_CONTACT_SOLREF), solimp=list(_CONTACT_SOLIMP),
+        name="peg",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[half, half, config.peg_length / 2],
+        rgba=[0.85, 0.2, 0.15, 1.0],
+        mass=config.peg_mass,
+        friction=[config.friction, 0.005, 0.0001],
+        contype=_ROBOT_CONTYPE,
+        conaffinity=_ROBOT_CONAFFINITY,
+        solref=list(_CONTACT_SOLREF),
+        solimp=list(_CONTACT_SOLIMP),
     )
     peg.gravcomp = 1.0
     peg.add_site(name="peg_tip", pos=[0, 0, config.peg_length / 2], size=[0.004, 0, 0], rgba=[1, 0, 1, 1], group=4)
@@ -218,14 +257,25 @@ def build_spec(config: SceneConfig = SceneConfig()) -> mujoco.MjSpec:
     table = world.add_body(name="table", pos=[0.45, 0.0, -0.02])
     _add_box(table, "table", (0.55, 0.6, 0.02), (0, 0, 0), (0.55, 0.45, 0.35, 1.0), friction=config.friction)
     # Floor-coloured backdrop under the table so that images have no void.
-    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], pos=[0, 0, -0.75],
-                   rgba=[0.3, 0.3, 0.3, 1], contype=0, conaffinity=0)
+    world.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[3, 3, 0.1],
+        pos=[0, 0, -0.75],
+        rgba=[0.3, 0.3, 0.3, 1],
+        contype=0,
+        conaffinity=0,
+    )
     _add_slot(world, config)
     _add_peg(spec.body("hand"), config)
 
     camera_position = np.array([1.35, -0.95, 0.95])
-    world.add_camera(name="third_person", pos=camera_position.tolist(),
-                     quat=look_at_quat(camera_position, np.array([0.35, 0.0, 0.22])).tolist(), fovy=45)
+    world.add_camera(
+        name="third_person",
+        pos=camera_position.tolist(),
+        quat=look_at_quat(camera_position, np.array([0.35, 0.0, 0.22])).tolist(),
+        fovy=45,
+    )
     return spec
 
 
