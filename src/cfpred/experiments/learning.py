@@ -48,48 +48,50 @@ def run_learning_benchmark(
     return results
 
 
+RUN_COLUMNS = (
+    "steps to 50 %",
+    "steps to 80 %",
+    "steps to 90 %",
+    "final rate (last 100)",
+    "deterministic eval",
+    "steps",
+    "wall (min)",
+)
+"""The columns of one run's figures in the benchmark and sweep tables (:func:`run_cells`)."""
+
+
 def _optional(value: Any) -> str:
     return "-" if value is None else str(value)
 
 
+def run_cells(summary: dict[str, Any]) -> list[Any]:
+    """A run's ``summary.json`` as the cells of :data:`RUN_COLUMNS` ("-" where a figure is missing or unreached)."""
+    wall = summary.get("wall_seconds")
+    return [
+        _optional(summary["steps_to_50"]),
+        _optional(summary["steps_to_80"]),
+        _optional(summary.get("steps_to_90")),
+        summary["final_success_rate_100"],
+        _optional(summary.get("final_eval_success_rate")),
+        summary["steps"],
+        _optional(None if wall is None else round(wall / 60, 1)),
+    ]
+
+
 def report(results: list[dict[str, Any]], threshold: float = 0.9, within: int = 100_000) -> str:
     """The per-seed table and the count of seeds whose last 100 episodes reach ``threshold`` within ``within``."""
-    rows = [
-        [
-            r["seed"],
-            _optional(r["steps_to_50"]),
-            _optional(r["steps_to_80"]),
-            _optional(r.get("steps_to_90")),
-            r["final_success_rate_100"],
-            _optional(r.get("final_eval_success_rate")),
-            r["steps"],
-            _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None),
-        ]
-        for r in results
-    ]
+    rows = [[r["seed"], *run_cells(r)] for r in results]
     key = f"steps_to_{round(threshold * 100)}"
     reached = sum(r.get(key) is not None and r[key] <= within for r in results)
     return (
-        format_table(
-            [
-                "seed",
-                "steps to 50 %",
-                "steps to 80 %",
-                "steps to 90 %",
-                "final rate (last 100)",
-                "deterministic eval",
-                "steps",
-                "wall (min)",
-            ],
-            rows,
-        )
+        format_table(["seed", *RUN_COLUMNS], rows)
         + f"\nseeds reaching {threshold:.0%} within {within:,} steps: {reached} of {len(results)}"
     )
 
 
 def sweep_report(root: Path) -> str:
-    """One row per run of a sweep laid out as ``ROOT/CONFIG/seed_S/summary.json``, and one per config with the
-    median over its seeds; configs in the order of their median steps to 80 % (unreached counts as never)."""
+    """One row per run of a sweep laid out as ``ROOT/CONFIG/seed_S/summary.json``; configs in the order of
+    their median steps to 80 % over their seeds (a seed that never reached 80 % counts as never)."""
     import statistics
 
     runs: dict[str, list[dict[str, Any]]] = {}
@@ -99,39 +101,15 @@ def sweep_report(root: Path) -> str:
     if not runs:
         raise FileNotFoundError(f"{root} holds no CONFIG/seed_S/summary.json")
 
-    def median_steps(results: list[dict[str, Any]], key: str) -> float:
-        return statistics.median(r[key] if r[key] is not None else float("inf") for r in results)
+    def median_steps_to_80(results: list[dict[str, Any]]) -> float:
+        return statistics.median(r["steps_to_80"] if r["steps_to_80"] is not None else float("inf") for r in results)
 
-    rows = []
-    for name in sorted(runs, key=lambda n: (median_steps(runs[n], "steps_to_80"), n)):
-        for r in sorted(runs[name], key=lambda r: r["seed"]):
-            rows.append(
-                [
-                    name,
-                    r["seed"],
-                    _optional(r["steps_to_50"]),
-                    _optional(r["steps_to_80"]),
-                    _optional(r.get("steps_to_90")),
-                    r["final_success_rate_100"],
-                    _optional(r.get("final_eval_success_rate")),
-                    r["steps"],
-                    _optional(round(r["wall_seconds"] / 60, 1) if "wall_seconds" in r else None),
-                ]
-            )
-    return format_table(
-        [
-            "config",
-            "seed",
-            "steps to 50 %",
-            "steps to 80 %",
-            "steps to 90 %",
-            "final rate (last 100)",
-            "deterministic eval",
-            "steps",
-            "wall (min)",
-        ],
-        rows,
-    )
+    rows = [
+        [name, r["seed"], *run_cells(r)]
+        for name in sorted(runs, key=lambda n: (median_steps_to_80(runs[n]), n))
+        for r in sorted(runs[name], key=lambda r: r["seed"])
+    ]
+    return format_table(["config", "seed", *RUN_COLUMNS], rows)
 
 
 def read_episodes(run_dir: Path) -> list[dict[str, str]]:

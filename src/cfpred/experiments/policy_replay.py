@@ -17,9 +17,10 @@ from typing import Any
 import numpy as np
 
 from cfpred.bench.table import format_table
+from cfpred.seeding import stream_seed
 
-EPISODE_SEED_OFFSET = 5_000_000
-"""Replay episodes use seeds seed + 5,000,000 + i: none of training's (seed + i) or evaluation's (+1,000,000)."""
+REPLAY_EPISODES = "replay-episodes"
+"""The random stream (:mod:`cfpred.seeding`) of the replay's episode resets: apart from training's and evaluation's."""
 
 
 def replay_policy(
@@ -33,7 +34,7 @@ def replay_policy(
     models = {config.gvf: load(config.gvf), **{str(path): load(path) for path in other_gvfs}}
     rows = []
     for episode in range(episodes):
-        observation, info = env.reset(seed=seed + EPISODE_SEED_OFFSET + episode)
+        observation, info = env.reset(seed=stream_seed(seed, REPLAY_EPISODES, episode))
         done, depth, lateral, contact, steps = False, [], [], [], 0
         while not done:
             action, _ = policy.predict(observation, deterministic=True)

@@ -1,0 +1,43 @@
+"""The sweep and benchmark tables: read from summaries alone, ordered by median steps to 80 %."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cfpred.experiments.learning import report, sweep_report
+
+
+def _summary(steps_to_80: int | None, final: float) -> dict:
+    return {
+        "steps_to_50": 10,
+        "steps_to_80": steps_to_80,
+        "steps_to_90": None,
+        "final_success_rate_100": final,
+        "final_eval_success_rate": 0.5,
+        "steps": 100,
+        "wall_seconds": 90.0,
+    }
+
+
+def test_sweep_rows_come_in_the_order_of_the_median_steps_to_80(tmp_path: Path) -> None:
+    for config, seed, steps in [("slow", 0, 90), ("slow", 1, 95), ("fast", 0, 20), ("fast", 1, None), ("fast", 2, 30)]:
+        run = tmp_path / config / f"seed_{seed}"
+        run.mkdir(parents=True)
+        (run / "summary.json").write_text(json.dumps(_summary(steps, 0.9)))
+    lines = sweep_report(tmp_path).splitlines()
+    assert [line.split("|")[1].strip() for line in lines[2:]] == ["fast"] * 3 + ["slow"] * 2
+    assert lines[3].split("|")[4].strip() == "-" and lines[2].split("|")[-2].strip() == "1.5"  # never reached; minutes
+    with pytest.raises(FileNotFoundError, match="holds no CONFIG/seed_S/summary.json"):
+        sweep_report(tmp_path / "fast")
+
+
+def test_the_benchmark_report_counts_the_seeds_that_reach_the_threshold_in_time() -> None:
+    results = [
+        {"seed": 0, **_summary(50, 0.9), "steps_to_90": 90_000},
+        {"seed": 1, **_summary(50, 0.9), "steps_to_90": 120_000},
+        {"seed": 2, **_summary(None, 0.1)},
+    ]
+    assert report(results).endswith("seeds reaching 90% within 100,000 steps: 1 of 3")
