@@ -151,6 +151,7 @@ def measure(steps: int = 2000, learning_starts: int = 300, seed: int = 0) -> dic
                 Path(scratch), steps, learning_starts, seed, 4, parallel=True
             )
             os.sched_setaffinity(0, {cores[0]})
+            use_available_cores()  # closing the parallel trainer gave back both cores and 2 torch threads
     figures["sb3_sac_toy"] = _bare_library("sb3", steps, learning_starts, seed)
     figures["sbx_sac_toy"] = _bare_library("sbx", steps, learning_starts, seed)
     return {"threads": threads, "steps": steps, **figures}
