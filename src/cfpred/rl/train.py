@@ -8,8 +8,11 @@ A run directory holds:
 | episodes.csv | one row per training episode: step, success, return, length, success rate of the last 100 |
 | eval.csv | periodic deterministic evaluation: step, success rate, mean return |
 | tensorboard/ | the agent's losses plus rollout/success_rate_100 and eval/success_rate |
-| checkpoint/ | learner.msgpack, replay_buffer.pkl, state.json: what ``--resume`` continues from |
+| checkpoint/ | what ``--resume`` continues from (below) |
 | policy.msgpack, summary.json | the final actor and the figures (``final_success_rate_100``, ``steps_to_80`` ...) |
+
+A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and ``numpy_rng.pkl``, and the
+loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``).
 
 The loop is cfpred's own (not SB3's ``learn``): each training episode ``i`` resets the env with its own seed
 from the ``train-episodes`` stream, and checkpoints are taken only between episodes, with every random
