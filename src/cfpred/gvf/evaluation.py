@@ -102,18 +102,12 @@ def monte_carlo_returns(
     return returns, errors
 
 
-def score(model: GVFModel, dataset: OfflineDataset, targets: MonteCarloTargets) -> list[dict[str, float]]:
-    """Per-gamma R^2, NRMSE and Monte-Carlo noise floor of a model against the targets, averaged over the
-    cumulant's components, and R^2 per component (``r2_per_component``, in the cumulant's order)."""
-    rows = targets.obs_rows
-    observations = {key: dataset.observations[key][rows] for key in ("joints", "prev_action", "image")}
-    return score_observations(model, observations, targets.returns, targets.standard_errors)
-
-
 def score_observations(
     model: GVFModel, observations: dict[str, np.ndarray], returns: np.ndarray, standard_errors: np.ndarray
 ) -> list[dict[str, Any]]:
-    """:func:`score` for any observations (``image``, ``joints``, ``prev_action``, batched) and their returns."""
+    """Per-gamma R^2, NRMSE and Monte-Carlo noise floor of a model against the returns from the states of
+    ``observations`` (``joints``, ``prev_action`` and, for an image model, ``image``; batched), averaged over
+    the cumulant's components, and R^2 per component (``r2_per_component``, in the cumulant's order)."""
     inputs = {key: observations[key] for key in ("joints", "prev_action")}
     if model.image_size:
         inputs["image"] = observations["image"]
@@ -164,6 +158,51 @@ def policy_states(
     return np.stack([sim_states[i] for i in rows]), stacked, dict(config.env_kwargs)
 
 
+def _comparable_models(model_dirs: list[Path], same_holdout: bool) -> tuple[list[dict[str, Any]], list[GVFModel]]:
+    """The models' configs and the models, refused unless they answer the same questions (and, with
+    ``same_holdout``, hold out the same episodes) and so can be scored on the same targets.
+
+    Raises:
+        GVFModelError: the models cannot be compared.
+    """
+    configs = [read_config(directory) for directory in model_dirs]
+    first = configs[0]
+    for directory, config in zip(model_dirs[1:], configs[1:]):
+        same_episodes = config["holdout_episodes"] == first["holdout_episodes"] or not same_holdout
+        if config["questions"] != first["questions"] or not same_episodes:
+            raise GVFModelError(
+                f"{directory} answers other questions or holds out other episodes than "
+                f"{model_dirs[0]}: they cannot be compared on the same targets"
+            )
+    return configs, [load(directory) for directory in model_dirs]
+
+
+def _report(
+    model_dirs: list[Path],
+    configs: list[dict[str, Any]],
+    models: list[GVFModel],
+    observations: dict[str, np.ndarray],
+    returns: np.ndarray,
+    standard_errors: np.ndarray,
+    rollouts: int,
+    horizon: int,
+) -> dict[str, Any]:
+    """The report of :func:`evaluate_models` and :func:`evaluate_on_policy_states`: one entry per model."""
+    return {
+        "states": len(returns),
+        "rollouts": rollouts,
+        "horizon": horizon,
+        "models": [
+            {
+                "model": str(directory),
+                "correction": config["training"]["correction"],
+                "per_gamma": score_observations(model, observations, returns, standard_errors),
+            }
+            for directory, config, model in zip(model_dirs, configs, models)
+        ],
+    }
+
+
 def evaluate_on_policy_states(
     model_dirs: list[Path],
     run_dir: Path,
@@ -175,26 +214,18 @@ def evaluate_on_policy_states(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Scores each model on states visited by a trained policy (see :func:`policy_states`), in the same report
-    format as :func:`evaluate_models`."""
-    models = [load(directory) for directory in model_dirs]
+    format as :func:`evaluate_models` plus ``state_source``.
+
+    Raises:
+        GVFModelError: the models answer different questions.
+    """
+    configs, models = _comparable_models(model_dirs, same_holdout=False)
     sim_states, observations, env_kwargs = policy_states(run_dir, states, episodes, seed)
     returns, errors = monte_carlo_returns(
         env_kwargs, sim_states, models[0].questions, rollouts, horizon, seed, progress
     )
-    return {
-        "states": len(sim_states),
-        "rollouts": rollouts,
-        "horizon": horizon,
-        "state_source": f"policy of {run_dir}",
-        "models": [
-            {
-                "model": str(directory),
-                "correction": read_config(directory)["training"]["correction"],
-                "per_gamma": score_observations(model, observations, returns, errors),
-            }
-            for directory, model in zip(model_dirs, models)
-        ],
-    }
+    report = _report(model_dirs, configs, models, observations, returns, errors, rollouts, horizon)
+    return {**report, "state_source": f"policy of {run_dir}"}
 
 
 def evaluate_models(
@@ -211,27 +242,14 @@ def evaluate_models(
     Raises:
         GVFModelError: the models answer different questions or hold out different episodes.
     """
-    configs = [read_config(directory) for directory in model_dirs]
-    first = configs[0]
-    for directory, config in zip(model_dirs[1:], configs[1:]):
-        if config["questions"] != first["questions"] or config["holdout_episodes"] != first["holdout_episodes"]:
-            raise GVFModelError(
-                f"{directory} answers other questions or holds out other episodes than "
-                f"{model_dirs[0]}: they cannot be compared on the same targets"
-            )
-    models = [load(directory) for directory in model_dirs]
-    rows = choose_states(dataset, np.array(first["holdout_episodes"]), states, seed)
+    configs, models = _comparable_models(model_dirs, same_holdout=True)
+    rows = choose_states(dataset, np.array(configs[0]["holdout_episodes"]), states, seed)
     targets = monte_carlo_targets(dataset, models[0].questions, rows, rollouts, horizon, seed, progress)
-    return {
-        "states": len(rows),
-        "rollouts": rollouts,
-        "horizon": horizon,
-        "models": [
-            {
-                "model": str(directory),
-                "correction": config["training"]["correction"],
-                "per_gamma": score(model, dataset, targets),
-            }
-            for directory, config, model in zip(model_dirs, configs, models)
-        ],
+    observations = {
+        key: dataset.observations[key][rows]
+        for key in ("joints", "prev_action", "image")
+        if key in dataset.observations
     }
+    return _report(
+        model_dirs, configs, models, observations, targets.returns, targets.standard_errors, rollouts, horizon
+    )

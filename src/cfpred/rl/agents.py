@@ -9,6 +9,7 @@ a CPU (``benchmarks/online_speed.py``). cfpred drives the agent itself (``cfpred
 
 from __future__ import annotations
 
+import functools
 import pickle
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -53,7 +54,12 @@ def _sample_and_advance(sample_action: Any, actor_state: Any, observation: Any, 
     return sample_action(actor_state, observation[None], noise_key)[0], key
 
 
-_compiled_sample: Any = None
+@functools.cache
+def _compiled_sample() -> Any:
+    """:func:`_sample_and_advance`, compiled once per process (the policy's ``sample_action`` is static)."""
+    import jax
+
+    return jax.jit(_sample_and_advance, static_argnums=0)
 
 
 def explore(agent: OffPolicyAlgorithmJax, observation: np.ndarray) -> np.ndarray:
@@ -62,13 +68,8 @@ def explore(agent: OffPolicyAlgorithmJax, observation: np.ndarray) -> np.ndarray
     The same draw as SBX's ``policy.predict(deterministic=False)`` makes, in one compiled call instead of
     three dispatches (key split, sample, clip): about 0.6 ms less per env step on one core.
     """
-    global _compiled_sample
-    if _compiled_sample is None:
-        import jax
-
-        _compiled_sample = jax.jit(_sample_and_advance, static_argnums=0)
     policy = agent.policy
-    action, policy.noise_key = _compiled_sample(
+    action, policy.noise_key = _compiled_sample()(
         type(policy).sample_action, policy.actor_state, observation, policy.noise_key
     )
     return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)

@@ -287,6 +287,7 @@ class PolicyTrainer:
             use_available_cores()
 
     def _train(self, resume: bool, progress: bool) -> dict[str, Any]:
+        """:meth:`train` without the learner's shutdown."""
         from stable_baselines3.common.logger import configure
         from tqdm import tqdm
 
