@@ -139,6 +139,13 @@ def collect(out: Path, runs: int, pbvs_fraction: float, handover_fraction: float
 )
 @click.option("--separate-networks", is_flag=True, help="One network per gamma (the paper's one run per gamma).")
 @click.option(
+    "--image-shift",
+    type=click.IntRange(min=0),
+    default=_default(GVFTrainConfig, "image_shift"),
+    show_default=True,
+    help="Pixels of DrQ random-shift augmentation of the TD update's images (0: off).",
+)
+@click.option(
     "--checkpoint-interval",
     type=click.IntRange(min=1),
     default=_default(GVFTrainConfig, "checkpoint_interval"),
@@ -153,6 +160,7 @@ def train_gvf_command(
     correction: str,
     batch_size: int,
     separate_networks: bool,
+    image_shift: int,
     checkpoint_interval: int,
     seed: int,
 ) -> None:
@@ -169,6 +177,7 @@ def train_gvf_command(
             correction=correction,
             batch_size=batch_size,  # type: ignore[arg-type]
             separate_networks=separate_networks,
+            image_shift=image_shift,
             checkpoint_interval=checkpoint_interval,
             seed=seed,
         )

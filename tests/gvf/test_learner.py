@@ -154,6 +154,22 @@ def test_image_model_on_real_data_saves_loads_and_predicts(tiny_dataset_dir: Pat
         loaded.predict({**observation, "joints": np.zeros(6)})
 
 
+def test_image_shift_augments_the_td_update_reproducibly(tiny_dataset_dir: Path, tmp_path: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    config = GVFTrainConfig(steps=6, batch_size=8, discriminator_warmup_steps=3, checkpoint_interval=10, seed=2)
+
+    def trained(name: str, image_shift: int) -> dict[str, torch.Tensor]:
+        learner = GVFLearner(dataset, tmp_path / name, dataclasses.replace(config, image_shift=image_shift))
+        return learner.train(progress=False).state_dict()
+
+    shifted, again, plain = trained("a", 4), trained("b", 4), trained("c", 0)
+    assert all(torch.equal(shifted[name], again[name]) for name in shifted)
+    assert any(not torch.equal(shifted[name], plain[name]) for name in shifted)
+    assert json.loads((tmp_path / "a" / "config.json").read_text())["training"]["image_shift"] == 4
+    with pytest.raises(ValueError, match="image_shift must be >= 0"):
+        GVFTrainConfig(image_shift=-1)
+
+
 def test_separate_networks_per_gamma(tmp_path: Path) -> None:
     dataset = PROBLEM.dataset(500, seed=3)
     config = dataclasses.replace(SYNTHETIC_CONFIG, steps=5, separate_networks=True, checkpoint_interval=5)

@@ -26,17 +26,24 @@ from cfpred.experiments.pipeline import (
 
 
 def run_learning_benchmark(
-    out: Path, seeds: tuple[int, ...] = (0, 1, 2), profile_name: str = "paper", algo: str | None = None
+    out: Path,
+    seeds: tuple[int, ...] = (0, 1, 2),
+    profile_name: str = "paper",
+    algo: str | None = None,
+    gvf_image_shift: int | None = None,
 ) -> list[dict[str, Any]]:
     """Runs (or resumes) every seed; returns one summary per seed.
 
-    ``algo`` replaces the profile's learner (``PolicyTrainConfig.algo``), to compare one on the profile.
+    ``algo`` replaces the profile's learner (``PolicyTrainConfig.algo``) and ``gvf_image_shift`` its GVF
+    training's augmentation (``PipelineProfile.gvf_image_shift``), to compare one on the profile.
     """
     import dataclasses
 
     profile = PROFILES[profile_name]
     if algo is not None:
         profile = dataclasses.replace(profile, agent={**profile.agent, "algo": algo})
+    if gvf_image_shift is not None:
+        profile = dataclasses.replace(profile, gvf_image_shift=gvf_image_shift)
     offline = Path(out) / "offline"
     dataset = dataset_stage(offline, profile, seed=0)
     gvf_stage(offline, dataset, profile, seed=0)

@@ -34,6 +34,7 @@ class PipelineProfile:
         handover_fraction: Fraction of the runs in which PBVS hands over to the random controller (see
             :class:`cfpred.data.CollectionConfig`); the rest are random alone.
         gvf_steps: GVF training steps.
+        gvf_image_shift: Pixels of random-shift augmentation in GVF training (``GVFTrainConfig.image_shift``).
         policy_steps: Online SAC steps.
         eval_states: Held-out states of the GVF evaluation.
         eval_rollouts: Demon rollouts per state.
@@ -57,6 +58,7 @@ class PipelineProfile:
     policy_eval_interval: int
     pbvs_fraction: float = 0.5
     handover_fraction: float = 0.0
+    gvf_image_shift: int = 0
     randomize_slot: bool = True
     agent: dict[str, Any] = dataclasses.field(default_factory=dict)
     prior_data: bool = False
@@ -152,7 +154,10 @@ def gvf_stage(out: Path, dataset, profile: PipelineProfile, seed: int):
         return load(path)
     except GVFModelError:
         config = GVFTrainConfig(
-            steps=profile.gvf_steps, seed=seed, checkpoint_interval=max(1, min(1000, profile.gvf_steps // 3))
+            steps=profile.gvf_steps,
+            image_shift=profile.gvf_image_shift,
+            seed=seed,
+            checkpoint_interval=max(1, min(1000, profile.gvf_steps // 3)),
         )
         return train_gvf(dataset, path, config, dataset_path=str(out / "dataset")).eval()
 

@@ -26,6 +26,8 @@ class GVFTrainConfig:
         rho_refresh_interval: Steps between recomputing rho for all transitions.
         max_logit: Clamp of the discriminator's logit (bounds log(mu_hat / eta)).
         max_rho_bar: Cap of the minibatch-average rho_bar in the ``ir`` update.
+        image_shift: Pixels of random-shift augmentation of the TD update's images (DrQ's pad, 4 on 84-pixel
+            images; ``cfpred.gvf.augmentation``), drawn independently for s and s'; 0 turns it off.
         hidden_size: Width of the fully connected layers.
         separate_networks: One network per gamma instead of one for all.
         holdout_fraction: Fraction of episodes (the last ones) kept out of training for evaluation.
@@ -44,6 +46,7 @@ class GVFTrainConfig:
     rho_refresh_interval: int = 2_000
     max_logit: float = 20.0
     max_rho_bar: float = 10.0
+    image_shift: int = 0
     hidden_size: int = 256
     separate_networks: bool = False
     holdout_fraction: float = 0.1
@@ -57,6 +60,8 @@ class GVFTrainConfig:
         for name in ("steps", "batch_size", "rho_refresh_interval", "checkpoint_interval", "log_interval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.image_shift < 0:
+            raise ValueError(f"image_shift must be >= 0 (0 turns the augmentation off), got {self.image_shift}")
         if not 0 < self.target_update_rate <= 1:
             raise ValueError(f"target_update_rate must be in (0, 1], got {self.target_update_rate}")
         if not 0 <= self.holdout_fraction < 1:

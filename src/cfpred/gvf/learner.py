@@ -44,6 +44,7 @@ import torch.nn.functional as F
 from cfpred.data.dataset import OfflineDataset
 from cfpred.files import atomic_path, directory_lock
 from cfpred.gvf import model as model_io
+from cfpred.gvf.augmentation import random_shift
 from cfpred.gvf.buffer import SumTree, effective_sample_size
 from cfpred.gvf.config import GVFTrainConfig
 from cfpred.gvf.model import GVFModel
@@ -203,6 +204,12 @@ class GVFLearner:
         accuracy = ((logits.detach() > 0).float() == labels).float().mean()
         return loss.item(), accuracy.item()
 
+    def _augmented(self, images: torch.Tensor | None) -> torch.Tensor | None:
+        """The TD update's images, randomly shifted when ``image_shift`` asks for it (each draw its own)."""
+        if images is None or self.config.image_shift == 0:
+            return images
+        return random_shift(images, self.config.image_shift, self.rng)
+
     def gvf_update(self) -> dict[str, float]:
         """One TD step with the configured correction; returns scalars for logging."""
         data, config = self.data, self.config
@@ -214,9 +221,12 @@ class GVFLearner:
         index = torch.from_numpy(index_np)
         obs = data.obs_index[index]
         images, joints, prev_actions = data.states(obs)
-        prediction, features = self.model.forward_normalised_with_features(images, joints, prev_actions)
+        prediction, features = self.model.forward_normalised_with_features(
+            self._augmented(images), joints, prev_actions
+        )
         with torch.no_grad():
-            next_value = self.target.forward_normalised(*data.states(obs + 1))
+            next_images, next_joints, next_prev_actions = data.states(obs + 1)
+            next_value = self.target.forward_normalised(self._augmented(next_images), next_joints, next_prev_actions)
             cumulant = (data.cumulants[index] / data.cumulant_std).repeat(1, len(self.questions.gammas))
             target = (1 - self.gammas) * cumulant + self.gammas * (1 - data.terminated[index, None]) * next_value
         squared_error = ((prediction - target) ** 2).mean(-1)
