@@ -1,4 +1,4 @@
-# The same gates as `make lint` and CI: ruff's checks and its formatter.
+# The same gates as `make lint` and CI: ruff's checks, its formatter and mypy on src/.
 repos:
   - repo: local
     hooks:
@@ -12,3 +12,9 @@ repos:
         entry: .venv/bin/ruff format --check
         language: system
         types: [python]
+      - id: mypy
+        name: mypy src
+        entry: .venv/bin/mypy src
+        language: system
+        types: [python]
+        pass_filenames: false

@@ -2,27 +2,35 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from cfpred.data.config import CollectionConfig
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
-from cfpred.gvf.config import CORRECTIONS, GVFTrainConfig
+from cfpred.gvf.config import CORRECTIONS, Correction, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+    from cfpred.controllers import ControllerName
+    from cfpred.experiments.pipeline import ProfileName
+    from cfpred.representations.config import RepresentationKind
+
 POSE_COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 """The relative pose's components, the GVF cumulant's order (position, then rotation vector)."""
 
 
-def _default(config: type, name: str) -> Any:
+def _default(config: type[DataclassInstance], name: str) -> Any:
     """The default of field ``name`` of the config dataclass ``config``: the one place it is written."""
-    return config.__dataclass_fields__[name].default
+    return {field.name: field for field in dataclasses.fields(config)}[name].default
 
 
 @click.group()
@@ -49,7 +57,7 @@ def cli() -> None:
     help="Write the first episodes (eye-in-hand | third-person) to this .gif or .mp4.",
 )
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the results.")
-def rollout(controller_name: str, episodes: int, seed: int, video: Path | None, as_json: bool) -> None:
+def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Path | None, as_json: bool) -> None:
     """Run a controller for seeded episodes and print the success rate."""
     import gymnasium as gym
 
@@ -58,7 +66,7 @@ def rollout(controller_name: str, episodes: int, seed: int, video: Path | None, 
     from cfpred.rollout import run_episodes
 
     env = gym.make(PEG_IN_HOLE_ID, render_mode="rgb_array" if video else None)
-    controller = make_controller(controller_name, seed=seed)  # type: ignore[arg-type]
+    controller = make_controller(controller_name, seed=seed)
     try:
         summary = run_episodes(env, controller, episodes, seed=seed, video_path=video)
     except (ValueError, ImportError) as error:
@@ -157,7 +165,7 @@ def train_gvf_command(
     dataset_dir: Path,
     out: Path,
     steps: int,
-    correction: str,
+    correction: Correction,
     batch_size: int,
     separate_networks: bool,
     image_shift: int,
@@ -175,7 +183,7 @@ def train_gvf_command(
         config = GVFTrainConfig(
             steps=steps,
             correction=correction,
-            batch_size=batch_size,  # type: ignore[arg-type]
+            batch_size=batch_size,
             separate_networks=separate_networks,
             image_shift=image_shift,
             checkpoint_interval=checkpoint_interval,
@@ -202,7 +210,7 @@ def train_gvf_command(
 @click.option(
     "--seed", type=click.IntRange(min=0), default=_default(RepresentationTrainConfig, "seed"), show_default=True
 )
-def train_representation_command(kind: str, dataset_dir: Path, out: Path, steps: int, seed: int) -> None:
+def train_representation_command(kind: RepresentationKind, dataset_dir: Path, out: Path, steps: int, seed: int) -> None:
     """Train a baseline image representation offline; print its held-out accuracy; resumes from OUT."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.representations.train import describe, train_representation
@@ -210,7 +218,7 @@ def train_representation_command(kind: str, dataset_dir: Path, out: Path, steps:
 
     use_available_cores()
     try:
-        config = RepresentationTrainConfig(kind=kind, steps=steps, seed=seed)  # type: ignore[arg-type]
+        config = RepresentationTrainConfig(kind=kind, steps=steps, seed=seed)
         figures = train_representation(load_dataset(dataset_dir), out, config, dataset_path=str(dataset_dir))
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error
@@ -452,7 +460,7 @@ def train_policy_command(
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--profile", type=click.Choice(["quick", "paper"]), default="quick", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
-def pipeline(out: Path, profile: str, seed: int) -> None:
+def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
     """Collect -> train GVF -> train SAC -> evaluate -> report; a rerun resumes."""
     from cfpred.data import DatasetError
     from cfpred.experiments.pipeline import run_pipeline
@@ -460,7 +468,7 @@ def pipeline(out: Path, profile: str, seed: int) -> None:
 
     use_available_cores()
     try:
-        summary = run_pipeline(out, profile, seed)  # type: ignore[arg-type]
+        summary = run_pipeline(out, profile, seed)
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error
     policy = summary["policy"]

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 from cfpred.controllers import Controller
-from cfpred.video import check_video_path, side_by_side, write_video
+from cfpred.video import check_video_path, rendered_frame, side_by_side, write_video
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,7 +101,7 @@ def run_episodes(
             raise ValueError("recording a video needs an env made with render_mode='rgb_array'")
 
     def record(observation: dict[str, np.ndarray]) -> None:
-        frames.append(side_by_side(observation["image"], env.render()))
+        frames.append(side_by_side(observation["image"], rendered_frame(env)))
 
     results = []
     for index in range(episodes):

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from cfpred.files import atomic_path
+
+if TYPE_CHECKING:
+    import gymnasium as gym
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
 
@@ -31,6 +36,20 @@ def check_video_path(path: Path) -> None:
             raise ImportError("writing MP4 needs imageio-ffmpeg: pip install 'cfpred[video]'") from error
 
 
+def rendered_frame(env: gym.Env) -> np.ndarray:
+    """The env's rendered frame (H, W, 3).
+
+    Raises:
+        TypeError: the env renders no RGB array (it was made without ``render_mode="rgb_array"``).
+    """
+    frame = env.render()
+    if not isinstance(frame, np.ndarray):
+        raise TypeError(
+            f"the env renders {type(frame).__name__}, not an RGB array: make it with render_mode='rgb_array'"
+        )
+    return frame
+
+
 def write_video(path: Path, frames: list[np.ndarray], fps: int = 30) -> None:
     """Writes frames as GIF or MP4 (by suffix), through a temporary file renamed into place."""
     import imageio.v2 as imageio
@@ -39,8 +58,9 @@ def write_video(path: Path, frames: list[np.ndarray], fps: int = 30) -> None:
     if not frames:
         raise ValueError("no frames to write")
     path.parent.mkdir(parents=True, exist_ok=True)
+    images: list[npt.ArrayLike] = list(frames)
     with atomic_path(path) as temporary:
         if path.suffix.lower() == ".gif":
-            imageio.mimsave(temporary, frames, duration=1000 / fps, loop=0)
+            imageio.mimsave(temporary, images, duration=1000 / fps, loop=0)
         else:
-            imageio.mimsave(temporary, frames, fps=fps)
+            imageio.mimsave(temporary, images, fps=fps)

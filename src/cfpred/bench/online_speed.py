@@ -55,16 +55,16 @@ class ToyEnv(gym.Env):
 
 def _bare_library(library: str, steps: int, learning_starts: int, seed: int) -> float:
     """Steps/s of SB3's or SBX's own SAC ``learn()`` on the toy env, timed after the warm-up."""
-    if library == "sb3":
-        from stable_baselines3 import SAC
-    else:
-        from sbx import SAC
+    import sbx
+    import stable_baselines3
+
+    algorithm = stable_baselines3.SAC if library == "sb3" else sbx.SAC
     config = PolicyTrainConfig(gvf="", seed=seed, learning_starts=learning_starts)
     kwargs = config.agent_kwargs()
     if library == "sb3":
         kwargs.pop("n_steps")
         kwargs["policy_kwargs"] = {"net_arch": kwargs["policy_kwargs"]["net_arch"], "optimizer_kwargs": {"fused": True}}
-    model = SAC("MlpPolicy", ToyEnv(), **kwargs)
+    model = algorithm("MlpPolicy", ToyEnv(), **kwargs)
     model.learn(total_timesteps=learning_starts + 200)  # fill the buffer past learning_starts, compile, warm up
     start = time.perf_counter()
     model.learn(total_timesteps=steps, reset_num_timesteps=False)
@@ -112,7 +112,8 @@ def _cfpred_loop(
         from stable_baselines3.common.logger import configure
 
         trainer.agent.set_logger(configure(None, [""]))
-        window, bar = collections.deque(maxlen=100), tqdm(disable=True)
+        window: collections.deque[bool] = collections.deque(maxlen=100)
+        bar = tqdm(disable=True)
         while trainer.steps < learning_starts + 200:
             trainer._run_episode(window, bar)
         first, start = trainer.steps, time.perf_counter()

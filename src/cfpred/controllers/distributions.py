@@ -61,10 +61,11 @@ class BoxActionDistribution:
         """Draws one action (float64) by rejection per component, which accepts >= 30% for std <= bound."""
         if rng.random() < self.uniform_weight:
             return rng.uniform(-self.bound, self.bound, self.dim)
-        action = rng.normal(self.mean, self.std)
+        std = np.asarray(self.std)  # (d,) since __post_init__
+        action = rng.normal(self.mean, std)
         outside = np.abs(action) > self.bound
         while outside.any():
-            action[outside] = rng.normal(self.mean[outside], self.std[outside])
+            action[outside] = rng.normal(self.mean[outside], std[outside])
             outside = np.abs(action) > self.bound
         return action
 

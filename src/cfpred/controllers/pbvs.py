@@ -96,8 +96,8 @@ class PBVSController(Controller):
         velocity = self.gain * np.array([position_error[0], position_error[1], desired_height - height_above])
         angular = self.gain * rotation_error
         speed_cap = self.insertion_speed if inserting else self.max_linear_speed
-        velocity *= min(1.0, speed_cap / max(np.linalg.norm(velocity), 1e-12))
-        angular *= min(1.0, self.max_angular_speed / max(np.linalg.norm(angular), 1e-12))
+        velocity *= min(1.0, speed_cap / max(float(np.linalg.norm(velocity)), 1e-12))
+        angular *= min(1.0, self.max_angular_speed / max(float(np.linalg.norm(angular)), 1e-12))
 
         pinv = damped_pinv(jacobian, self.damping)
         nullspace = np.eye(jacobian.shape[1]) - pinv @ jacobian

@@ -107,7 +107,7 @@ def _shard_path(shards: Path, index: int) -> Path:
 
 def _write_shard(path: Path, episode: dict[str, np.ndarray]) -> None:
     with atomic_path(path) as temporary, open(temporary, "wb") as file:
-        np.savez(file, **episode)
+        np.savez(file, allow_pickle=False, **episode)
 
 
 def _assemble(shards: Path, destination: Path, config: CollectionConfig, env: PegInHoleEnv) -> None:

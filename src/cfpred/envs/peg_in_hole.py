@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, ClassVar, Literal
+from typing import Any, Literal
 
 import gymnasium as gym
 import mujoco
@@ -130,7 +130,8 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | render_size | (240, 320) | (height, width) of rendered frames |
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
+    # Not a ClassVar: gymnasium.Env declares it an instance attribute, and gym.make reads it from the class.
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 30}  # noqa: RUF012
 
     # Reset gives up after this many draws; with the default ranges about one in three is kept.
     _MAX_RESET_DRAWS = 200
@@ -219,7 +220,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32)
         # Joint bounds widened by 0.25 rad: MuJoCo's joint limits are soft and can be exceeded slightly.
         limits = self.arm.joint_limits
-        observation = {
+        observation: dict[str, spaces.Space[Any]] = {
             "joints": spaces.Box(
                 (limits[:, 0] - 0.25).astype(np.float32), (limits[:, 1] + 0.25).astype(np.float32), dtype=np.float32
             ),
@@ -227,8 +228,12 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "prev_action": spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32),
         }
         if observe_image:
-            observation = {"image": spaces.Box(0, 255, (self.image_size, self.image_size, 3), np.uint8), **observation}
-        self.observation_space = spaces.Dict(observation)
+            observation = {
+                "image": spaces.Box(0, 255, shape=(self.image_size, self.image_size, 3), dtype=np.uint8),
+                **observation,
+            }
+        # gymnasium types Dict as Space[dict[str, Space]] (of its subspaces, not of its samples)
+        self.observation_space = spaces.Dict(observation)  # type: ignore[assignment]
 
     # ------------------------------------------------------------------ Gymnasium API
 
@@ -342,7 +347,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             x, y = rng.uniform(*self.slot_x_range), rng.uniform(*self.slot_y_range)
             yaw = rng.uniform(*self.slot_yaw_range)
         else:
-            x, y, yaw = np.mean(self.slot_x_range), np.mean(self.slot_y_range), np.mean(self.slot_yaw_range)
+            x, y, yaw = (float(np.mean(r)) for r in (self.slot_x_range, self.slot_y_range, self.slot_yaw_range))
         return EpisodeLayout(
             slot_position=np.array([x, y, 0.0]),
             slot_yaw=float(yaw),

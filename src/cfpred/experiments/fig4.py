@@ -118,12 +118,12 @@ def _offline_dirs(job: PanelJob) -> tuple[Path, Path]:
 
 def representation_dir(arm: Arm, dataset_dir: Path) -> Path | None:
     """``OFFLINE/KIND`` for an arm whose state reads a representation model (trained first if missing)."""
-    from cfpred.rl.states import STATES
+    from cfpred.rl.states import STATES, ImageModelFeatures
 
     provider = STATES[arm.overrides.get("state", "psi")]
-    if not provider.needs_model:
+    if not issubclass(provider, ImageModelFeatures):
         return None
-    kind = provider.kind  # type: ignore[attr-defined]
+    kind = provider.kind
     directory = dataset_dir.parent / kind
     if not (directory / "model.pt").is_file():
         from cfpred.data import load_dataset

@@ -247,16 +247,16 @@ def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) ->
 def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
     """A deterministic episode of the learned policy, eye-in-hand beside third-person; returns success."""
     from cfpred.rl.train import load_finished_run
-    from cfpred.video import side_by_side, write_video
+    from cfpred.video import rendered_frame, side_by_side, write_video
 
     _, env, policy = load_finished_run(out / "policy", render_mode="rgb_array")
     observation, _ = env.reset(seed=stream_seed(seed, "report-rollout"))
-    frames = [side_by_side(env.get_wrapper_attr("last_observation")["image"], env.render())]
-    done, info = False, {}
+    frames = [side_by_side(env.get_wrapper_attr("last_observation")["image"], rendered_frame(env))]
+    done, info = False, dict[str, Any]()
     while not done:
         action, _ = policy.predict(observation, deterministic=True)
         observation, _, terminated, truncated, info = env.step(action)
-        frames.append(side_by_side(env.get_wrapper_attr("last_observation")["image"], env.render()))
+        frames.append(side_by_side(env.get_wrapper_attr("last_observation")["image"], rendered_frame(env)))
         done = terminated or truncated
     env.close()
     write_video(destination, frames)
@@ -271,12 +271,11 @@ def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = "quick", se
     Raises:
         DirectoryLockedError: another process is running a pipeline into ``out``.
     """
+    profile_name: str = profile if isinstance(profile, str) else "custom"
     if isinstance(profile, str):
         if profile not in PROFILES:
             raise ValueError(f"unknown profile {profile!r}; choose one of {sorted(PROFILES)}")
-        profile_name, profile = profile, PROFILES[profile]
-    else:
-        profile_name = "custom"
+        profile = PROFILES[profile]
     out = Path(out)
     with directory_lock(out):
         return _run_stages(out, profile_name, profile, seed)

@@ -148,7 +148,7 @@ def policy_states(
         observation, _ = env.reset(seed=stream_seed(seed, "policy-states", episode))
         done = False
         while not done:
-            sim_states.append(env.unwrapped.get_state())
+            sim_states.append(env.get_wrapper_attr("get_state")())
             observations.append(env.get_wrapper_attr("last_observation"))
             action, _ = agent.predict(observation, deterministic=True)
             observation, _, terminated, truncated, _ = env.step(action)
@@ -246,7 +246,7 @@ def evaluate_models(
     configs, models = _comparable_models(model_dirs, same_holdout=True)
     rows = choose_states(dataset, np.array(configs[0]["holdout_episodes"]), states, seed)
     targets = monte_carlo_targets(dataset, models[0].questions, rows, rollouts, horizon, seed, progress)
-    observations = {
+    observations: dict[str, np.ndarray] = {
         key: dataset.observations[key][rows]
         for key in ("joints", "prev_action", "image")
         if key in dataset.observations

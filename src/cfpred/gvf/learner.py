@@ -140,7 +140,7 @@ class GVFLearner:
             hidden_size=config.hidden_size,
         )
         self.model = GVFModel(questions, network, config.separate_networks)
-        for net in self.model.networks:
+        for net in self.model.gvf_networks:
             net.joint_mean.copy_(self.data.joint_mean)
             net.joint_std.copy_(self.data.joint_std)
         gammas = torch.tensor(questions.output_gammas(), dtype=torch.float32)

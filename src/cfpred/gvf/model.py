@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -39,6 +39,8 @@ class GVFModel(nn.Module):
         separate_networks: One network per gamma (the paper's one-run-per-gamma) instead of one for all.
     """
 
+    output_scale: torch.Tensor
+
     def __init__(self, questions: GVFQuestions, network: NetworkConfig, separate_networks: bool = False) -> None:
         super().__init__()
         self.questions = questions
@@ -52,6 +54,11 @@ class GVFModel(nn.Module):
         self.register_buffer("output_scale", torch.ones(questions.num_outputs))
 
     @property
+    def gvf_networks(self) -> list[GVFNetwork]:
+        """The networks (one, or one per gamma), typed: ``networks`` is the ModuleList that holds them."""
+        return [cast(GVFNetwork, network) for network in self.networks]
+
+    @property
     def image_size(self) -> int | None:
         """Side of the image input, or None."""
         return self.network_config.image_size
@@ -60,19 +67,19 @@ class GVFModel(nn.Module):
         self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
     ) -> torch.Tensor:
         """The first network's MLP input (what the behaviour discriminator sees)."""
-        return self.networks[0].state_features(images, joints, prev_actions)
+        return self.gvf_networks[0].state_features(images, joints, prev_actions)
 
     def forward_normalised(
         self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
     ) -> torch.Tensor:
         """psi / output_scale, (B, num_outputs)."""
-        return torch.cat([network(images, joints, prev_actions) for network in self.networks], dim=-1)
+        return torch.cat([network(images, joints, prev_actions) for network in self.gvf_networks], dim=-1)
 
     def forward_normalised_with_features(
         self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(psi / output_scale, the first network's state features), running each encoder once."""
-        first, *others = self.networks
+        first, *others = self.gvf_networks
         features = first.state_features(images, joints, prev_actions)
         outputs = [first.head(features)] + [network(images, joints, prev_actions) for network in others]
         return torch.cat(outputs, dim=-1), features

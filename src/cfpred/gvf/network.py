@@ -72,6 +72,9 @@ class GVFNetwork(nn.Module):
     as it is. Outputs are in the learner's normalised units (see :class:`cfpred.gvf.model.GVFModel`).
     """
 
+    joint_mean: torch.Tensor
+    joint_std: torch.Tensor
+
     def __init__(self, config: NetworkConfig) -> None:
         super().__init__()
         self.config = config

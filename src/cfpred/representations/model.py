@@ -57,6 +57,8 @@ class RepresentationNet(nn.Module):
     :meth:`predict_pose` answers in metres and radians.
     """
 
+    pose_scale: torch.Tensor
+
     def __init__(self, config: RepresentationNetConfig) -> None:
         super().__init__()
         self.config = config

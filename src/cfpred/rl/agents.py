@@ -20,10 +20,14 @@ from cfpred.rl.config import ALGORITHMS, AlgorithmName
 
 if TYPE_CHECKING:
     import gymnasium as gym
-    from sbx.common.off_policy_algorithm import OffPolicyAlgorithmJax
+    from sbx import SAC, TQC, CrossQ
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    Agent = SAC | CrossQ | TQC
+    """An SBX agent of one of :data:`ALGORITHMS` (a name for annotations; SBX is imported on first use)."""
 
 
-def algorithm_class(name: AlgorithmName) -> type[OffPolicyAlgorithmJax]:
+def algorithm_class(name: AlgorithmName) -> type[Agent]:
     """SBX's class for ``name``.
 
     Raises:
@@ -31,13 +35,24 @@ def algorithm_class(name: AlgorithmName) -> type[OffPolicyAlgorithmJax]:
     """
     import sbx
 
-    classes = {"sac": sbx.SAC, "crossq": sbx.CrossQ, "tqc": sbx.TQC}
+    classes: dict[str, type[Agent]] = {"sac": sbx.SAC, "crossq": sbx.CrossQ, "tqc": sbx.TQC}
     if name not in classes:
         raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(ALGORITHMS)}")
     return classes[name]
 
 
-def build_agent(name: AlgorithmName, env: gym.Env, kwargs: dict[str, Any]) -> OffPolicyAlgorithmJax:
+def vector_size(space: gym.Space) -> int:
+    """The length of the vectors of a 1-D space (a policy's states and actions are flat).
+
+    Raises:
+        ValueError: the space is not 1-D.
+    """
+    if space.shape is None or len(space.shape) != 1:
+        raise ValueError(f"the online learner needs flat (1-D) observations and actions, got {space}")
+    return int(space.shape[0])
+
+
+def build_agent(name: AlgorithmName, env: gym.Env, kwargs: dict[str, Any]) -> Agent:
     """A fresh SBX agent of algorithm ``name`` on ``env`` with ``kwargs`` (see ``PolicyTrainConfig.agent_kwargs``)."""
     return algorithm_class(name)("MlpPolicy", env, **kwargs)
 
@@ -62,7 +77,7 @@ def _compiled_sample() -> Any:
     return jax.jit(_sample_and_advance, static_argnums=0)
 
 
-def explore(agent: OffPolicyAlgorithmJax, observation: np.ndarray) -> np.ndarray:
+def explore(agent: Agent, observation: np.ndarray) -> np.ndarray:
     """A sample of the agent's policy for one observation, advancing the policy's noise key.
 
     The same draw as SBX's ``policy.predict(deterministic=False)`` makes, in one compiled call instead of
@@ -75,7 +90,7 @@ def explore(agent: OffPolicyAlgorithmJax, observation: np.ndarray) -> np.ndarray
     return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
 
 
-def _learner_state(agent: OffPolicyAlgorithmJax) -> dict[str, Any]:
+def _learner_state(agent: Agent) -> dict[str, Any]:
     """Everything of the agent that training changes: networks, optimisers, temperature and JAX keys."""
     networks = {name: getattr(agent.policy, name) for name in _NETWORK_STATES if hasattr(agent.policy, name)}
     return {
@@ -88,14 +103,14 @@ def _learner_state(agent: OffPolicyAlgorithmJax) -> dict[str, Any]:
     }
 
 
-def save_learner(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+def save_learner(agent: Agent, path: Path) -> None:
     """Writes the learner state (:func:`_learner_state`) to ``path`` as flax bytes."""
     import flax.serialization
 
     Path(path).write_bytes(flax.serialization.to_bytes(_learner_state(agent)))
 
 
-def load_learner(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+def load_learner(agent: Agent, path: Path) -> None:
     """Restores a state written by :func:`save_learner` into ``agent``, built with the same configuration.
 
     Raises:
@@ -114,7 +129,7 @@ def load_learner(agent: OffPolicyAlgorithmJax, path: Path) -> None:
     agent._n_updates = int(state["n_updates"])
 
 
-def _actor_variables(agent: OffPolicyAlgorithmJax) -> dict[str, Any]:
+def _actor_variables(agent: Agent) -> dict[str, Any]:
     """What acting reads: the actor's parameters (and CrossQ's batch statistics), no optimiser state."""
     state = agent.policy.actor_state
     variables = {"params": state.params}
@@ -123,14 +138,14 @@ def _actor_variables(agent: OffPolicyAlgorithmJax) -> dict[str, Any]:
     return variables
 
 
-def actor_bytes(agent: OffPolicyAlgorithmJax) -> bytes:
+def actor_bytes(agent: Agent) -> bytes:
     """The acting part of the agent (the actor's variables and the exploration key) as flax bytes."""
     import flax.serialization
 
     return flax.serialization.to_bytes({"actor": _actor_variables(agent), "noise_key": agent.policy.noise_key})
 
 
-def set_actor(agent: OffPolicyAlgorithmJax, data: bytes, noise_key: bool = False) -> None:
+def set_actor(agent: Agent, data: bytes, noise_key: bool = False) -> None:
     """Loads an actor written by :func:`actor_bytes` into ``agent``; its exploration key too if ``noise_key``.
 
     Raises:
@@ -148,13 +163,24 @@ def set_actor(agent: OffPolicyAlgorithmJax, data: bytes, noise_key: bool = False
         agent.policy.noise_key = state["noise_key"]
 
 
-def save_replay_buffer(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+def replay_buffer(agent: Agent) -> ReplayBuffer:
+    """The agent's replay buffer.
+
+    Raises:
+        RuntimeError: the agent has none (SB3 makes it in ``_setup_model``, which :func:`build_agent` runs).
+    """
+    if agent.replay_buffer is None:
+        raise RuntimeError(f"the {type(agent).__name__} agent has no replay buffer; build it with build_agent")
+    return agent.replay_buffer
+
+
+def save_replay_buffer(agent: Agent, path: Path) -> None:
     """Pickles the replay buffer (its arrays, position and fill flag)."""
     with open(path, "wb") as file:
-        pickle.dump(agent.replay_buffer, file, protocol=pickle.HIGHEST_PROTOCOL)
+        pickle.dump(replay_buffer(agent), file, protocol=pickle.HIGHEST_PROTOCOL)
 
 
-def load_replay_buffer(agent: OffPolicyAlgorithmJax, path: Path) -> None:
+def load_replay_buffer(agent: Agent, path: Path) -> None:
     """Restores a replay buffer written by :func:`save_replay_buffer`.
 
     Raises:
@@ -162,9 +188,10 @@ def load_replay_buffer(agent: OffPolicyAlgorithmJax, path: Path) -> None:
     """
     with open(path, "rb") as file:
         buffer = pickle.load(file)
-    if buffer.obs_shape != agent.replay_buffer.obs_shape or buffer.action_dim != agent.replay_buffer.action_dim:
+    current = replay_buffer(agent)
+    if buffer.obs_shape != current.obs_shape or buffer.action_dim != current.action_dim:
         raise ValueError(
             f"{path} holds a replay buffer of observations {buffer.obs_shape} and {buffer.action_dim}-D "
-            f"actions; the agent has {agent.replay_buffer.obs_shape} and {agent.replay_buffer.action_dim}"
+            f"actions; the agent has {current.obs_shape} and {current.action_dim}"
         )
     agent.replay_buffer = buffer

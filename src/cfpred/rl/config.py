@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Any, Literal
 
 from cfpred.rl.rewards import REWARDS
@@ -139,6 +140,11 @@ class PolicyTrainConfig:
     def needs_gvf(self) -> bool:
         """Whether the state or the reward reads psi, so that the run needs the GVF."""
         return STATES[self.state].needs_psi or REWARDS[self.reward].needs_psi
+
+    @property
+    def gvf_dir(self) -> Path | None:
+        """The GVF model directory the run reads, or None when neither its state nor its reward reads psi."""
+        return Path(self.gvf) if self.gvf is not None and self.needs_gvf else None
 
     def agent_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the SBX algorithm (after the policy and the env) for this run."""

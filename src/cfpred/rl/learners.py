@@ -30,26 +30,27 @@ from cfpred.rl.agents import (
     build_agent,
     load_learner,
     load_replay_buffer,
+    replay_buffer,
     save_learner,
     save_replay_buffer,
     set_actor,
+    vector_size,
 )
 
 if TYPE_CHECKING:
     from multiprocessing.connection import Connection
 
-    from sbx.common.off_policy_algorithm import OffPolicyAlgorithmJax
-
+    from cfpred.rl.agents import Agent
     from cfpred.rl.config import PolicyTrainConfig
 
 Transition = tuple[np.ndarray, np.ndarray, np.ndarray, float, bool, bool]
 """(observation, next observation, action, reward, terminated, truncated)."""
 
 
-def add_transition(agent: OffPolicyAlgorithmJax, transition: Transition) -> None:
+def add_transition(agent: Agent, transition: Transition) -> None:
     """Adds one transition to the agent's replay buffer; a truncation (time limit) still bootstraps."""
     observation, next_observation, action, reward, terminated, truncated = transition
-    agent.replay_buffer.add(
+    replay_buffer(agent).add(
         observation[None],
         next_observation[None],
         action[None],
@@ -59,7 +60,7 @@ def add_transition(agent: OffPolicyAlgorithmJax, transition: Transition) -> None
     )
 
 
-def train_agent(agent: OffPolicyAlgorithmJax, config: PolicyTrainConfig, step: int) -> None:
+def train_agent(agent: Agent, config: PolicyTrainConfig, step: int) -> None:
     """The update due at env step ``step``: ``gradient_steps`` gradient steps once warm-up is over."""
     if step >= config.learning_starts:
         agent.num_timesteps = step
@@ -79,14 +80,14 @@ def _load_numpy_rng(path: Path) -> None:
     np.random.set_state(pickle.loads(path.read_bytes()))
 
 
-def save_learner_files(agent: OffPolicyAlgorithmJax, directory: Path) -> None:
+def save_learner_files(agent: Agent, directory: Path) -> None:
     """The learner's part of a checkpoint: networks and optimisers, replay buffer, NumPy's global generator."""
     save_learner(agent, directory / "learner.msgpack")
     save_replay_buffer(agent, directory / "replay_buffer.pkl")
     _save_numpy_rng(directory / "numpy_rng.pkl")
 
 
-def load_learner_files(agent: OffPolicyAlgorithmJax, directory: Path) -> None:
+def load_learner_files(agent: Agent, directory: Path) -> None:
     """Restores what :func:`save_learner_files` wrote."""
     load_learner(agent, directory / "learner.msgpack")
     load_replay_buffer(agent, directory / "replay_buffer.pkl")
@@ -98,7 +99,7 @@ class LocalLearner:
 
     lag = 0
 
-    def __init__(self, agent: OffPolicyAlgorithmJax, config: PolicyTrainConfig) -> None:
+    def __init__(self, agent: Agent, config: PolicyTrainConfig) -> None:
         self.agent, self.config = agent, config
 
     def add(self, transition: Transition) -> None:
@@ -189,13 +190,11 @@ class RemoteLearner:
 
     lag = 1
 
-    def __init__(
-        self, agent: OffPolicyAlgorithmJax, config: PolicyTrainConfig, learner_core: int | None, tensorboard: Path
-    ) -> None:
+    def __init__(self, agent: Agent, config: PolicyTrainConfig, learner_core: int | None, tensorboard: Path) -> None:
         self.agent, self.config = agent, config
         context = multiprocessing.get_context("spawn")  # JAX and torch are not fork-safe
         self.connection, child = context.Pipe()
-        spaces = (int(agent.observation_space.shape[0]), int(agent.action_space.shape[0]))
+        spaces = (vector_size(agent.observation_space), vector_size(agent.action_space))
         self.process = context.Process(
             target=_learner_process,
             daemon=True,

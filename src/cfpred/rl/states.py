@@ -27,6 +27,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from cfpred.gvf.model import GVFModel
+    from cfpred.representations.config import RepresentationKind
     from cfpred.rl.config import PolicyTrainConfig
 
 TRUE_POSE_SCALE = np.array([0.1, 0.1, 0.1, 0.3, 0.3, 0.3], np.float32)
@@ -129,12 +130,12 @@ class ImageModelFeatures(StateProvider):
 
     needs_image = True
     needs_model = True
-    kind: ClassVar[str]
+    kind: ClassVar[RepresentationKind]
 
     def __init__(self, model_dir: str) -> None:
         from cfpred.representations.model import load
 
-        self.model, _ = load(model_dir, self.kind)  # type: ignore[arg-type]
+        self.model, _ = load(model_dir, self.kind)
         self.image_size = self.model.config.image_size
 
     @classmethod

@@ -39,7 +39,7 @@ import numpy as np
 
 from cfpred.files import directory_lock, write_bytes, write_csv, write_json
 from cfpred.gvf.model import load as load_gvf
-from cfpred.rl.agents import actor_bytes, build_agent, explore, set_actor
+from cfpred.rl.agents import actor_bytes, build_agent, explore, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.learners import LocalLearner, RemoteLearner
 from cfpred.seeding import stream_rng, stream_seed
@@ -47,7 +47,8 @@ from cfpred.threads import use_available_cores
 
 if TYPE_CHECKING:
     import gymnasium as gym
-    from sbx.common.off_policy_algorithm import OffPolicyAlgorithmJax
+
+    from cfpred.rl.agents import Agent
 
 SUCCESS_WINDOW = 100
 TRAIN_EPISODES, EVAL_EPISODES, WARMUP_ACTIONS = "train-episodes", "eval-episodes", "warmup-actions"
@@ -88,12 +89,13 @@ def steps_to(threshold: float, episodes: list[dict[str, Any]]) -> int | None:
     return None
 
 
-def evaluate_policy(agent: OffPolicyAlgorithmJax, env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
+def evaluate_policy(agent: Agent, env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
     """Deterministic episodes of ``agent`` on ``env``, episode ``i`` seeded from the evaluation stream."""
     successes, returns = [], []
     for episode in range(episodes):
         observation, _ = env.reset(seed=stream_seed(seed, EVAL_EPISODES, episode))
-        done, total, info = False, 0.0, {}
+        done, total = False, 0.0
+        info: dict[str, Any] = {}
         while not done:
             action, _ = agent.policy.predict(observation, deterministic=True)
             observation, reward, terminated, truncated, info = env.step(action)
@@ -108,21 +110,23 @@ class PolicyTrainer:
     """Builds the env and the agent for a run directory and trains, checkpoints and resumes."""
 
     def __init__(self, config: PolicyTrainConfig, run_dir: Path) -> None:
+        from gymnasium import spaces
+
         from cfpred.rl.wrappers import make_online_env
 
         self.config = config
         self.run_dir = Path(run_dir)
-        self.gvf = load_gvf(Path(config.gvf)) if config.needs_gvf else None
+        self.gvf = load_gvf(config.gvf_dir) if config.gvf_dir else None
         self.env = make_online_env(config, self.gvf)
         self.eval_env = make_online_env(config, self.gvf)
         space = self.env.action_space
-        if not (np.all(space.low == -1) and np.all(space.high == 1)):
+        if not (isinstance(space, spaces.Box) and np.all(space.low == -1) and np.all(space.high == 1)):
             raise ValueError(f"the policy's action space must be Box(-1, 1), got {space}")
         self.run_config = {
             "config": dataclasses.asdict(config),
-            **(_gvf_provenance(Path(config.gvf)) if config.needs_gvf else {}),
+            **(_gvf_provenance(config.gvf_dir) if config.gvf_dir else {}),
             **({"state_model_hash": _file_hash(Path(config.state_model) / "model.pt")} if config.state_model else {}),
-            "observation_size": int(self.env.observation_space.shape[0]),
+            "observation_size": vector_size(self.env.observation_space),
         }
         self.affinity = os.sched_getaffinity(0)
         learner_core = self._claim_cores()
@@ -255,7 +259,8 @@ class PolicyTrainer:
         """Plays training episode ``len(self.episodes)`` (or until ``config.steps``), learning as it goes."""
         config = self.config
         observation, _ = self.env.reset(seed=stream_seed(config.seed, TRAIN_EPISODES, len(self.episodes)))
-        done, total, length, info = False, 0.0, 0, {}
+        done, total, length = False, 0.0, 0
+        info: dict[str, Any] = {}
         while not done and self.steps < config.steps:
             action = self._act(observation)
             next_observation, reward, terminated, truncated, info = self.env.step(action)
@@ -349,7 +354,7 @@ class PolicyTrainer:
         }
 
 
-def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, OffPolicyAlgorithmJax]:
+def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, Agent]:
     """A finished run's config, a fresh env built as its training env was (plus ``env_kwargs``, e.g.
     ``render_mode``), and its final agent (act with ``agent.policy.predict(observation, deterministic=True)``).
 
@@ -364,7 +369,7 @@ def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConf
             f"{run_dir} has no policy.msgpack: train it to the end with `cfpred train-policy` first"
         )
     config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
-    env = make_online_env(config, load_gvf(Path(config.gvf)) if config.needs_gvf else None, **env_kwargs)
+    env = make_online_env(config, load_gvf(config.gvf_dir) if config.gvf_dir else None, **env_kwargs)
     agent = build_agent(config.algo, env, {**config.agent_kwargs(), "buffer_size": 1})
     set_actor(agent, (run_dir / "policy.msgpack").read_bytes(), noise_key=True)
     return config, env, agent

@@ -46,7 +46,7 @@ def check_gvf_matches_env(model: GVFModel, env: gym.Env) -> None:
         if space["image"].shape != (model.image_size, model.image_size, 3):
             raise GVFModelError(
                 f"the GVF model was trained on {model.image_size} x {model.image_size} images, the env "
-                f"gives {space['image'].shape[:2]}; make the env with image_size={model.image_size}"
+                f"gives {space['image'].shape}; make the env with image_size={model.image_size}"
             )
     network = model.network_config
     if space["joints"].shape != (network.joint_dim,) or env.action_space.shape != (network.action_dim,):
@@ -83,7 +83,7 @@ class PsiWrapper(gym.Wrapper):
         """Steps and predicts."""
         observation, reward, terminated, truncated, info = self.env.step(action)
         info["psi"] = self.model.predict(observation).astype(np.float32)
-        return observation, reward, terminated, truncated, info
+        return observation, float(reward), terminated, truncated, info
 
 
 class StateWrapper(gym.Wrapper):
@@ -121,7 +121,7 @@ class StateWrapper(gym.Wrapper):
         """Steps the env and returns the state."""
         observation, reward, terminated, truncated, info = self.env.step(action)
         self.last_observation = observation
-        return self.policy_state(observation, info), reward, terminated, truncated, info
+        return self.policy_state(observation, info), float(reward), terminated, truncated, info
 
 
 class RewardWrapper(gym.Wrapper):
@@ -148,7 +148,7 @@ class RewardWrapper(gym.Wrapper):
         if missing:
             raise RuntimeError(f"{type(provider).__name__} needs info {missing}: wrap the env in a PsiWrapper")
         info.update({name: float(value) for name, value in provider.terms(info).items()})
-        return observation, float(provider.rewards(info, np.bool_(truncated))), terminated, truncated, info
+        return observation, float(provider.rewards(info, np.asarray(truncated))), terminated, truncated, info
 
 
 class ScaledActionWrapper(gym.ActionWrapper):
@@ -192,21 +192,24 @@ def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwarg
     from cfpred.envs import MAX_EPISODE_STEPS
 
     state, reward = build_state(config, gvf), build_reward(config)
-    needs_psi = state.needs_psi or reward.needs_psi
-    if needs_psi and gvf is None:
-        raise ValueError(f"state {config.state!r} with reward {config.reward!r} needs a GVF model (--gvf)")
-    sizes = {size for size in (gvf.image_size if needs_psi and gvf else None, state.image_size) if size is not None}
-    if len(sizes) > 1:
+    psi_model: GVFModel | None = None
+    if state.needs_psi or reward.needs_psi:
+        if gvf is None:
+            raise ValueError(f"state {config.state!r} with reward {config.reward!r} needs a GVF model (--gvf)")
+        psi_model = gvf
+    gvf_size = psi_model.image_size if psi_model is not None else None
+    if gvf_size is not None and state.image_size is not None and gvf_size != state.image_size:
         raise ValueError(
-            f"the GVF sees {gvf.image_size} x {gvf.image_size} images and the state's model "
+            f"the GVF sees {gvf_size} x {gvf_size} images and the state's model "
             f"{state.image_size} x {state.image_size}: train them on one image size"
         )
     options = {**config.env_kwargs, **env_kwargs}
-    if sizes:
-        options.setdefault("image_size", sizes.pop())
-    options.setdefault("observe_image", needs_psi or state.needs_image)
+    image_size = gvf_size or state.image_size
+    if image_size is not None:
+        options.setdefault("image_size", image_size)
+    options.setdefault("observe_image", psi_model is not None or state.needs_image)
     env: gym.Env = gym.wrappers.TimeLimit(PegInHoleEnv(**options), MAX_EPISODE_STEPS)
-    if needs_psi:
-        env = PsiWrapper(env, gvf)
+    if psi_model is not None:
+        env = PsiWrapper(env, psi_model)
     env = RewardWrapper(StateWrapper(env, state, config.include_force), reward)
     return ScaledActionWrapper(env, config.action_scale)
