@@ -1,11 +1,12 @@
-"""Prints the auxiliary-reward lambda sweep. Usage: python benchmarks/reward_scale.py GVF_DIR DATASET_DIR"""
+"""Prints the auxiliary reward's lambda sweep.
+
+Usage: python benchmarks/reward_scale.py GVF_DIR DATASET_DIR
+An alias of `cfpred experiment reward-scale` (its --help lists the options); the code is in the cfpred package.
+"""
 
 import sys
-from pathlib import Path
 
-from cfpred.experiments.reward_scale import report, sweep
+from cfpred.cli import main
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        sys.exit(__doc__)
-    print(report(sweep(Path(sys.argv[1]), Path(sys.argv[2]))))
+    main(["experiment", "reward-scale", *sys.argv[1:]])

@@ -65,3 +65,39 @@ def test_collect_and_train_gvf_take_their_defaults_from_their_configs() -> None:
         "False",
         "False",
     ]
+
+
+def test_rollout_runs_every_controller_of_the_collection() -> None:
+    result = CliRunner().invoke(cli, ["rollout", "--controller", "pbvs_then_random", "--episodes", "1", "--json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output.strip().splitlines()[-1])["episodes"] == 1
+
+
+RESULTS = Path(__file__).parents[1] / "results"
+
+
+def test_experiment_tables_are_built_from_the_committed_results(tmp_path: Path) -> None:
+    sweep = CliRunner().invoke(
+        cli, ["experiment", "sweep-table", str(RESULTS / "online_sweep"), "--plot", str(tmp_path / "sweep.png")]
+    )
+    assert sweep.exit_code == 0, sweep.output
+    assert "| crossq_utd2_prior |    0 |         20207 |" in sweep.output and (tmp_path / "sweep.png").is_file()
+    windows = CliRunner().invoke(
+        cli, ["experiment", "success-windows", str(RESULTS / "paper_profile" / "paper" / "seed_0"), "--window", "50000"]
+    )
+    assert windows.exit_code == 0, windows.output
+    assert "seed_0" in windows.output
+
+
+def test_experiment_commands_refuse_what_is_not_there(tmp_path: Path) -> None:
+    missing = CliRunner().invoke(cli, ["experiment", "sweep-table", str(tmp_path / "nowhere")])
+    assert missing.exit_code == 2 and "does not exist" in missing.output
+    empty = CliRunner().invoke(cli, ["experiment", "sweep-table", str(tmp_path)])
+    assert empty.exit_code == 2
+
+
+def test_collect_refuses_runs_beside_a_transition_budget(tmp_path: Path) -> None:
+    result = CliRunner().invoke(
+        cli, ["collect", "--out", str(tmp_path / "ds"), "--runs", "4", "--transitions-per-controller", "100"]
+    )
+    assert result.exit_code == 2 and "not both" in result.output and not (tmp_path / "ds").exists()

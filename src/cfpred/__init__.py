@@ -1,6 +1,6 @@
 """cfpred: offline learning of counterfactual predictions for robotic reinforcement learning.
 
-Importing the package registers its Gymnasium environments (``cfpred/PegInHole-v0``). On a machine
+Importing the package registers its Gymnasium environments (``cfpred/PegInHole-v1``). On a machine
 without a display it selects MuJoCo's headless EGL backend (``MUJOCO_GL=egl``) unless the user chose one;
 this must happen before MuJoCo is first imported.
 """

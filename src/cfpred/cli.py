@@ -9,8 +9,10 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from cfpred.bench.commands import bench
+from cfpred.controllers.settings import CONTROLLER_NAMES
 from cfpred.data.config import CollectionConfig
-from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
+from cfpred.experiments.commands import experiment
 from cfpred.gvf.config import CORRECTIONS, Correction, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
@@ -20,7 +22,7 @@ from cfpred.rl.states import STATES
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
-    from cfpred.controllers import ControllerName
+    from cfpred.controllers.settings import ControllerName
     from cfpred.experiments.pipeline import ProfileName
     from cfpred.representations.config import RepresentationKind
 
@@ -43,10 +45,10 @@ def cli() -> None:
 @click.option(
     "--controller",
     "controller_name",
-    type=click.Choice(["pbvs", "random"]),
+    type=click.Choice(list(CONTROLLER_NAMES)),
     default="pbvs",
     show_default=True,
-    help="Which controller drives the arm.",
+    help="Which controller drives the arm (with the offline collection's settings).",
 )
 @click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True, help="Episode i uses seed + i.")
@@ -61,7 +63,7 @@ def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Pa
     """Run a controller for seeded episodes and print the success rate."""
     import gymnasium as gym
 
-    from cfpred.controllers import make_controller
+    from cfpred.controllers.factory import make_controller
     from cfpred.envs import PEG_IN_HOLE_ID
     from cfpred.rollout import run_episodes
 
@@ -108,20 +110,41 @@ def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Pa
     show_default=True,
     help="Fraction of runs in which PBVS hands over to the random controller after 10 to 40 steps.",
 )
+@click.option(
+    "--transitions-per-controller",
+    type=click.IntRange(min=0),
+    default=_default(CollectionConfig, "transitions_per_controller"),
+    show_default=True,
+    help="Collect PBVS and random runs until each has this many transitions (the paper: 20000), not --runs.",
+)
 @click.option("--seed", type=int, default=_default(CollectionConfig, "seed"), show_default=True)
 @click.option(
     "--image-size", type=click.IntRange(16, 256), default=_default(CollectionConfig, "image_size"), show_default=True
 )
-def collect(out: Path, runs: int, pbvs_fraction: float, handover_fraction: float, seed: int, image_size: int) -> None:
+@click.pass_context
+def collect(
+    context: click.Context,
+    out: Path,
+    runs: int,
+    pbvs_fraction: float,
+    handover_fraction: float,
+    transitions_per_controller: int,
+    seed: int,
+    image_size: int,
+) -> None:
     """Collect offline runs with PBVS and random controllers into a Minari dataset (resumable)."""
     from cfpred.data import CollectionConfig
     from cfpred.data import collect as collect_dataset
 
+    given = context.get_parameter_source("runs") is not click.core.ParameterSource.DEFAULT
+    if transitions_per_controller and given:
+        raise click.UsageError("give --runs or --transitions-per-controller, not both")
     try:
         config = CollectionConfig(
             runs=runs,
             pbvs_fraction=pbvs_fraction,
             handover_fraction=handover_fraction,
+            transitions_per_controller=transitions_per_controller,
             seed=seed,
             image_size=image_size,
         )
@@ -265,10 +288,10 @@ def eval_gvf(
     as_json: bool,
 ) -> None:
     """Score GVF models against Monte-Carlo demon returns on held-out states or a policy's states."""
-    from cfpred.bench.table import format_table
     from cfpred.data import DatasetError, load_dataset
     from cfpred.gvf import GVFModelError
     from cfpred.gvf.evaluation import evaluate_models, evaluate_on_policy_states
+    from cfpred.tables import format_table
 
     if (dataset_dir is None) == (policy_run is None):
         raise click.UsageError("give exactly one of --dataset (held-out states) and --on-policy (a policy's states)")
@@ -480,113 +503,8 @@ def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
     )
 
 
-@cli.group()
-def bench() -> None:
-    """Benchmarks that print a table."""
-
-
-def _add_benchmark(name: str, module: str, summary: str, default_steps: int) -> None:
-    """Adds ``cfpred bench NAME``: runs ``cfpred.bench.MODULE.measure(steps)`` and prints its ``report``."""
-
-    @bench.command(name, help=summary)
-    @click.option("--steps", type=click.IntRange(min=10), default=default_steps, show_default=True)
-    @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
-    def run(steps: int, as_json: bool) -> None:
-        import importlib
-
-        benchmark = importlib.import_module(f"cfpred.bench.{module}")
-        figures = benchmark.measure(steps=steps)
-        click.echo(benchmark.report(figures))
-        if as_json:
-            click.echo(json.dumps(figures))
-
-
-_add_benchmark(
-    "env", "env_speed", "Env speed on one core: physics, rendering, env steps/s and the ratio to the limit.", 2000
-)
-_add_benchmark("gvf", "gvf_speed", "GVF training samples/s and inference latency / throughput.", 100)
-_add_benchmark(
-    "online",
-    "online_speed",
-    "Online env steps/s: env + GVF alone, the training loop, and bare SB3 / SBX SAC on a toy env.",
-    2000,
-)
-
-
-@cli.group()
-def experiment() -> None:
-    """The paper's experiments: Fig. 4's panels over seeds, on Ray."""
-
-
-def _seed_list(value: str) -> tuple[int, ...]:
-    """``N`` (seeds 0 to N-1) or a comma-separated list."""
-    try:
-        seeds = tuple(range(int(value))) if "," not in value else tuple(int(s) for s in value.split(","))
-    except ValueError as error:
-        raise click.BadParameter(f"--seeds must be a count or comma-separated integers, got {value!r}") from error
-    if not seeds or min(seeds) < 0:
-        raise click.BadParameter(f"--seeds must give at least one seed >= 0, got {value!r}")
-    return seeds
-
-
-_PANEL = click.option("--panel", type=click.Choice(list(PANEL_LETTERS)), required=True, help="Fig. 4's panel.")
-_RESULTS = click.option(
-    "--results",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=Path("results/fig4"),
-    show_default=True,
-    help="Where finished runs' small files, tables and plots go (commit these).",
-)
-_STEPS = click.option(
-    "--steps", type=click.IntRange(min=1), default=PANEL_STEPS, show_default=True, help="Online steps per run."
-)
-
-
-@experiment.command("fig4")
-@_PANEL
-@click.option("--seeds", default="3", show_default=True, help="A count N (seeds 0 to N-1) or a list: 0,1,2.")
-@_STEPS
-@click.option("--arms", default=None, help="Comma-separated arms of the panel to run (default: all).")
-@click.option(
-    "--offline",
-    type=click.Path(file_okay=False, path_type=Path),
-    default=None,
-    help="A pipeline's output with dataset/ and gvf/ (default: built with the paper profile in OUT/offline).",
-)
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/fig4"), show_default=True)
-@_RESULTS
-@click.option("--address", default=None, help="A running Ray cluster (host:port); default: a local one for the job.")
-@click.option("--num-cpus", type=click.IntRange(min=1), default=None, help="CPUs of the local cluster (default: all).")
-def fig4_command(panel: str, seeds: str, arms: str | None, **options: Any) -> None:
-    """Run a panel's arms x seeds (one Ray task per run), archive them, print the table and verdicts."""
-    from cfpred.experiments.fig4 import PanelJob, run_panel
-
-    job = PanelJob(
-        panel=panel,
-        seeds=_seed_list(seeds),
-        arms=None if arms is None else tuple(a.strip() for a in arms.split(",") if a.strip()),
-        **options,
-    )
-    try:
-        click.echo(run_panel(job))
-    except (ValueError, FileExistsError) as error:
-        raise click.UsageError(str(error)) from error
-
-
-@experiment.command("fig4-report")
-@_PANEL
-@_STEPS
-@_RESULTS
-def fig4_report_command(panel: str, steps: int, results: Path) -> None:
-    """Rebuild a panel's table, verdicts and RESULTS/panel_X/panel.png from the archived runs alone."""
-    from cfpred.experiments.aggregate import panel_report
-    from cfpred.experiments.panels import panel_named
-
-    root = results / f"panel_{panel}"
-    try:
-        click.echo(panel_report(panel_named(panel), root, steps, plot=root / "panel.png"))
-    except ValueError as error:
-        raise click.UsageError(str(error)) from error
+cli.add_command(bench)
+cli.add_command(experiment)
 
 
 def main(argv: list[str] | None = None) -> None:

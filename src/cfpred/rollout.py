@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 from cfpred.controllers import Controller
+from cfpred.episodes import run_episode
 from cfpred.video import check_video_path, rendered_frame, side_by_side, write_video
 
 
@@ -57,27 +58,28 @@ class RolloutSummary:
         return dataclasses.asdict(self)
 
 
-def run_episode(
+def run_controller_episode(
     env: gym.Env,
     controller: Controller,
     seed: int,
-    on_step: Callable[[dict[str, np.ndarray]], None] | None = None,
+    on_observation: Callable[[dict[str, np.ndarray]], None] | None = None,
 ) -> EpisodeResult:
-    """Runs one episode until termination or truncation; ``on_step`` sees every observation."""
-    observation, info = env.reset(seed=seed)
+    """Runs one episode of ``controller`` (reset with the env's seed) until termination or truncation;
+    ``on_observation`` sees every observation, the first one included."""
     controller.reset(seed=seed)
-    if on_step is not None:
-        on_step(observation)
-    steps, total = 0, 0.0
-    while True:
-        action, _ = controller.act(observation, info)
-        observation, reward, terminated, truncated, info = env.step(action)
-        steps += 1
-        total += float(reward)
-        if on_step is not None:
-            on_step(observation)
-        if terminated or truncated:
-            return EpisodeResult(seed, bool(info["is_success"]), steps, total)
+
+    def observe(observation: dict[str, np.ndarray], _: dict[str, Any]) -> None:
+        if on_observation is not None:
+            on_observation(observation)
+
+    episode = run_episode(
+        env,
+        lambda observation, info: controller.act(observation, info)[0],
+        seed,
+        on_reset=observe,
+        on_step=lambda step: observe(step.next_observation, step.info),
+    )
+    return EpisodeResult(seed, episode.success, episode.steps, episode.episode_return)
 
 
 def run_episodes(
@@ -106,7 +108,7 @@ def run_episodes(
     results = []
     for index in range(episodes):
         recording = video_path is not None and index < video_episodes
-        results.append(run_episode(env, controller, seed + index, record if recording else None))
+        results.append(run_controller_episode(env, controller, seed + index, record if recording else None))
     if video_path is not None:
         write_video(video_path, frames, fps=env.metadata.get("render_fps", 30))
     return RolloutSummary.of(results)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cfpred.controllers import HandoverController, PBVSController, RandomController, make_controller
+from cfpred.controllers import ControllerSettings, HandoverController, PBVSController, RandomController, make_controller
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 
 
@@ -63,6 +63,14 @@ def test_pbvs_command_moves_toward_the_target(env_no_image: PegInHoleEnv) -> Non
         action, _ = controller.act(observation, info)
         observation, _, _, _, info = env_no_image.step(action)
     assert np.linalg.norm(info["relative_pose"][:3]) < start
+
+
+def test_the_factory_builds_the_collections_controllers_with_their_settings() -> None:
+    settings = ControllerSettings(pbvs_noise_std=0.03, random_max_action=0.4, handover_steps=(3, 3))
+    handover = make_controller("pbvs_then_random", settings)
+    assert isinstance(handover, HandoverController) and handover.handover_steps == (3, 3)
+    assert handover.first.noise_std == 0.03 and handover.second.max_action == 0.4
+    assert make_controller("random").max_action == ControllerSettings().random_max_action
 
 
 def test_unknown_controller_name_raises() -> None:

@@ -14,6 +14,7 @@ import pytest
 from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
 from cfpred.data import collection as collect_module
 from cfpred.envs.peg_in_hole import PegInHoleEnv
+from cfpred.sim.scene import SceneConfig
 
 
 def test_dataset_holds_every_documented_field(tiny_dataset_dir: Path) -> None:
@@ -165,3 +166,69 @@ def test_differences_from_a_stored_config_fill_fields_added_later_with_their_def
         "handover_fraction": (0.0, 0.25),
         "handover_steps": ([10, 40], [5, 9]),
     }
+
+
+def test_the_stored_config_holds_the_scene_and_a_changed_scene_is_a_difference(tiny_dataset_dir: Path) -> None:
+    stored = load_dataset(tiny_dataset_dir).metadata["cfpred_collection_config"]
+    assert json.loads(stored)["scene"] == json.loads(json.dumps(dataclasses.asdict(SceneConfig())))
+    config = CollectionConfig(runs=4, seed=0, max_steps=30)
+    assert config.differences_from(stored) == {}
+    other_scene = json.loads(stored)
+    other_scene["scene"] = {**other_scene["scene"], "chamfer": 0.0}
+    assert list(config.differences_from(json.dumps(other_scene))) == ["scene"]
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("cfpred_env_id", "cfpred/PegInHole-v0", "collected in 'cfpred/PegInHole-v0'"),
+        ("cfpred_format_version", 0, "format version 0"),
+    ],
+)
+def test_a_dataset_of_another_env_version_or_format_is_refused(
+    tmp_path: Path, tiny_dataset_dir: Path, key: str, value: object, message: str
+) -> None:
+    old = tmp_path / "old"
+    shutil.copytree(tiny_dataset_dir, old)
+    metadata_file = old / "data" / "metadata.json"
+    metadata = json.loads(metadata_file.read_text())
+    metadata[key] = value
+    metadata_file.write_text(json.dumps(metadata))
+    with pytest.raises(DatasetError, match=message):
+        load_dataset(old)
+
+
+def test_a_transition_budget_gives_each_controller_exactly_its_samples(tmp_path: Path, monkeypatch) -> None:
+    config = CollectionConfig(transitions_per_controller=45, seed=2, max_steps=20)
+    dataset = load_dataset(collect(tmp_path / "budget", config, progress=False))
+    for name in ("pbvs", "random"):
+        episodes = np.flatnonzero(dataset.episode_controllers == name)
+        assert np.isin(dataset.episode_index, episodes).sum() == 45
+    random_lengths = np.bincount(dataset.episode_index)[dataset.episode_controllers == "random"]
+    assert sorted(random_lengths) == [5, 20, 20]  # the last random run is cut at the budget
+    assert dataset.truncated.sum() >= 3 and dataset.num_episodes >= 5
+
+    # Interrupted after two episodes, the collection resumes to the very same dataset.
+    original = collect_module.run_collection_episode
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(collect_module, "run_collection_episode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        collect(tmp_path / "resumed", config, progress=False)
+    monkeypatch.setattr(collect_module, "run_collection_episode", original)
+    resumed = load_dataset(collect(tmp_path / "resumed", config, progress=False))
+    assert np.array_equal(resumed.actions, dataset.actions)
+    assert list(resumed.episode_controllers) == list(dataset.episode_controllers)
+
+
+def test_a_transition_budget_refuses_fractions_and_runs_alongside() -> None:
+    with pytest.raises(ValueError, match="leave pbvs_fraction and handover_fraction at their defaults"):
+        CollectionConfig(transitions_per_controller=100, handover_fraction=0.25)
+    with pytest.raises(ValueError, match="transitions_per_controller must be >= 0"):
+        CollectionConfig(transitions_per_controller=-1)

@@ -110,3 +110,13 @@ def test_the_true_pose_with_the_oracle_reward_needs_no_gvf_and_renders_no_image(
     assert "image" not in env.get_wrapper_attr("last_observation")
     _, reward, *_, info = env.step(np.zeros(7, np.float32))
     assert -1.0 <= reward <= 0.0 and 0 < info["reward_stage"] <= 6
+
+
+def test_the_online_env_takes_the_gvf_datas_env_settings_and_refuses_others(tiny_gvf_dir) -> None:
+    model = load(tiny_gvf_dir)
+    assert model.data_env_kwargs == {"image_size": 84, "randomize_slot": True}
+    model.data_env_kwargs = {**model.data_env_kwargs, "randomize_slot": False}  # as if trained on a fixed slot
+    env = make_online_env(PolicyTrainConfig(gvf=str(tiny_gvf_dir)), model)
+    assert env.unwrapped.randomize_slot is False
+    with pytest.raises(GVFModelError, match="randomize_slot=False and this run asks for randomize_slot=True"):
+        make_online_env(PolicyTrainConfig(gvf=str(tiny_gvf_dir), env_kwargs={"randomize_slot": True}), model)

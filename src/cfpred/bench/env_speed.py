@@ -14,8 +14,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from cfpred.bench.table import format_table
+from cfpred.envs.constants import PEG_IN_HOLE_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
+from cfpred.tables import format_table
 
 RENDER_SIZES = (84, 128, 256)
 
@@ -146,5 +147,5 @@ def report(figures: dict[str, Any]) -> str:
         ],
         ["reset (ms, IK + checks)", figures["reset_ms"], "", ""],
     ]
-    title = f"PegInHole-v0 speed on one core (cpu {figures['core']}, frame_skip {figures['frame_skip']})"
+    title = f"{PEG_IN_HOLE_ID} speed on one core (cpu {figures['core']}, frame_skip {figures['frame_skip']})"
     return title + "\n" + format_table(["measure", "value", "limit", "ratio"], rows)

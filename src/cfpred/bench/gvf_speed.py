@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.bench.table import format_table
 from cfpred.data import CollectionConfig, collect, load_dataset
 from cfpred.gvf import GVFLearner, GVFTrainConfig
+from cfpred.tables import format_table
 from cfpred.threads import use_available_cores
 
 

@@ -26,11 +26,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cfpred.bench.table import format_table
 from cfpred.gvf import GVFQuestions
 from cfpred.gvf.model import GVFModel, save
 from cfpred.gvf.network import NetworkConfig
 from cfpred.rl.config import PolicyTrainConfig
+from cfpred.tables import format_table
 from cfpred.threads import use_available_cores
 
 

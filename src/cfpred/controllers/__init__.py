@@ -1,35 +1,27 @@
-"""Controllers that drive the peg-in-hole env: PBVS toward the taught target, random actions, and a handover."""
+"""Controllers that drive the peg-in-hole env: PBVS toward the taught target, random actions, and a handover.
 
-from __future__ import annotations
+The names below are imported on first use, so that ``cfpred.controllers.settings`` stays light (no MuJoCo).
+"""
 
-from typing import Literal
+import importlib
+from typing import Any
 
-from cfpred.controllers.base import Controller
-from cfpred.controllers.distributions import BoxActionDistribution
-from cfpred.controllers.handover import HandoverController
-from cfpred.controllers.pbvs import PBVSController
-from cfpred.controllers.random import RandomController
-
-ControllerName = Literal["pbvs", "random"]
-CONTROLLER_NAMES: tuple[ControllerName, ...] = ("pbvs", "random")
-
-
-def make_controller(name: ControllerName, max_joint_velocity: float = 1.0, seed: int | None = None) -> Controller:
-    """Builds a controller by name with its default settings."""
-    if name == "pbvs":
-        return PBVSController(max_joint_velocity=max_joint_velocity, seed=seed)
-    if name == "random":
-        return RandomController(seed=seed)
-    raise ValueError(f"unknown controller {name!r}; choose one of {CONTROLLER_NAMES}")
+_HOMES = {
+    "BoxActionDistribution": "cfpred.controllers.distributions",
+    "Controller": "cfpred.controllers.base",
+    "HandoverController": "cfpred.controllers.handover",
+    "PBVSController": "cfpred.controllers.pbvs",
+    "RandomController": "cfpred.controllers.random",
+    "CONTROLLER_NAMES": "cfpred.controllers.settings",
+    "ControllerName": "cfpred.controllers.settings",
+    "ControllerSettings": "cfpred.controllers.settings",
+    "make_controller": "cfpred.controllers.factory",
+}
+__all__ = list(_HOMES)
 
 
-__all__ = [
-    "CONTROLLER_NAMES",
-    "BoxActionDistribution",
-    "Controller",
-    "ControllerName",
-    "HandoverController",
-    "PBVSController",
-    "RandomController",
-    "make_controller",
-]
+def __getattr__(name: str) -> Any:
+    """The public name ``name`` from the module it lives in."""
+    if name not in _HOMES:
+        raise AttributeError(f"module 'cfpred.controllers' has no attribute {name!r}")
+    return getattr(importlib.import_module(_HOMES[name]), name)

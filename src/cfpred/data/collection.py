@@ -23,20 +23,29 @@ import json
 import os
 import shutil
 import subprocess
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import cfpred
-from cfpred.controllers import HandoverController, PBVSController, RandomController
 from cfpred.controllers.base import Controller
+from cfpred.controllers.factory import make_controller
+from cfpred.controllers.settings import ControllerName
 from cfpred.data.config import CollectionConfig
+from cfpred.data.dataset import DATASET_FORMAT_VERSION
 from cfpred.envs import PEG_IN_HOLE_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
+from cfpred.episodes import Step, run_episode
 from cfpred.files import atomic_path, directory_lock
+from cfpred.seeding import stream_seed
 
-DATASET_FORMAT_VERSION = 1
 INFO_KEYS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
+BUDGET_CONTROLLERS: tuple[ControllerName, ...] = ("pbvs", "random")
+"""The controllers that share a transition budget (the paper's two)."""
+COLLECTION_ORDER = "collection-order"
+"""The random stream (:mod:`cfpred.seeding`) of each episode's controller under a transition budget."""
 
 
 def _code_version() -> str:
@@ -55,41 +64,34 @@ def _code_version() -> str:
         return cfpred.__version__
 
 
-def _make_controller(name: str, config: CollectionConfig) -> Controller:
-    """The controller of an episode named ``name`` by :meth:`CollectionConfig.controller_names`."""
-    if name == "pbvs":
-        return PBVSController(noise_std=config.pbvs_noise_std)
-    random = RandomController(
-        redraw_probability=config.random_redraw_probability,
-        perturbation_std=config.random_perturbation_std,
-        max_action=config.random_max_action,
-    )
-    if name == "pbvs_then_random":
-        return HandoverController(PBVSController(noise_std=config.pbvs_noise_std), random, config.handover_steps)
-    return random
-
-
 def run_collection_episode(
     env: PegInHoleEnv, controller: Controller, seed: int, max_steps: int
 ) -> dict[str, np.ndarray]:
     """One episode as flat arrays: ``observations/KEY`` and ``infos/KEY`` (T + 1 rows), the rest T rows."""
-    observation, info = env.reset(seed=seed)
     controller.reset(seed=seed)
-    observations = [observation]
-    infos = [{**info, "sim_state": env.get_state(), "behaviour_log_prob": np.nan}]
+    observations: list[dict[str, np.ndarray]] = []
+    infos: list[dict[str, Any]] = []
+    log_probs: list[float] = []
     actions, rewards, terminations, truncations = [], [], [], []
-    for step in range(max_steps):
+
+    def act(observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         action, log_prob = controller.act(observation, info)
-        observation, reward, terminated, _, info = env.step(action)
-        truncated = not terminated and step == max_steps - 1
+        log_probs.append(log_prob)
+        return action
+
+    def on_reset(observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         observations.append(observation)
-        infos.append({**info, "sim_state": env.get_state(), "behaviour_log_prob": log_prob})
-        actions.append(action)
-        rewards.append(reward)
-        terminations.append(terminated)
-        truncations.append(truncated)
-        if terminated:
-            break
+        infos.append({**info, "sim_state": env.get_state(), "behaviour_log_prob": np.nan})
+
+    def on_step(step: Step) -> None:
+        observations.append(step.next_observation)
+        infos.append({**step.info, "sim_state": env.get_state(), "behaviour_log_prob": log_probs[-1]})
+        actions.append(step.action)
+        rewards.append(step.reward)
+        terminations.append(step.terminated)
+        truncations.append(not step.terminated and step.index == max_steps - 1)
+
+    run_episode(env, act, seed, on_reset=on_reset, on_step=on_step, max_steps=max_steps)
     episode = {f"observations/{key}": np.stack([o[key] for o in observations]) for key in observations[0]}
     episode.update({f"infos/{key}": np.stack([np.asarray(i[key]) for i in infos]) for key in INFO_KEYS})
     episode["infos/is_success"] = episode["infos/is_success"].astype(bool)
@@ -110,8 +112,32 @@ def _write_shard(path: Path, episode: dict[str, np.ndarray]) -> None:
         np.savez(file, allow_pickle=False, **episode)
 
 
-def _assemble(shards: Path, destination: Path, config: CollectionConfig, env: PegInHoleEnv) -> None:
-    """Writes all shards into one Minari dataset at ``destination``."""
+def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[tuple[int, ControllerName, int]]:
+    """(episode index, its controller, its step limit) of every episode to collect, in order.
+
+    With a transition budget (``config.by_transitions``) the next episode depends on the lengths of those
+    before it, read from their shards: the caller writes each episode's shard before asking for the next,
+    and a resumed collection replays the same plan from the shards already on disk.
+    """
+    if not config.by_transitions:
+        for index, name in enumerate(config.controller_names()):
+            yield index, name, config.max_steps
+        return
+    left: dict[ControllerName, int] = dict.fromkeys(BUDGET_CONTROLLERS, config.transitions_per_controller)
+    index = 0
+    while open_names := [name for name, count in left.items() if count > 0]:
+        draw = np.random.default_rng(stream_seed(config.seed, COLLECTION_ORDER, index))
+        name = open_names[int(draw.integers(len(open_names)))]
+        yield index, name, min(config.max_steps, left[name])
+        with np.load(_shard_path(shards, index)) as shard:
+            left[name] -= len(shard["actions"])
+        index += 1
+
+
+def _assemble(
+    shards: Path, destination: Path, config: CollectionConfig, env: PegInHoleEnv, names: list[ControllerName]
+) -> None:
+    """Writes the shards of the episodes ``names`` drove into one Minari dataset at ``destination``."""
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_storage import MinariStorage
 
@@ -130,8 +156,7 @@ def _assemble(shards: Path, destination: Path, config: CollectionConfig, env: Pe
         env_spec=env_spec,
         jpeg_encoding=False,
     )
-    names = config.controller_names()
-    for index in range(config.runs):
+    for index in range(len(names)):
         with np.load(_shard_path(shards, index)) as shard:
             episode = {key: shard[key] for key in shard.files}
         buffer = EpisodeBuffer(
@@ -145,14 +170,14 @@ def _assemble(shards: Path, destination: Path, config: CollectionConfig, env: Pe
             infos={k.split("/", 1)[1]: v for k, v in episode.items() if k.startswith("infos/")},
         )
         storage.update_episodes([buffer])
-    storage.update_episode_metadata([{"controller": name} for name in names], episode_indices=range(config.runs))
+    storage.update_episode_metadata([{"controller": name} for name in names], episode_indices=range(len(names)))
     storage.update_metadata(
         {
             "dataset_id": "cfpred/peg-in-hole-offline-v0",
             "minari_version": minari.__version__,
             "cfpred_format_version": DATASET_FORMAT_VERSION,
             "cfpred_version": _code_version(),
-            "cfpred_collection_config": json.dumps(dataclasses.asdict(config)),
+            "cfpred_collection_config": config.stored_json(),
             "cfpred_env_id": PEG_IN_HOLE_ID,
             "cfpred_env_kwargs": json.dumps(config.env_kwargs()),
             "cfpred_state_size": env.state_size,
@@ -183,7 +208,7 @@ def _collect(out: Path, config: CollectionConfig, progress: bool) -> Path:
     shards = partial / "shards"
     shards.mkdir(parents=True, exist_ok=True)
     config_file = partial / "collection_config.json"
-    config_json = json.dumps(dataclasses.asdict(config), sort_keys=True)
+    config_json = json.dumps(json.loads(config.stored_json()), sort_keys=True)
     if config_file.exists() and config_file.read_text() != config_json:
         raise ValueError(
             f"{partial} holds a collection started with another configuration "
@@ -193,16 +218,17 @@ def _collect(out: Path, config: CollectionConfig, progress: bool) -> Path:
 
     env = PegInHoleEnv(**config.env_kwargs())
     try:
-        names = config.controller_names()
-        todo = [i for i in range(config.runs) if not _shard_path(shards, i).exists()]
-        bar = tqdm(total=config.runs, initial=config.runs - len(todo), desc="collect", unit="run", disable=not progress)
-        for index in todo:
-            controller = _make_controller(names[index], config)
-            episode = run_collection_episode(env, controller, config.seed + index, config.max_steps)
-            _write_shard(_shard_path(shards, index), episode)
-            bar.update(1)
-        bar.close()
-        _assemble(shards, partial / "dataset", config, env)
+        names: list[ControllerName] = []
+        total = None if config.by_transitions else config.runs
+        with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
+            for index, name, max_steps in _episode_plan(config, shards):
+                names.append(name)
+                if not _shard_path(shards, index).exists():
+                    controller = make_controller(name, config.controller_settings())
+                    episode = run_collection_episode(env, controller, config.seed + index, max_steps)
+                    _write_shard(_shard_path(shards, index), episode)
+                bar.update(1)
+        _assemble(shards, partial / "dataset", config, env, names)
     finally:
         env.close()
     os.replace(partial / "dataset", out)

@@ -9,7 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.envs import MAX_EPISODE_STEPS
+from cfpred.controllers.settings import ControllerName, ControllerSettings
+from cfpred.envs.constants import MAX_EPISODE_STEPS
+from cfpred.sim.scene import SceneConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,16 +32,17 @@ class CollectionConfig:
         handover_steps: Inclusive range of the step at which PBVS hands over (a uniform draw per episode).
         seed: Master seed: episode i resets the env with ``seed + i``; the controller order is drawn from it.
         max_steps: Step limit per episode (the env's registered limit).
-        pbvs_noise_std: Action noise of PBVS (normalised units), for diverse data. Measured on 30 seeded
-            episodes (default scene), PBVS succeeds 83 % of the time at 0.02, 23 % at 0.03 and never at the
-            demon's 0.05 (the failures rest on the chamfer's foot 1 to 1.5 mm off the axis, more than the
-            0.75 mm the clearance allows), so 0.02 keeps insertions in the data.
+        pbvs_noise_std: Action noise of PBVS (normalised units).
         random_redraw_probability: Per-step probability that the random controller draws a fresh action.
         random_perturbation_std: Per-step perturbation of the random controller's held action.
-        random_max_action: Half-width of the random controller's action box. Measured over 20 seeded
-            episodes of 100 steps: at 1.0 the arm swings a median 42 cm from the target and the hole is in
-            the wrist camera's view 24 % of the time (the slot pose, hence the cumulant, is then unknowable
-            from the image); at 0.2 the median is 14 cm (90 % within 24 cm) and the hole is in view 80 %.
+        random_max_action: Half-width of the random controller's action box.
+            (The four controller settings and ``handover_steps`` default to ``ControllerSettings``'s, where
+            the measurements behind them are.)
+        transitions_per_controller: When > 0, collect by transition budget instead of by ``runs``: episodes of
+            PBVS and of the random controller (each episode's controller a seeded draw among those with budget
+            left) until each controller has exactly this many transitions, the last episode of each cut at
+            its budget (a truncation). The paper: 20k PBVS and 20k random samples. With a budget ``runs``
+            is not read, and ``pbvs_fraction`` and ``handover_fraction`` must keep their defaults.
         image_size: Side of the stored eye-in-hand images.
         randomize_slot: Whether the slot pose changes per episode.
     """
@@ -47,13 +50,14 @@ class CollectionConfig:
     runs: int = 400
     pbvs_fraction: float = 0.5
     handover_fraction: float = 0.0
-    handover_steps: tuple[int, int] = (10, 40)
+    handover_steps: tuple[int, int] = ControllerSettings.handover_steps
     seed: int = 0
     max_steps: int = MAX_EPISODE_STEPS
-    pbvs_noise_std: float = 0.02
-    random_redraw_probability: float = 0.1
-    random_perturbation_std: float = 0.05
-    random_max_action: float = 0.2
+    pbvs_noise_std: float = ControllerSettings.pbvs_noise_std
+    random_redraw_probability: float = ControllerSettings.random_redraw_probability
+    random_perturbation_std: float = ControllerSettings.random_perturbation_std
+    random_max_action: float = ControllerSettings.random_max_action
+    transitions_per_controller: int = 0
     image_size: int = 84
     randomize_slot: bool = True
 
@@ -72,29 +76,65 @@ class CollectionConfig:
             raise ValueError(f"handover_steps must satisfy 0 <= low <= high, got {self.handover_steps}")
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.transitions_per_controller < 0:
+            raise ValueError(
+                f"transitions_per_controller must be >= 0 (0: collect runs), got {self.transitions_per_controller}"
+            )
+        defaults = CollectionConfig.__dataclass_fields__
+        if self.transitions_per_controller and (
+            self.pbvs_fraction != defaults["pbvs_fraction"].default
+            or self.handover_fraction != defaults["handover_fraction"].default
+        ):
+            raise ValueError(
+                "a transition budget collects PBVS and random runs in equal measure: leave pbvs_fraction and "
+                f"handover_fraction at their defaults, got {self.pbvs_fraction} and {self.handover_fraction}"
+            )
 
-    def controller_names(self) -> list[str]:
-        """Which controller drives each episode, in a seeded random order."""
+    @property
+    def by_transitions(self) -> bool:
+        """Whether the collection runs to a transition budget per controller (else to ``runs`` episodes)."""
+        return self.transitions_per_controller > 0
+
+    def controller_names(self) -> list[ControllerName]:
+        """Which controller drives each of the ``runs`` episodes, in a seeded random order (without a budget)."""
         pbvs_runs = round(self.runs * self.pbvs_fraction)
         handover_runs = min(round(self.runs * self.handover_fraction), self.runs - pbvs_runs)
         random_runs = self.runs - pbvs_runs - handover_runs
-        names = np.array(["pbvs"] * pbvs_runs + ["random"] * random_runs + ["pbvs_then_random"] * handover_runs)
-        return np.random.default_rng(self.seed).permutation(names).tolist()
+        counts: dict[ControllerName, int] = {
+            "pbvs": pbvs_runs,
+            "random": random_runs,
+            "pbvs_then_random": handover_runs,
+        }
+        names = [name for name, count in counts.items() for _ in range(count)]
+        return [names[i] for i in np.random.default_rng(self.seed).permutation(len(names))]
+
+    def stored_json(self) -> str:
+        """What a dataset stores as its ``cfpred_collection_config``: every field, and the scene (geometry and
+        physics, ``SceneConfig``) the runs were collected in."""
+        return json.dumps({**dataclasses.asdict(self), "scene": dataclasses.asdict(SceneConfig())})
 
     def differences_from(self, stored: str) -> dict[str, tuple[Any, Any]]:
-        """The fields in which a dataset's stored config (its ``cfpred_collection_config`` JSON) differs.
+        """The fields (and ``scene``) in which a dataset's stored config (``cfpred_collection_config``) differs.
 
         Returns:
             ``{field: (stored value, this config's value)}``, values as JSON reads them back (tuples as
-            lists); empty when the dataset was collected with this config. A field the stored config lacks
-            was added to cfpred later, so its default is what the older code did.
+            lists); empty when the dataset was collected with this config in today's scene. A field the
+            stored config lacks was added to cfpred later, so its default is what the older code did (a
+            dataset from before the env's last change of dynamics is refused by its env id instead).
         """
+        wanted = json.loads(self.stored_json())
+        found = {**json.loads(CollectionConfig().stored_json()), **json.loads(stored)}
+        return {key: (found[key], value) for key, value in wanted.items() if found[key] != value}
 
-        def as_json(config: CollectionConfig) -> dict[str, Any]:
-            return json.loads(json.dumps(dataclasses.asdict(config)))
-
-        found = {**as_json(CollectionConfig()), **json.loads(stored)}
-        return {key: (found[key], wanted) for key, wanted in as_json(self).items() if found[key] != wanted}
+    def controller_settings(self) -> ControllerSettings:
+        """The settings the episodes' controllers are built with."""
+        return ControllerSettings(
+            pbvs_noise_std=self.pbvs_noise_std,
+            random_redraw_probability=self.random_redraw_probability,
+            random_perturbation_std=self.random_perturbation_std,
+            random_max_action=self.random_max_action,
+            handover_steps=self.handover_steps,
+        )
 
     def env_kwargs(self) -> dict[str, Any]:
         """Constructor arguments of the env the data come from."""

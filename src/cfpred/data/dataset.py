@@ -9,6 +9,12 @@ from typing import Any
 
 import numpy as np
 
+from cfpred.envs.constants import PEG_IN_HOLE_ID
+
+DATASET_FORMAT_VERSION = 1
+"""The layout of a cfpred dataset's arrays and metadata; loading refuses any other. (``cfpred_version``, the
+code that collected it, is recorded for people; what decides compatibility is this and the env id.)"""
+
 REQUIRED_OBSERVATIONS = ("joints", "torques", "prev_action")
 REQUIRED_INFOS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
 
@@ -147,6 +153,16 @@ def load_dataset(path: Path | str) -> OfflineDataset:
         raise DatasetError(f"{path} holds no episodes")
     if "cfpred_env_kwargs" not in metadata:
         raise DatasetError(f"{path} lacks cfpred metadata (cfpred_env_kwargs): not written by `cfpred collect`")
+    if metadata.get("cfpred_format_version") != DATASET_FORMAT_VERSION:
+        raise DatasetError(
+            f"{path} has dataset format version {metadata.get('cfpred_format_version')!r}; this cfpred reads "
+            f"version {DATASET_FORMAT_VERSION}: collect it again"
+        )
+    if metadata.get("cfpred_env_id") != PEG_IN_HOLE_ID:
+        raise DatasetError(
+            f"{path} was collected in {metadata.get('cfpred_env_id')!r}, whose dynamics differ from this cfpred's "
+            f"{PEG_IN_HOLE_ID!r} (the version history is in PegInHoleEnv's docstring): collect it again"
+        )
 
     parts = [_episode_arrays(episode, index) for index, episode in enumerate(episodes)]
     keys = set(parts[0][0])

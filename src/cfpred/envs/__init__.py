@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from cfpred.envs.constants import MAX_EPISODE_STEPS, PEG_IN_HOLE_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
-
-PEG_IN_HOLE_ID = "cfpred/PegInHole-v0"
-MAX_EPISODE_STEPS = 100
 
 ENV_IDS: tuple[str, ...] = (PEG_IN_HOLE_ID,)
 """Every registered environment id; tests parametrise over this."""

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from cfpred.envs.constants import SUCCESS_DEPTH, SUCCESS_TILT
 from cfpred.sim import transforms
 from cfpred.sim.kinematics import ARM_DOF, site_transform, solve_ik
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS, PandaArm
@@ -105,7 +106,18 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     ## Episode End
 
     ``terminated`` when the peg is inserted (success). ``truncated`` by the time limit,
-    ``max_episode_steps=100`` at registration (100 runs give 10k samples; 400 runs the paper's 40k).
+    ``max_episode_steps=100`` at registration (400 runs of both controllers give about 33k samples; PBVS
+    runs end early in success).
+
+    ## Version History
+
+    The id's version (``cfpred.envs.constants.PEG_IN_HOLE_ID``) changes with the dynamics; data, GVFs and
+    policies of one version do not carry over to the next.
+
+    | id | since | change |
+    |----|-------|--------|
+    | ``cfpred/PegInHole-v0`` | 12cba0e | the first env: a square-edged hole, MuJoCo's default friction (1.0) |
+    | ``cfpred/PegInHole-v1`` | 72f1a56 | a 5 mm 45-degree chamfer around the hole, friction 0.5 (``SceneConfig``) |
 
     ## Arguments
 
@@ -135,7 +147,6 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     # Reset gives up after this many draws; with the default ranges about one in three is kept.
     _MAX_RESET_DRAWS = 200
-    _SUCCESS_TILT = 0.1  # rad; the clearance allows ~4 degrees once inside the hole.
     _CAMERA_VIEW_MARGIN = 0.8  # the hole entrance must lie within 80% of the half field of view.
     _PEG_NOMINAL_OFFSET = 0.1  # peg centre from the hand origin along the approach axis (m).
 
@@ -144,7 +155,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         image_size: int = 84,
         observe_image: bool = True,
         max_joint_velocity: float = 1.0,
-        success_depth: float = 0.02,
+        success_depth: float = SUCCESS_DEPTH,
         success_reward: float = 1.0,
         slot_x_range: tuple[float, float] = (0.45, 0.6),
         slot_y_range: tuple[float, float] = (-0.12, 0.12),
@@ -444,7 +455,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         depth = float(tip_in_hole[2])
         lateral = float(np.hypot(tip_in_hole[0], tip_in_hole[1]))
         tilt = float(np.arccos(np.clip(tip_r[:, 2] @ hole_r[:, 2], -1.0, 1.0)))
-        success = bool(depth >= self.success_depth and lateral <= self.scene.clearance and tilt <= self._SUCCESS_TILT)
+        success = bool(depth >= self.success_depth and lateral <= self.scene.clearance and tilt <= SUCCESS_TILT)
 
         contact, peg_contact, penetration = False, False, 0.0
         if data.ncon:

@@ -15,10 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.bench.table import format_table
 from cfpred.experiments.panels import MATCH_MARGIN, Arm, Panel
 from cfpred.experiments.pipeline import read_csv_rows
 from cfpred.seeding import stream_rng
+from cfpred.tables import format_table
 
 BOOTSTRAP_RESAMPLES = 2_000
 CURVE_POINTS = 101
@@ -202,3 +202,19 @@ def panel_report(panel: Panel, root: Path, steps: int, plot: Path | None = None)
     if plot is not None:
         plot_panel(panel, runs, steps, plot)
     return "\n".join([panel.title, panel_table(runs), *verdicts(panel, runs)])
+
+
+def plot_sweep(root: Path, destination: Path) -> None:
+    """Draws each config of a sweep (``ROOT/CONFIG/seed_S``) as one panel arm: its seeds' mean success curve
+    with a 95 % bootstrap band.
+
+    Raises:
+        FileNotFoundError: ``root`` holds no finished run (``CONFIG/seed_S/summary.json``).
+    """
+    summaries = sorted(root.glob("*/seed_*/summary.json"))
+    if not summaries:
+        raise FileNotFoundError(f"{root} holds no finished run (CONFIG/seed_S/summary.json)")
+    steps = json.loads(summaries[0].read_text())["steps"]
+    arms = tuple(Arm(d.name, d.name, {}) for d in sorted(root.iterdir()) if d.is_dir())
+    runs = {arm.name: loaded for arm in arms if (loaded := load_arm(root, arm, steps)) is not None}
+    plot_panel(Panel(f"success rate of the last 100 episodes: {root.name}", arms, ()), runs, steps, destination)

@@ -14,7 +14,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from cfpred.bench.table import format_table
 from cfpred.experiments.pipeline import (
     PROFILES,
     dataset_stage,
@@ -23,6 +22,7 @@ from cfpred.experiments.pipeline import (
     policy_stage,
     read_csv_rows,
 )
+from cfpred.tables import format_table
 
 
 def run_learning_benchmark(

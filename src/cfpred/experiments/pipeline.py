@@ -29,7 +29,9 @@ class PipelineProfile:
     """Sizes of every stage.
 
     Attributes:
-        runs: Offline runs collected.
+        runs: Offline runs collected (without a transition budget).
+        transitions_per_controller: Collect PBVS and random runs to this many transitions each instead of
+            ``runs`` (``CollectionConfig.transitions_per_controller``; 0: by runs).
         pbvs_fraction: Fraction of the runs driven by PBVS alone.
         handover_fraction: Fraction of the runs in which PBVS hands over to the random controller (see
             :class:`cfpred.data.CollectionConfig`); the rest are random alone.
@@ -49,13 +51,14 @@ class PipelineProfile:
             cores or more (``PolicyTrainConfig.parallel``); on one core the stage runs synchronously.
     """
 
-    runs: int
     gvf_steps: int
     policy_steps: int
     eval_states: int
     eval_rollouts: int
     eval_horizon: int
     policy_eval_interval: int
+    runs: int = 400
+    transitions_per_controller: int = 0
     pbvs_fraction: float = 0.5
     handover_fraction: float = 0.0
     gvf_image_shift: int = 0
@@ -86,9 +89,12 @@ PROFILES: dict[str, PipelineProfile] = {
         agent=ONLINE_AGENT,
         prior_data=True,
     ),
-    # The paper's data mix and 400 runs (about 33k transitions), 100k online steps.
+    # The paper's data: PBVS and random runs until each controller has contributed 20k samples (its Sec. V:
+    # "40K offline samples ... PBVS ... and a random action controller, with each contributed 20k samples";
+    # PBVS runs end at success, so it takes about 420 of them against the random controller's 200), and
+    # 100k online steps.
     "paper": PipelineProfile(
-        runs=400,
+        transitions_per_controller=20_000,
         gvf_steps=10_000,
         policy_steps=100_000,
         eval_states=100,
@@ -122,6 +128,7 @@ def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
     path = out / "dataset"
     config = CollectionConfig(
         runs=profile.runs,
+        transitions_per_controller=profile.transitions_per_controller,
         pbvs_fraction=profile.pbvs_fraction,
         handover_fraction=profile.handover_fraction,
         seed=seed,
@@ -246,21 +253,20 @@ def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) ->
 
 def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
     """A deterministic episode of the learned policy, eye-in-hand beside third-person; returns success."""
+    from cfpred.episodes import deterministic, run_episode
     from cfpred.rl.train import load_finished_run
     from cfpred.video import rendered_frame, side_by_side, write_video
 
     _, env, policy = load_finished_run(out / "policy", render_mode="rgb_array")
-    observation, _ = env.reset(seed=stream_seed(seed, "report-rollout"))
-    frames = [side_by_side(env.get_wrapper_attr("last_observation")["image"], rendered_frame(env))]
-    done, info = False, dict[str, Any]()
-    while not done:
-        action, _ = policy.predict(observation, deterministic=True)
-        observation, _, terminated, truncated, info = env.step(action)
+    frames: list[Any] = []
+
+    def record(*_: Any) -> None:
         frames.append(side_by_side(env.get_wrapper_attr("last_observation")["image"], rendered_frame(env)))
-        done = terminated or truncated
+
+    episode = run_episode(env, deterministic(policy), stream_seed(seed, "report-rollout"), record, record)
     env.close()
     write_video(destination, frames)
-    return bool(info["is_success"])
+    return episode.success
 
 
 def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = "quick", seed: int = 0) -> dict[str, Any]:

@@ -12,15 +12,28 @@ limited by contact, not perception.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cfpred.bench.table import format_table
+from cfpred.episodes import Episode, deterministic, run_episode
 from cfpred.seeding import stream_seed
+from cfpred.tables import format_table
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+
+    from cfpred.rl.agents import Agent
 
 REPLAY_EPISODES = "replay-episodes"
 """The random stream (:mod:`cfpred.seeding`) of the replay's episode resets: apart from training's and evaluation's."""
+
+
+def _replay_episode(env: gym.Env, policy: Agent, seed: int) -> tuple[Episode, list[dict[str, Any]]]:
+    """One deterministic episode of ``policy`` and the info of each of its steps."""
+    infos: list[dict[str, Any]] = []
+    played = run_episode(env, deterministic(policy), seed, on_step=lambda step: infos.append(step.info))
+    return played, infos
 
 
 def replay_policy(
@@ -41,21 +54,16 @@ def replay_policy(
     models = {config.gvf: load(config.gvf), **{str(path): load(path) for path in other_gvfs}}
     rows = []
     for episode in range(episodes):
-        observation, info = env.reset(seed=stream_seed(seed, REPLAY_EPISODES, episode))
-        done, depth, lateral, contact, steps = False, [], [], [], 0
-        while not done:
-            action, _ = policy.predict(observation, deterministic=True)
-            observation, _, terminated, truncated, info = env.step(action)
-            done, steps = terminated or truncated, steps + 1
-            depth.append(info["insertion_depth"])
-            lateral.append(info["lateral_error"])
-            contact.append(info["peg_contact"])
-        raw = env.get_wrapper_attr("last_observation")
+        played, infos = _replay_episode(env, policy, stream_seed(seed, REPLAY_EPISODES, episode))
+        depth = [info["insertion_depth"] for info in infos]
+        lateral = [info["lateral_error"] for info in infos]
+        contact = [info["peg_contact"] for info in infos]
+        info, raw = played.info, env.get_wrapper_attr("last_observation")
         rows.append(
             {
                 "episode": episode,
-                "success": bool(info["is_success"]),
-                "steps": steps,
+                "success": played.success,
+                "steps": played.steps,
                 "depth": float(np.mean(depth[-tail:])),
                 "lateral": float(np.mean(lateral[-tail:])),
                 "peg_contact": float(np.mean(contact[-tail:])),

@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.bench.table import format_table
 from cfpred.data import load_dataset
 from cfpred.gvf import load
+from cfpred.tables import format_table
 
 DISTANCE_BINS = (0.0, 0.01, 0.02, 0.05, 0.10, 0.20, np.inf)
 """Edges of the distance bins (m)."""

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.bench.table import format_table
 from cfpred.data import load_dataset
 from cfpred.gvf import load
+from cfpred.tables import format_table
 
 LAMBDAS = (0.1, 0.3, 1.0, 3.0, 10.0)
 

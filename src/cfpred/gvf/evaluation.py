@@ -139,20 +139,20 @@ def policy_states(
     episodes. These are the states psi is read on online, which the offline data may cover poorly. The env
     renders images even for a run whose state and reward need none (a true-pose run).
     """
+    from cfpred.episodes import deterministic, run_episode
     from cfpred.rl.train import load_finished_run
     from cfpred.seeding import stream_rng, stream_seed
 
     config, env, agent = load_finished_run(run_dir, observe_image=True)
     sim_states, observations = [], []
+
+    def record(*_: Any) -> None:
+        sim_states.append(env.get_wrapper_attr("get_state")())
+        observations.append(env.get_wrapper_attr("last_observation"))
+
     for episode in range(episodes):
-        observation, _ = env.reset(seed=stream_seed(seed, "policy-states", episode))
-        done = False
-        while not done:
-            sim_states.append(env.get_wrapper_attr("get_state")())
-            observations.append(env.get_wrapper_attr("last_observation"))
-            action, _ = agent.predict(observation, deterministic=True)
-            observation, _, terminated, truncated, _ = env.step(action)
-            done = terminated or truncated
+        run_episode(env, deterministic(agent), stream_seed(seed, "policy-states", episode), record, record)
+        del sim_states[-1], observations[-1]  # the state the episode ended in: no action was chosen there
     env.close()
     rows = np.sort(stream_rng(seed, "policy-state-draw").choice(len(sim_states), min(count, len(sim_states)), False))
     stacked = {key: np.stack([observations[i][key] for i in rows]) for key in ("image", "joints", "prev_action")}

@@ -52,6 +52,9 @@ class GVFModel(nn.Module):
         self.network_config = network
         self.networks = nn.ModuleList(GVFNetwork(network) for _ in range(count))
         self.register_buffer("output_scale", torch.ones(questions.num_outputs))
+        self.data_env_kwargs: dict[str, Any] = {}
+        """The env settings of the data the model was trained on (``cfpred collect``'s), set by :func:`load`:
+        the online env must use the same (:func:`cfpred.rl.wrappers.make_online_env`)."""
 
     @property
     def gvf_networks(self) -> list[GVFNetwork]:
@@ -179,6 +182,7 @@ def load(directory: Path | str) -> GVFModel:
             "`cfpred train-gvf` and the same arguments)"
         )
     model = GVFModel.from_config(config)
+    model.data_env_kwargs = dict(config.get("dataset", {}).get("env_kwargs", {}))
     try:
         model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
     except (RuntimeError, EOFError, OSError) as error:

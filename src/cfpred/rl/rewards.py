@@ -22,6 +22,9 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from cfpred.envs.constants import SUCCESS_DEPTH, SUCCESS_TILT
+from cfpred.sim.scene import SceneConfig
+
 if TYPE_CHECKING:
     from cfpred.rl.config import PolicyTrainConfig
 
@@ -135,12 +138,12 @@ class TerminalReward(SuccessRewardOnly):
 # give the stages' form, not constants for this scene; these are cfpred's:
 ORACLE_REACH_SCALE = 10.0
 """1/m: lambda of the reaching stage's tanh; 0.76 of its range at 10 cm, the spread of the start poses."""
-ORACLE_ALIGN_RADIUS = 0.005
-"""m: lateral tip error of the alignment and insertion stages: the width of the hole's chamfer
-(``SceneConfig.chamfer``), within which a peg pressed down is guided into the hole."""
-ORACLE_ALIGN_TILT = 0.1
-"""rad: tilt that costs the alignment stage its full range: the env's success tilt (``PegInHoleEnv``)."""
-ORACLE_INSERT_DEPTH = 0.02
+ORACLE_ALIGN_RADIUS = SceneConfig.chamfer
+"""m: lateral tip error of the alignment and insertion stages: the width of the hole's chamfer in the default
+scene, within which a peg pressed down is guided into the hole."""
+ORACLE_ALIGN_TILT = SUCCESS_TILT
+"""rad: tilt that costs the alignment stage its full range: the env's success tilt."""
+ORACLE_INSERT_DEPTH = SUCCESS_DEPTH
 """m: depth at which the insertion stage's reward stops growing: the env's default ``success_depth``."""
 ORACLE_TOP = 6.0
 """The staged reward's highest value short of success (full insertion), subtracted before scaling."""

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cfpred.episodes import Step, deterministic, run_episode
 from cfpred.files import directory_lock, write_bytes, write_csv, write_json
 from cfpred.gvf.model import load as load_gvf
 from cfpred.rl.agents import actor_bytes, build_agent, explore, set_actor, vector_size
@@ -91,19 +92,14 @@ def steps_to(threshold: float, episodes: list[dict[str, Any]]) -> int | None:
 
 def evaluate_policy(agent: Agent, env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
     """Deterministic episodes of ``agent`` on ``env``, episode ``i`` seeded from the evaluation stream."""
-    successes, returns = [], []
-    for episode in range(episodes):
-        observation, _ = env.reset(seed=stream_seed(seed, EVAL_EPISODES, episode))
-        done, total = False, 0.0
-        info: dict[str, Any] = {}
-        while not done:
-            action, _ = agent.policy.predict(observation, deterministic=True)
-            observation, reward, terminated, truncated, info = env.step(action)
-            total += float(reward)
-            done = terminated or truncated
-        successes.append(bool(info["is_success"]))
-        returns.append(total)
-    return {"success_rate": float(np.mean(successes)), "mean_return": float(np.mean(returns))}
+    played = [
+        run_episode(env, deterministic(agent.policy), stream_seed(seed, EVAL_EPISODES, episode))
+        for episode in range(episodes)
+    ]
+    return {
+        "success_rate": float(np.mean([episode.success for episode in played])),
+        "mean_return": float(np.mean([episode.episode_return for episode in played])),
+    }
 
 
 class PolicyTrainer:
@@ -258,29 +254,34 @@ class PolicyTrainer:
     def _run_episode(self, window: collections.deque, bar: Any) -> None:
         """Plays training episode ``len(self.episodes)`` (or until ``config.steps``), learning as it goes."""
         config = self.config
-        observation, _ = self.env.reset(seed=stream_seed(config.seed, TRAIN_EPISODES, len(self.episodes)))
-        done, total, length = False, 0.0, 0
-        info: dict[str, Any] = {}
-        while not done and self.steps < config.steps:
-            action = self._act(observation)
-            next_observation, reward, terminated, truncated, info = self.env.step(action)
-            done = terminated or truncated
-            self.learner.add((observation, next_observation, action, float(reward), terminated, truncated))
-            observation, total, length, self.steps = next_observation, total + float(reward), length + 1, self.steps + 1
+
+        def learn(step: Step) -> None:
+            self.learner.add(
+                (step.observation, step.next_observation, step.action, step.reward, step.terminated, step.truncated)
+            )
+            self.steps += 1
             self._update()
             if self.steps % config.eval_interval == 0:
                 self._evaluate()
             bar.update(1)
-        if done:
-            window.append(bool(info["is_success"]))
+
+        episode = run_episode(
+            self.env,
+            lambda observation, _: self._act(observation),
+            stream_seed(config.seed, TRAIN_EPISODES, len(self.episodes)),
+            on_step=learn,
+            max_steps=config.steps - self.steps,
+        )
+        if episode.ended:
+            window.append(episode.success)
             rate = float(np.mean(window))
             self.episodes.append(
                 {
                     "step": self.steps,
                     "episode": len(self.episodes) + 1,
-                    "success": bool(info["is_success"]),
-                    "return": total,
-                    "length": length,
+                    "success": episode.success,
+                    "return": episode.episode_return,
+                    "length": episode.steps,
                     "success_rate_100": rate,
                 }
             )

@@ -174,6 +174,21 @@ class ScaledActionWrapper(gym.ActionWrapper):
         return self.scale * np.asarray(action)
 
 
+def _take_data_env_settings(options: dict[str, Any], data_env_kwargs: Mapping[str, Any]) -> None:
+    """Adds to the online env's ``options`` the settings of the env the GVF's data came from.
+
+    Raises:
+        GVFModelError: an option contradicts them (a GVF trained on a fixed slot met with random slots, say).
+    """
+    for key, value in data_env_kwargs.items():
+        if key in options and options[key] != value:
+            raise GVFModelError(
+                f"the GVF was trained on data of an env with {key}={value!r} and this run asks for "
+                f"{key}={options[key]!r}: train the GVF on data of the run's env (cfpred collect) or drop the option"
+            )
+        options.setdefault(key, value)
+
+
 def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwargs: Any) -> gym.Env:
     """The policy's env of a run: peg-in-hole with its time limit -> psi (if needed) -> state -> reward ->
     action scale.
@@ -187,7 +202,8 @@ def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwarg
 
     Raises:
         ValueError: the state or the reward needs the GVF and ``gvf`` is None.
-        GVFModelError: the GVF was trained for another image size than the env's.
+        GVFModelError: the run's env options contradict those of the env the GVF's data came from (its
+            image size, the slot's randomisation).
     """
     from cfpred.envs import MAX_EPISODE_STEPS
 
@@ -204,6 +220,8 @@ def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwarg
             f"{state.image_size} x {state.image_size}: train them on one image size"
         )
     options = {**config.env_kwargs, **env_kwargs}
+    if psi_model is not None:
+        _take_data_env_settings(options, psi_model.data_env_kwargs)
     image_size = gvf_size or state.image_size
     if image_size is not None:
         options.setdefault("image_size", image_size)

@@ -1,4 +1,4 @@
-"""Plain-text tables for benchmark output."""
+"""Plain-text (Markdown) tables: the one formatter of every table the commands and experiments print."""
 
 from __future__ import annotations
 

@@ -1,0 +1,43 @@
+"""``cfpred bench NAME``: the speed benchmarks, each printing a table (``make bench`` runs them all).
+
+Each benchmark is a module of this package with ``measure(steps) -> figures`` and ``report(figures) -> str``;
+its module is imported only when its command runs, so that the command line stays light.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+
+import click
+
+
+@click.group()
+def bench() -> None:
+    """Speed benchmarks that print a table (ratios within one run; absolute times drift)."""
+
+
+def _add_benchmark(name: str, module: str, summary: str, default_steps: int) -> None:
+    """Adds ``cfpred bench NAME``: runs ``cfpred.bench.MODULE.measure(steps)`` and prints its ``report``."""
+
+    @bench.command(name, help=summary)
+    @click.option("--steps", type=click.IntRange(min=10), default=default_steps, show_default=True)
+    @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
+    def run(steps: int, as_json: bool) -> None:
+        benchmark = importlib.import_module(f"cfpred.bench.{module}")
+        figures = benchmark.measure(steps=steps)
+        click.echo(benchmark.report(figures))
+        if as_json:
+            click.echo(json.dumps(figures))
+
+
+_add_benchmark(
+    "env", "env_speed", "Env speed on one core: physics, rendering, env steps/s and the ratio to the limit.", 2000
+)
+_add_benchmark("gvf", "gvf_speed", "GVF training samples/s and inference latency / throughput.", 100)
+_add_benchmark(
+    "online",
+    "online_speed",
+    "Online env steps/s: env + GVF alone, the training loop, and bare SB3 / SBX SAC on a toy env.",
+    2000,
+)

@@ -1,0 +1,15 @@
+"""The peg-in-hole task's identifiers and success thresholds: light on purpose (no MuJoCo), so that the
+rewards, the configs and the command line read them without building an env."""
+
+PEG_IN_HOLE_ID = "cfpred/PegInHole-v1"
+"""The registered env id; its version goes up whenever the dynamics change (``PegInHoleEnv``'s history)."""
+
+MAX_EPISODE_STEPS = 100
+"""The registered time limit (steps at 30 Hz)."""
+
+SUCCESS_DEPTH = 0.02
+"""m: default insertion depth of the peg tip below the hole entrance that counts as success."""
+
+SUCCESS_TILT = 0.1
+"""rad: largest tilt of the peg axis from the hole axis that counts as success; the clearance allows about
+4 degrees once inside the hole."""

@@ -1,0 +1,190 @@
+"""``cfpred experiment NAME``: the experiments and analyses, each printing a table from runs or models.
+
+Every experiment's code lives in a module of this package; the commands here only parse options and print.
+The scripts in ``benchmarks/`` are aliases of these commands (``python benchmarks/learning.py ...`` is
+``cfpred experiment learning ...``). Modules are imported when their command runs, so that the command line
+stays light.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
+from cfpred.rl.config import ALGORITHMS
+
+_EXISTING_DIR = click.Path(exists=True, file_okay=False, path_type=Path)
+
+
+@click.group()
+def experiment() -> None:
+    """The paper's experiments (Fig. 4's panels over seeds, on Ray) and the analyses behind the docs."""
+
+
+def seed_list(value: str) -> tuple[int, ...]:
+    """``N`` (seeds 0 to N-1) or a comma-separated list.
+
+    Raises:
+        click.BadParameter: neither, or a negative seed.
+    """
+    try:
+        seeds = tuple(range(int(value))) if "," not in value else tuple(int(s) for s in value.split(","))
+    except ValueError as error:
+        raise click.BadParameter(f"--seeds must be a count or comma-separated integers, got {value!r}") from error
+    if not seeds or min(seeds) < 0:
+        raise click.BadParameter(f"--seeds must give at least one seed >= 0, got {value!r}")
+    return seeds
+
+
+_PANEL = click.option("--panel", type=click.Choice(list(PANEL_LETTERS)), required=True, help="Fig. 4's panel.")
+_RESULTS = click.option(
+    "--results",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("results/fig4"),
+    show_default=True,
+    help="Where finished runs' small files, tables and plots go (commit these).",
+)
+_STEPS = click.option(
+    "--steps", type=click.IntRange(min=1), default=PANEL_STEPS, show_default=True, help="Online steps per run."
+)
+
+
+@experiment.command("fig4")
+@_PANEL
+@click.option("--seeds", default="3", show_default=True, help="A count N (seeds 0 to N-1) or a list: 0,1,2.")
+@_STEPS
+@click.option("--arms", default=None, help="Comma-separated arms of the panel to run (default: all).")
+@click.option(
+    "--offline",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="A pipeline's output with dataset/ and gvf/ (default: built with the paper profile in OUT/offline).",
+)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/fig4"), show_default=True)
+@_RESULTS
+@click.option("--address", default=None, help="A running Ray cluster (host:port); default: a local one for the job.")
+@click.option("--num-cpus", type=click.IntRange(min=1), default=None, help="CPUs of the local cluster (default: all).")
+def fig4_command(panel: str, seeds: str, arms: str | None, **options: Any) -> None:
+    """Run a panel's arms x seeds (one Ray task per run), archive them, print the table and verdicts."""
+    from cfpred.experiments.fig4 import PanelJob, run_panel
+
+    job = PanelJob(
+        panel=panel,
+        seeds=seed_list(seeds),
+        arms=None if arms is None else tuple(a.strip() for a in arms.split(",") if a.strip()),
+        **options,
+    )
+    try:
+        click.echo(run_panel(job))
+    except (ValueError, FileExistsError) as error:
+        raise click.UsageError(str(error)) from error
+
+
+@experiment.command("fig4-report")
+@_PANEL
+@_STEPS
+@_RESULTS
+def fig4_report_command(panel: str, steps: int, results: Path) -> None:
+    """Rebuild a panel's table, verdicts and RESULTS/panel_X/panel.png from the archived runs alone."""
+    from cfpred.experiments.aggregate import panel_report
+    from cfpred.experiments.panels import panel_named
+
+    root = results / f"panel_{panel}"
+    try:
+        click.echo(panel_report(panel_named(panel), root, steps, plot=root / "panel.png"))
+    except ValueError as error:
+        raise click.UsageError(str(error)) from error
+
+
+@experiment.command("learning")
+@click.option(
+    "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/learning"), show_default=True
+)
+@click.option("--seeds", default="0,1,2,3,4", show_default=True, help="A count N (seeds 0 to N-1) or a list.")
+@click.option("--profile", type=click.Choice(["paper", "quick"]), default="paper", show_default=True)
+@click.option("--algo", type=click.Choice(list(ALGORITHMS)), default=None, help="Replace the profile's learner.")
+@click.option(
+    "--image-shift", type=click.IntRange(min=0), default=None, help="Replace the GVF training's random-shift pad."
+)
+def learning_command(out: Path, seeds: str, profile: str, algo: str | None, image_shift: int | None) -> None:
+    """A profile's online stage for several seeds on one offline stage (seed 0): steps to 50 / 80 / 90 %.
+
+    The dataset and GVF are built once in OUT/offline, then one online run per seed in OUT/seed_S/policy.
+    Every stage resumes when run again, so seeds can run in separate processes (one at a time with the
+    parallel learner on 2 cores) and a last call with all seeds prints the table.
+    """
+    from cfpred.experiments.learning import report, run_learning_benchmark
+    from cfpred.threads import use_available_cores
+
+    use_available_cores()
+    click.echo(report(run_learning_benchmark(out, seed_list(seeds), profile, algo, image_shift)))
+
+
+@experiment.command("sweep-table")
+@click.argument("root", type=_EXISTING_DIR)
+@click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Also draw a PNG.")
+def sweep_table_command(root: Path, plot: Path | None) -> None:
+    """A sweep's table (ROOT/CONFIG/seed_S: steps to 50 / 80 / 90 %, final and deterministic rates) from the
+    committed summary.json files alone; --plot draws each config's mean curve with a 95 % bootstrap band."""
+    from cfpred.experiments.aggregate import plot_sweep
+    from cfpred.experiments.learning import sweep_report
+
+    try:
+        click.echo(sweep_report(root))
+        if plot is not None:
+            plot_sweep(root, plot)
+            click.echo(f"plot written to {plot}")
+    except FileNotFoundError as error:
+        raise click.UsageError(str(error)) from error
+
+
+@experiment.command("success-windows")
+@click.argument("runs", nargs=-1, required=True, type=_EXISTING_DIR)
+@click.option("--window", type=click.IntRange(min=1), default=10_000, show_default=True)
+def success_windows_command(runs: tuple[Path, ...], window: int) -> None:
+    """Insertions per window of online steps and the final success rate of each train-policy run, from its
+    episodes.csv alone (finished or not)."""
+    from cfpred.experiments.learning import window_report
+
+    try:
+        click.echo(window_report(list(runs), window))
+    except (FileNotFoundError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+
+
+@experiment.command("policy-replay")
+@click.argument("run_dir", type=_EXISTING_DIR)
+@click.option("--episodes", type=click.IntRange(min=1), default=30, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--gvf", "other_gvfs", type=_EXISTING_DIR, multiple=True, help="Another GVF scored on the same states.")
+def policy_replay_command(run_dir: Path, episodes: int, seed: int, other_gvfs: tuple[Path, ...]) -> None:
+    """Replay a trained policy: where each episode ended and how wrong psi was there (about 2 s per episode)."""
+    from cfpred.experiments.policy_replay import replay_policy, report
+    from cfpred.threads import use_available_cores
+
+    use_available_cores()
+    click.echo(report(replay_policy(run_dir, episodes, seed, other_gvfs=other_gvfs)))
+
+
+@experiment.command("gvf-precision")
+@click.argument("gvf_dir", type=_EXISTING_DIR)
+@click.argument("dataset_dir", type=_EXISTING_DIR)
+def gvf_precision_command(gvf_dir: Path, dataset_dir: Path) -> None:
+    """The GVF's gamma = 0 position error by distance to the target, on 3,000 dataset transitions."""
+    from cfpred.experiments.precision import position_error_by_distance, report
+
+    click.echo("GVF position error (gamma = 0 outputs vs the logged next relative pose), 3,000 dataset transitions")
+    click.echo(report(position_error_by_distance(gvf_dir, dataset_dir)))
+
+
+@experiment.command("reward-scale")
+@click.argument("gvf_dir", type=_EXISTING_DIR)
+@click.argument("dataset_dir", type=_EXISTING_DIR)
+def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
+    """The auxiliary reward's lambda sweep on a dataset's transitions."""
+    from cfpred.experiments.reward_scale import report, sweep
+
+    click.echo(report(sweep(gvf_dir, dataset_dir)))
