@@ -13,7 +13,8 @@ from cfpred.bench.commands import bench
 from cfpred.controllers.settings import CONTROLLER_NAMES
 from cfpred.data.config import CollectionConfig
 from cfpred.experiments.commands import experiment
-from cfpred.gvf.config import CORRECTIONS, Correction, GVFTrainConfig
+from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
+from cfpred.gvf.config import CORRECTIONS, EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES, Correction, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
@@ -168,7 +169,7 @@ def collect(
 @click.option(
     "--batch-size", type=click.IntRange(min=1), default=_default(GVFTrainConfig, "batch_size"), show_default=True
 )
-@click.option("--separate-networks", is_flag=True, help="One network per gamma (the paper's one run per gamma).")
+@click.option("--separate-networks", is_flag=True, help="One network per gamma instead of one for all.")
 @click.option(
     "--image-shift",
     type=click.IntRange(min=0),
@@ -271,9 +272,9 @@ def train_representation_command(kind: RepresentationKind, dataset_dir: Path, ou
     multiple=True,
     help="Other models (e.g. trained with --correction none) scored on the same targets.",
 )
-@click.option("--states", type=click.IntRange(min=2), default=100, show_default=True)
-@click.option("--rollouts", type=click.IntRange(min=1), default=16, show_default=True)
-@click.option("--horizon", type=click.IntRange(min=1), default=100, show_default=True)
+@click.option("--states", type=click.IntRange(min=2), default=EVAL_STATES, show_default=True)
+@click.option("--rollouts", type=click.IntRange(min=1), default=EVAL_ROLLOUTS, show_default=True)
+@click.option("--horizon", type=click.IntRange(min=1), default=EVAL_HORIZON, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
 def eval_gvf(
@@ -481,7 +482,7 @@ def train_policy_command(
 
 @cli.command()
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
-@click.option("--profile", type=click.Choice(["quick", "paper"]), default="quick", show_default=True)
+@click.option("--profile", type=click.Choice(list(PROFILES)), default=DEFAULT_PROFILE, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
     """Collect -> train GVF -> train SAC -> evaluate -> report; a rerun resumes."""

@@ -8,15 +8,30 @@ stays light.
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import click
 
+from cfpred.experiments.fig4 import PanelJob
+from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
+from cfpred.experiments.pipeline import PROFILES
+from cfpred.experiments.policy_replay import replay_policy
 from cfpred.rl.config import ALGORITHMS
 
 _EXISTING_DIR = click.Path(exists=True, file_okay=False, path_type=Path)
+
+
+def _default_of(function: Callable[..., Any], name: str) -> Any:
+    """The default of parameter ``name`` of ``function``: an option shows the function's own default."""
+    return inspect.signature(function).parameters[name].default
+
+
+def _seeds_text(seeds: tuple[int, ...]) -> str:
+    return ",".join(map(str, seeds))
 
 
 @click.group()
@@ -54,7 +69,12 @@ _STEPS = click.option(
 
 @experiment.command("fig4")
 @_PANEL
-@click.option("--seeds", default="3", show_default=True, help="A count N (seeds 0 to N-1) or a list: 0,1,2.")
+@click.option(
+    "--seeds",
+    default=_seeds_text(PanelJob.seeds),
+    show_default=True,
+    help="A count N (seeds 0 to N-1) or a list: 0,1,2.",
+)
 @_STEPS
 @click.option("--arms", default=None, help="Comma-separated arms of the panel to run (default: all).")
 @click.option(
@@ -103,8 +123,18 @@ def fig4_report_command(panel: str, steps: int, results: Path) -> None:
 @click.option(
     "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/learning"), show_default=True
 )
-@click.option("--seeds", default="0,1,2,3,4", show_default=True, help="A count N (seeds 0 to N-1) or a list.")
-@click.option("--profile", type=click.Choice(["paper", "quick"]), default="paper", show_default=True)
+@click.option(
+    "--seeds",
+    default=_seeds_text(_default_of(run_learning_benchmark, "seeds")),
+    show_default=True,
+    help="A count N (seeds 0 to N-1) or a list.",
+)
+@click.option(
+    "--profile",
+    type=click.Choice(list(PROFILES)),
+    default=_default_of(run_learning_benchmark, "profile_name"),
+    show_default=True,
+)
 @click.option("--algo", type=click.Choice(list(ALGORITHMS)), default=None, help="Replace the profile's learner.")
 @click.option(
     "--image-shift", type=click.IntRange(min=0), default=None, help="Replace the GVF training's random-shift pad."
@@ -116,7 +146,7 @@ def learning_command(out: Path, seeds: str, profile: str, algo: str | None, imag
     Every stage resumes when run again, so seeds can run in separate processes (one at a time with the
     parallel learner on 2 cores) and a last call with all seeds prints the table.
     """
-    from cfpred.experiments.learning import report, run_learning_benchmark
+    from cfpred.experiments.learning import report
     from cfpred.threads import use_available_cores
 
     use_available_cores()
@@ -143,12 +173,10 @@ def sweep_table_command(root: Path, plot: Path | None) -> None:
 
 @experiment.command("success-windows")
 @click.argument("runs", nargs=-1, required=True, type=_EXISTING_DIR)
-@click.option("--window", type=click.IntRange(min=1), default=10_000, show_default=True)
+@click.option("--window", type=click.IntRange(min=1), default=_default_of(window_report, "window"), show_default=True)
 def success_windows_command(runs: tuple[Path, ...], window: int) -> None:
     """Insertions per window of online steps and the final success rate of each train-policy run, from its
     episodes.csv alone (finished or not)."""
-    from cfpred.experiments.learning import window_report
-
     try:
         click.echo(window_report(list(runs), window))
     except (FileNotFoundError, ValueError) as error:
@@ -157,12 +185,14 @@ def success_windows_command(runs: tuple[Path, ...], window: int) -> None:
 
 @experiment.command("policy-replay")
 @click.argument("run_dir", type=_EXISTING_DIR)
-@click.option("--episodes", type=click.IntRange(min=1), default=30, show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option(
+    "--episodes", type=click.IntRange(min=1), default=_default_of(replay_policy, "episodes"), show_default=True
+)
+@click.option("--seed", type=click.IntRange(min=0), default=_default_of(replay_policy, "seed"), show_default=True)
 @click.option("--gvf", "other_gvfs", type=_EXISTING_DIR, multiple=True, help="Another GVF scored on the same states.")
 def policy_replay_command(run_dir: Path, episodes: int, seed: int, other_gvfs: tuple[Path, ...]) -> None:
     """Replay a trained policy: where each episode ended and how wrong psi was there (about 2 s per episode)."""
-    from cfpred.experiments.policy_replay import replay_policy, report
+    from cfpred.experiments.policy_replay import report
     from cfpred.threads import use_available_cores
 
     use_available_cores()

@@ -27,7 +27,7 @@ from cfpred.tables import format_table
 
 def run_learning_benchmark(
     out: Path,
-    seeds: tuple[int, ...] = (0, 1, 2),
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4),
     profile_name: str = "paper",
     algo: str | None = None,
     gvf_image_shift: int | None = None,

@@ -72,6 +72,9 @@ class PipelineProfile:
 # gradient steps per env step (8 every 4 steps), the offline runs prefilling the replay buffer.
 ONLINE_AGENT: dict[str, Any] = {"train_freq": 4, "gradient_steps": 8}
 
+DEFAULT_PROFILE: ProfileName = "quick"
+"""What ``make demo`` and ``cfpred pipeline`` run when no profile is named."""
+
 PROFILES: dict[str, PipelineProfile] = {
     # About 12 minutes on 2 idle cores (collecting, the GVF, 80k online steps with the learner on the second
     # core). The paper's 400 runs, but a quarter of them PBVS handing over to the random controller after 10
@@ -269,7 +272,7 @@ def _record_rollout(out: Path, destination: Path, seed: int) -> bool:
     return episode.success
 
 
-def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = "quick", seed: int = 0) -> dict[str, Any]:
+def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = DEFAULT_PROFILE, seed: int = 0) -> dict[str, Any]:
     """Runs every stage into ``out`` (skipping what is done); returns the summary.
 
     ``profile`` is a name from :data:`PROFILES` or explicit sizes.

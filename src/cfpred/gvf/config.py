@@ -6,6 +6,13 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal
 
+EVAL_STATES = 100
+"""States ``cfpred eval-gvf`` scores by default (held-out dataset states or a policy's)."""
+EVAL_ROLLOUTS = 16
+"""Monte-Carlo demon rollouts per state of the GVF evaluation by default."""
+EVAL_HORIZON = 100
+"""Steps per Monte-Carlo rollout of the GVF evaluation by default."""
+
 Correction = Literal["ir", "is", "none"]
 CORRECTIONS: tuple[Correction, ...] = ("ir", "is", "none")
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from cfpred.data.dataset import OfflineDataset
 from cfpred.envs.peg_in_hole import PegInHoleEnv
+from cfpred.gvf.config import EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES
 from cfpred.gvf.model import GVFModel, GVFModelError, load, read_config
 from cfpred.gvf.questions import GVFQuestions
 
@@ -207,9 +208,9 @@ def _report(
 def evaluate_on_policy_states(
     model_dirs: list[Path],
     run_dir: Path,
-    states: int = 100,
-    rollouts: int = 16,
-    horizon: int = 100,
+    states: int = EVAL_STATES,
+    rollouts: int = EVAL_ROLLOUTS,
+    horizon: int = EVAL_HORIZON,
     seed: int = 0,
     episodes: int = 10,
     progress: bool = True,
@@ -232,9 +233,9 @@ def evaluate_on_policy_states(
 def evaluate_models(
     model_dirs: list[Path],
     dataset: OfflineDataset,
-    states: int = 100,
-    rollouts: int = 16,
-    horizon: int = 100,
+    states: int = EVAL_STATES,
+    rollouts: int = EVAL_ROLLOUTS,
+    horizon: int = EVAL_HORIZON,
     seed: int = 0,
     progress: bool = True,
 ) -> dict[str, Any]:

@@ -36,7 +36,7 @@ class GVFModel(nn.Module):
     Args:
         questions: The GVF questions answered.
         network: Shape of the network(s); ``num_outputs`` is that of one network.
-        separate_networks: One network per gamma (the paper's one-run-per-gamma) instead of one for all.
+        separate_networks: One network per gamma instead of one for all.
     """
 
     output_scale: torch.Tensor

@@ -62,7 +62,7 @@ class PolicyTrainConfig:
             synchronous mode, and the run is as deterministic.
         prior_data: A dataset directory (usually the one the GVF learned from) whose transitions prefill the
             replay buffer before the first online step (``cfpred.rl.prior``), as RLPD and SERL do with prior
-            data; None learns from online data alone, as the paper does.
+            data; None learns from online data alone (the paper describes online samples only).
         eval_interval: Steps between deterministic evaluations.
         eval_episodes: Episodes per evaluation.
         checkpoint_interval: Steps between checkpoints (taken at the first episode end past each interval).
