@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -31,9 +32,20 @@ POSE_COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 """The relative pose's components, the GVF cumulant's order (position, then rotation vector)."""
 
 
+DIRECTORY = click.Path(file_okay=False, path_type=Path)
+"""The type of every option that names a directory (to read or to write)."""
+
+
 def _default(config: type[DataclassInstance], name: str) -> Any:
     """The default of field ``name`` of the config dataclass ``config``: the one place it is written."""
     return {field.name: field for field in dataclasses.fields(config)}[name].default
+
+
+def _config_option(
+    flag: str, config: type[DataclassInstance], name: str, kind: Any, help: str | None = None
+) -> Callable[[Any], Any]:
+    """The option ``flag`` of field ``name`` of ``config``: its default is the field's, shown in ``--help``."""
+    return click.option(flag, type=kind, default=_default(config, name), show_default=True, help=help)
 
 
 @click.group()
@@ -87,41 +99,31 @@ def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Pa
 
 
 @cli.command()
-@click.option(
-    "--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory to create."
-)
-@click.option(
-    "--runs",
-    type=click.IntRange(min=1),
-    default=_default(CollectionConfig, "runs"),
-    show_default=True,
-    help="Episodes (100 steps at most).",
-)
-@click.option(
+@click.option("--out", type=DIRECTORY, required=True, help="Dataset directory to create.")
+@_config_option("--runs", CollectionConfig, "runs", click.IntRange(min=1), "Episodes (100 steps at most).")
+@_config_option(
     "--pbvs-fraction",
-    type=click.FloatRange(0.0, 1.0),
-    default=_default(CollectionConfig, "pbvs_fraction"),
-    show_default=True,
-    help="Fraction of runs driven by PBVS alone.",
+    CollectionConfig,
+    "pbvs_fraction",
+    click.FloatRange(0.0, 1.0),
+    "Fraction of runs driven by PBVS alone.",
 )
-@click.option(
+@_config_option(
     "--handover-fraction",
-    type=click.FloatRange(0.0, 1.0),
-    default=_default(CollectionConfig, "handover_fraction"),
-    show_default=True,
-    help="Fraction of runs in which PBVS hands over to the random controller after 10 to 40 steps.",
+    CollectionConfig,
+    "handover_fraction",
+    click.FloatRange(0.0, 1.0),
+    "Fraction of runs in which PBVS hands over to the random controller after 10 to 40 steps.",
 )
-@click.option(
+@_config_option(
     "--transitions-per-controller",
-    type=click.IntRange(min=0),
-    default=_default(CollectionConfig, "transitions_per_controller"),
-    show_default=True,
-    help="Collect PBVS and random runs until each has this many transitions (the paper: 20000), not --runs.",
+    CollectionConfig,
+    "transitions_per_controller",
+    click.IntRange(min=0),
+    "Collect PBVS and random runs until each has this many transitions (the paper: 20000), not --runs.",
 )
-@click.option("--seed", type=int, default=_default(CollectionConfig, "seed"), show_default=True)
-@click.option(
-    "--image-size", type=click.IntRange(16, 256), default=_default(CollectionConfig, "image_size"), show_default=True
-)
+@_config_option("--seed", CollectionConfig, "seed", int)
+@_config_option("--image-size", CollectionConfig, "image_size", click.IntRange(16, 256))
 @click.pass_context
 def collect(
     context: click.Context,
@@ -156,35 +158,33 @@ def collect(
 
 
 @cli.command("train-gvf")
-@click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Model directory.")
-@click.option("--steps", type=click.IntRange(min=1), default=_default(GVFTrainConfig, "steps"), show_default=True)
-@click.option(
+@click.option("--dataset", "dataset_dir", type=DIRECTORY, required=True)
+@click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
+@_config_option("--steps", GVFTrainConfig, "steps", click.IntRange(min=1))
+@_config_option(
     "--correction",
-    type=click.Choice(list(CORRECTIONS)),
-    default=_default(GVFTrainConfig, "correction"),
-    show_default=True,
-    help="Importance resampling, importance-weighted TD, or no correction.",
+    GVFTrainConfig,
+    "correction",
+    click.Choice(list(CORRECTIONS)),
+    "Importance resampling, importance-weighted TD, or no correction.",
 )
-@click.option(
-    "--batch-size", type=click.IntRange(min=1), default=_default(GVFTrainConfig, "batch_size"), show_default=True
-)
+@_config_option("--batch-size", GVFTrainConfig, "batch_size", click.IntRange(min=1))
 @click.option("--separate-networks", is_flag=True, help="One network per gamma instead of one for all.")
-@click.option(
+@_config_option(
     "--image-shift",
-    type=click.IntRange(min=0),
-    default=_default(GVFTrainConfig, "image_shift"),
-    show_default=True,
-    help="Pixels of DrQ random-shift augmentation of the TD update's images (0: off).",
+    GVFTrainConfig,
+    "image_shift",
+    click.IntRange(min=0),
+    "Pixels of DrQ random-shift augmentation of the TD update's images (0: off).",
 )
-@click.option(
+@_config_option(
     "--checkpoint-interval",
-    type=click.IntRange(min=1),
-    default=_default(GVFTrainConfig, "checkpoint_interval"),
-    show_default=True,
-    help="Steps between checkpoints (resume points).",
+    GVFTrainConfig,
+    "checkpoint_interval",
+    click.IntRange(min=1),
+    "Steps between checkpoints (resume points).",
 )
-@click.option("--seed", type=click.IntRange(min=0), default=_default(GVFTrainConfig, "seed"), show_default=True)
+@_config_option("--seed", GVFTrainConfig, "seed", click.IntRange(min=0))
 def train_gvf_command(
     dataset_dir: Path,
     out: Path,
@@ -226,14 +226,10 @@ def train_gvf_command(
     required=True,
     help="classifier: success vs failure images; pose: the relative pose from the image (the paper's baselines).",
 )
-@click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Model directory.")
-@click.option(
-    "--steps", type=click.IntRange(min=1), default=_default(RepresentationTrainConfig, "steps"), show_default=True
-)
-@click.option(
-    "--seed", type=click.IntRange(min=0), default=_default(RepresentationTrainConfig, "seed"), show_default=True
-)
+@click.option("--dataset", "dataset_dir", type=DIRECTORY, required=True)
+@click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
+@_config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1))
+@_config_option("--seed", RepresentationTrainConfig, "seed", click.IntRange(min=0))
 def train_representation_command(kind: RepresentationKind, dataset_dir: Path, out: Path, steps: int, seed: int) -> None:
     """Train a baseline image representation offline; print its held-out accuracy; resumes from OUT."""
     from cfpred.data import DatasetError, load_dataset
@@ -250,25 +246,25 @@ def train_representation_command(kind: RepresentationKind, dataset_dir: Path, ou
 
 
 @cli.command("eval-gvf")
-@click.option("--model", "model_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--model", "model_dir", type=DIRECTORY, required=True)
 @click.option(
     "--dataset",
     "dataset_dir",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=DIRECTORY,
     default=None,
     help="Score on held-out states of this dataset (the model's own).",
 )
 @click.option(
     "--on-policy",
     "policy_run",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=DIRECTORY,
     default=None,
     help="Score on states that this finished train-policy run's policy visits instead.",
 )
 @click.option(
     "--compare",
     "compare_dirs",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=DIRECTORY,
     multiple=True,
     help="Other models (e.g. trained with --correction none) scored on the same targets.",
 )
@@ -323,16 +319,16 @@ def eval_gvf(
 @click.option(
     "--gvf",
     "gvf_dir",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=DIRECTORY,
     default=None,
     help="Frozen GVF model directory; needed when the state or the reward reads psi (the default's both do).",
 )
-@click.option(
+@_config_option(
     "--state",
-    type=click.Choice(list(STATES)),
-    default=_default(PolicyTrainConfig, "state"),
-    show_default=True,
-    help="The policy's representation: psi (the GVF's predictions), true_pose (the simulator's, the upper "
+    PolicyTrainConfig,
+    "state",
+    click.Choice(list(STATES)),
+    "The policy's representation: psi (the GVF's predictions), true_pose (the simulator's, the upper "
     "bound), classifier_features or pose_features (the paper's baselines, with --state-model).",
 )
 @click.option(
@@ -341,45 +337,45 @@ def eval_gvf(
     default=None,
     help="The representation model of classifier_features or pose_features (cfpred train-representation).",
 )
-@click.option(
+@_config_option(
     "--reward",
-    type=click.Choice(list(REWARDS)),
-    default=_default(PolicyTrainConfig, "reward"),
-    show_default=True,
-    help="auxiliary (alpha - offset), terminal (+-success-reward at the end) or oracle (staged, true poses).",
+    PolicyTrainConfig,
+    "reward",
+    click.Choice(list(REWARDS)),
+    "auxiliary (alpha - offset), terminal (+-success-reward at the end) or oracle (staged, true poses).",
 )
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Run directory.")
-@click.option("--steps", type=click.IntRange(min=1), default=_default(PolicyTrainConfig, "steps"), show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=_default(PolicyTrainConfig, "seed"), show_default=True)
-@click.option(
+@click.option("--out", type=DIRECTORY, required=True, help="Run directory.")
+@_config_option("--steps", PolicyTrainConfig, "steps", click.IntRange(min=1))
+@_config_option("--seed", PolicyTrainConfig, "seed", click.IntRange(min=0))
+@_config_option(
     "--algo",
-    type=click.Choice(list(ALGORITHMS)),
-    default=_default(PolicyTrainConfig, "algo"),
-    show_default=True,
-    help="SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.",
+    PolicyTrainConfig,
+    "algo",
+    click.Choice(list(ALGORITHMS)),
+    "SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.",
 )
-@click.option(
+@_config_option(
     "--lam",
-    type=click.FloatRange(min=0, min_open=True),
-    default=_default(PolicyTrainConfig, "lam"),
-    show_default=True,
-    help="lambda of the auxiliary reward exp(-lambda ||psi||).",
+    PolicyTrainConfig,
+    "lam",
+    click.FloatRange(min=0, min_open=True),
+    "lambda of the auxiliary reward exp(-lambda ||psi||).",
 )
-@click.option("--success-reward", type=float, default=_default(PolicyTrainConfig, "success_reward"), show_default=True)
-@click.option(
+@_config_option("--success-reward", PolicyTrainConfig, "success_reward", float)
+@_config_option(
     "--alpha-offset",
-    type=float,
-    default=_default(PolicyTrainConfig, "alpha_offset"),
-    show_default=True,
-    help="Subtracted from alpha on steps without success; 0 is the paper's literal reward.",
+    PolicyTrainConfig,
+    "alpha_offset",
+    float,
+    "Subtracted from alpha on steps without success; 0 is the paper's literal reward.",
 )
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
-@click.option(
+@_config_option(
     "--action-scale",
-    type=click.FloatRange(min=0, max=1, min_open=True),
-    default=_default(PolicyTrainConfig, "action_scale"),
-    show_default=True,
-    help="The policy's unit action as a fraction of the env's 1 rad/s.",
+    PolicyTrainConfig,
+    "action_scale",
+    click.FloatRange(min=0, max=1, min_open=True),
+    "The policy's unit action as a fraction of the env's 1 rad/s.",
 )
 @click.option(
     "--target-entropy",
@@ -395,33 +391,21 @@ def eval_gvf(
     help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.",
 )
 @click.option("--layer-norm", is_flag=True, help="Layer normalisation in the critics.")
-@click.option(
-    "--train-freq",
-    type=click.IntRange(min=1),
-    default=_default(PolicyTrainConfig, "train_freq"),
-    show_default=True,
-    help="Env steps between updates.",
-)
-@click.option(
+@_config_option("--train-freq", PolicyTrainConfig, "train_freq", click.IntRange(min=1), "Env steps between updates.")
+@_config_option(
     "--gradient-steps",
-    type=click.IntRange(min=1),
-    default=_default(PolicyTrainConfig, "gradient_steps"),
-    show_default=True,
-    help="Gradient steps per update (update-to-data ratio: gradient-steps / train-freq).",
+    PolicyTrainConfig,
+    "gradient_steps",
+    click.IntRange(min=1),
+    "Gradient steps per update (update-to-data ratio: gradient-steps / train-freq).",
 )
-@click.option(
-    "--n-steps",
-    type=click.IntRange(min=1),
-    default=_default(PolicyTrainConfig, "n_steps"),
-    show_default=True,
-    help="n of the critics' n-step returns.",
-)
-@click.option(
+@_config_option("--n-steps", PolicyTrainConfig, "n_steps", click.IntRange(min=1), "n of the critics' n-step returns.")
+@_config_option(
     "--learning-starts",
-    type=click.IntRange(min=0),
-    default=_default(PolicyTrainConfig, "learning_starts"),
-    show_default=True,
-    help="Steps of uniform random actions before the first update.",
+    PolicyTrainConfig,
+    "learning_starts",
+    click.IntRange(min=0),
+    "Steps of uniform random actions before the first update.",
 )
 @click.option(
     "--prior-data",
@@ -434,12 +418,12 @@ def eval_gvf(
     is_flag=True,
     help="Gradient steps in a second process on a second core while this one acts (needs 2 cores).",
 )
-@click.option(
+@_config_option(
     "--checkpoint-interval",
-    type=click.IntRange(min=1),
-    default=_default(PolicyTrainConfig, "checkpoint_interval"),
-    show_default=True,
-    help="Steps between checkpoints (taken at the next episode end).",
+    PolicyTrainConfig,
+    "checkpoint_interval",
+    click.IntRange(min=1),
+    "Steps between checkpoints (taken at the next episode end).",
 )
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
@@ -481,7 +465,7 @@ def train_policy_command(
 
 
 @cli.command()
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--out", type=DIRECTORY, required=True)
 @click.option("--profile", type=click.Choice(list(PROFILES)), default=DEFAULT_PROFILE, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 def pipeline(out: Path, profile: ProfileName, seed: int) -> None:

@@ -22,6 +22,8 @@ from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
 from cfpred.rl.config import ALGORITHMS
 
+DIRECTORY = click.Path(file_okay=False, path_type=Path)
+"""The type of every option that names a directory to write."""
 _EXISTING_DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 
 
@@ -57,7 +59,7 @@ def seed_list(value: str) -> tuple[int, ...]:
 _PANEL = click.option("--panel", type=click.Choice(list(PANEL_LETTERS)), required=True, help="Fig. 4's panel.")
 _RESULTS = click.option(
     "--results",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=DIRECTORY,
     default=Path("results/fig4"),
     show_default=True,
     help="Where finished runs' small files, tables and plots go (commit these).",
@@ -79,11 +81,11 @@ _STEPS = click.option(
 @click.option("--arms", default=None, help="Comma-separated arms of the panel to run (default: all).")
 @click.option(
     "--offline",
-    type=click.Path(file_okay=False, path_type=Path),
+    type=DIRECTORY,
     default=None,
     help="A pipeline's output with dataset/ and gvf/ (default: built with the paper profile in OUT/offline).",
 )
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/fig4"), show_default=True)
+@click.option("--out", type=DIRECTORY, default=Path("runs/fig4"), show_default=True)
 @_RESULTS
 @click.option("--address", default=None, help="A running Ray cluster (host:port); default: a local one for the job.")
 @click.option("--num-cpus", type=click.IntRange(min=1), default=None, help="CPUs of the local cluster (default: all).")
@@ -120,9 +122,7 @@ def fig4_report_command(panel: str, steps: int, results: Path) -> None:
 
 
 @experiment.command("learning")
-@click.option(
-    "--out", type=click.Path(file_okay=False, path_type=Path), default=Path("runs/learning"), show_default=True
-)
+@click.option("--out", type=DIRECTORY, default=Path("runs/learning"), show_default=True)
 @click.option(
     "--seeds",
     default=_seeds_text(_default_of(run_learning_benchmark, "seeds")),
