@@ -363,6 +363,13 @@ def eval_gvf(
 )
 @_config_option("--success-reward", PolicyTrainConfig, "success_reward", float)
 @_config_option(
+    "--vice-interval",
+    PolicyTrainConfig,
+    "vice_interval",
+    click.IntRange(min=1),
+    "Env steps between updates of VICE's classifier (--reward vice), each relabelling the replay buffer.",
+)
+@_config_option(
     "--alpha-offset",
     PolicyTrainConfig,
     "alpha_offset",

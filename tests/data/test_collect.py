@@ -13,6 +13,7 @@ import pytest
 
 from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
 from cfpred.data import collection as collect_module
+from cfpred.data.dataset import DIGESTS_KEY, episode_digest
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.sim.scene import SceneConfig
 
@@ -232,3 +233,54 @@ def test_a_transition_budget_refuses_fractions_and_runs_alongside() -> None:
         CollectionConfig(transitions_per_controller=100, handover_fraction=0.25)
     with pytest.raises(ValueError, match="transitions_per_controller must be >= 0"):
         CollectionConfig(transitions_per_controller=-1)
+
+
+def test_an_edited_episode_count_and_non_finite_values_are_refused(tmp_path: Path, tiny_dataset_dir: Path) -> None:
+    edited = tmp_path / "edited"
+    shutil.copytree(tiny_dataset_dir, edited)
+    metadata_file = edited / "data" / "metadata.json"
+    metadata = json.loads(metadata_file.read_text())
+    metadata["total_episodes"] = 3
+    metadata_file.write_text(json.dumps(metadata))
+    with pytest.raises(DatasetError, match="metadata count 3 episodes .* its data file holds 4"):
+        load_dataset(edited)
+
+    import h5py
+
+    poisoned = tmp_path / "poisoned"
+    shutil.copytree(tiny_dataset_dir, poisoned)
+    with h5py.File(poisoned / "data" / "main_data.hdf5", "r+") as file:
+        file["episode_1"]["infos"]["relative_pose"][3, 0] = np.nan
+    with pytest.raises(DatasetError, match=r"episodes \[1\] do not match the digests recorded at collection"):
+        load_dataset(poisoned)
+    # As if the NaN had come from the simulator at collection time: the digests agree, the values do not pass.
+    metadata_file = poisoned / "data" / "metadata.json"
+    metadata = json.loads(metadata_file.read_text())
+    metadata[DIGESTS_KEY] = [episode_digest(e) for e in minari.MinariDataset(poisoned / "data").iterate_episodes()]
+    metadata_file.write_text(json.dumps(metadata))
+    with pytest.raises(DatasetError, match=r"episode 1: infos/relative_pose contains non-finite values"):
+        load_dataset(poisoned)
+
+
+@pytest.mark.parametrize(
+    "array", ["observations/image", "observations/torques", "actions", "infos/relative_pose", "infos/sim_state"]
+)
+def test_bytes_overwritten_inside_an_array_are_detected(tmp_path: Path, tiny_dataset_dir: Path, array: str) -> None:
+    import h5py
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(tiny_dataset_dir, damaged)
+    data_file = damaged / "data" / "main_data.hdf5"
+    with h5py.File(data_file, "r") as file:
+        stored = file["episode_2"][array]
+        chunk = stored.id.get_chunk_info(0) if stored.chunks else None
+        offset, size = (
+            (chunk.byte_offset, chunk.size) if chunk else (stored.id.get_offset(), stored.id.get_storage_size())
+        )
+    assert offset is not None and size > 16  # where the array's (first chunk's) bytes lie in the file
+    data = bytearray(data_file.read_bytes())
+    position = offset + size // 2
+    data[position : position + 8] = bytes(255 - b for b in data[position : position + 8])
+    data_file.write_bytes(bytes(data))
+    with pytest.raises(DatasetError, match=r"episodes \[2\] do not match the digests|could not be read"):
+        load_dataset(damaged)

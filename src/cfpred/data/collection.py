@@ -34,7 +34,7 @@ from cfpred.controllers.base import Controller
 from cfpred.controllers.factory import make_controller
 from cfpred.controllers.settings import ControllerName
 from cfpred.data.config import CollectionConfig
-from cfpred.data.dataset import DATASET_FORMAT_VERSION
+from cfpred.data.dataset import DATASET_FORMAT_VERSION, DIGESTS_KEY, episode_digest
 from cfpred.envs import PEG_IN_HOLE_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, run_episode
@@ -183,6 +183,9 @@ def _assemble(
             "cfpred_state_size": env.state_size,
         }
     )
+    # Digests of the arrays as they read back from the file, so that loading can tell a damaged file.
+    written = minari.MinariDataset(destination / "data")
+    storage.update_metadata({DIGESTS_KEY: [episode_digest(episode) for episode in written.iterate_episodes()]})
 
 
 def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: bool = True) -> Path:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 from pathlib import Path
 from typing import Any
@@ -11,9 +12,32 @@ import numpy as np
 
 from cfpred.envs.constants import PEG_IN_HOLE_ID
 
-DATASET_FORMAT_VERSION = 1
+DATASET_FORMAT_VERSION = 2
 """The layout of a cfpred dataset's arrays and metadata; loading refuses any other. (``cfpred_version``, the
-code that collected it, is recorded for people; what decides compatibility is this and the env id.)"""
+code that collected it, is recorded for people; what decides compatibility is this and the env id.)
+Version 2 added the episodes' digests."""
+DIGESTS_KEY = "cfpred_episode_digests"
+"""The metadata entry with each episode's SHA-256 digest (:func:`episode_digest`), checked on every load."""
+
+
+def episode_digest(episode: Any) -> str:
+    """SHA-256 of a Minari episode's arrays (observations, actions, rewards, ends, infos), with their names,
+    dtypes and shapes, in a fixed order."""
+    digest = hashlib.sha256()
+    parts = [
+        *((f"observations/{key}", value) for key, value in sorted(episode.observations.items())),
+        ("actions", episode.actions),
+        ("rewards", episode.rewards),
+        ("terminations", episode.terminations),
+        ("truncations", episode.truncations),
+        *((f"infos/{key}", value) for key, value in sorted((episode.infos or {}).items())),
+    ]
+    for name, value in parts:
+        array = np.ascontiguousarray(np.asarray(value))
+        digest.update(f"{name}:{array.dtype.str}:{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
+
 
 REQUIRED_OBSERVATIONS = ("joints", "torques", "prev_action")
 REQUIRED_INFOS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
@@ -103,17 +127,32 @@ def _episode_arrays(episode, index: int) -> tuple[dict, dict, np.ndarray, np.nda
         raise DatasetError(f"episode {index}: actions must be (T, 7), got {actions.shape}")
     if not np.all(np.isfinite(actions)) or np.any(np.abs(actions) > 1.0 + 1e-6):
         raise DatasetError(f"episode {index}: actions must be finite and inside [-1, 1]")
-    for key in ("joints", "prev_action"):
-        if not np.all(np.isfinite(observations[key])):
-            raise DatasetError(f"episode {index}: observations/{key} contains non-finite values")
+    for group, arrays, keys in (
+        ("observations", observations, REQUIRED_OBSERVATIONS),
+        ("infos", infos, ("relative_pose", "sim_state")),
+    ):
+        for key in keys:
+            if not np.all(np.isfinite(arrays[key])):
+                raise DatasetError(f"episode {index}: {group}/{key} contains non-finite values (NaN or inf)")
+    rewards = np.asarray(episode.rewards)
+    if not np.all(np.isfinite(rewards)):
+        raise DatasetError(f"episode {index}: rewards contain non-finite values (NaN or inf)")
     return (
         observations,
         infos,
         actions,
-        np.asarray(episode.rewards),
+        rewards,
         np.asarray(episode.terminations, bool),
         np.asarray(episode.truncations, bool),
     )
+
+
+def _stored_episode_count(data_file: Path) -> int:
+    """The number of episode groups in a Minari HDF5 file."""
+    import h5py
+
+    with h5py.File(data_file, "r") as file:
+        return sum(1 for name in file if name.startswith("episode_"))
 
 
 def load_dataset(path: Path | str) -> OfflineDataset:
@@ -142,6 +181,7 @@ def load_dataset(path: Path | str) -> OfflineDataset:
         episodes = list(dataset.iterate_episodes())
         metadata = dict(dataset.storage.metadata)
         episode_metadata = list(dataset.storage.get_episode_metadata(range(dataset.total_episodes)))
+        stored = _stored_episode_count(data_path / "main_data.hdf5")
     except ImportError as error:
         raise ImportError("loading datasets needs minari and h5py: pip install 'cfpred[gvf]'") from error
     except Exception as error:  # h5py and minari raise many types for corrupt files
@@ -151,6 +191,11 @@ def load_dataset(path: Path | str) -> OfflineDataset:
         ) from error
     if not episodes:
         raise DatasetError(f"{path} holds no episodes")
+    if stored != len(episodes):
+        raise DatasetError(
+            f"{path}: its metadata count {len(episodes)} episodes (total_episodes), its data file holds {stored}; "
+            "the metadata was edited or the file is damaged: collect it again"
+        )
     if "cfpred_env_kwargs" not in metadata:
         raise DatasetError(f"{path} lacks cfpred metadata (cfpred_env_kwargs): not written by `cfpred collect`")
     if metadata.get("cfpred_format_version") != DATASET_FORMAT_VERSION:
@@ -164,6 +209,17 @@ def load_dataset(path: Path | str) -> OfflineDataset:
             f"{PEG_IN_HOLE_ID!r} (the version history is in PegInHoleEnv's docstring): collect it again"
         )
 
+    digests = metadata.get(DIGESTS_KEY)
+    if not isinstance(digests, list) or len(digests) != len(episodes):
+        raise DatasetError(
+            f"{path} lacks the digests of its {len(episodes)} episodes ({DIGESTS_KEY}); collect it again"
+        )
+    damaged = [index for index, episode in enumerate(episodes) if episode_digest(episode) != digests[index]]
+    if damaged:
+        raise DatasetError(
+            f"{path}: episodes {damaged} do not match the digests recorded at collection: the data file is "
+            "damaged; collect it again"
+        )
     parts = [_episode_arrays(episode, index) for index, episode in enumerate(episodes)]
     keys = set(parts[0][0])
     for index, part in enumerate(parts):

@@ -30,13 +30,16 @@ class PolicyTrainConfig:
             states that need one.
         reward: The reward, a name in :data:`cfpred.rl.rewards.REWARDS` (``auxiliary``: the paper's alpha,
             ``terminal``: +-success_reward at the episode's end, ``oracle``: a staged dense reward on the
-            simulator's poses).
+            simulator's poses, ``vice``: log D(s') of a success classifier trained during the run, which
+            needs ``prior_data`` and the synchronous learner).
         steps: Online env steps.
         seed: Seed of the agent, the env's episodes and the evaluation episodes.
         algo: The learner: ``sac``, ``crossq`` (no target networks, batch renormalisation) or ``tqc``
             (truncated quantile critics), all from SBX.
         lam: lambda of the auxiliary reward exp(-lambda ||psi||).
         success_reward: Reward on success (and, negated, of a failure under the terminal reward).
+        vice_interval: Env steps between updates of VICE's classifier, each followed by a relabelling of the
+            replay buffer (``--reward vice``; ``cfpred.rl.vice``).
         alpha_offset: Subtracted from alpha on steps without success (see ``AuxiliaryReward``); 0 is the
             paper's literal auxiliary reward.
         action_scale: The policy's unit action as a fraction of the env's (1 rad/s); see
@@ -78,6 +81,7 @@ class PolicyTrainConfig:
     algo: AlgorithmName = "sac"
     lam: float = 0.3
     success_reward: float = 10.0
+    vice_interval: int = 1000
     alpha_offset: float = 1.0
     action_scale: float = 0.3
     include_force: bool = True
@@ -111,6 +115,7 @@ class PolicyTrainConfig:
             "eval_interval",
             "eval_episodes",
             "checkpoint_interval",
+            "vice_interval",
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -120,6 +125,12 @@ class PolicyTrainConfig:
             raise ValueError(f"unknown state {self.state!r}; choose one of {', '.join(STATES)}")
         if self.reward not in REWARDS:
             raise ValueError(f"unknown reward {self.reward!r}; choose one of {', '.join(REWARDS)}")
+        if REWARDS[self.reward].learns_online and self.prior_data is None:
+            raise ValueError(
+                f"reward {self.reward!r} learns success from the prior data's successes: give --prior-data"
+            )
+        if REWARDS[self.reward].learns_online and self.parallel:
+            raise ValueError(f"reward {self.reward!r} relabels the replay buffer in this process: drop --parallel")
         if STATES[self.state].needs_model and self.state_model is None:
             raise ValueError(f"state {self.state!r} reads a trained model: give its directory (--state-model)")
         if self.needs_gvf and self.gvf is None:

@@ -59,8 +59,10 @@ def prior_transitions(dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig
 
     dataset = load_dataset(dataset_dir)
     state, reward = env.get_wrapper_attr("state_provider"), env.get_wrapper_attr("reward_provider")
-    infos = observation_infos(dataset, set(state.info_keys) | set(reward.info_keys), env, config)
+    infos = observation_infos(dataset, (set(state.info_keys) | set(reward.info_keys)) - {"policy_state"}, env, config)
     states = env.get_wrapper_attr("policy_state")(dataset.observations, infos)
+    if "policy_state" in reward.info_keys:
+        infos["policy_state"] = states
     next_rows = dataset.next_obs_index
     rewards = reward.rewards({key: value[next_rows] for key, value in infos.items()}, dataset.truncated)
     actions = (dataset.actions / config.action_scale).astype(np.float32)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -39,6 +39,8 @@ class RewardProvider(abc.ABC):
 
     needs_psi: ClassVar[bool] = False
     info_keys: ClassVar[tuple[str, ...]] = ("is_success",)
+    learns_online: ClassVar[bool] = False
+    """The reward is learned during the run (VICE): the trainer drives its updates."""
 
     @classmethod
     @abc.abstractmethod
@@ -194,10 +196,53 @@ class OracleReward(SuccessRewardOnly):
         return {"reward_stage": self.staged(info)}
 
 
+class ViceReward(SuccessRewardOnly):
+    """VICE's learned reward (Fu et al. 2018, as R3L uses it; the paper's Fig. 4 B and C): success_reward
+    on success, else log D(s') of an online success classifier on the policy's next state (``info``'s
+    ``policy_state``, which the reward wrapper adds), in [-10, 0].
+
+    The classifier (``cfpred.rl.vice``) is trained during the run by the trainer, which attaches it here
+    (:meth:`attach`) and relabels the replay buffer after each update.
+
+    Args:
+        success_reward: The reward of a success.
+    """
+
+    info_keys = ("is_success", "policy_state")
+    learns_online = True
+
+    def __init__(self, success_reward: float) -> None:
+        super().__init__(success_reward)
+        self.classifier: Any = None
+
+    def attach(self, classifier: Any) -> None:
+        """The run's classifier (``cfpred.rl.vice.SuccessClassifier``), shared by its envs' providers."""
+        self.classifier = classifier
+
+    def log_success(self, states: np.ndarray) -> np.ndarray:
+        """log D(s) of one state or a batch.
+
+        Raises:
+            RuntimeError: no classifier is attached (a run's trainer attaches it).
+        """
+        if self.classifier is None:
+            raise RuntimeError("the VICE reward has no classifier: the policy trainer attaches one")
+        return self.classifier.log_success(np.asarray(states))
+
+    def rewards(self, info: Mapping[str, np.ndarray], truncated: np.ndarray) -> np.ndarray:
+        """success_reward on success, else log D(s')."""
+        return np.where(info["is_success"], self.success_reward, self.log_success(info["policy_state"]))
+
+    def terms(self, info: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """log D(s'), as ``reward_vice_log_d``."""
+        return {"reward_vice_log_d": self.log_success(info["policy_state"])}
+
+
 REWARDS: dict[str, type[RewardProvider]] = {
     "auxiliary": AuxiliaryReward,
     "terminal": TerminalReward,
     "oracle": OracleReward,
+    "vice": ViceReward,
 }
 """Every reward by its name in ``PolicyTrainConfig.reward`` and ``--reward``."""
 

@@ -40,7 +40,7 @@ import numpy as np
 from cfpred.episodes import Step, deterministic, run_episode
 from cfpred.files import directory_lock, write_bytes, write_csv, write_json
 from cfpred.gvf.model import load as load_gvf
-from cfpred.rl.agents import actor_bytes, build_agent, explore, set_actor, vector_size
+from cfpred.rl.agents import actor_bytes, build_agent, explore, replay_buffer, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.learners import LocalLearner, RemoteLearner
 from cfpred.seeding import stream_rng, stream_seed
@@ -50,6 +50,7 @@ if TYPE_CHECKING:
     import gymnasium as gym
 
     from cfpred.rl.agents import Agent
+    from cfpred.rl.vice import OnlineVice
 
 SUCCESS_WINDOW = 100
 TRAIN_EPISODES, EVAL_EPISODES, WARMUP_ACTIONS = "train-episodes", "eval-episodes", "warmup-actions"
@@ -132,11 +133,25 @@ class PolicyTrainer:
             if learner_core is None
             else RemoteLearner(self.agent, config, learner_core, self.run_dir / "tensorboard" / "learner")
         )
+        self.vice = self._attach_vice()
         self.warmup_rng = stream_rng(config.seed, WARMUP_ACTIONS)
         self.steps = 0
         self.wall_seconds = 0.0
         self.episodes: list[dict[str, Any]] = []
         self.evaluations: list[dict[str, Any]] = []
+
+    def _attach_vice(self) -> OnlineVice | None:
+        """VICE's classifier, attached to the training and the evaluation env's reward; None for a reward that
+        is not learned online."""
+        if not self.env.get_wrapper_attr("reward_provider").learns_online:
+            return None
+        from cfpred.rl.vice import OnlineVice, SuccessClassifier
+
+        classifier = SuccessClassifier(vector_size(self.env.observation_space), self.config.seed)
+        for env in (self.env, self.eval_env):
+            env.get_wrapper_attr("reward_provider").attach(classifier)
+        config = self.config
+        return OnlineVice(classifier, config.success_reward, config.learning_starts, config.vice_interval)
 
     def _claim_cores(self) -> int | None:
         """With ``config.parallel``, pins this process (the actor) to its first core, with one torch and, if
@@ -171,6 +186,8 @@ class PolicyTrainer:
         shutil.rmtree(staging, ignore_errors=True)
         staging.mkdir(parents=True)
         self.learner.save(staging)
+        if self.vice is not None:
+            self.vice.save(staging)
         (staging / "actor.msgpack").write_bytes(actor_bytes(self.agent))
         write_json(
             staging / "state.json",
@@ -214,6 +231,8 @@ class PolicyTrainer:
                 "use another --out"
             )
         self.learner.load(directory)
+        if self.vice is not None:
+            self.vice.load(directory)
         set_actor(self.agent, (directory / "actor.msgpack").read_bytes(), noise_key=True)
         state = json.loads((directory / "state.json").read_text())
         self.steps, self.episodes, self.evaluations = state["steps"], state["episodes"], state["evaluations"]
@@ -224,13 +243,18 @@ class PolicyTrainer:
     # ------------------------------------------------------------------ training
 
     def _prefill(self) -> None:
-        """Puts the prior data's transitions into the replay buffer (``config.prior_data``), at a fresh start."""
+        """Puts the prior data's transitions into the replay buffer (``config.prior_data``), at a fresh start;
+        their success states are VICE's examples of success."""
         if self.config.prior_data is None:
             return
         from cfpred.rl.prior import prior_transitions
 
-        for transition in prior_transitions(Path(self.config.prior_data), self.env, self.config):
+        transitions = prior_transitions(Path(self.config.prior_data), self.env, self.config)
+        for transition in transitions:
             self.learner.add(transition)
+        if self.vice is not None:
+            _, next_states, _, _, terminated, _ = zip(*transitions)
+            self.vice.set_success_examples(np.array(next_states)[np.array(terminated, dtype=bool)])
 
     def _act(self, observation: np.ndarray) -> np.ndarray:
         """Uniform random actions before ``learning_starts``, then samples of the policy."""
@@ -261,6 +285,10 @@ class PolicyTrainer:
             )
             self.steps += 1
             self._update()
+            if self.vice is not None:
+                loss = self.vice.after_step(self.steps, replay_buffer(self.agent))
+                if loss is not None:
+                    self.agent.logger.record("vice/loss", loss)
             if self.steps % config.eval_interval == 0:
                 self._evaluate()
             bar.update(1)

@@ -144,6 +144,8 @@ class RewardWrapper(gym.Wrapper):
         """
         observation, _, terminated, truncated, info = self.env.step(action)
         provider = self.reward_provider
+        if "policy_state" in provider.info_keys:
+            info["policy_state"] = observation
         missing = [key for key in provider.info_keys if key not in info]
         if missing:
             raise RuntimeError(f"{type(provider).__name__} needs info {missing}: wrap the env in a PsiWrapper")
