@@ -495,6 +495,19 @@ def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
     )
 
 
+@cli.command()
+@click.argument("path", type=click.Path(exists=True, file_okay=False, path_type=Path))
+def verify(path: Path) -> None:
+    """Check a dataset, a GVF or representation model, or a policy run against the digests written with it
+    (exit 1 and what is damaged if anything is)."""
+    from cfpred.verify import verify_path
+
+    try:
+        click.echo(verify_path(path))
+    except (ValueError, FileNotFoundError) as error:
+        raise click.ClickException(str(error)) from error
+
+
 cli.add_command(bench)
 cli.add_command(experiment)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import fcntl
+import hashlib
 import json
 import os
 import socket
@@ -72,6 +73,29 @@ def read_versioned_json(path: Path, format_version: int, error: type[Exception])
     if found != format_version:
         raise error(f"{path} has format_version {found!r}, this cfpred reads {format_version}")
     return value
+
+
+def sha256_of(path: Path) -> str:
+    """The SHA-256 digest of a file's bytes, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def check_digest(path: Path, expected: Any, error: type[Exception]) -> None:
+    """Checks that ``path``'s bytes have the SHA-256 digest ``expected``, recorded when it was written.
+
+    Raises:
+        error: the digest differs (the file was damaged or replaced) or none was recorded.
+    """
+    if not isinstance(expected, str):
+        raise error(f"no digest of {path} was recorded with it: write it again with this cfpred")
+    if sha256_of(path) != expected:
+        raise error(
+            f"{path} does not match the digest recorded when it was written: the file is damaged or was replaced"
+        )
 
 
 class DirectoryLockedError(RuntimeError):

@@ -9,11 +9,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from cfpred.files import atomic_path, read_versioned_json, write_json
+from cfpred.files import atomic_path, check_digest, read_versioned_json, sha256_of, write_json
 from cfpred.gvf.network import GVFNetwork, NetworkConfig
 from cfpred.gvf.questions import GVFQuestions
 
-MODEL_FORMAT_VERSION = 1
+MODEL_FORMAT_VERSION = 2  # 2: the weights' digest in config.json
 WEIGHTS_FILE = "model.pt"
 CONFIG_FILE = "config.json"
 
@@ -156,7 +156,8 @@ def save(model: GVFModel, directory: Path, extra_config: dict[str, Any] | None =
     directory.mkdir(parents=True, exist_ok=True)
     with atomic_path(directory / WEIGHTS_FILE) as weights:
         torch.save(model.state_dict(), weights)
-    write_json(directory / CONFIG_FILE, {**model.to_config(), **(extra_config or {})})
+    digest = {"weights_sha256": sha256_of(directory / WEIGHTS_FILE)}
+    write_json(directory / CONFIG_FILE, {**model.to_config(), **(extra_config or {}), **digest})
 
 
 def read_config(directory: Path) -> dict[str, Any]:
@@ -181,6 +182,7 @@ def load(directory: Path | str) -> GVFModel:
             f"{directory} has no {WEIGHTS_FILE}: training has not finished (resume it with "
             "`cfpred train-gvf` and the same arguments)"
         )
+    check_digest(weights, config.get("weights_sha256"), GVFModelError)
     model = GVFModel.from_config(config)
     model.data_env_kwargs = dict(config.get("dataset", {}).get("env_kwargs", {}))
     try:

@@ -14,11 +14,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from cfpred.files import atomic_path, read_versioned_json, write_json
+from cfpred.files import atomic_path, check_digest, read_versioned_json, sha256_of, write_json
 from cfpred.gvf.network import ImageEncoder
 from cfpred.representations.config import KINDS, RepresentationKind
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the weights' digest in config.json
 WEIGHTS_FILE, CONFIG_FILE = "model.pt", "config.json"
 
 
@@ -96,7 +96,12 @@ def save(model: RepresentationNet, directory: Path, extra_config: dict[str, Any]
         torch.save(model.state_dict(), weights)
     write_json(
         directory / CONFIG_FILE,
-        {"format_version": FORMAT_VERSION, "network": dataclasses.asdict(model.config), **extra_config},
+        {
+            "format_version": FORMAT_VERSION,
+            "network": dataclasses.asdict(model.config),
+            **extra_config,
+            "weights_sha256": sha256_of(directory / WEIGHTS_FILE),
+        },
     )
 
 
@@ -117,6 +122,7 @@ def load(directory: Path | str, kind: RepresentationKind | None = None) -> tuple
     network = RepresentationNetConfig(**config["network"])
     if kind is not None and network.kind != kind:
         raise RepresentationError(f"{directory} holds a {network.kind} model, not a {kind} model")
+    check_digest(directory / WEIGHTS_FILE, config.get("weights_sha256"), RepresentationError)
     model = RepresentationNet(network)
     try:
         model.load_state_dict(torch.load(directory / WEIGHTS_FILE, map_location="cpu", weights_only=True))

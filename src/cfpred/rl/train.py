@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from cfpred.episodes import Step, deterministic, run_episode
-from cfpred.files import directory_lock, write_bytes, write_csv, write_json
+from cfpred.files import check_digest, directory_lock, sha256_of, write_bytes, write_csv, write_json
 from cfpred.gvf.model import load as load_gvf
 from cfpred.rl.agents import actor_bytes, build_agent, explore, replay_buffer, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
@@ -192,6 +192,7 @@ class PolicyTrainer:
         write_json(
             staging / "state.json",
             {
+                "digests": {path.name: sha256_of(path) for path in sorted(staging.iterdir())},
                 "steps": self.steps,
                 "wall_seconds": self.wall_seconds,
                 "episodes": self.episodes,
@@ -230,11 +231,12 @@ class PolicyTrainer:
                 f"{self.run_dir} holds a run of another configuration (it differs in {differing or 'its inputs'}); "
                 "use another --out"
             )
+        state = json.loads((directory / "state.json").read_text())
+        check_checkpoint(directory, state)
         self.learner.load(directory)
         if self.vice is not None:
             self.vice.load(directory)
         set_actor(self.agent, (directory / "actor.msgpack").read_bytes(), noise_key=True)
-        state = json.loads((directory / "state.json").read_text())
         self.steps, self.episodes, self.evaluations = state["steps"], state["episodes"], state["evaluations"]
         self.wall_seconds = state["wall_seconds"]
         self.warmup_rng.bit_generator.state = state["warmup_rng"]
@@ -364,7 +366,7 @@ class PolicyTrainer:
         self.wall_seconds = time.perf_counter() - started
         self.save_checkpoint()
         write_bytes(self.run_dir / "policy.msgpack", actor_bytes(self.agent))
-        summary = self.summary()
+        summary = {**self.summary(), "policy_sha256": sha256_of(self.run_dir / "policy.msgpack")}
         write_json(self.run_dir / "summary.json", summary)
         return summary
 
@@ -383,20 +385,48 @@ class PolicyTrainer:
         }
 
 
+def check_checkpoint(directory: Path, state: dict[str, Any]) -> None:
+    """Checks every file of a checkpoint against the digests its ``state.json`` recorded.
+
+    Raises:
+        ValueError: a file is missing, damaged or was replaced, or no digests were recorded.
+    """
+    digests = state.get("digests")
+    if not isinstance(digests, dict) or not digests:
+        raise ValueError(f"{directory}/state.json records no digests of its files: not a checkpoint of this cfpred")
+    for name, digest in digests.items():
+        if not (directory / name).is_file():
+            raise ValueError(f"{directory} lacks {name}, which its state.json lists: the checkpoint is incomplete")
+        check_digest(directory / name, digest, ValueError)
+
+
+def check_finished_run(run_dir: Path) -> None:
+    """Checks that a run was trained to the end and that its policy is the one its summary recorded.
+
+    Raises:
+        FileNotFoundError: the run has no ``policy.msgpack`` or ``summary.json`` (it has not been trained to the end).
+        ValueError: ``policy.msgpack`` does not match the digest in ``summary.json``.
+    """
+    for name in ("policy.msgpack", "summary.json"):
+        if not (run_dir / name).is_file():
+            raise FileNotFoundError(f"{run_dir} has no {name}: train it to the end with `cfpred train-policy` first")
+    check_digest(
+        run_dir / "policy.msgpack", json.loads((run_dir / "summary.json").read_text()).get("policy_sha256"), ValueError
+    )
+
+
 def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, Agent]:
     """A finished run's config, a fresh env built as its training env was (plus ``env_kwargs``, e.g.
     ``render_mode``), and its final agent (act with ``agent.policy.predict(observation, deterministic=True)``).
 
     Raises:
         FileNotFoundError: the run has no ``policy.msgpack`` (it has not been trained to the end).
+        ValueError: its policy does not match the digest its summary recorded.
     """
     from cfpred.rl.wrappers import make_online_env
 
     run_dir = Path(run_dir)
-    if not (run_dir / "policy.msgpack").is_file():
-        raise FileNotFoundError(
-            f"{run_dir} has no policy.msgpack: train it to the end with `cfpred train-policy` first"
-        )
+    check_finished_run(run_dir)
     config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
     env = make_online_env(config, load_gvf(config.gvf_dir) if config.gvf_dir else None, **env_kwargs)
     agent = build_agent(config.algo, env, {**config.agent_kwargs(), "buffer_size": 1})
