@@ -222,3 +222,18 @@ def test_unknown_cumulant_is_refused(tmp_path: Path) -> None:
 def test_bad_train_config_raises() -> None:
     with pytest.raises(ValueError, match="correction"):
         GVFTrainConfig(correction="magic")  # type: ignore[arg-type]
+
+
+def test_a_diverging_loss_stops_training_without_a_model(tmp_path: Path, monkeypatch) -> None:
+    dataset = PROBLEM.dataset(500, seed=3)
+    config = dataclasses.replace(SYNTHETIC_CONFIG, steps=20, checkpoint_interval=5, discriminator_warmup_steps=2)
+    original = GVFLearner.gvf_update
+
+    def nan_at_12(self):
+        scalars = original(self)
+        return {**scalars, "td_loss": float("nan")} if self.step == 12 else scalars
+
+    monkeypatch.setattr(learner_module.GVFLearner, "gvf_update", nan_at_12)
+    with pytest.raises(learner_module.TrainingDivergedError, match="diverged at step 12"):
+        GVFLearner(dataset, tmp_path, config, QUESTIONS).train(progress=False)
+    assert not (tmp_path / "model.pt").exists() and (tmp_path / "checkpoint.pt").exists()

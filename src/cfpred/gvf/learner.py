@@ -54,6 +54,10 @@ from cfpred.gvf.questions import GVFQuestions
 CHECKPOINT_FILE = "checkpoint.pt"
 
 
+class TrainingDivergedError(ValueError):
+    """A loss of the GVF or the discriminator became NaN or infinite."""
+
+
 def dataset_fingerprint(dataset: OfflineDataset) -> str:
     """A short hash of a dataset's actions and episode seeds, to tie a model to the data that made it."""
     digest = hashlib.sha256()
@@ -324,6 +328,12 @@ class GVFLearner:
             ):
                 self.refresh_all_rho()
             scalars.update(self.gvf_update())
+            if not all(math.isfinite(value) for value in scalars.values()):
+                writer.close()
+                raise TrainingDivergedError(
+                    f"GVF training diverged at step {self.step} ({scalars}): no model was written; the last "
+                    f"checkpoint in {self.out} is from before it (try a smaller learning rate)"
+                )
             self.step += 1
             if self.step % self.config.log_interval == 0:
                 if self.correcting:
