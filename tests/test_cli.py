@@ -101,3 +101,10 @@ def test_collect_refuses_runs_beside_a_transition_budget(tmp_path: Path) -> None
         cli, ["collect", "--out", str(tmp_path / "ds"), "--runs", "4", "--transitions-per-controller", "100"]
     )
     assert result.exit_code == 2 and "not both" in result.output and not (tmp_path / "ds").exists()
+
+
+def test_json_lines_are_strict_json() -> None:
+    from cfpred.tables import json_line
+
+    line = json_line({"rate": float("nan"), "rows": [1.0, float("inf")], "name": "x"})
+    assert json.loads(line) == {"rate": None, "rows": [1.0, None], "name": "x"} and "NaN" not in line

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,6 +19,7 @@ from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
+from cfpred.tables import json_line
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
@@ -95,7 +95,7 @@ def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Pa
     if video is not None:
         click.echo(f"video written to {video}")
     if as_json:
-        click.echo(json.dumps({k: v for k, v in summary.to_json().items() if k != "results"}))
+        click.echo(json_line({k: v for k, v in summary.to_json().items() if k != "results"}))
 
 
 @cli.command()
@@ -312,7 +312,7 @@ def eval_gvf(
     components = [f"R^2 {name}" for name in POSE_COMPONENTS]
     click.echo(format_table(["model", "correction", "gamma", "R^2", "NRMSE", "MC noise", *components], rows))
     if as_json:
-        click.echo(json.dumps(report))
+        click.echo(json_line(report))
 
 
 @cli.command("train-policy")
@@ -468,7 +468,7 @@ def train_policy_command(
         f"{summary['steps']} steps; steps to 80 %: {summary['steps_to_80']}"
     )
     if as_json:
-        click.echo(json.dumps(summary))
+        click.echo(json_line(summary))
 
 
 @cli.command()

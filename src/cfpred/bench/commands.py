@@ -7,9 +7,10 @@ its module is imported only when its command runs, so that the command line stay
 from __future__ import annotations
 
 import importlib
-import json
 
 import click
+
+from cfpred.tables import json_line
 
 
 @click.group()
@@ -28,7 +29,7 @@ def _add_benchmark(name: str, module: str, summary: str, default_steps: int) -> 
         figures = benchmark.measure(steps=steps)
         click.echo(benchmark.report(figures))
         if as_json:
-            click.echo(json.dumps(figures))
+            click.echo(json_line(figures))
 
 
 _add_benchmark(
