@@ -108,3 +108,14 @@ def test_json_lines_are_strict_json() -> None:
 
     line = json_line({"rate": float("nan"), "rows": [1.0, float("inf")], "name": "x"})
     assert json.loads(line) == {"rate": None, "rows": [1.0, None], "name": "x"} and "NaN" not in line
+
+
+def test_an_output_under_a_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    (tmp_path / "file").write_text("")
+    command = [sys.executable, "-m", "cfpred", "collect", "--out", str(tmp_path / "file" / "ds"), "--runs", "1"]
+    result = subprocess.run(command, capture_output=True, text=True, check=False)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip().startswith("Error:") and len(result.stderr.strip().splitlines()) == 1

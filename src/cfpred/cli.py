@@ -64,7 +64,7 @@ def cli() -> None:
     help="Which controller drives the arm (with the offline collection's settings).",
 )
 @click.option("--episodes", type=click.IntRange(min=1), default=20, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True, help="Episode i uses seed + i.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Episode i uses seed + i.")
 @click.option(
     "--video",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -271,7 +271,7 @@ def train_representation_command(kind: RepresentationKind, dataset_dir: Path, ou
 @click.option("--states", type=click.IntRange(min=2), default=EVAL_STATES, show_default=True)
 @click.option("--rollouts", type=click.IntRange(min=1), default=EVAL_ROLLOUTS, show_default=True)
 @click.option("--horizon", type=click.IntRange(min=1), default=EVAL_HORIZON, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
 def eval_gvf(
     model_dir: Path,
@@ -474,7 +474,7 @@ def train_policy_command(
 @cli.command()
 @click.option("--out", type=DIRECTORY, required=True)
 @click.option("--profile", type=click.Choice(list(PROFILES)), default=DEFAULT_PROFILE, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
     """Collect -> train GVF -> train SAC -> evaluate -> report; a rerun resumes."""
     from cfpred.data import DatasetError
@@ -513,11 +513,12 @@ cli.add_command(experiment)
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the ``cfpred`` console script; a locked output directory is a usage error (exit 2)."""
+    """Entry point of the ``cfpred`` console script. A locked output directory and a path the system refuses
+    (under a file, without permission, on a full disk) end it with one line and exit code 2, no traceback."""
     from cfpred.files import DirectoryLockedError
 
     try:
         cli.main(args=argv, prog_name="cfpred")
-    except DirectoryLockedError as error:
+    except (DirectoryLockedError, OSError) as error:
         click.echo(f"Error: {error}", err=True)
         raise SystemExit(2) from error

@@ -261,6 +261,7 @@ def test_relative_pose_is_zero_exactly_at_the_target(env_no_image: PegInHoleEnv)
         (np.zeros(6, np.float32), "shape"),
         (np.array([0, 0, np.nan, 0, 0, 0, 0], np.float32), "finite"),
         (np.array([0, 0, np.inf, 0, 0, 0, 0], np.float32), "finite"),
+        (np.array([0, 0, 1j, 0, 0, 0, 0]), "real"),
     ],
 )
 def test_bad_actions_raise_and_leave_the_simulation_untouched(env: PegInHoleEnv, bad_action, message) -> None:
@@ -291,6 +292,31 @@ def test_bad_state_is_refused(env_no_image: PegInHoleEnv) -> None:
     state[0] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
         env_no_image.set_state(state)
+    state = env_no_image.get_state()
+    state[-1] = 1.5
+    with pytest.raises(ValueError, match=r"previous action must lie in the action box \[-1, 1\]"):
+        env_no_image.set_state(state)
+
+
+def test_stepping_on_after_success_is_refused_until_a_reset(env_no_image: PegInHoleEnv) -> None:
+    from cfpred.controllers import make_controller
+
+    controller = make_controller("pbvs")
+    for seed in range(6):
+        observation, info = env_no_image.reset(seed=seed)
+        controller.reset(seed=seed)
+        for _ in range(100):
+            observation, _, terminated, _, info = env_no_image.step(controller.act(observation, info)[0])
+            if terminated:
+                break
+        if terminated:
+            break
+    assert terminated
+    with pytest.raises(RuntimeError, match="ended in success"):
+        env_no_image.step(np.zeros(7, np.float32))
+    env_no_image.set_state(env_no_image.get_state())  # a restored state may be stepped from
+    env_no_image.reset(seed=0)
+    env_no_image.step(np.zeros(7, np.float32))
 
 
 @pytest.mark.parametrize(

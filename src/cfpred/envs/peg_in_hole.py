@@ -227,6 +227,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._video_renderer: mujoco.Renderer | None = None
         self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
         self.layout: EpisodeLayout | None = None
+        self._ended = False  # the last step succeeded: stepping on needs a reset
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32)
         # Joint bounds widened by 0.25 rad: MuJoCo's joint limits are soft and can be exceeded slightly.
@@ -266,6 +267,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 "with the hole in view"
             )
         self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
+        self._ended = False
         self.arm.command_joint_velocities(np.zeros(ARM_DOF))
         mujoco.mj_forward(self.model, self.data)
         return self._observation(), self._info()
@@ -274,7 +276,12 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """Holds the joint-velocity action for 1/30 s of physics and returns the Gymnasium 5-tuple."""
         if self.layout is None:
             raise RuntimeError("call reset() before step()")
-        action = np.asarray(action, dtype=np.float64)
+        if self._ended:
+            raise RuntimeError("the episode ended in success: call reset() (or set_state()) before step()")
+        action = np.asarray(action)
+        if np.iscomplexobj(action):
+            raise ValueError(f"action must be real, got complex values {action.tolist()}")
+        action = action.astype(np.float64)
         if action.shape != (ARM_DOF,):
             raise ValueError(f"action must have shape ({ARM_DOF},), got {action.shape}")
         if not np.all(np.isfinite(action)):
@@ -287,6 +294,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._prev_action = clipped.astype(np.float32)
         info = self._info()
         success = info["is_success"]
+        self._ended = success
         return self._observation(), info["reward_success"], success, False, info
 
     def render(self) -> np.ndarray | None:
@@ -339,6 +347,9 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         if not np.all(np.isfinite(state)):
             raise ValueError("state contains non-finite values")
         n = self._physics_state_size
+        if np.any(np.abs(state[n + 14 :]) > 1.0):
+            raise ValueError(f"the state's previous action must lie in the action box [-1, 1], got {state[n + 14 :]}")
+        self._ended = False
         mujoco.mj_setState(self.model, self.data, state[:n], self._state_spec)
         self.model.body_pos[self._slot_body] = state[n : n + 3]
         self.model.body_quat[self._slot_body] = state[n + 3 : n + 7]

@@ -291,8 +291,10 @@ class GVFLearner:
             return False
         try:
             state = torch.load(path, map_location="cpu", weights_only=False)
-        except (RuntimeError, EOFError, OSError) as error:
-            raise ValueError(f"checkpoint {path} is corrupt ({error}); remove it to start again") from error
+        except Exception as error:  # torch, zipfile and pickle raise many types for a damaged file
+            raise ValueError(
+                f"checkpoint {path} is corrupt ({type(error).__name__}: {error}); remove it to start again"
+            ) from error
         if state["run_config"] != json.dumps(self._run_config(), sort_keys=True):
             raise ValueError(
                 f"{path} was made with another training config or dataset; use another --out or the same arguments"

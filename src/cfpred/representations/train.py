@@ -113,7 +113,12 @@ def _train(
     step = 0
     checkpoint = out / CHECKPOINT_FILE
     if checkpoint.is_file():
-        state = torch.load(checkpoint, weights_only=False)
+        try:
+            state = torch.load(checkpoint, weights_only=False)
+        except Exception as error:  # torch, zipfile and pickle raise many types for a damaged file
+            raise ValueError(
+                f"checkpoint {checkpoint} is corrupt ({type(error).__name__}: {error}); remove it"
+            ) from error
         if state["run_config"] != run_config:
             raise ValueError(f"{out} holds a checkpoint of another configuration or dataset; use another --out")
         model.load_state_dict(state["model"])
