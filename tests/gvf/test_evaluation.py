@@ -125,3 +125,23 @@ def test_cli_scores_a_gvf_on_the_states_a_policy_visits(tiny_gvf_dir: Path, tmp_
     assert all(len(r["r2_per_component"]) == 6 for r in report["models"][0]["per_gamma"])
     neither = CliRunner().invoke(cli, arguments)
     assert neither.exit_code == 2 and "exactly one of --dataset" in neither.output
+
+
+def test_a_model_is_not_scored_on_a_dataset_it_was_not_trained_on(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    from cfpred.data import CollectionConfig, collect
+
+    other = collect(tmp_path / "other", CollectionConfig(runs=4, seed=7, max_steps=10), progress=False)
+    result = CliRunner().invoke(cli, ["eval-gvf", "--model", str(tiny_gvf_dir), "--dataset", str(other)])
+    assert result.exit_code == 2 and "was trained on another dataset" in result.output
+
+
+def test_gvf_training_resumes_under_another_spelling_of_its_dataset(
+    tiny_dataset_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
+    arguments = ["train-gvf", "--out", str(tmp_path / "gvf"), "--steps", "4", "--batch-size", "8"]
+    first = CliRunner().invoke(cli, [*arguments, "--dataset", str(tiny_dataset_dir), "--checkpoint-interval", "2"])
+    assert first.exit_code == 0, first.output
+    (tmp_path / "gvf" / "model.pt").unlink()  # as if killed after its last checkpoint
+    monkeypatch.chdir(tiny_dataset_dir.parent)
+    again = CliRunner().invoke(cli, [*arguments, "--dataset", tiny_dataset_dir.name, "--checkpoint-interval", "2"])
+    assert again.exit_code == 0, again.output

@@ -18,6 +18,7 @@ import numpy as np
 from cfpred.data.dataset import OfflineDataset
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf.config import EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES
+from cfpred.gvf.learner import dataset_fingerprint
 from cfpred.gvf.model import GVFModel, GVFModelError, load, read_config
 from cfpred.gvf.questions import GVFQuestions
 
@@ -41,7 +42,10 @@ def choose_states(dataset: OfflineDataset, holdout: np.ndarray, count: int, seed
     """Observation rows of ``count`` states from the held-out episodes (never an episode's final state)."""
     starts = dataset.obs_index[np.isin(dataset.episode_index, holdout)]
     if len(starts) == 0:
-        raise ValueError("the model has no held-out episodes to evaluate on (trained with holdout_fraction 0)")
+        raise ValueError(
+            "the model has no held-out episodes to evaluate on: it was trained with holdout_fraction 0, or its "
+            f"dataset of {dataset.num_episodes} episodes is too small for one held-out episode"
+        )
     rng = np.random.default_rng(seed)
     return np.sort(rng.choice(starts, size=min(count, len(starts)), replace=False))
 
@@ -245,6 +249,12 @@ def evaluate_models(
         GVFModelError: the models answer different questions or hold out different episodes.
     """
     configs, models = _comparable_models(model_dirs, same_holdout=True)
+    trained_on = configs[0].get("dataset", {}).get("fingerprint")
+    if trained_on != dataset_fingerprint(dataset):
+        raise GVFModelError(
+            f"{model_dirs[0]} was trained on another dataset (fingerprint {trained_on}): its held-out episodes "
+            "are only held out of its own; give --dataset the dataset it was trained on, or --on-policy a run"
+        )
     rows = choose_states(dataset, np.array(configs[0]["holdout_episodes"]), states, seed)
     targets = monte_carlo_targets(dataset, models[0].questions, rows, rollouts, horizon, seed, progress)
     observations: dict[str, np.ndarray] = {

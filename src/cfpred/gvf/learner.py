@@ -266,12 +266,18 @@ class GVFLearner:
             "holdout_episodes": self.holdout.tolist(),
         }
 
+    def _resume_key(self) -> dict[str, Any]:
+        """What a checkpoint must share to be resumed: the run config without the dataset's path, so that
+        another spelling of the same dataset (the fingerprint says it is the same) resumes."""
+        key = self._run_config()
+        return {**key, "dataset": {name: value for name, value in key["dataset"].items() if name != "path"}}
+
     def save_checkpoint(self) -> None:
         """Writes everything needed to resume, whole."""
         self.out.mkdir(parents=True, exist_ok=True)
         state = {
             "step": self.step,
-            "run_config": json.dumps(self._run_config(), sort_keys=True),
+            "run_config": json.dumps(self._resume_key(), sort_keys=True),
             "model": self.model.state_dict(),
             "target": self.target.state_dict(),
             "discriminator": self.discriminator.state_dict(),
@@ -295,7 +301,7 @@ class GVFLearner:
             raise ValueError(
                 f"checkpoint {path} is corrupt ({type(error).__name__}: {error}); remove it to start again"
             ) from error
-        if state["run_config"] != json.dumps(self._run_config(), sort_keys=True):
+        if state["run_config"] != json.dumps(self._resume_key(), sort_keys=True):
             raise ValueError(
                 f"{path} was made with another training config or dataset; use another --out or the same arguments"
             )

@@ -183,7 +183,10 @@ def load(directory: Path | str) -> GVFModel:
             "`cfpred train-gvf` and the same arguments)"
         )
     check_digest(weights, config.get("weights_sha256"), GVFModelError)
-    model = GVFModel.from_config(config)
+    try:
+        model = GVFModel.from_config(config)
+    except (KeyError, TypeError, ValueError) as error:
+        raise GVFModelError(f"{directory / CONFIG_FILE} lacks or garbles what the model needs ({error!r})") from error
     model.data_env_kwargs = dict(config.get("dataset", {}).get("env_kwargs", {}))
     try:
         model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
