@@ -15,6 +15,7 @@ from typing import Any
 
 import click
 
+from cfpred.experiments.faults import run_faults
 from cfpred.experiments.fig4 import PanelJob
 from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
@@ -197,6 +198,21 @@ def policy_replay_command(run_dir: Path, episodes: int, seed: int, other_gvfs: t
 
     use_available_cores()
     click.echo(report(replay_policy(run_dir, episodes, seed, other_gvfs=other_gvfs)))
+
+
+@experiment.command("faults")
+@click.option("--work", type=DIRECTORY, default=Path("runs/faults"), show_default=True, help="Emptied, then used.")
+@click.option("--kills", type=click.IntRange(min=0), default=_default_of(run_faults, "kills"), show_default=True)
+@click.option("--damages", type=click.IntRange(min=0), default=_default_of(run_faults, "damages"), show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=_default_of(run_faults, "seed"), show_default=True)
+def faults_command(work: Path, kills: int, damages: int, seed: int) -> None:
+    """Kill each long job with SIGKILL at random moments and resume it; damage datasets and models at random
+    bytes; print what resumed identically and what was detected (the last line: the figures as JSON)."""
+    from cfpred.experiments.faults import report
+    from cfpred.threads import use_available_cores
+
+    use_available_cores()
+    click.echo(report(run_faults(work, kills, damages, seed)))
 
 
 @experiment.command("gvf-precision")
