@@ -32,8 +32,8 @@ def test_bad_input_is_refused_before_any_run(offline: Path, tmp_path: Path) -> N
         run_panel(PanelJob(**{**job.__dict__, "panel": "E"}))
     with pytest.raises(ValueError, match="no arm 'nonsense'"):
         run_panel(PanelJob(**{**job.__dict__, "arms": ("nonsense",)}))
-    with pytest.raises(ValueError, match=r"vice needs reward 'vice'.*run the others with --arms auxiliary,"):
-        run_panel(job)
+    with pytest.raises(ValueError, match=r"end_to_end needs state 'end_to_end'.*run the others with --arms psi,"):
+        run_panel(PanelJob(**{**job.__dict__, "panel": "A"}))
     with pytest.raises(ValueError, match="end_to_end needs state 'end_to_end'"):
         chosen_arms(PANELS["A"], None)
     with pytest.raises(ValueError, match="no Ray cluster answers at 127.0.0.1:9"):

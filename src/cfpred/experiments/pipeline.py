@@ -68,16 +68,17 @@ class PipelineProfile:
     parallel: bool = True
 
 
-# The online learner both profiles use, chosen over 3 seeds each in docs/online_learning.md: SAC with two
-# gradient steps per env step (8 every 4 steps), the offline runs prefilling the replay buffer.
-ONLINE_AGENT: dict[str, Any] = {"train_freq": 4, "gradient_steps": 8}
+# The online learner both profiles use, chosen in docs/online_learning.md (the sweep over 3 seeds, then each
+# profile over 5): CrossQ with two gradient steps per env step (8 every 4 steps), the offline runs
+# prefilling the replay buffer.
+ONLINE_AGENT: dict[str, Any] = {"algo": "crossq", "train_freq": 4, "gradient_steps": 8}
 
 DEFAULT_PROFILE: ProfileName = "quick"
 """What ``make demo`` and ``cfpred pipeline`` run when no profile is named."""
 
 PROFILES: dict[str, PipelineProfile] = {
     # About 12 minutes on 2 idle cores (collecting, the GVF, 80k online steps with the learner on the second
-    # core). The paper's 400 runs, but a quarter of them PBVS handing over to the random controller after 10
+    # core; 11.7 minutes for pipeline seed 2, docs/online_learning.md). The paper's 400 runs, but a quarter of them PBVS handing over to the random controller after 10
     # to 40 steps instead of random from the start, for data around the hole (docs/results.md). Half the
     # paper profile's GVF training (held-out error stops falling near 5k steps).
     "quick": PipelineProfile(
