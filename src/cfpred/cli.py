@@ -12,7 +12,7 @@ import click
 from cfpred.bench.commands import bench
 from cfpred.controllers.settings import CONTROLLER_NAMES
 from cfpred.data.config import CollectionConfig
-from cfpred.experiments.commands import experiment
+from cfpred.experiments.commands import DIRECTORY, experiment
 from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.gvf.config import CORRECTIONS, EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES, Correction, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
@@ -30,10 +30,6 @@ if TYPE_CHECKING:
 
 POSE_COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 """The relative pose's components, the GVF cumulant's order (position, then rotation vector)."""
-
-
-DIRECTORY = click.Path(file_okay=False, path_type=Path)
-"""The type of every option that names a directory (to read or to write)."""
 
 
 def _default(config: type[DataclassInstance], name: str) -> Any:

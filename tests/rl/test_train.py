@@ -12,6 +12,7 @@ import pytest
 
 from cfpred.rl import train as train_module
 from cfpred.rl.train import PolicyTrainConfig, steps_to, train_policy
+from tests.rl.interrupt import interrupt_training_at
 
 
 def _config(gvf: Path | None, **overrides) -> PolicyTrainConfig:
@@ -63,19 +64,12 @@ def test_interrupted_run_resumes_to_the_uninterrupted_run(
     affinity = os.sched_getaffinity(0)
     uninterrupted = train_policy(config, tmp_path / "whole", progress=False)
     run = tmp_path / "run"
-    original = train_module.PolicyTrainer._update
-
-    def crash_at_300(self):
-        if self.steps == 300:
-            raise KeyboardInterrupt
-        original(self)
-
-    monkeypatch.setattr(train_module.PolicyTrainer, "_update", crash_at_300)
-    with pytest.raises(KeyboardInterrupt):
-        train_policy(config, run, progress=False)
+    with monkeypatch.context() as patch:
+        interrupt_training_at(patch, 300)
+        with pytest.raises(KeyboardInterrupt):
+            train_policy(config, run, progress=False)
     assert os.sched_getaffinity(0) == affinity  # a parallel run gives its cores back, even when killed
     assert json.loads((run / "checkpoint" / "state.json").read_text())["steps"] == 200
-    monkeypatch.setattr(train_module.PolicyTrainer, "_update", original)
     with pytest.raises(FileExistsError, match="--resume"):
         train_policy(config, run, progress=False)
     resumed = train_policy(config, run, resume=True, progress=False)

@@ -9,9 +9,9 @@ import pytest
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 
-from cfpred.rl import train as train_module
 from cfpred.rl.train import PolicyTrainConfig, train_policy
 from cfpred.rl.vice import VICE_MAX_LOGIT, OnlineVice, SuccessClassifier
+from tests.rl.interrupt import interrupt_training_at
 
 
 @pytest.fixture(scope="module")
@@ -95,17 +95,10 @@ def test_a_vice_run_learns_its_reward_and_resumes_to_the_uninterrupted_run(
     config = _config(tiny_gvf_dir, success_dataset_dir)
     uninterrupted = train_policy(config, tmp_path / "whole", progress=False)
     assert (tmp_path / "whole" / "checkpoint" / "vice.pt").is_file()
-    original = train_module.PolicyTrainer._update
-
-    def crash_at_300(self):
-        if self.steps == 300:
-            raise KeyboardInterrupt
-        original(self)
-
-    monkeypatch.setattr(train_module.PolicyTrainer, "_update", crash_at_300)
-    with pytest.raises(KeyboardInterrupt):
-        train_policy(config, tmp_path / "run", progress=False)
-    monkeypatch.setattr(train_module.PolicyTrainer, "_update", original)
+    with monkeypatch.context() as patch:
+        interrupt_training_at(patch, 300)
+        with pytest.raises(KeyboardInterrupt):
+            train_policy(config, tmp_path / "run", progress=False)
     resumed = train_policy(config, tmp_path / "run", resume=True, progress=False)
     assert resumed.pop("wall_seconds") > 0 and uninterrupted.pop("wall_seconds") > 0
     assert resumed == uninterrupted

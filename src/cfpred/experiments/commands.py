@@ -24,7 +24,7 @@ from cfpred.experiments.policy_replay import replay_policy
 from cfpred.rl.config import ALGORITHMS
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
-"""The type of every option that names a directory to write."""
+"""The type of every option of the command line that names a directory (to read or to write)."""
 _EXISTING_DIR = click.Path(exists=True, file_okay=False, path_type=Path)
 
 

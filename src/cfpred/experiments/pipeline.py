@@ -78,9 +78,10 @@ DEFAULT_PROFILE: ProfileName = "quick"
 
 PROFILES: dict[str, PipelineProfile] = {
     # About 12 minutes on 2 idle cores (collecting, the GVF, 80k online steps with the learner on the second
-    # core; 11.7 minutes for pipeline seed 2, docs/online_learning.md). The paper's 400 runs, but a quarter of them PBVS handing over to the random controller after 10
-    # to 40 steps instead of random from the start, for data around the hole (docs/results.md). Half the
-    # paper profile's GVF training (held-out error stops falling near 5k steps).
+    # core; 11.7 minutes for pipeline seed 2, docs/online_learning.md). The paper's 400 runs, but a quarter
+    # of them PBVS handing over to the random controller after 10 to 40 steps instead of random from the
+    # start, for data around the hole (docs/results.md). Half the paper profile's GVF training (held-out
+    # error stops falling near 5k steps).
     "quick": PipelineProfile(
         runs=400,
         gvf_steps=5_000,
