@@ -23,7 +23,7 @@ def test_unknown_names_and_a_missing_gvf_are_refused_with_the_choices() -> None:
         PolicyTrainConfig(gvf="g", state="pose_features")
     assert not PolicyTrainConfig(state="true_pose", reward="terminal").needs_gvf
     assert set(STATES) == {"psi", "true_pose", "classifier_features", "pose_features"}
-    assert set(REWARDS) == {"auxiliary", "terminal", "oracle"}
+    assert set(REWARDS) == {"auxiliary", "terminal", "oracle", "vice"}
 
 
 def test_the_terminal_reward_is_the_papers_plus_and_minus_ten() -> None:
