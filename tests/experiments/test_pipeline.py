@@ -74,10 +74,14 @@ def test_a_dataset_collected_otherwise_is_refused_before_any_training(
 
 
 def test_profiles_are_sized_as_documented() -> None:
-    assert PROFILES["paper"].runs == 400 and PROFILES["paper"].policy_steps == 100_000
-    assert PROFILES["quick"].policy_steps == 80_000
-    for profile in PROFILES.values():  # the learner the sweep chose: SAC, 2 gradient steps per env step, prior data
-        assert profile.agent == {"train_freq": 4, "gradient_steps": 8} and profile.prior_data and profile.parallel
+    # the paper's data: 20k PBVS and 20k random transitions
+    assert PROFILES["paper"].transitions_per_controller == 20_000 and PROFILES["paper"].policy_steps == 100_000
+    assert PROFILES["quick"].policy_steps == 80_000 and PROFILES["quick"].transitions_per_controller == 0
+    for (
+        profile
+    ) in PROFILES.values():  # the learner chosen over seeds: CrossQ, 2 gradient steps per env step, prior data
+        assert profile.agent == {"algo": "crossq", "train_freq": 4, "gradient_steps": 8}
+        assert profile.prior_data and profile.parallel
     assert PROFILES["paper"].handover_fraction == 0.0  # the paper's data: PBVS runs and random runs
     assert PROFILES["quick"].runs == 400 and PROFILES["quick"].handover_fraction == 0.25
     assert PROFILES["paper"].randomize_slot and PROFILES["quick"].randomize_slot
