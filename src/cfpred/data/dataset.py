@@ -174,16 +174,14 @@ def load_dataset(path: Path | str) -> OfflineDataset:
             else ""
         )
         raise DatasetError(f"{path} is not a cfpred dataset: expected data/main_data.hdf5 and data/metadata.json{hint}")
-    try:
-        import minari
+    import minari  # a dependency of cfpred, imported here so that the command line stays light
 
+    try:
         dataset = minari.MinariDataset(data_path)
         episodes = list(dataset.iterate_episodes())
         metadata = dict(dataset.storage.metadata)
         episode_metadata = list(dataset.storage.get_episode_metadata(range(dataset.total_episodes)))
         stored = _stored_episode_count(data_path / "main_data.hdf5")
-    except ImportError as error:
-        raise ImportError("loading datasets needs minari and h5py: pip install 'cfpred[gvf]'") from error
     except Exception as error:  # h5py and minari raise many types for corrupt files
         raise DatasetError(
             f"{path} could not be read as a Minari dataset ({type(error).__name__}: {error}); "

@@ -323,7 +323,9 @@ class GVFLearner:
         from tqdm import tqdm
 
         self.try_resume()
-        writer = _summary_writer(self.out / "tensorboard")
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(self.out / "tensorboard"))
         bar = tqdm(total=self.config.steps, initial=self.step, desc="train-gvf", unit="step", disable=not progress)
         use_discriminator = self.config.correction != "none"
         while self.step < self.config.steps:
@@ -356,24 +358,6 @@ class GVFLearner:
         writer.close()
         model_io.save(self.model, self.out, extra_config=self._run_config())
         return self.model
-
-
-class _NullWriter:
-    """Stands in for TensorBoard's writer when tensorboard is not installed."""
-
-    def add_scalar(self, *args: Any, **kwargs: Any) -> None:
-        """Ignores the scalar."""
-
-    def close(self) -> None:
-        """Nothing to close."""
-
-
-def _summary_writer(directory: Path):
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:
-        return _NullWriter()
-    return SummaryWriter(str(directory))
 
 
 def train_gvf(
