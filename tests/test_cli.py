@@ -119,3 +119,22 @@ def test_an_output_under_a_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
     result = subprocess.run(command, capture_output=True, text=True, check=False)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.strip().splitlines()[-1].startswith("Error:") and "file" in result.stderr
+
+
+def test_a_fixed_slot_dataset_makes_fixed_slot_policy_runs(tmp_path: Path) -> None:
+    """The paper's real-world training on the simulator: collect and train with the slot held still."""
+    from cfpred.data import load_dataset
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.wrappers import make_online_env
+
+    out = tmp_path / "ds"
+    result = CliRunner().invoke(cli, ["collect", "--out", str(out), "--runs", "2", "--fixed-slot"])
+    assert result.exit_code == 0, result.output
+    assert load_dataset(out).env_kwargs["randomize_slot"] is False
+    config = PolicyTrainConfig(state="true_pose", reward="oracle", env_kwargs={"randomize_slot": False})
+    env = make_online_env(config, None).unwrapped
+    positions = set()
+    for seed in range(3):
+        env.reset(seed=seed)
+        positions.add(tuple(env.layout.slot_position))
+    assert len(positions) == 1

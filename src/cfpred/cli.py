@@ -19,6 +19,7 @@ from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
+from cfpred.robot.commands import robot, train_success_classifier
 from cfpred.tables import json_line
 
 if TYPE_CHECKING:
@@ -120,6 +121,7 @@ def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Pa
 )
 @_config_option("--seed", CollectionConfig, "seed", int)
 @_config_option("--image-size", CollectionConfig, "image_size", click.IntRange(16, 256))
+@click.option("--fixed-slot", is_flag=True, help="Hold the slot at the centre of its ranges (the paper's real world).")
 @click.pass_context
 def collect(
     context: click.Context,
@@ -130,6 +132,7 @@ def collect(
     transitions_per_controller: int,
     seed: int,
     image_size: int,
+    fixed_slot: bool,
 ) -> None:
     """Collect offline runs with PBVS and random controllers into a Minari dataset (resumable)."""
     from cfpred.data import CollectionConfig
@@ -146,6 +149,7 @@ def collect(
             transitions_per_controller=transitions_per_controller,
             seed=seed,
             image_size=image_size,
+            randomize_slot=not fixed_slot,
         )
         collect_dataset(out, config)
     except (FileExistsError, ValueError) as error:
@@ -428,6 +432,19 @@ def eval_gvf(
     click.IntRange(min=1),
     "Steps between checkpoints (taken at the next episode end).",
 )
+@click.option(
+    "--grasp-schedule",
+    type=click.FloatRange(0.0, 1.0, min_open=True),
+    default=None,
+    help="Hold the nominal grasp until the last 100 episodes' success rate reaches this, then randomise it "
+    "(the paper's real-world protocol: 0.84).",
+)
+@click.option(
+    "--fixed-slot",
+    is_flag=True,
+    help="Hold the slot at the centre of its ranges (the paper's real-world training; a GVF of "
+    "fixed-slot data implies it).",
+)
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(
@@ -435,6 +452,7 @@ def train_policy_command(
     out: Path,
     hidden: str,
     no_force: bool,
+    fixed_slot: bool,
     resume: bool,
     as_json: bool,
     **options: Any,
@@ -454,6 +472,7 @@ def train_policy_command(
             gvf=None if gvf_dir is None else str(gvf_dir),
             hidden_sizes=hidden_sizes,
             include_force=not no_force,
+            env_kwargs={"randomize_slot": False} if fixed_slot else {},
             **options,
         )
         summary = train_policy(config, out, resume=resume)
@@ -506,6 +525,8 @@ def verify(path: Path) -> None:
 
 cli.add_command(bench)
 cli.add_command(experiment)
+cli.add_command(robot)
+cli.add_command(train_success_classifier)
 
 
 def main(argv: list[str] | None = None) -> None:

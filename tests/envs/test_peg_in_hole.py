@@ -14,8 +14,9 @@ from gymnasium.utils.env_checker import check_env
 import cfpred
 from cfpred.controllers import PBVSController, RandomController
 from cfpred.envs import ENV_IDS, MAX_EPISODE_STEPS
-from cfpred.envs.peg_in_hole import CONTROL_DT, PegInHoleEnv
+from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.sim.kinematics import PandaKinematics, damped_pinv
+from cfpred.sim.world import CONTROL_DT
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -104,7 +105,7 @@ def test_start_state_within_documented_ranges(env_no_image: PegInHoleEnv) -> Non
         tip = env_no_image.data.site("peg_tip").xpos
         hole = env_no_image.data.site("hole_entrance").xpos
         assert 0.05 - 1e-3 <= np.linalg.norm(tip - hole) <= 0.2 + 1e-3
-        assert env_no_image._hole_in_view()
+        assert env_no_image.world.hole_in_view(margin=0.8)
         assert env_no_image.data.ncon == 0
         assert not info["is_success"]
 
@@ -236,14 +237,14 @@ def test_relative_pose_is_zero_exactly_at_the_target(env_no_image: PegInHoleEnv)
 
     _, info = env_no_image.reset(seed=2)
     data = env_no_image.data
-    ee = site_transform(data, env_no_image._ee_site)
+    ee = site_transform(data, env_no_image.world.ee_site)
     relative = transforms.homogeneous(
         info["relative_pose"][:3], transforms.rotvec_to_rotation(info["relative_pose"][3:])
     )
     result = solve_ik(
         env_no_image.model,
         data,
-        env_no_image._ee_site,
+        env_no_image.world.ee_site,
         ee @ relative,
         env_no_image.arm.joint_positions,
         env_no_image.arm.joint_positions,

@@ -181,3 +181,40 @@ def test_resume_takes_another_spelling_of_the_inputs_and_says_when_there_is_no_c
     shutil.rmtree(tmp_path / "run" / "checkpoint")
     train_policy(relative, tmp_path / "run", resume=True, progress=False)
     assert "has no checkpoint to resume from: starting at step 0" in capsys.readouterr().err
+
+
+def test_the_grasp_stays_nominal_until_the_schedules_success_rate(tmp_path: Path) -> None:
+    config = _config(None, state="true_pose", reward="oracle", steps=200, grasp_schedule=0.84)
+    trainer = train_module.PolicyTrainer(config, tmp_path / "run")
+    try:
+        trainer._apply_grasp_schedule()
+        env = trainer.env.unwrapped
+        for seed in range(3):
+            env.reset(seed=seed)
+            assert env.layout.grasp_offset == 0.0 and env.layout.grasp_tilt == 0.0
+        # 100 episodes at 0.84: the next episode's grasp is drawn from the env's ranges.
+        trainer.episodes = [
+            {"step": 100 * i, "episode": i, "success": True, "success_rate_100": 0.84} for i in range(1, 101)
+        ]
+        assert trainer.grasp_randomized
+        trainer._apply_grasp_schedule()
+        env.reset(seed=0)
+        assert env.layout.grasp_offset != 0.0 and env.layout.grasp_tilt != 0.0
+    finally:
+        trainer.close()
+    summary = train_policy(config, tmp_path / "run", progress=False)
+    assert summary["grasp_switch_step"] is None
+    with open(tmp_path / "run" / "episodes.csv") as file:
+        assert {row["grasp_randomized"] for row in csv.DictReader(file)} == {"False"}
+    with pytest.raises(ValueError, match="grasp_schedule"):
+        _config(None, state="true_pose", reward="oracle", grasp_schedule=1.5)
+
+
+def test_a_run_from_before_a_new_setting_resumes(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    """A field added to PolicyTrainConfig after a run was written is at its default there: not a difference."""
+    train_policy(_config(tiny_gvf_dir, steps=100), tmp_path / "run", progress=False)
+    path = tmp_path / "run" / "config.json"
+    saved = json.loads(path.read_text())
+    del saved["config"]["grasp_schedule"]
+    path.write_text(json.dumps(saved))
+    assert train_policy(_config(tiny_gvf_dir, steps=100), tmp_path / "run", resume=True, progress=False)["steps"] == 100

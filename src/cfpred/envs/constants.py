@@ -13,3 +13,14 @@ SUCCESS_DEPTH = 0.02
 SUCCESS_TILT = 0.1
 """rad: largest tilt of the peg axis from the hole axis that counts as success; the clearance allows about
 4 degrees once inside the hole."""
+
+SLOT_X_RANGE = (0.45, 0.6)
+"""m: where the slot's origin may stand along the base frame's x axis."""
+SLOT_Y_RANGE = (-0.12, 0.12)
+"""m: the same along y."""
+SLOT_YAW_RANGE = (-0.3, 0.3)
+"""rad: the slot's rotation about the vertical."""
+GRASP_OFFSET_RANGE = (-0.01, 0.01)
+"""m: the peg's shift along its axis from the nominal grasp."""
+GRASP_TILT_RANGE = (-0.087, 0.087)
+"""rad: the peg's rotation about the fingers' closing axis (about 5 degrees)."""

@@ -2,22 +2,27 @@
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, Literal
 
 import gymnasium as gym
 import mujoco
 import numpy as np
-from gymnasium import spaces
 
-from cfpred.envs.constants import SUCCESS_DEPTH, SUCCESS_TILT
+from cfpred.envs.constants import (
+    GRASP_OFFSET_RANGE,
+    GRASP_TILT_RANGE,
+    SLOT_X_RANGE,
+    SLOT_Y_RANGE,
+    SLOT_YAW_RANGE,
+    SUCCESS_DEPTH,
+    SUCCESS_TILT,
+)
+from cfpred.envs.interface import action_space, clipped_action, observation_space
 from cfpred.sim import transforms
 from cfpred.sim.kinematics import ARM_DOF, site_transform, solve_ik
-from cfpred.sim.robot import JOINT_VELOCITY_LIMITS, PandaArm
-from cfpred.sim.scene import SceneConfig, build_model
-
-CONTROL_DT = 1.0 / 30.0
-"""Policy period (s): the paper's 30 Hz, matching its camera's frame rate."""
+from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
+from cfpred.sim.scene import SceneConfig
+from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
 
 MAX_IMAGE_SIZE = 256
 """Largest image side: the paper's 3 x 256 x 256 input."""
@@ -27,23 +32,6 @@ def _check_range(name: str, value: tuple[float, float], lower: float = -np.inf, 
     low, high = value
     if not (np.isfinite(low) and np.isfinite(high) and lower <= low <= high <= upper):
         raise ValueError(f"{name} must be a finite (low, high) with {lower} <= low <= high <= {upper}, got {value!r}")
-
-
-@dataclasses.dataclass(frozen=True)
-class EpisodeLayout:
-    """What reset drew for one episode: the slot's pose and the peg's pose in the hand.
-
-    Attributes:
-        slot_position: Slot origin on the table (x, y, 0) in the robot base frame (m).
-        slot_yaw: Slot rotation about the vertical (rad).
-        grasp_offset: Peg shift along its axis from the nominal grasp (m); positive sticks out further.
-        grasp_tilt: Peg rotation about the fingers' closing axis (rad).
-    """
-
-    slot_position: np.ndarray
-    slot_yaw: float
-    grasp_offset: float
-    grasp_tilt: float
 
 
 class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
@@ -148,7 +136,6 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     # Reset gives up after this many draws; with the default ranges about one in three is kept.
     _MAX_RESET_DRAWS = 200
     _CAMERA_VIEW_MARGIN = 0.8  # the hole entrance must lie within 80% of the half field of view.
-    _PEG_NOMINAL_OFFSET = 0.1  # peg centre from the hand origin along the approach axis (m).
 
     def __init__(
         self,
@@ -157,12 +144,12 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         max_joint_velocity: float = 1.0,
         success_depth: float = SUCCESS_DEPTH,
         success_reward: float = 1.0,
-        slot_x_range: tuple[float, float] = (0.45, 0.6),
-        slot_y_range: tuple[float, float] = (-0.12, 0.12),
-        slot_yaw_range: tuple[float, float] = (-0.3, 0.3),
+        slot_x_range: tuple[float, float] = SLOT_X_RANGE,
+        slot_y_range: tuple[float, float] = SLOT_Y_RANGE,
+        slot_yaw_range: tuple[float, float] = SLOT_YAW_RANGE,
         randomize_slot: bool = True,
-        grasp_offset_range: tuple[float, float] = (-0.01, 0.01),
-        grasp_tilt_range: tuple[float, float] = (-0.087, 0.087),
+        grasp_offset_range: tuple[float, float] = GRASP_OFFSET_RANGE,
+        grasp_tilt_range: tuple[float, float] = GRASP_TILT_RANGE,
         start_distance_range: tuple[float, float] = (0.05, 0.2),
         start_tilt_max: float = 0.2,
         start_yaw_range: tuple[float, float] = (-0.3, 0.3),
@@ -187,9 +174,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise ValueError(f"success_depth must be in (0, hole_depth={scene.hole_depth}], got {success_depth!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        frame_skip = CONTROL_DT / scene.timestep
-        if abs(frame_skip - round(frame_skip)) > 1e-6:
-            raise ValueError(f"scene.timestep={scene.timestep} must divide the control period 1/30 s exactly")
+        self.world = PegInHoleWorld(scene, int(image_size))
 
         self.image_size = int(image_size)
         self.observe_image = observe_image
@@ -204,48 +189,18 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.scene = scene
         self.render_mode = render_mode
         self.render_size = render_size
-        self.frame_skip = round(frame_skip)
-
-        self.model = build_model(scene)
-        self.data = mujoco.MjData(self.model)
-        self.arm = PandaArm(self.model, self.data)
-        site = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name)
-        body = lambda name: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
-        self._ee_site, self._tip_site, self._hole_site = site("ee"), site("peg_tip"), site("hole_entrance")
-        self._slot_body, self._peg_body = body("slot"), body("peg")
-        self._eye_camera = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "eye_in_hand")
-        robot_bodies = {
-            body(name)
-            for name in ("link0", "link1", "link2", "link3", "link4", "link5", "link6", "link7", "hand", "peg")
-        }
-        self._robot_geoms = np.array([self.model.geom_bodyid[g] in robot_bodies for g in range(self.model.ngeom)])
-        self._peg_geom = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "peg")
+        self.frame_skip = self.world.frame_skip
+        self.model, self.data, self.arm = self.world.model, self.world.data, self.world.arm
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self._physics_state_size = mujoco.mj_stateSize(self.model, self._state_spec)
 
-        self._image_renderer: mujoco.Renderer | None = None
-        self._video_renderer: mujoco.Renderer | None = None
         self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
         self.layout: EpisodeLayout | None = None
         self._ended = False  # the last step succeeded: stepping on needs a reset
 
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32)
-        # Joint bounds widened by 0.25 rad: MuJoCo's joint limits are soft and can be exceeded slightly.
-        limits = self.arm.joint_limits
-        observation: dict[str, spaces.Space[Any]] = {
-            "joints": spaces.Box(
-                (limits[:, 0] - 0.25).astype(np.float32), (limits[:, 1] + 0.25).astype(np.float32), dtype=np.float32
-            ),
-            "torques": spaces.Box(-np.inf, np.inf, shape=(ARM_DOF,), dtype=np.float32),
-            "prev_action": spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32),
-        }
-        if observe_image:
-            observation = {
-                "image": spaces.Box(0, 255, shape=(self.image_size, self.image_size, 3), dtype=np.uint8),
-                **observation,
-            }
+        self.action_space = action_space()
         # gymnasium types Dict as Space[dict[str, Space]] (of its subspaces, not of its samples)
-        self.observation_space = spaces.Dict(observation)  # type: ignore[assignment]
+        self.observation_space = observation_space(self.arm.joint_limits, self.image_size, observe_image)  # type: ignore[assignment]
 
     # ------------------------------------------------------------------ Gymnasium API
 
@@ -257,7 +212,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         mujoco.mj_resetData(self.model, self.data)
         for _ in range(self._MAX_RESET_DRAWS):
             self.layout = self._draw_layout()
-            self._apply_layout(self.layout)
+            self.world.apply_layout(self.layout)
             if self._draw_start_configuration():
                 break
         else:
@@ -278,19 +233,8 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise RuntimeError("call reset() before step()")
         if self._ended:
             raise RuntimeError("the episode ended in success: call reset() (or set_state()) before step()")
-        action = np.asarray(action)
-        if np.iscomplexobj(action):
-            raise ValueError(f"action must be real, got complex values {action.tolist()}")
-        action = action.astype(np.float64)
-        if action.shape != (ARM_DOF,):
-            raise ValueError(f"action must have shape ({ARM_DOF},), got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be finite, got {action.tolist()}")
-        clipped = np.clip(action, -1.0, 1.0)
-        self.arm.command_joint_velocities(clipped * self.velocity_scale)
-        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
-        # mj_step leaves positions-derived quantities one substep behind; sync them with the state.
-        mujoco.mj_forward(self.model, self.data)
+        clipped = clipped_action(action)
+        self.world.step(clipped * self.velocity_scale)
         self._prev_action = clipped.astype(np.float32)
         info = self._info()
         success = info["is_success"]
@@ -301,17 +245,11 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """Third-person RGB frame (``render_mode="rgb_array"``), else None."""
         if self.render_mode != "rgb_array":
             return None
-        if self._video_renderer is None:
-            self._video_renderer = mujoco.Renderer(self.model, *self.render_size)
-        self._video_renderer.update_scene(self.data, camera="third_person")
-        return self._video_renderer.render()
+        return self.world.third_person_image(self.render_size)
 
     def close(self) -> None:
         """Releases the renderers."""
-        for renderer in (self._image_renderer, self._video_renderer):
-            if renderer is not None:
-                renderer.close()
-        self._image_renderer = self._video_renderer = None
+        self.world.close()
 
     # ------------------------------------------------------------------ state save / restore
 
@@ -331,10 +269,10 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return np.concatenate(
             [
                 physics,
-                self.model.body_pos[self._slot_body],
-                self.model.body_quat[self._slot_body],
-                self.model.body_pos[self._peg_body],
-                self.model.body_quat[self._peg_body],
+                self.model.body_pos[self.world.slot_body],
+                self.model.body_quat[self.world.slot_body],
+                self.model.body_pos[self.world.peg_body],
+                self.model.body_quat[self.world.peg_body],
                 self._prev_action.astype(np.float64),
             ]
         )
@@ -351,10 +289,10 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise ValueError(f"the state's previous action must lie in the action box [-1, 1], got {state[n + 14 :]}")
         self._ended = False
         mujoco.mj_setState(self.model, self.data, state[:n], self._state_spec)
-        self.model.body_pos[self._slot_body] = state[n : n + 3]
-        self.model.body_quat[self._slot_body] = state[n + 3 : n + 7]
-        self.model.body_pos[self._peg_body] = state[n + 7 : n + 10]
-        self.model.body_quat[self._peg_body] = state[n + 10 : n + 14]
+        self.model.body_pos[self.world.slot_body] = state[n : n + 3]
+        self.model.body_quat[self.world.slot_body] = state[n + 3 : n + 7]
+        self.model.body_pos[self.world.peg_body] = state[n + 7 : n + 10]
+        self.model.body_quat[self.world.peg_body] = state[n + 10 : n + 14]
         self._prev_action = state[n + 14 :].astype(np.float32)
         if self.layout is None:  # restored into a fresh env: the layout is implied by the poses
             self.layout = EpisodeLayout(state[n : n + 3].copy(), float("nan"), float("nan"), float("nan"))
@@ -377,19 +315,6 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             grasp_tilt=float(rng.uniform(*self.grasp_tilt_range)),
         )
 
-    def _apply_layout(self, layout: EpisodeLayout) -> None:
-        self.model.body_pos[self._slot_body] = layout.slot_position
-        self.model.body_quat[self._slot_body] = transforms.rotation_to_quat(
-            transforms.rotation_about_axis(np.array([0.0, 0.0, 1.0]), layout.slot_yaw) if layout.slot_yaw else np.eye(3)
-        )
-        # Tilt about the hand's y axis (the fingers' closing direction), so the finger pads stay flat on the peg.
-        self.model.body_pos[self._peg_body] = [0.0, 0.0, self._PEG_NOMINAL_OFFSET + layout.grasp_offset]
-        self.model.body_quat[self._peg_body] = transforms.rotation_to_quat(
-            transforms.rotation_about_axis(np.array([0.0, 1.0, 0.0]), layout.grasp_tilt)
-            if layout.grasp_tilt
-            else np.eye(3)
-        )
-
     def _draw_start_configuration(self) -> bool:
         """Draws a peg-tip start pose near the hole and solves for the joints; False if the draw is invalid."""
         rng = self.np_random
@@ -397,8 +322,9 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         rest = self.arm.ready_pose + rng.uniform(-0.3, 0.3, ARM_DOF)
         self.arm.set_joint_positions(rest)
         mujoco.mj_kinematics(model, data)
-        hole = site_transform(data, self._hole_site)
-        tip_in_ee = transforms.invert(site_transform(data, self._ee_site)) @ site_transform(data, self._tip_site)
+        world = self.world
+        hole = site_transform(data, world.hole_site)
+        tip_in_ee = transforms.invert(world.ee_transform()) @ site_transform(data, world.tip_site)
 
         distance = rng.uniform(*self.start_distance_range)
         azimuth = rng.uniform(-np.pi, np.pi)
@@ -416,7 +342,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         tip_target = transforms.homogeneous(hole[:3, 3] + offset, tip_rotation)
         ee_target = tip_target @ transforms.invert(tip_in_ee)
 
-        result = solve_ik(model, data, self._ee_site, ee_target, q_init=rest, q_rest=rest)
+        result = solve_ik(model, data, world.ee_site, ee_target, q_init=rest, q_rest=rest)
         if not result.converged():
             return False
         limits = self.arm.joint_limits
@@ -424,17 +350,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             return False
         self.arm.set_joint_positions(result.qpos)
         mujoco.mj_forward(model, data)
-        return data.ncon == 0 and self._hole_in_view()
-
-    def _hole_in_view(self) -> bool:
-        data = self.data
-        camera_rotation = data.cam_xmat[self._eye_camera].reshape(3, 3)
-        in_camera = camera_rotation.T @ (data.site_xpos[self._hole_site] - data.cam_xpos[self._eye_camera])
-        depth = -in_camera[2]  # cameras look along -z
-        if depth <= 0:
-            return False
-        half_fov = np.tan(np.deg2rad(self.model.cam_fovy[self._eye_camera]) / 2) * self._CAMERA_VIEW_MARGIN
-        return abs(in_camera[0] / depth) < half_fov and abs(in_camera[1] / depth) < half_fov
+        return data.ncon == 0 and world.hole_in_view(self._CAMERA_VIEW_MARGIN)
 
     # ------------------------------------------------------------------ observation and info
 
@@ -445,43 +361,15 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "prev_action": self._prev_action.copy(),
         }
         if self.observe_image:
-            if self._image_renderer is None:
-                self._image_renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
-            self._image_renderer.update_scene(self.data, camera=self._eye_camera)
-            observation = {"image": self._image_renderer.render(), **observation}
+            observation = {"image": self.world.eye_image(), **observation}
         return observation
 
     def _info(self) -> dict[str, Any]:
-        data = self.data
-        ee_p, tip_p, hole_p = (data.site_xpos[i] for i in (self._ee_site, self._tip_site, self._hole_site))
-        ee_r, tip_r, hole_r = (
-            data.site_xmat[i].reshape(3, 3) for i in (self._ee_site, self._tip_site, self._hole_site)
-        )
-        # Target end-effector pose: hole @ inv(tip_in_ee) with tip_in_ee = inv(ee) @ tip; then seen from ee:
-        # R = ee_r^T hole_r tip_r^T ee_r,  p = ee_r^T (hole_p + hole_r tip_r^T (ee_p - tip_p) - ee_p).
-        hole_from_tip = hole_r @ tip_r.T
-        relative_rotation = ee_r.T @ hole_from_tip @ ee_r
-        relative_position = ee_r.T @ (hole_p + hole_from_tip @ (ee_p - tip_p) - ee_p)
-        tip_in_hole = hole_r.T @ (tip_p - hole_p)
-        depth = float(tip_in_hole[2])
-        lateral = float(np.hypot(tip_in_hole[0], tip_in_hole[1]))
-        tilt = float(np.arccos(np.clip(tip_r[:, 2] @ hole_r[:, 2], -1.0, 1.0)))
-        success = bool(depth >= self.success_depth and lateral <= self.scene.clearance and tilt <= SUCCESS_TILT)
-
-        contact, peg_contact, penetration = False, False, 0.0
-        if data.ncon:
-            geoms = data.contact.geom[: data.ncon]
-            contact = bool(np.any(self._robot_geoms[geoms]))
-            peg_contact = bool(np.any(geoms == self._peg_geom))
-            penetration = float(max(0.0, -data.contact.dist[: data.ncon].min()))
+        info = self.world.ground_truth()
+        success = self.world.is_inserted(self.success_depth, SUCCESS_TILT, info)
         return {
-            "relative_pose": np.concatenate([relative_position, transforms.rotation_to_rotvec(relative_rotation)]),
+            "relative_pose": info.pop("relative_pose"),
             "is_success": success,
-            "insertion_depth": depth,
-            "lateral_error": lateral,
-            "tilt_error": tilt,
-            "contact": contact,
-            "peg_contact": peg_contact,
-            "penetration": penetration,
+            **info,
             "reward_success": self.success_reward if success else 0.0,
         }

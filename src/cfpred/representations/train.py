@@ -33,6 +33,11 @@ def _rows(dataset: OfflineDataset, episodes: np.ndarray) -> np.ndarray:
     return np.union1d(starts, starts + 1)
 
 
+def held_out_rows(dataset: OfflineDataset, holdout_fraction: float) -> np.ndarray:
+    """The observation rows of the held-out episodes (the dataset's last ``holdout_fraction``)."""
+    return _rows(dataset, holdout_episodes(dataset, holdout_fraction))
+
+
 def _held_out_figures(
     model: RepresentationNet, images: np.ndarray, targets: np.ndarray, train_mean: np.ndarray
 ) -> dict[str, float]:
@@ -88,7 +93,7 @@ def _train(
     images = dataset.observations["image"]
     held_out = holdout_episodes(dataset, config.holdout_fraction)
     train_rows = _rows(dataset, np.setdiff1d(np.arange(dataset.num_episodes), held_out))
-    test_rows = _rows(dataset, held_out)
+    test_rows = held_out_rows(dataset, config.holdout_fraction)
     if config.kind == "classifier":
         targets = dataset.infos["is_success"].astype(np.float32)[:, None]
         positives, negatives = train_rows[targets[train_rows, 0] > 0.5], train_rows[targets[train_rows, 0] < 0.5]

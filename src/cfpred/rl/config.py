@@ -69,6 +69,9 @@ class PolicyTrainConfig:
         eval_interval: Steps between deterministic evaluations.
         eval_episodes: Episodes per evaluation.
         checkpoint_interval: Steps between checkpoints (taken at the first episode end past each interval).
+        grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
+            nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
+            protocol: 0.84); None draws it from the ranges from the first episode.
         env_kwargs: Extra arguments of the peg-in-hole env.
     """
 
@@ -102,6 +105,7 @@ class PolicyTrainConfig:
     eval_interval: int = 10_000
     eval_episodes: int = 10
     checkpoint_interval: int = 10_000
+    grasp_schedule: float | None = None
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -143,6 +147,8 @@ class PolicyTrainConfig:
             raise ValueError(f"action_scale must be in (0, 1], got {self.action_scale}")
         if self.target_entropy is not None and not math.isfinite(self.target_entropy):
             raise ValueError(f"target_entropy must be finite or None, got {self.target_entropy}")
+        if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
+            raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")
         if any(int(h) < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden sizes must be >= 1, got {self.hidden_sizes}")
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, deterministic, run_episode
 from cfpred.files import check_digest, directory_lock, sha256_of, write_bytes, write_csv, write_json
 from cfpred.gvf.model import load as load_gvf
@@ -66,9 +67,19 @@ _PATH_FIELDS = ("gvf", "prior_data", "state_model")
 spelling are one input (the GVF's and the state model's contents are compared by their hashes)."""
 
 
+def _config_defaults() -> dict[str, Any]:
+    """Every ``PolicyTrainConfig`` field's default, as its JSON reads back."""
+    defaults = {
+        field.name: field.default if field.default is not dataclasses.MISSING else field.default_factory()  # type: ignore[operator]
+        for field in dataclasses.fields(PolicyTrainConfig)
+    }
+    return json.loads(json.dumps(defaults))
+
+
 def _meaning(run_config: dict[str, Any]) -> dict[str, Any]:
-    """A run config with its input paths resolved: what two spellings of one run have in common."""
-    config = dict(run_config["config"])
+    """A run config with its input paths resolved and the fields added since it was written at their
+    defaults: what two spellings of one run, or one run before and after a new setting, have in common."""
+    config = {**_config_defaults(), **run_config["config"]}
     for name in _PATH_FIELDS:
         if config.get(name):
             config[name] = str(Path(config[name]).resolve())
@@ -81,6 +92,14 @@ def _gvf_provenance(gvf_dir: Path) -> dict[str, Any]:
         "gvf_model_hash": _file_hash(gvf_dir / "model.pt"),
         "gvf_config": json.loads((gvf_dir / "config.json").read_text())["questions"],
     }
+
+
+def _peg_in_hole(env: gym.Env) -> PegInHoleEnv:
+    """The peg-in-hole env inside the online env's wrappers."""
+    base = env.unwrapped
+    if not isinstance(base, PegInHoleEnv):
+        raise TypeError(f"the online env must wrap a PegInHoleEnv, it wraps {type(base).__name__}")
+    return base
 
 
 def steps_to(threshold: float, episodes: list[dict[str, Any]]) -> int | None:
@@ -134,6 +153,8 @@ class PolicyTrainer:
             else RemoteLearner(self.agent, config, learner_core, self.run_dir / "tensorboard" / "learner")
         )
         self.vice = self._attach_vice()
+        base = _peg_in_hole(self.env)
+        self._grasp_ranges = (base.grasp_offset_range, base.grasp_tilt_range)
         self.warmup_rng = stream_rng(config.seed, WARMUP_ACTIONS)
         self.steps = 0
         self.wall_seconds = 0.0
@@ -223,9 +244,9 @@ class PolicyTrainer:
         directory = self._complete_checkpoint()
         if directory is None:
             return False
-        saved = json.loads((self.run_dir / "config.json").read_text())
-        wanted = json.loads(json.dumps(self.run_config))
-        if _meaning(saved) != _meaning(wanted):
+        saved = _meaning(json.loads((self.run_dir / "config.json").read_text()))
+        wanted = _meaning(json.loads(json.dumps(self.run_config)))
+        if saved != wanted:
             differing = sorted(k for k in wanted["config"] if saved["config"].get(k) != wanted["config"][k])
             raise ValueError(
                 f"{self.run_dir} holds a run of another configuration (it differs in {differing or 'its inputs'}); "
@@ -277,9 +298,26 @@ class PolicyTrainer:
         self.evaluations.append(evaluation)
         self.agent.logger.record("eval/success_rate", evaluation["success_rate"])
 
+    @property
+    def grasp_randomized(self) -> bool:
+        """Whether this episode's grasp is drawn from the env's ranges (``config.grasp_schedule``)."""
+        schedule = self.config.grasp_schedule
+        return schedule is None or steps_to(schedule, self.episodes) is not None
+
+    def _apply_grasp_schedule(self) -> None:
+        """Sets both envs' grasp ranges for the coming episode: nominal until the schedule's success rate
+        is first reached, the env's own ranges after. A function of the episode log, so that a resumed run
+        takes the same grasps."""
+        offset, tilt = self._grasp_ranges if self.grasp_randomized else ((0.0, 0.0), (0.0, 0.0))
+        for env in (self.env, self.eval_env):
+            base = _peg_in_hole(env)
+            base.grasp_offset_range = offset
+            base.grasp_tilt_range = tilt
+
     def _run_episode(self, window: collections.deque, bar: Any) -> None:
         """Plays training episode ``len(self.episodes)`` (or until ``config.steps``), learning as it goes."""
         config = self.config
+        self._apply_grasp_schedule()
 
         def learn(step: Step) -> None:
             self.learner.add(
@@ -313,6 +351,7 @@ class PolicyTrainer:
                     "return": episode.episode_return,
                     "length": episode.steps,
                     "success_rate_100": rate,
+                    **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                 }
             )
             self.agent.logger.record("rollout/success_rate_100", rate)
@@ -382,6 +421,11 @@ class PolicyTrainer:
             "steps_to_90": steps_to(0.9, self.episodes),
             "final_eval_success_rate": self.evaluations[-1]["success_rate"] if self.evaluations else None,
             "wall_seconds": round(self.wall_seconds, 1),
+            **(
+                {"grasp_switch_step": steps_to(self.config.grasp_schedule, self.episodes)}
+                if self.config.grasp_schedule is not None
+                else {}
+            ),
         }
 
 

@@ -126,3 +126,7 @@ class PandaKinematics:
         """Base-frame end-effector transform (4, 4) and Jacobian (6, 7, linear rows first)."""
         self._update(joints)
         return site_transform(self.data, self._ee_site), site_jacobian(self.model, self.data, self._ee_site)
+
+    def inverse(self, target: np.ndarray, q_init: np.ndarray, q_rest: np.ndarray) -> IKResult:
+        """Joint angles that put the end-effector at the 4x4 base-frame ``target`` (:func:`solve_ik`)."""
+        return solve_ik(self.model, self.data, self._ee_site, target, q_init=q_init, q_rest=q_rest)

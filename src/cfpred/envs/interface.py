@@ -1,0 +1,56 @@
+"""What both peg-in-hole envs show a policy: their action and observation spaces, and action checks.
+
+The simulator's env (:class:`~cfpred.envs.peg_in_hole.PegInHoleEnv`) and the real robot's
+(:class:`~cfpred.envs.peg_in_hole_real.PegInHoleRealEnv`) share them, so that data, GVFs and policies
+move from one to the other.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from cfpred.sim.kinematics import ARM_DOF
+
+JOINT_BOUND_MARGIN = 0.25
+"""rad by which the joints' observation bounds exceed their limits: MuJoCo's limits are soft."""
+
+
+def action_space() -> spaces.Box:
+    """``Box(-1, 1, (7,))``: joint velocities normalised by the env's ``max_joint_velocity``."""
+    return spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32)
+
+
+def observation_space(joint_limits: np.ndarray, image_size: int, observe_image: bool) -> spaces.Dict:
+    """The ``Dict`` of image (optional), joints, torques and prev_action (the env docstring's table)."""
+    observation: dict[str, spaces.Space[Any]] = {
+        "joints": spaces.Box(
+            (joint_limits[:, 0] - JOINT_BOUND_MARGIN).astype(np.float32),
+            (joint_limits[:, 1] + JOINT_BOUND_MARGIN).astype(np.float32),
+            dtype=np.float32,
+        ),
+        "torques": spaces.Box(-np.inf, np.inf, shape=(ARM_DOF,), dtype=np.float32),
+        "prev_action": spaces.Box(-1.0, 1.0, shape=(ARM_DOF,), dtype=np.float32),
+    }
+    if observe_image:
+        observation = {"image": spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8), **observation}
+    return spaces.Dict(observation)
+
+
+def clipped_action(action: Any) -> np.ndarray:
+    """``action`` checked and clipped to the action box, float64 (7,).
+
+    Raises:
+        ValueError: complex values, a wrong shape or a non-finite value.
+    """
+    array = np.asarray(action)
+    if np.iscomplexobj(array):
+        raise ValueError(f"action must be real, got complex values {array.tolist()}")
+    array = array.astype(np.float64)
+    if array.shape != (ARM_DOF,):
+        raise ValueError(f"action must have shape ({ARM_DOF},), got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action must be finite, got {array.tolist()}")
+    return np.clip(array, -1.0, 1.0)

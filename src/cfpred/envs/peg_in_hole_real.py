@@ -1,0 +1,238 @@
+"""Gymnasium environment for the real robot: peg-in-hole from what a Franka and a wrist camera give.
+
+The same task, spaces and step rate as :class:`~cfpred.envs.peg_in_hole.PegInHoleEnv`, but with nothing
+privileged: the cumulant is the taught target seen from the end-effector (the robot's own kinematics),
+success comes from image classifiers, and resets move the arm to random joint configurations around the
+taught target. It runs on any :class:`~cfpred.robot.driver.RobotDriver` and
+:class:`~cfpred.robot.driver.Camera`: the Franka and its camera, or the MuJoCo scene behind the same
+interfaces (:mod:`cfpred.robot.simulated`), which is how it is tested here.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from cfpred.envs.interface import action_space, clipped_action, observation_space
+from cfpred.robot.driver import Camera, RobotDriver, RobotFault, RobotReading
+from cfpred.robot.safety import SafetyLimits, SafetyMonitor
+from cfpred.robot.success import SuccessDetector
+from cfpred.robot.target import TaughtTarget
+from cfpred.sim import transforms
+from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
+from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
+
+
+class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+    """Franka peg-in-hole on a robot driver, a camera, a taught target and a success detector.
+
+    ## Spaces
+    As :class:`~cfpred.envs.peg_in_hole.PegInHoleEnv` (``cfpred.envs.interface``): normalised joint
+    velocities in; image, joints, torques (the driver's ``tau_ext`` estimate) and the previous action out.
+
+    ## Info
+
+    | key | meaning |
+    |-----|---------|
+    | relative_pose | (6,) the taught target seen from the end-effector: position (m), rotation vector (rad) |
+    | is_success | whether the success detector (both classifiers) sees the peg inserted |
+    | safety_stop | why the safety monitor stopped the arm this step (the episode is truncated), or None |
+    | robot_fault | the driver's fault this step (a reflex; the episode is truncated), or None |
+    | reward_success | the success term of the reward |
+
+    ## Starting state
+    A peg start pose ``start_distance_range`` from the taught target, above it, tilted up to
+    ``start_tilt_max`` and yawed within ``start_yaw_range`` (drawn from ``self.np_random``), reached by the
+    robot's own inverse kinematics with a randomised elbow posture; kept only within joint limits and the
+    workspace box. The arm first lifts ``safety.retract_height`` out of wherever it is.
+
+    ## Episode end
+    ``terminated`` on detected success; ``truncated`` on a safety stop or a robot fault (after the arm
+    has stopped and lifted), and by the time limit of the caller's ``TimeLimit`` wrapper.
+
+    ## Arguments
+
+    | argument | default | meaning |
+    |----------|---------|---------|
+    | driver | | the robot (:class:`~cfpred.robot.driver.RobotDriver`) |
+    | camera | | the wrist camera; its frames must be ``image_size`` square |
+    | target | | the taught target (:class:`~cfpred.robot.target.TaughtTarget`) |
+    | success_detector | | success from an image (:class:`~cfpred.robot.success.ClassifierPair`) |
+    | image_size | 84 | side of the square camera image |
+    | max_joint_velocity | 1.0 | joint velocity (rad/s) of a unit action, capped at Franka's limits |
+    | success_reward | 1.0 | reward on success |
+    | safety | SafetyLimits() | command limits, workspace box, torque thresholds |
+    | start_distance_range | (0.05, 0.2) | distance of the start pose from the target (m) |
+    | start_tilt_max | 0.2 | largest start tilt from the target's axis (rad) |
+    | start_yaw_range | (-0.3, 0.3) | start yaw about the target's axis (rad) |
+
+    Raises:
+        ValueError: a detector that reads another image size, or bad ranges.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "render_fps": 30}  # noqa: RUF012
+
+    _MAX_RESET_DRAWS = 200
+
+    def __init__(
+        self,
+        driver: RobotDriver,
+        camera: Camera,
+        target: TaughtTarget,
+        success_detector: SuccessDetector,
+        image_size: int = 84,
+        max_joint_velocity: float = 1.0,
+        success_reward: float = 1.0,
+        safety: SafetyLimits = SafetyLimits(),
+        start_distance_range: tuple[float, float] = (0.05, 0.2),
+        start_tilt_max: float = 0.2,
+        start_yaw_range: tuple[float, float] = (-0.3, 0.3),
+    ) -> None:
+        if success_detector.image_size != image_size:
+            raise ValueError(
+                f"the success detector reads {success_detector.image_size}-pixel images, the env gives {image_size}"
+            )
+        if not (np.isfinite(max_joint_velocity) and max_joint_velocity > 0):
+            raise ValueError(f"max_joint_velocity must be a positive number (rad/s), got {max_joint_velocity!r}")
+        low, high = start_distance_range
+        if not 0 <= low <= high <= 0.4 or not 0 <= start_tilt_max <= 0.5:
+            raise ValueError(
+                f"start_distance_range must lie in [0, 0.4] m and start_tilt_max in [0, 0.5] rad, got "
+                f"{start_distance_range} and {start_tilt_max}"
+            )
+        self.driver, self.camera, self.target = driver, camera, target
+        self.success_detector = success_detector
+        self.image_size = image_size
+        self.velocity_scale = np.minimum(max_joint_velocity, JOINT_VELOCITY_LIMITS)
+        self.success_reward = success_reward
+        self.safety = SafetyMonitor(safety, driver.control_period)
+        self.start_distance_range, self.start_tilt_max = start_distance_range, start_tilt_max
+        self.start_yaw_range = start_yaw_range
+        self.kinematics = PandaKinematics()
+        self.action_space = action_space()
+        # gymnasium types Dict as Space[dict[str, Space]] (of its subspaces, not of its samples)
+        self.observation_space = observation_space(self.kinematics.joint_limits, image_size, True)  # type: ignore[assignment]
+        self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
+        self._started = False
+        self._ended = False
+
+    # ------------------------------------------------------------------ Gymnasium API
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Lifts out, then moves to a random start around the target (see the class docstring).
+
+        Raises:
+            RobotFault: the robot cannot recover from a fault.
+            RuntimeError: no start pose within the limits in ``_MAX_RESET_DRAWS`` draws.
+        """
+        super().reset(seed=seed)
+        if not self.driver.recover():
+            raise RobotFault("the robot did not recover from its error: check it (user stop, Desk) and reset again")
+        reading = self._retract(self.driver.stop())
+        start = self._draw_start(reading.joints)
+        reading = self.driver.move_to_joints(start)
+        self.safety.reset()
+        self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
+        self._started, self._ended = True, False
+        observation, success = self._observe(reading)
+        return observation, self._info(reading, success, None, None)
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Sends one safety-limited joint-velocity command for one control period."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        if self._ended:
+            raise RuntimeError("the episode ended: call reset() before step()")
+        clipped = clipped_action(action)
+        command = self.safety.limit(clipped * self.velocity_scale)
+        self._prev_action = clipped.astype(np.float32)
+        fault = stop = None
+        try:
+            reading = self.driver.command_joint_velocities(command)
+            stop = self.safety.violation(reading)
+        except RobotFault as error:
+            fault = str(error)
+            self.driver.recover()
+            reading = self.driver.read()
+        if stop is not None or fault is not None:
+            reading = self._retract(self.driver.stop())
+        observation, success = self._observe(reading)
+        truncated = stop is not None or fault is not None
+        self._ended = success or truncated
+        reward = self.success_reward if success else 0.0
+        return observation, reward, success, truncated, self._info(reading, success, stop, fault)
+
+    def close(self) -> None:
+        """Stops the arm and releases the camera."""
+        self.driver.close()
+        self.camera.close()
+
+    # ------------------------------------------------------------------ helpers
+
+    def _observe(self, reading: RobotReading) -> tuple[dict[str, np.ndarray], bool]:
+        image = self.camera.frame()
+        if image.shape != (self.image_size, self.image_size, 3):
+            raise ValueError(f"the camera gave a {image.shape} frame, the env needs ({self.image_size},) * 2 + (3,)")
+        observation = {
+            "image": image,
+            "joints": reading.joints.astype(np.float32),
+            "torques": reading.external_torques.astype(np.float32),
+            "prev_action": self._prev_action.copy(),
+        }
+        return observation, self.success_detector(image)
+
+    def _info(self, reading: RobotReading, success: bool, stop: str | None, fault: str | None) -> dict[str, Any]:
+        return {
+            "relative_pose": self.target.relative_to(reading.ee_pose),
+            "is_success": success,
+            "safety_stop": stop,
+            "robot_fault": fault,
+            "reward_success": self.success_reward if success else 0.0,
+        }
+
+    def _retract(self, reading: RobotReading) -> RobotReading:
+        """Lifts the end-effector straight up by the retract height (skipped when IK finds no way)."""
+        height = self.safety.limits.retract_height
+        if height == 0:
+            return reading
+        lifted = reading.ee_pose.copy()
+        lifted[2, 3] += height
+        result = self.kinematics.inverse(lifted, q_init=reading.joints, q_rest=reading.joints)
+        return self.driver.move_to_joints(result.qpos) if result.converged() else reading
+
+    def _draw_start(self, current: np.ndarray) -> np.ndarray:
+        """Joint angles of a random start pose around the target (the class docstring's draw)."""
+        rng = self.np_random
+        target = self.target.pose
+        limits = self.kinematics.joint_limits
+        low, high = np.asarray(self.safety.limits.workspace_low), np.asarray(self.safety.limits.workspace_high)
+        for _ in range(self._MAX_RESET_DRAWS):
+            rest = self.target.joints + rng.uniform(-0.3, 0.3, ARM_DOF)
+            distance = rng.uniform(*self.start_distance_range)
+            azimuth = rng.uniform(-np.pi, np.pi)
+            elevation = rng.uniform(np.deg2rad(40.0), np.deg2rad(90.0))
+            offset = distance * np.array(
+                [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
+            )
+            tilt_angle = rng.uniform(-np.pi, np.pi)
+            tilt_axis = np.array([np.cos(tilt_angle), np.sin(tilt_angle), 0.0])
+            rotation = (
+                target[:3, :3]
+                @ transforms.rotation_about_axis(np.array([0.0, 0.0, 1.0]), rng.uniform(*self.start_yaw_range))
+                @ transforms.rotation_about_axis(tilt_axis, rng.uniform(0.0, self.start_tilt_max) + 1e-9)
+            )
+            start = transforms.homogeneous(target[:3, 3] + offset, rotation)
+            if np.any(start[:3, 3] < low) or np.any(start[:3, 3] > high):
+                continue
+            result = self.kinematics.inverse(start, q_init=rest, q_rest=rest)
+            inside = np.all(result.qpos > limits[:, 0] + 0.05) and np.all(result.qpos < limits[:, 1] - 0.05)
+            if result.converged() and inside:
+                return result.qpos
+        raise RuntimeError(
+            f"no start pose within the joint limits and the workspace box in {self._MAX_RESET_DRAWS} draws from "
+            f"{current.round(2).tolist()}: teach the target nearer the workspace's centre or widen the box"
+        )

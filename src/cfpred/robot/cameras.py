@@ -1,0 +1,104 @@
+"""Wrist cameras as :class:`~cfpred.robot.driver.Camera`: Intel RealSense, or any UVC camera through OpenCV.
+
+Both deliver the newest frame as square RGB of the policy's image size: the centre square of the
+sensor's frame, resized with area averaging. They need the ``robot`` extra (``pyrealsense2``,
+``opencv-python-headless``); the core package imports neither.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def square_rgb(frame: np.ndarray, size: int) -> np.ndarray:
+    """The centre square of an (H, W, 3) uint8 RGB frame, resized to (size, size, 3) by area averaging.
+
+    Raises:
+        ValueError: the frame is not (H, W, 3) uint8, or smaller than ``size``.
+    """
+    if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+        raise ValueError(f"a camera frame must be (H, W, 3) uint8, got {frame.shape} {frame.dtype}")
+    side = min(frame.shape[:2])
+    if side < size:
+        raise ValueError(f"the camera's frames ({frame.shape[1]}x{frame.shape[0]}) are smaller than {size}x{size}")
+    top, left = (frame.shape[0] - side) // 2, (frame.shape[1] - side) // 2
+    square = frame[top : top + side, left : left + side].astype(np.float64)
+    edges = np.linspace(0, side, size + 1).astype(int)
+    rows = np.add.reduceat(square, edges[:-1], axis=0) / np.diff(edges)[:, None, None]
+    pixels = np.add.reduceat(rows, edges[:-1], axis=1) / np.diff(edges)[None, :, None]
+    return np.clip(np.rint(pixels), 0, 255).astype(np.uint8)
+
+
+class OpenCVCamera:
+    """A UVC camera through OpenCV's ``VideoCapture``.
+
+    Args:
+        index: The device index (``/dev/videoN``).
+        size: Side of the square frames delivered.
+
+    Raises:
+        ImportError: OpenCV is not installed.
+        RuntimeError: the device does not open.
+    """
+
+    def __init__(self, index: int, size: int) -> None:
+        try:
+            import cv2
+        except ImportError as error:
+            raise ImportError("the OpenCV camera needs opencv-python-headless: pip install 'cfpred[robot]'") from error
+        self._cv2: Any = cv2
+        self._capture = cv2.VideoCapture(index)
+        if not self._capture.isOpened():
+            raise RuntimeError(f"no camera opens at index {index} (/dev/video{index})")
+        self.size = size
+
+    def frame(self) -> np.ndarray:
+        """The newest frame.
+
+        Raises:
+            RuntimeError: the camera delivered nothing.
+        """
+        ok, bgr = self._capture.read()
+        if not ok:
+            raise RuntimeError("the camera delivered no frame")
+        return square_rgb(self._cv2.cvtColor(bgr, self._cv2.COLOR_BGR2RGB), self.size)
+
+    def close(self) -> None:
+        """Releases the device."""
+        self._capture.release()
+
+
+class RealSenseCamera:
+    """An Intel RealSense's colour stream (the paper's wrist camera) at 30 frames/s.
+
+    Args:
+        size: Side of the square frames delivered.
+        serial: The device's serial number (the first device when None).
+
+    Raises:
+        ImportError: ``pyrealsense2`` is not installed.
+    """
+
+    def __init__(self, size: int, serial: str | None = None) -> None:
+        try:
+            import pyrealsense2 as rs
+        except ImportError as error:
+            raise ImportError("the RealSense camera needs pyrealsense2: pip install 'cfpred[robot]'") from error
+        config = rs.config()
+        if serial is not None:
+            config.enable_device(serial)
+        config.enable_stream(rs.stream.color, 640, 480, rs.format.rgb8, 30)
+        self._pipeline: Any = rs.pipeline()
+        self._pipeline.start(config)
+        self.size = size
+
+    def frame(self) -> np.ndarray:
+        """The newest colour frame."""
+        frames = self._pipeline.wait_for_frames()
+        return square_rgb(np.asanyarray(frames.get_color_frame().get_data()), self.size)
+
+    def close(self) -> None:
+        """Stops the stream."""
+        self._pipeline.stop()

@@ -1,0 +1,87 @@
+"""``cfpred train-success-classifier``: the real robot's terminal reward, two classifiers that must agree.
+
+Two ``classifier`` representations (:mod:`cfpred.representations`) are trained on one dataset with
+different seeds (initial weights and minibatches), so that their errors are not the same errors; the pair
+says success only when both do (:class:`~cfpred.robot.success.ClassifierPair`). Both hold out the same
+episodes (the dataset's last ``holdout_fraction``), on which this module measures each classifier's and the
+pair's accuracy, false-positive rate (failure images called success: the error that rewards a policy for
+nothing) and false-negative rate.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cfpred.data import OfflineDataset
+from cfpred.files import write_json
+from cfpred.representations.config import RepresentationTrainConfig
+from cfpred.representations.train import held_out_rows, train_representation
+from cfpred.robot.success import DECISION_THRESHOLD, ClassifierPair
+from cfpred.tables import format_table
+
+CLASSIFIER_DIRS = ("first", "second")
+"""The two classifiers' directories under the output directory."""
+FIGURES_FILE = "pair.json"
+
+
+def error_rates(says_success: np.ndarray, is_success: np.ndarray) -> dict[str, float]:
+    """Accuracy, false-positive rate (of failure images) and false-negative rate (of success images)."""
+    return {
+        "accuracy": float(np.mean(says_success == is_success)),
+        "false_positive_rate": float(np.mean(says_success[~is_success])) if (~is_success).any() else float("nan"),
+        "false_negative_rate": float(np.mean(~says_success[is_success])) if is_success.any() else float("nan"),
+    }
+
+
+def train_success_classifiers(
+    dataset: OfflineDataset,
+    out: Path,
+    steps: int,
+    seeds: tuple[int, int] = (0, 1),
+    dataset_path: str = "",
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Trains (or resumes) both classifiers into ``out/first`` and ``out/second``, measures them and the
+    pair on the held-out images, and writes the figures to ``out/pair.json``.
+
+    Raises:
+        ValueError: equal seeds, or what :func:`~cfpred.representations.train.train_representation` refuses.
+    """
+    if seeds[0] == seeds[1]:
+        raise ValueError(f"the two classifiers need different seeds, got {seeds[0]} twice")
+    out = Path(out)
+    configs = [RepresentationTrainConfig(kind="classifier", steps=steps, seed=seed) for seed in seeds]
+    for name, config in zip(CLASSIFIER_DIRS, configs):
+        train_representation(dataset, out / name, config, dataset_path, progress)
+    pair = ClassifierPair(out / CLASSIFIER_DIRS[0], out / CLASSIFIER_DIRS[1])
+    rows = held_out_rows(dataset, configs[0].holdout_fraction)
+    images, truth = dataset.observations["image"], dataset.infos["is_success"].astype(bool)
+    probabilities = np.concatenate([pair.probabilities(images[rows[i : i + 512]]) for i in range(0, len(rows), 512)])
+    says = probabilities > DECISION_THRESHOLD
+    labels = truth[rows]
+    figures = {
+        "held_out_images": len(rows),
+        "held_out_success_images": int(labels.sum()),
+        "first": error_rates(says[:, 0], labels),
+        "second": error_rates(says[:, 1], labels),
+        "pair": error_rates(np.all(says, axis=1), labels),
+        "seeds": list(seeds),
+        "steps": steps,
+    }
+    write_json(out / FIGURES_FILE, figures)
+    return figures
+
+
+def figures_table(figures: dict[str, Any]) -> str:
+    """The held-out figures as a Markdown table, one row per classifier and one for the pair."""
+    rows = [
+        [name, *(f"{figures[name][key]:.4f}" for key in ("accuracy", "false_positive_rate", "false_negative_rate"))]
+        for name in ("first", "second", "pair")
+    ]
+    return (
+        format_table(["classifier", "accuracy", "false-positive rate", "false-negative rate"], rows)
+        + f"\n\nheld out: {figures['held_out_images']} images, {figures['held_out_success_images']} of them success"
+    )

@@ -1,0 +1,111 @@
+"""The simulated robot cell: the MuJoCo world, the robot and camera on it, and the experimenter's hands.
+
+On the real robot a person places the slot, puts the peg in the gripper and hand-guides the arm to teach
+the target; here :class:`SimulatedWorkcell` does those things to the world, while the real-robot env sees
+only its :attr:`~SimulatedWorkcell.driver` and :attr:`~SimulatedWorkcell.camera`. It also knows the
+ground truth, to measure what the real system must estimate (the classifiers' errors).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cfpred.envs.constants import (
+    GRASP_OFFSET_RANGE,
+    GRASP_TILT_RANGE,
+    SLOT_X_RANGE,
+    SLOT_Y_RANGE,
+    SLOT_YAW_RANGE,
+    SUCCESS_DEPTH,
+    SUCCESS_TILT,
+)
+from cfpred.robot.driver import RobotReading
+from cfpred.robot.simulated import SimulatedCamera, SimulatedPanda, TorqueNoise
+from cfpred.robot.target import TaughtTarget
+from cfpred.seeding import stream_rng
+from cfpred.sim.kinematics import solve_ik
+from cfpred.sim.scene import SceneConfig
+from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
+
+
+def centre_layout() -> EpisodeLayout:
+    """The slot at the centre of its ranges, unrotated, and the nominal grasp: the paper's training setup."""
+    return EpisodeLayout(
+        slot_position=np.array([np.mean(SLOT_X_RANGE), np.mean(SLOT_Y_RANGE), 0.0]),
+        slot_yaw=float(np.mean(SLOT_YAW_RANGE)),
+        grasp_offset=0.0,
+        grasp_tilt=0.0,
+    )
+
+
+class SimulatedWorkcell:
+    """A world with a :class:`SimulatedPanda` and a :class:`SimulatedCamera` on it.
+
+    Args:
+        image_size: Side of the wrist camera's images.
+        scene: Geometry and physics of the scene.
+        torque_noise: Noise and bias of the driver's torque estimate.
+        seed: Seed of the experimenter's draws (grasps) and of the torque noise.
+    """
+
+    def __init__(
+        self,
+        image_size: int = 84,
+        scene: SceneConfig = SceneConfig(),
+        torque_noise: TorqueNoise = TorqueNoise(),
+        seed: int = 0,
+    ) -> None:
+        self.world = PegInHoleWorld(scene, image_size)
+        self.driver = SimulatedPanda(self.world, torque_noise, seed=seed)
+        self.camera = SimulatedCamera(self.world)
+        self._rng = stream_rng(seed, "workcell")
+        self.layout = centre_layout()
+        self.world.place_arm(self.world.arm.ready_pose)
+        self.set_layout(self.layout)
+
+    def set_layout(self, layout: EpisodeLayout) -> None:
+        """Moves the slot and re-seats the peg in the hand, leaving the arm where it is."""
+        self.layout = layout
+        self.world.apply_layout(layout)
+        self.world.place_arm(self.world.arm.joint_positions)
+
+    def regrasp(self) -> EpisodeLayout:
+        """A new random grasp (offset along the peg, tilt about the closing axis); the slot stays."""
+        layout = dataclasses.replace(
+            self.layout,
+            grasp_offset=float(self._rng.uniform(*GRASP_OFFSET_RANGE)),
+            grasp_tilt=float(self._rng.uniform(*GRASP_TILT_RANGE)),
+        )
+        self.set_layout(layout)
+        return layout
+
+    def move_slot(self, displacement: np.ndarray) -> EpisodeLayout:
+        """Shifts the slot on the table by ``displacement`` (dx, dy), m."""
+        position = self.layout.slot_position + np.array([*np.asarray(displacement, dtype=np.float64), 0.0])
+        layout = dataclasses.replace(self.layout, slot_position=position)
+        self.set_layout(layout)
+        return layout
+
+    def guide_to_target(self) -> RobotReading:
+        """Hand-guides the arm to where the peg stands aligned at the hole entrance (the teaching pose)."""
+        world = self.world
+        rest = world.arm.ready_pose
+        result = solve_ik(world.model, world.data, world.ee_site, world.target_transform(), q_init=rest, q_rest=rest)
+        if not result.converged():
+            raise RuntimeError("the target is out of the arm's reach: place the slot nearer the robot")
+        return self.driver.move_to_joints(result.qpos)
+
+    def teach(self) -> TaughtTarget:
+        """The target as a user teaches it: guide the arm there, then record the robot's own pose reading."""
+        reading = self.guide_to_target()
+        return TaughtTarget(reading.ee_pose, reading.joints, robot="simulated")
+
+    def is_success(self, success_depth: float = SUCCESS_DEPTH) -> bool:
+        """Ground truth: the peg inserted to ``success_depth``, within the clearance and aligned."""
+        return self.world.is_inserted(success_depth, SUCCESS_TILT)
+
+    def close(self) -> None:
+        """Releases the renderers."""
+        self.world.close()

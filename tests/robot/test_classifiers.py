@@ -1,0 +1,50 @@
+"""``cfpred train-success-classifier``: two classifiers on one dataset, and the pair's held-out error rates."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cfpred.cli import cli
+from cfpred.data import CollectionConfig, collect, load_dataset
+from cfpred.robot.classifiers import error_rates, train_success_classifiers
+from cfpred.robot.success import ClassifierPair
+
+
+@pytest.fixture(scope="module")
+def success_dataset(tmp_path_factory) -> Path:
+    """Three PBVS runs long enough to insert: success images and failure images."""
+    out = tmp_path_factory.mktemp("data") / "pbvs"
+    collect(out, CollectionConfig(runs=3, pbvs_fraction=1.0, max_steps=100, seed=0), progress=False)
+    return out
+
+
+def test_error_rates_count_each_kind_of_mistake() -> None:
+    truth = np.array([True, True, False, False, False])
+    said = np.array([True, False, True, False, False])
+    assert error_rates(said, truth) == {"accuracy": 0.6, "false_positive_rate": 1 / 3, "false_negative_rate": 0.5}
+
+
+def test_the_pair_is_at_most_as_often_falsely_positive_as_either(success_dataset: Path, tmp_path: Path) -> None:
+    figures = train_success_classifiers(load_dataset(success_dataset), tmp_path / "pair", steps=20, progress=False)
+    for name in ("first", "second"):
+        assert figures["pair"]["false_positive_rate"] <= figures[name]["false_positive_rate"]
+        assert figures["pair"]["false_negative_rate"] >= figures[name]["false_negative_rate"]
+    assert figures["held_out_success_images"] > 0
+    assert json.loads((tmp_path / "pair" / "pair.json").read_text()) == figures
+    ClassifierPair(tmp_path / "pair" / "first", tmp_path / "pair" / "second")  # two different models
+    with pytest.raises(ValueError, match="different seeds"):
+        train_success_classifiers(load_dataset(success_dataset), tmp_path / "same", steps=5, seeds=(3, 3))
+
+
+def test_the_command_prints_the_table(success_dataset: Path, tmp_path: Path) -> None:
+    arguments = ["train-success-classifier", "--dataset", str(success_dataset), "--out", str(tmp_path / "p")]
+    result = CliRunner().invoke(cli, [*arguments, "--steps", "5"])
+    assert result.exit_code == 0, result.output
+    assert "| pair" in result.output and "false-positive rate" in result.output
+    bad = CliRunner().invoke(cli, [*arguments, "--seeds", "0"])
+    assert bad.exit_code == 2 and "two integers" in bad.output

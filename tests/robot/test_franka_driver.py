@@ -1,0 +1,170 @@
+"""The Franka driver's own logic against a stand-in for franky at that one boundary: unit conversions, rate
+keeping, errors and recovery. The hardware test runs only when ``CFPRED_ROBOT_IP`` names a robot."""
+
+from __future__ import annotations
+
+import os
+import types
+
+import numpy as np
+import pytest
+
+from cfpred.robot.driver import RobotFault
+from cfpred.robot.franka import HOLD_MARGIN, RESET_DYNAMICS, FrankaPanda
+from cfpred.sim.world import CONTROL_DT
+
+
+class _ControlException(Exception):
+    pass
+
+
+class _NetworkException(Exception):
+    pass
+
+
+class _CommandException(Exception):
+    pass
+
+
+class _Motion:
+    def __init__(self, target, duration=None, relative_dynamics_factor=1.0):
+        self.target, self.duration = np.asarray(target), duration
+        self.relative_dynamics_factor = relative_dynamics_factor
+
+
+class _StandInRobot:
+    """What the driver uses of ``franky.Robot``: it records every call."""
+
+    refuse_connection = False
+
+    def __init__(self, host: str) -> None:
+        if self.refuse_connection:
+            raise _NetworkException("Connection timeout")
+        self.host, self.moves, self.recoveries, self.stops = host, [], 0, 0
+        self.fail_next_poll = False
+        self.collision_behavior = None
+        pose = np.eye(4)
+        pose[:3, 3] = [0.5, 0.0, 0.3]
+        self.state = types.SimpleNamespace(
+            q=list(np.linspace(-0.3, 0.3, 7)),
+            dq=np.full((7, 1), 0.01),
+            tau_ext_hat_filtered=np.arange(7.0).reshape(7, 1),
+            O_T_EE=types.SimpleNamespace(matrix=pose),
+        )
+
+    def set_collision_behavior(self, torques, forces) -> None:
+        self.collision_behavior = (torques, forces)
+
+    def move(self, motion, asynchronous: bool = False) -> None:
+        self.moves.append((motion, asynchronous))
+
+    def poll_motion(self) -> bool:
+        if self.fail_next_poll:
+            self.fail_next_poll = False
+            raise _ControlException("cartesian_reflex: Reflex")
+        return True
+
+    def recover_from_errors(self) -> bool:
+        self.recoveries += 1
+        return True
+
+    def stop(self) -> None:
+        self.stops += 1
+
+
+def _franky() -> types.SimpleNamespace:
+    return types.SimpleNamespace(
+        Robot=_StandInRobot,
+        JointVelocityMotion=_Motion,
+        JointMotion=_Motion,
+        Duration=lambda milliseconds: milliseconds,
+        ControlException=_ControlException,
+        NetworkException=_NetworkException,
+        CommandException=_CommandException,
+    )
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, seconds: float) -> None:
+        assert seconds >= 0
+        self.now += seconds
+
+
+def _driver(clock: _Clock | None = None) -> tuple[FrankaPanda, _StandInRobot, _Clock]:
+    clock = clock or _Clock()
+    driver = FrankaPanda("172.16.0.2", franky_module=_franky(), clock=clock, sleep=clock.sleep)
+    return driver, driver._robot, clock
+
+
+def test_a_reading_converts_franky_state_to_arrays() -> None:
+    driver, robot, _ = _driver()
+    reading = driver.read()
+    np.testing.assert_allclose(reading.joints, np.linspace(-0.3, 0.3, 7))
+    assert reading.joint_velocities.shape == reading.external_torques.shape == (7,)
+    np.testing.assert_array_equal(reading.external_torques, np.arange(7.0))
+    np.testing.assert_array_equal(reading.ee_pose[:3, 3], [0.5, 0.0, 0.3])
+    assert robot.collision_behavior is not None
+
+
+def test_commands_are_held_past_one_period_and_the_rate_is_kept() -> None:
+    driver, robot, clock = _driver()
+    start = clock.now
+    for i in range(10):
+        clock.now += 0.005  # the policy and the camera take 5 ms of each period
+        driver.command_joint_velocities(np.full(7, 0.1 * i))
+    # The first period starts when the first command goes out; each then ends on the schedule.
+    assert clock.now - start == pytest.approx(0.005 + 10 * CONTROL_DT)
+    motion, asynchronous = robot.moves[-1]
+    assert asynchronous and motion.duration == round(HOLD_MARGIN * CONTROL_DT * 1000)
+    np.testing.assert_allclose(motion.target, 0.9)
+    assert driver.overruns == 0
+
+
+def test_a_late_period_is_counted_and_the_schedule_restarts() -> None:
+    driver, _, clock = _driver()
+    driver.command_joint_velocities(np.zeros(7))
+    clock.now += 0.2  # a 200 ms stall
+    driver.command_joint_velocities(np.zeros(7))
+    assert driver.overruns == 1
+    before = clock.now
+    driver.command_joint_velocities(np.zeros(7))
+    assert clock.now - before == pytest.approx(CONTROL_DT)
+
+
+def test_a_reflex_becomes_a_fault_that_recover_clears() -> None:
+    driver, robot, _ = _driver()
+    robot.fail_next_poll = True
+    with pytest.raises(RobotFault, match="reflex"):
+        driver.command_joint_velocities(np.zeros(7))
+    assert driver.recover() and robot.recoveries == 1
+    driver.command_joint_velocities(np.zeros(7))
+
+
+def test_a_reset_move_is_a_slow_joint_motion() -> None:
+    driver, robot, _ = _driver()
+    driver.move_to_joints(np.zeros(7))
+    motion, asynchronous = robot.moves[-1]
+    assert not asynchronous and motion.relative_dynamics_factor == RESET_DYNAMICS
+
+
+def test_a_robot_that_does_not_answer_is_a_clear_fault(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(_StandInRobot, "refuse_connection", True)
+    with pytest.raises(RobotFault, match="172.16.0.2"):
+        _driver()
+
+
+@pytest.mark.skipif("CFPRED_ROBOT_IP" not in os.environ, reason="needs a Franka: set CFPRED_ROBOT_IP")
+def test_the_real_robot_reads_a_plausible_state() -> None:
+    driver = FrankaPanda(os.environ["CFPRED_ROBOT_IP"])
+    try:
+        reading = driver.read()
+    finally:
+        driver.close()
+    assert reading.joints.shape == (7,) and np.all(np.abs(reading.joints) < 3.1)
+    np.testing.assert_allclose(reading.ee_pose[3], [0, 0, 0, 1])

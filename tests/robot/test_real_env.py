@@ -1,0 +1,174 @@
+"""The real-robot env end to end on the simulated workcell (real MuJoCo physics and renderer): the taught
+target's cumulant, resets, safety stops, reflexes, torque noise, and success from two classifiers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from click.testing import CliRunner
+
+from cfpred.cli import cli
+from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
+from cfpred.representations.model import RepresentationError, RepresentationNet, RepresentationNetConfig, save
+from cfpred.robot.driver import RobotFault
+from cfpred.robot.simulated import SimulatedPanda, TorqueNoise
+from cfpred.robot.success import ClassifierPair
+from cfpred.robot.target import TaughtTarget
+from cfpred.robot.workcell import SimulatedWorkcell
+
+
+class _GroundTruth:
+    """Success as the simulator knows it (a detector for tests of everything but the classifiers)."""
+
+    image_size = 84
+
+    def __init__(self, workcell: SimulatedWorkcell) -> None:
+        self.workcell = workcell
+
+    def __call__(self, image: np.ndarray) -> bool:
+        return self.workcell.is_success()
+
+
+@pytest.fixture
+def workcell() -> SimulatedWorkcell:
+    cell = SimulatedWorkcell(seed=0)
+    yield cell
+    cell.close()
+
+
+def _env(workcell: SimulatedWorkcell, **kwargs) -> PegInHoleRealEnv:
+    return PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), _GroundTruth(workcell), **kwargs)
+
+
+def _move_ee(env: PegInHoleRealEnv, observation: dict, twist: np.ndarray) -> np.ndarray:
+    """The action that moves the end-effector at ``twist`` (base frame), by the robot's own Jacobian."""
+    _, jacobian = env.kinematics.ee_transform_and_jacobian(observation["joints"].astype(np.float64))
+    return np.clip(np.linalg.pinv(jacobian) @ twist, -1, 1)
+
+
+def test_the_cumulant_from_the_taught_target_is_the_simulators_relative_pose(workcell: SimulatedWorkcell) -> None:
+    """Equal within the teaching's precision (the simulated hand-guiding stops within 0.1 mm and 1 mrad)."""
+    env = _env(workcell)
+    for seed in range(3):
+        observation, info = env.reset(seed=seed)
+        np.testing.assert_allclose(info["relative_pose"], workcell.world.ground_truth()["relative_pose"], atol=1e-3)
+        for _ in range(5):
+            observation, _, _, _, info = env.step(env.action_space.sample())
+        np.testing.assert_allclose(info["relative_pose"], workcell.world.ground_truth()["relative_pose"], atol=1e-3)
+    assert observation["image"].shape == (84, 84, 3) and observation["image"].std() > 0
+
+
+def test_resets_start_around_the_target_and_repeat_with_the_seed(workcell: SimulatedWorkcell) -> None:
+    env = _env(workcell, start_distance_range=(0.05, 0.2))
+    starts = []
+    for seed in (4, 5, 4):
+        observation, info = env.reset(seed=seed)
+        assert 0.05 - 1e-3 <= np.linalg.norm(info["relative_pose"][:3]) <= 0.2 + 1e-3
+        assert not info["is_success"] and info["safety_stop"] is None
+        starts.append(observation["joints"])
+    np.testing.assert_array_equal(starts[0], starts[2])
+    assert not np.array_equal(starts[0], starts[1])
+
+
+def test_pushing_into_the_slot_stops_the_arm_lifts_it_and_truncates(workcell: SimulatedWorkcell) -> None:
+    env = _env(workcell)
+    observation, _ = env.reset(seed=1)
+    for _ in range(100):
+        action = _move_ee(env, observation, np.array([0, 0, -0.5, 0, 0, 0]))
+        observation, _, terminated, truncated, info = env.step(action)
+        if truncated:
+            break
+    assert truncated and not terminated and "external torque" in info["safety_stop"]
+    assert not np.any(np.abs(observation["torques"]) > 20.0)  # lifted clear of the contact
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(7))
+    env.reset()
+
+
+def test_a_reflex_is_a_fault_and_the_next_episode_starts_after_recovery() -> None:
+    cell = SimulatedWorkcell(seed=0)
+    cell.driver = SimulatedPanda(cell.world, reflex_torques=np.full(7, 5.0))  # a reflex below cfpred's thresholds
+    env = _env(cell)
+    observation, _ = env.reset(seed=1)
+    for _ in range(100):
+        observation, _, _, truncated, info = env.step(_move_ee(env, observation, np.array([0, 0, -0.5, 0, 0, 0])))
+        if truncated:
+            break
+    assert truncated and "reflex" in info["robot_fault"]
+    _, info = env.reset()
+    assert info["robot_fault"] is None
+    cell.close()
+
+
+def test_a_faulted_simulated_robot_refuses_commands_until_recovered(workcell: SimulatedWorkcell) -> None:
+    driver = SimulatedPanda(workcell.world, reflex_torques=np.zeros(7))
+    workcell.world.place_arm(workcell.world.arm.ready_pose)
+    workcell.guide_to_target()
+    with pytest.raises(RobotFault):  # any contact at all is over a zero limit: the peg rests at the hole
+        for _ in range(30):
+            driver.command_joint_velocities(np.array([0, 0.3, 0, 0, 0, 0, 0]))
+    with pytest.raises(RobotFault, match="recover"):
+        driver.command_joint_velocities(np.zeros(7))
+    assert driver.recover()
+    driver.command_joint_velocities(np.zeros(7))
+
+
+def test_torque_noise_and_bias_are_seeded(workcell: SimulatedWorkcell) -> None:
+    noise = TorqueNoise(std=0.5, bias=(1.0,))
+    readings = [SimulatedPanda(workcell.world, noise, seed=seed).read().external_torques for seed in (0, 0, 1)]
+    np.testing.assert_array_equal(readings[0], readings[1])
+    assert not np.array_equal(readings[0], readings[2])
+    assert abs(readings[0].mean() - 1.0) < 1.0  # free motion: the truth is zero
+    with pytest.raises(ValueError, match="std"):
+        TorqueNoise(std=-1.0)
+
+
+def _classifier(directory: Path, bias: float, seed: int, image_size: int = 84) -> Path:
+    torch.manual_seed(seed)
+    model = RepresentationNet(RepresentationNetConfig(kind="classifier", image_size=image_size))
+    with torch.no_grad():
+        model.head.weight.zero_()
+        model.head.bias.fill_(bias)  # always (bias > 0) or never (bias < 0) success
+    save(model, directory, {})
+    return directory
+
+
+def test_success_needs_both_classifiers(tmp_path: Path, workcell: SimulatedWorkcell) -> None:
+    yes, also_yes, no = (
+        _classifier(tmp_path / "yes", 5.0, 0),
+        _classifier(tmp_path / "also_yes", 5.0, 1),
+        _classifier(tmp_path / "no", -5.0, 2),
+    )
+    image = workcell.camera.frame()
+    assert ClassifierPair(yes, also_yes)(image)
+    assert not ClassifierPair(yes, no)(image)
+    assert not ClassifierPair(no, yes)(image)
+    with pytest.raises(RepresentationError, match="one classifier"):
+        ClassifierPair(yes, yes)
+    with pytest.raises(RepresentationError, match="image sizes"):
+        ClassifierPair(yes, _classifier(tmp_path / "small", 5.0, 3, image_size=64))
+    env = PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), ClassifierPair(yes, also_yes))
+    env.reset(seed=0)
+    _, reward, terminated, _, info = env.step(np.zeros(7))
+    assert terminated and info["is_success"] and reward == 1.0
+
+
+def test_a_detector_of_another_image_size_is_refused(tmp_path: Path, workcell: SimulatedWorkcell) -> None:
+    pair = ClassifierPair(_classifier(tmp_path / "a", 1.0, 0, 64), _classifier(tmp_path / "b", 1.0, 1, 64))
+    with pytest.raises(ValueError, match="64-pixel"):
+        PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), pair)
+
+
+def test_robot_teach_writes_a_target_and_keeps_an_existing_one(tmp_path: Path) -> None:
+    out = tmp_path / "target.json"
+    result = CliRunner().invoke(cli, ["robot", "teach", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    target = TaughtTarget.load(out)
+    assert target.robot == "simulated" and 0.0 < target.pose[2, 3] < 0.2
+    again = CliRunner().invoke(cli, ["robot", "teach", "--out", str(out)])
+    assert again.exit_code == 1 and "--force" in again.output
+    franka = CliRunner().invoke(cli, ["robot", "teach", "--out", str(tmp_path / "f.json"), "--robot", "franka"], env={})
+    assert franka.exit_code == 2 and "--host" in franka.output

@@ -1,0 +1,63 @@
+"""The safety monitor: command limits, and the readings that stop the arm."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cfpred.robot.driver import RobotReading
+from cfpred.robot.safety import JOINT_ACCELERATION_LIMITS, SafetyLimits, SafetyMonitor
+from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
+
+PERIOD = 1 / 30
+
+
+def _reading(torques: np.ndarray | None = None, position: tuple[float, float, float] = (0.5, 0.0, 0.2)) -> RobotReading:
+    pose = np.eye(4)
+    pose[:3, 3] = position
+    return RobotReading(np.zeros(7), np.zeros(7), np.zeros(7) if torques is None else torques, pose)
+
+
+def test_commands_keep_the_velocity_and_acceleration_limits() -> None:
+    monitor = SafetyMonitor(SafetyLimits(), PERIOD)
+    step = JOINT_ACCELERATION_LIMITS * PERIOD
+    first = monitor.limit(np.full(7, 10.0))
+    np.testing.assert_allclose(first, step)  # one period's acceleration from rest
+    for _ in range(100):
+        command = monitor.limit(np.full(7, 10.0))
+    np.testing.assert_allclose(command, JOINT_VELOCITY_LIMITS)  # then capped at the velocity limits
+    reversed_command = monitor.limit(np.full(7, -10.0))
+    np.testing.assert_allclose(reversed_command, JOINT_VELOCITY_LIMITS - step)
+    monitor.reset()
+    np.testing.assert_allclose(monitor.limit(np.zeros(7)), 0.0)
+
+
+def test_small_commands_pass_unchanged() -> None:
+    monitor = SafetyMonitor(SafetyLimits(), PERIOD)
+    small = np.array([0.1, -0.1, 0.05, 0.0, 0.2, -0.2, 0.1])
+    np.testing.assert_array_equal(monitor.limit(small), small)
+
+
+def test_a_torque_over_its_threshold_or_a_pose_out_of_the_box_stops_the_arm() -> None:
+    monitor = SafetyMonitor(SafetyLimits(), PERIOD)
+    assert monitor.violation(_reading()) is None
+    torques = np.zeros(7)
+    torques[3] = -19.0  # joint 4's threshold is 18 Nm
+    assert "joint 4" in monitor.violation(_reading(torques))
+    assert "workspace box" in monitor.violation(_reading(position=(0.5, 0.0, -0.01)))
+    assert "workspace box" in monitor.violation(_reading(position=(0.9, 0.0, 0.2)))
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("max_joint_velocity", (3.0,) * 7, "Franka's limits"),
+        ("max_joint_acceleration", (1.0,) * 6, "7 positive"),
+        ("torque_thresholds", (float("nan"),) * 7, "7 positive"),
+        ("workspace_low", (0.9, 0.0, 0.0), "low < high"),
+        ("retract_height", -0.1, "retract_height"),
+    ],
+)
+def test_bad_limits_are_refused(field: str, value: object, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        SafetyLimits(**{field: value})
