@@ -14,6 +14,7 @@ from cfpred.controllers.settings import CONTROLLER_NAMES
 from cfpred.data.config import CollectionConfig
 from cfpred.experiments.commands import DIRECTORY, experiment
 from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
+from cfpred.experiments.scenarios import SWEEP, TRIALS
 from cfpred.gvf.config import CORRECTIONS, EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES, Correction, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
@@ -508,6 +509,37 @@ def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
         f"{policy['steps']:,} online steps; steps to 80 %: {policy['steps_to_80'] or 'not reached'}; "
         f"report in {out / 'report'}"
     )
+
+
+@cli.command("evaluate-scenarios")
+@click.option("--run", "run_dir", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
+@click.option("--trials", type=click.IntRange(min=1), default=TRIALS, show_default=True, help="Episodes per scenario.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--sweep", default=",".join(f"{d:g}" for d in SWEEP), show_default=True, help="Slot shifts (m).")
+@click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None, help="The Fig. 8 plot (PNG).")
+@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the rows.")
+def evaluate_scenarios_command(
+    run_dir: Path, trials: int, seed: int, sweep: str, plot: Path | None, as_json: bool
+) -> None:
+    """A finished run's policy under the paper's Fig. 7 tests (random grasp, peg moved in the hand, slot
+    moved) and a slot-displacement sweep; success rates with 95 % intervals."""
+    from cfpred.experiments.scenarios import evaluate_scenarios, scenario_table
+    from cfpred.threads import use_available_cores
+
+    try:
+        shifts = tuple(float(d) for d in sweep.split(",") if d.strip())
+    except ValueError as error:
+        raise click.BadParameter(f"--sweep must be comma-separated metres, got {sweep!r}") from error
+    if any(not 0 <= d <= 0.05 for d in shifts):
+        raise click.BadParameter(f"--sweep shifts must lie in [0, 0.05] m, got {shifts}")
+    use_available_cores()
+    try:
+        rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot)
+    except (FileNotFoundError, ValueError) as error:
+        raise click.ClickException(str(error)) from error
+    click.echo(scenario_table(rows))
+    if as_json:
+        click.echo(json_line(rows))
 
 
 @cli.command()

@@ -251,6 +251,19 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """Releases the renderers."""
         self.world.close()
 
+    def relayout(self, layout: EpisodeLayout) -> None:
+        """Moves the slot and re-seats the peg in the hand mid-episode, the arm where it is: the experimenter's
+        hand in robustness tests (the paper's Fig. 7: a moved slot, a peg moved in the hand).
+
+        Raises:
+            RuntimeError: no episode has started.
+        """
+        if self.layout is None:
+            raise RuntimeError("call reset() before relayout()")
+        self.layout = layout
+        self.world.apply_layout(layout)
+        mujoco.mj_forward(self.model, self.data)
+
     # ------------------------------------------------------------------ state save / restore
 
     @property

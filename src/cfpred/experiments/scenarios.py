@@ -1,0 +1,206 @@
+"""``cfpred evaluate-scenarios``: a trained policy under the paper's Fig. 7 tests, and its Fig. 8 probing.
+
+The paper tests its real-robot policy in continuous runs of 20 trials each: with a random grasp, with the peg
+moved in the hand mid-episode, and with the slot moved mid-episode, and claims robustness to a slot moved by
+less than 1 cm. Here the same tests run on the simulator with a finished ``train-policy`` run's
+deterministic policy; every scenario plays the same seeded episodes, so their rates differ only by the
+perturbation:
+
+| scenario | what changes |
+|----------|--------------|
+| ``nominal`` | nothing: the run's own env (its grasp as it trained last) |
+| ``random_grasp`` | the grasp drawn from the env's full ranges at reset |
+| ``peg_moved`` | at step :data:`PERTURB_STEP`, the peg re-seated in the hand at a grasp drawn from those ranges |
+| ``slot_moved`` | at step :data:`PERTURB_STEP`, the slot shifted :data:`SLOT_SHIFT` in a random horizontal direction |
+| ``slot_D`` | the same with a shift of D metres (the displacement sweep) |
+
+A perturbed step reaches the policy one step late, as a real camera's frame would. Success rates carry a
+95 % Wilson interval. The Fig. 8 plot shows the joint torques and the end-effector path of the first
+moved-slot episode that touches the slot before it succeeds (a probing insertion).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cfpred.envs.constants import GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
+from cfpred.episodes import Step, deterministic, run_episode
+from cfpred.seeding import stream_rng, stream_seed
+from cfpred.tables import format_table
+
+PERTURB_STEP = 10
+"""The step (a third of a second in) at which a mid-episode perturbation happens: the peg is still in the air."""
+SLOT_SHIFT = 0.01
+"""m: the moved-slot scenario's displacement, the paper's robustness bound."""
+SWEEP = (0.0, 0.005, 0.01, 0.015, 0.02)
+"""m: the slot displacements of the sweep."""
+TRIALS = 20
+"""Trials per scenario, as in the paper's Fig. 7."""
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate (sound at 0 and 1 successes, unlike the normal one)."""
+    if trials == 0:
+        return (0.0, 1.0)
+    rate = successes / trials
+    centre = (rate + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(rate * (1 - rate) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A test: a name, whether the grasp is drawn from the full ranges, and the mid-episode change."""
+
+    name: str
+    random_grasp: bool = False
+    move_peg: bool = False
+    slot_shift: float = 0.0
+
+
+def scenarios(sweep: tuple[float, ...] = SWEEP) -> tuple[Scenario, ...]:
+    """Fig. 7's three tests, the nominal run they compare with, and the displacement sweep."""
+    return (
+        Scenario("nominal"),
+        Scenario("random_grasp", random_grasp=True),
+        Scenario("peg_moved", random_grasp=True, move_peg=True),
+        Scenario("slot_moved", slot_shift=SLOT_SHIFT),
+        *(Scenario(f"slot_{shift:g}", slot_shift=shift) for shift in sweep),
+    )
+
+
+def _perturbation(base: Any, scenario: Scenario, rng: np.random.Generator) -> Any:
+    """The layout ``scenario`` moves the world to at :data:`PERTURB_STEP`."""
+    layout = base.layout
+    if scenario.move_peg:
+        layout = dataclasses.replace(
+            layout,
+            grasp_offset=float(rng.uniform(*GRASP_OFFSET_RANGE)),
+            grasp_tilt=float(rng.uniform(*GRASP_TILT_RANGE)),
+        )
+    if scenario.slot_shift:
+        angle = rng.uniform(-np.pi, np.pi)
+        shift = scenario.slot_shift * np.array([np.cos(angle), np.sin(angle), 0.0])
+        layout = dataclasses.replace(layout, slot_position=layout.slot_position + shift)
+    return layout
+
+
+def _play_trial(
+    env: Any, policy: Any, scenario: Scenario, rng: np.random.Generator, seed: int, trace: bool
+) -> tuple[bool, dict[str, np.ndarray]]:
+    """One seeded episode of ``scenario``: whether it succeeded, and (``trace``) its per-step joint torques,
+    end-effector position and hole position."""
+    base = env.unwrapped
+    records: list[dict[str, np.ndarray]] = []
+
+    def on_step(step: Step) -> None:
+        if step.index == PERTURB_STEP - 1 and (scenario.move_peg or scenario.slot_shift):
+            base.relayout(_perturbation(base, scenario, rng))
+        if trace:
+            records.append(
+                {
+                    "torques": base.arm.external_torques(),
+                    "ee": base.world.ee_transform()[:3, 3].copy(),
+                    "hole": base.data.site_xpos[base.world.hole_site].copy(),
+                }
+            )
+
+    episode = run_episode(env, policy, seed, on_step=on_step)
+    return episode.success, {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
+
+
+def play_scenario(
+    env: Any, agent: Any, scenario: Scenario, trials: int, seed: int, trace: bool = False
+) -> tuple[list[bool], list[dict[str, np.ndarray]]]:
+    """``trials`` seeded episodes of ``scenario`` (the same episode seeds for every scenario): whether each
+    succeeded, and (``trace``) what :func:`_play_trial` records."""
+    base = env.unwrapped
+    ranges = (base.grasp_offset_range, base.grasp_tilt_range)
+    if scenario.random_grasp:
+        base.grasp_offset_range, base.grasp_tilt_range = GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
+    rng = stream_rng(seed, f"scenario-{scenario.name}")
+    policy = deterministic(agent)
+    try:
+        played = [
+            _play_trial(env, policy, scenario, rng, stream_seed(seed, "scenario-episodes", trial), trace)
+            for trial in range(trials)
+        ]
+    finally:
+        base.grasp_offset_range, base.grasp_tilt_range = ranges
+    return [success for success, _ in played], [record for _, record in played]
+
+
+def evaluate_scenarios(
+    run_dir: Path, trials: int = TRIALS, seed: int = 0, sweep: tuple[float, ...] = SWEEP, plot: Path | None = None
+) -> list[dict[str, Any]]:
+    """Every scenario's success rate over ``trials`` episodes of the run's policy, with its interval; writes
+    the Fig. 8 plot to ``plot`` when given.
+
+    Raises:
+        FileNotFoundError: the run has not been trained to the end.
+        ValueError: its policy does not match its summary.
+    """
+    from cfpred.rl.train import load_finished_run
+
+    _, env, agent = load_finished_run(Path(run_dir))
+    rows = []
+    for scenario in scenarios(sweep):
+        probing = plot is not None and scenario.name == "slot_moved"
+        outcomes, traces = play_scenario(env, agent, scenario, trials, seed, trace=probing)
+        low, high = wilson_interval(sum(outcomes), trials)
+        rate = float(np.mean(outcomes))
+        rows.append({"scenario": scenario.name, "trials": trials, "success_rate": rate, "ci_low": low, "ci_high": high})
+        if probing and plot is not None:
+            plot_probing(outcomes, traces, plot)
+    env.close()
+    return rows
+
+
+def scenario_table(rows: list[dict[str, Any]]) -> str:
+    """The scenarios' rates as a Markdown table."""
+    return format_table(
+        ["scenario", "trials", "success rate", "95 % interval"],
+        [
+            [r["scenario"], r["trials"], f"{r['success_rate']:.2f}", f"[{r['ci_low']:.2f}, {r['ci_high']:.2f}]"]
+            for r in rows
+        ],
+    )
+
+
+def plot_probing(outcomes: list[bool], traces: list[dict[str, np.ndarray]], destination: Path) -> None:
+    """Fig. 8: joint torques and the end-effector's path in the first successful moved-slot episode whose
+    peg touched the slot (any torque over 0.5 Nm), or the first episode when none did."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    touched = [
+        i
+        for i, (success, trace) in enumerate(zip(outcomes, traces))
+        if success and len(trace["torques"]) and np.abs(trace["torques"]).max() > 0.5
+    ]
+    trace = traces[touched[0] if touched else 0]
+    time = np.arange(len(trace["torques"])) / 30.0
+    figure, (torque_axes, path_axes) = plt.subplots(1, 2, figsize=(11, 4))
+    for joint in range(7):
+        torque_axes.plot(time, trace["torques"][:, joint], label=f"joint {joint + 1}")
+    torque_axes.axvline(PERTURB_STEP / 30.0, color="grey", linestyle="--", label="slot moved")
+    torque_axes.set(xlabel="time (s)", ylabel="external joint torque (Nm)", title="joint torques")
+    torque_axes.legend(fontsize=7, ncol=2)
+    relative = (trace["ee"] - trace["hole"][-1]) * 1000
+    for axis, name in enumerate("xyz"):
+        path_axes.plot(time, relative[:, axis], label=f"{name}")
+    path_axes.axvline(PERTURB_STEP / 30.0, color="grey", linestyle="--")
+    path_axes.set(xlabel="time (s)", ylabel="end-effector from the moved hole (mm)", title="end-effector path")
+    path_axes.legend(fontsize=8)
+    figure.suptitle("a probing insertion after the slot moved by 1 cm" + ("" if touched else " (no contact)"))
+    figure.tight_layout()
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(destination, dpi=120)
+    plt.close(figure)
