@@ -70,8 +70,21 @@ def test_documented_arguments_match_constructor_defaults() -> None:
 def test_documented_info_keys_match_info(env: PegInHoleEnv) -> None:
     documented = {row[0] for row in _documented_table(PegInHoleEnv.__doc__, "Info")}
     _, info = env.reset(seed=0)
-    assert documented == set(info)
+    assert documented - {"physics_unstable"} == set(info)  # a reset has no physics step to diverge
     assert info["relative_pose"].shape == (6,)
+    assert documented == set(env.step(np.zeros(7))[4])
+
+
+def test_diverged_physics_truncates_the_step_with_a_warning(env_no_image: PegInHoleEnv) -> None:
+    env_no_image.reset(seed=0)
+    env_no_image.data.qvel[:7] = 1e12  # what a diverging integration looks like to MuJoCo
+    with pytest.warns(RuntimeWarning, match="physics diverged"):
+        _, reward, terminated, truncated, info = env_no_image.step(np.zeros(7))
+    assert truncated and not terminated and reward == 0.0 and info["physics_unstable"]
+    with pytest.raises(RuntimeError, match="reset"):
+        env_no_image.step(np.zeros(7))
+    env_no_image.reset(seed=1)
+    assert not env_no_image.step(np.zeros(7))[4]["physics_unstable"]
 
 
 def test_same_seed_same_observations_for_fixed_actions() -> None:
@@ -313,7 +326,7 @@ def test_stepping_on_after_success_is_refused_until_a_reset(env_no_image: PegInH
         if terminated:
             break
     assert terminated
-    with pytest.raises(RuntimeError, match="ended in success"):
+    with pytest.raises(RuntimeError, match="episode ended"):
         env_no_image.step(np.zeros(7, np.float32))
     env_no_image.set_state(env_no_image.get_state())  # a restored state may be stepped from
     env_no_image.reset(seed=0)

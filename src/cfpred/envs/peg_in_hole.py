@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -75,6 +76,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | peg_contact | whether the peg touches the table or slot |
     | penetration | deepest contact penetration (m, 0 when none) |
     | reward_success | the success term of the reward |
+    | physics_unstable | (steps only) the integration diverged and MuJoCo reset the state: the step is truncated |
 
     The *target* is the end-effector pose at which the peg, as grasped, stands aligned at the hole
     entrance: it moves with the grasp and the slot. ``relative_pose`` is the GVF cumulant of the paper.
@@ -232,14 +234,21 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         if self.layout is None:
             raise RuntimeError("call reset() before step()")
         if self._ended:
-            raise RuntimeError("the episode ended in success: call reset() (or set_state()) before step()")
+            raise RuntimeError("the episode ended (success or diverged physics): call reset() or set_state() first")
         clipped = clipped_action(action)
-        self.world.step(clipped * self.velocity_scale)
+        stable = self.world.step(clipped * self.velocity_scale)
         self._prev_action = clipped.astype(np.float32)
-        info = self._info()
-        success = info["is_success"]
-        self._ended = success
-        return self._observation(), info["reward_success"], success, False, info
+        info = {**self._info(), "physics_unstable": not stable}
+        success = info["is_success"] and stable
+        if not stable:
+            warnings.warn(
+                "the physics diverged during this step (MuJoCo reset the state): the episode is truncated and "
+                "needs a reset; a smaller scene timestep or gentler actions avoid it",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        self._ended = success or not stable
+        return self._observation(), info["reward_success"] if stable else 0.0, success, not stable, info
 
     def render(self) -> np.ndarray | None:
         """Third-person RGB frame (``render_mode="rgb_array"``), else None."""

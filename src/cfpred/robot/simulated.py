@@ -99,8 +99,11 @@ class SimulatedPanda:
         """One period of physics at ``velocities``; a reflex (a torque over the limits) raises RobotFault."""
         if self._faulted:
             raise RobotFault("the robot is in reflex mode: call recover() first")
-        self.world.step(np.asarray(velocities, dtype=np.float64))
+        stable = self.world.step(np.asarray(velocities, dtype=np.float64))
         self.elapsed += CONTROL_DT
+        if not stable:
+            self._faulted = True
+            raise RobotFault("the simulated physics diverged (MuJoCo reset its state): recover() and reset")
         true_torques = self.world.arm.external_torques()
         if np.any(np.abs(true_torques) > self._reflex_torques):
             self._faulted = True

@@ -24,6 +24,13 @@ CONTROL_DT = 1.0 / 30.0
 PEG_NOMINAL_OFFSET = 0.1
 """Peg centre from the hand origin along the approach axis at the nominal grasp (m)."""
 
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+"""MuJoCo's warnings of a diverged integration, after which it resets the state to the model's defaults."""
+
 _ROBOT_BODIES = ("link0", "link1", "link2", "link3", "link4", "link5", "link6", "link7", "hand", "peg")
 
 
@@ -98,12 +105,18 @@ class PegInHoleWorld:
         self.arm.command_joint_velocities(np.zeros(len(joints)))
         mujoco.mj_forward(self.model, self.data)
 
-    def step(self, joint_velocities: np.ndarray) -> None:
-        """Holds the joint-velocity servo target (rad/s) for one control period of physics."""
+    def step(self, joint_velocities: np.ndarray) -> bool:
+        """Holds the joint-velocity servo target (rad/s) for one control period of physics; returns False
+        when the integration diverged meanwhile (MuJoCo then resets the state: the period's physics is void)."""
+        diverged_before = self._divergences()
         self.arm.command_joint_velocities(joint_velocities)
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         # mj_step leaves positions-derived quantities one substep behind; sync them with the state.
         mujoco.mj_forward(self.model, self.data)
+        return self._divergences() == diverged_before
+
+    def _divergences(self) -> int:
+        return sum(int(self.data.warning[warning].number) for warning in _INSTABILITY_WARNINGS)
 
     def ee_transform(self) -> np.ndarray:
         """4x4 base-frame transform of the end-effector (TCP)."""
