@@ -17,7 +17,7 @@ from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
 from cfpred.gvf.config import CORRECTIONS, EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES, Correction, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
-from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
+from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 from cfpred.robot.commands import robot, train_success_classifier
@@ -446,6 +446,21 @@ def eval_gvf(
     help="Hold the slot at the centre of its ranges (the paper's real-world training; a GVF of "
     "fixed-slot data implies it).",
 )
+@click.option(
+    "--robot",
+    type=click.Choice(ROBOTS),
+    default=None,
+    help="Train on the real robot's env (PegInHoleRealEnv): 'simulated' runs it on the simulated workcell.",
+)
+@click.option("--target", type=click.Path(dir_okay=False), default=None, help="The taught target (--robot).")
+@click.option(
+    "--success-classifiers",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="A train-success-classifier directory: the robot's success reward (--robot).",
+)
+@_config_option("--torque-noise-std", PolicyTrainConfig, "torque_noise_std", float, "Nm of noise on tau_ext (--robot).")
+@_config_option("--torque-bias", PolicyTrainConfig, "torque_bias", float, "Nm of bias on tau_ext (--robot).")
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(
@@ -477,7 +492,7 @@ def train_policy_command(
             **options,
         )
         summary = train_policy(config, out, resume=resume)
-    except (GVFModelError, FileExistsError, ValueError) as error:
+    except (GVFModelError, FileExistsError, ValueError) as error:  # TargetError, RepresentationError too
         raise click.UsageError(str(error)) from error
     click.echo(
         f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from cfpred.controllers.settings import ControllerName, ControllerSettings
-from cfpred.envs.constants import MAX_EPISODE_STEPS
+from cfpred.envs.constants import IMAGE_SIZE, MAX_EPISODE_STEPS
 from cfpred.sim.scene import SceneConfig
 
 
@@ -58,7 +58,7 @@ class CollectionConfig:
     random_perturbation_std: float = ControllerSettings.random_perturbation_std
     random_max_action: float = ControllerSettings.random_max_action
     transitions_per_controller: int = 0
-    image_size: int = 84
+    image_size: int = IMAGE_SIZE
     randomize_slot: bool = True
 
     def __post_init__(self) -> None:

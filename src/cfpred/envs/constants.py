@@ -24,3 +24,6 @@ GRASP_OFFSET_RANGE = (-0.01, 0.01)
 """m: the peg's shift along its axis from the nominal grasp."""
 GRASP_TILT_RANGE = (-0.087, 0.087)
 """rad: the peg's rotation about the fingers' closing axis (about 5 degrees)."""
+
+IMAGE_SIZE = 84
+"""Side of the wrist camera's square image by default (pixels)."""

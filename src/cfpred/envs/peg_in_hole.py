@@ -12,6 +12,7 @@ import numpy as np
 from cfpred.envs.constants import (
     GRASP_OFFSET_RANGE,
     GRASP_TILT_RANGE,
+    IMAGE_SIZE,
     SLOT_X_RANGE,
     SLOT_Y_RANGE,
     SLOT_YAW_RANGE,
@@ -141,7 +142,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def __init__(
         self,
-        image_size: int = 84,
+        image_size: int = IMAGE_SIZE,
         observe_image: bool = True,
         max_joint_velocity: float = 1.0,
         success_depth: float = SUCCESS_DEPTH,

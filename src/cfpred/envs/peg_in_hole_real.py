@@ -15,6 +15,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from cfpred.envs.constants import IMAGE_SIZE
 from cfpred.envs.interface import action_space, clipped_action, observation_space
 from cfpred.robot.driver import Camera, RobotDriver, RobotFault, RobotReading
 from cfpred.robot.safety import SafetyLimits, SafetyMonitor
@@ -23,6 +24,9 @@ from cfpred.robot.target import TaughtTarget
 from cfpred.sim import transforms
 from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
+
+INFO_KEYS = ("relative_pose", "is_success", "safety_stop", "robot_fault", "reward_success")
+"""What the env's ``info`` holds (the class docstring's table)."""
 
 
 class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
@@ -82,7 +86,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         camera: Camera,
         target: TaughtTarget,
         success_detector: SuccessDetector,
-        image_size: int = 84,
+        image_size: int = IMAGE_SIZE,
         max_joint_velocity: float = 1.0,
         success_reward: float = 1.0,
         safety: SafetyLimits = SafetyLimits(),

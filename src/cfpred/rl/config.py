@@ -15,6 +15,9 @@ from cfpred.rl.states import STATES
 
 AlgorithmName = Literal["sac", "crossq", "tqc"]
 ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq", "tqc")
+RobotName = Literal["simulated"]
+ROBOTS: tuple[RobotName, ...] = ("simulated",)
+"""The robots ``train-policy`` can train on through the real-robot env (``PegInHoleRealEnv``)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +72,14 @@ class PolicyTrainConfig:
         eval_interval: Steps between deterministic evaluations.
         eval_episodes: Episodes per evaluation.
         checkpoint_interval: Steps between checkpoints (taken at the first episode end past each interval).
+        robot: None trains on the simulator's env; ``simulated`` on the real robot's env
+            (:class:`~cfpred.envs.peg_in_hole_real.PegInHoleRealEnv`) on the simulated workcell: the slot
+            fixed at the centre, the taught target, success from two classifiers, the safety monitor.
+        target: The taught target file (``cfpred robot teach``), for ``robot``.
+        success_classifiers: A ``cfpred train-success-classifier`` directory (``first/``, ``second/``), for
+            ``robot``.
+        torque_noise_std: Std (Nm) of white noise on the robot's torque estimate (``robot`` only).
+        torque_bias: Constant offset (Nm) of the robot's torque estimate on every joint (``robot`` only).
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
@@ -105,6 +116,11 @@ class PolicyTrainConfig:
     eval_interval: int = 10_000
     eval_episodes: int = 10
     checkpoint_interval: int = 10_000
+    robot: RobotName | None = None
+    target: str | None = None
+    success_classifiers: str | None = None
+    torque_noise_std: float = 0.0
+    torque_bias: float = 0.0
     grasp_schedule: float | None = None
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
@@ -147,6 +163,22 @@ class PolicyTrainConfig:
             raise ValueError(f"action_scale must be in (0, 1], got {self.action_scale}")
         if self.target_entropy is not None and not math.isfinite(self.target_entropy):
             raise ValueError(f"target_entropy must be finite or None, got {self.target_entropy}")
+        if self.robot is not None:
+            if self.robot not in ROBOTS:
+                raise ValueError(f"unknown robot {self.robot!r}; choose one of {', '.join(ROBOTS)}")
+            if self.target is None or self.success_classifiers is None:
+                raise ValueError(
+                    "a run on the robot needs its taught target and success classifiers (--target, "
+                    "--success-classifiers)"
+                )
+            if self.env_kwargs:
+                raise ValueError(f"env_kwargs set the simulator's env, not the robot's: got {self.env_kwargs}")
+            if not (math.isfinite(self.torque_noise_std) and self.torque_noise_std >= 0):
+                raise ValueError(f"torque_noise_std must be a non-negative number (Nm), got {self.torque_noise_std}")
+            if not math.isfinite(self.torque_bias):
+                raise ValueError(f"torque_bias must be finite (Nm), got {self.torque_bias}")
+        elif self.torque_noise_std or self.torque_bias:
+            raise ValueError("torque noise and bias are the robot's (--robot); the simulator's torques are exact")
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")
         if any(int(h) < 1 for h in self.hidden_sizes):

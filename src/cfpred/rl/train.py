@@ -55,7 +55,9 @@ if TYPE_CHECKING:
 
 SUCCESS_WINDOW = 100
 TRAIN_EPISODES, EVAL_EPISODES, WARMUP_ACTIONS = "train-episodes", "eval-episodes", "warmup-actions"
-"""The run's random streams (:mod:`cfpred.seeding`): training resets, evaluation resets, warm-up actions."""
+GRASPS = "grasps"
+"""The run's random streams (:mod:`cfpred.seeding`): training resets, evaluation resets, warm-up actions, and
+the workcell's re-grasps of a robot run."""
 
 
 def _file_hash(path: Path) -> str:
@@ -134,7 +136,8 @@ class PolicyTrainer:
         self.run_dir = Path(run_dir)
         self.gvf = load_gvf(config.gvf_dir) if config.gvf_dir else None
         self.env = make_online_env(config, self.gvf)
-        self.eval_env = make_online_env(config, self.gvf)
+        # One robot: a robot run evaluates on its training env (a simulator run on a twin, for its own seeds).
+        self.eval_env = self.env if config.robot is not None else make_online_env(config, self.gvf)
         space = self.env.action_space
         if not (isinstance(space, spaces.Box) and np.all(space.low == -1) and np.all(space.high == 1)):
             raise ValueError(f"the policy's action space must be Box(-1, 1), got {space}")
@@ -153,8 +156,9 @@ class PolicyTrainer:
             else RemoteLearner(self.agent, config, learner_core, self.run_dir / "tensorboard" / "learner")
         )
         self.vice = self._attach_vice()
-        base = _peg_in_hole(self.env)
-        self._grasp_ranges = (base.grasp_offset_range, base.grasp_tilt_range)
+        if config.robot is None:
+            base = _peg_in_hole(self.env)
+            self._grasp_ranges = (base.grasp_offset_range, base.grasp_tilt_range)
         self.warmup_rng = stream_rng(config.seed, WARMUP_ACTIONS)
         self.steps = 0
         self.wall_seconds = 0.0
@@ -305,9 +309,16 @@ class PolicyTrainer:
         return schedule is None or steps_to(schedule, self.episodes) is not None
 
     def _apply_grasp_schedule(self) -> None:
-        """Sets both envs' grasp ranges for the coming episode: nominal until the schedule's success rate
-        is first reached, the env's own ranges after. A function of the episode log, so that a resumed run
-        takes the same grasps."""
+        """Sets the grasp of the coming episode: nominal until the schedule's success rate is first reached,
+        drawn from the env's ranges after. A function of the episode log (and, on the robot's workcell, of
+        the episode's index), so that a resumed run takes the same grasps."""
+        if self.config.robot is not None:
+            workcell = self.env.get_wrapper_attr("workcell")
+            if self.grasp_randomized:
+                workcell.regrasp(np.random.default_rng(stream_seed(self.config.seed, GRASPS, len(self.episodes))))
+            else:
+                workcell.nominal_grasp()
+            return
         offset, tilt = self._grasp_ranges if self.grasp_randomized else ((0.0, 0.0), (0.0, 0.0))
         for env in (self.env, self.eval_env):
             base = _peg_in_hole(env)

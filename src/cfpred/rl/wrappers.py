@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from cfpred.envs.constants import IMAGE_SIZE
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf.model import GVFModel, GVFModelError
 from cfpred.rl.rewards import RewardProvider, build_reward
@@ -176,6 +177,53 @@ class ScaledActionWrapper(gym.ActionWrapper):
         return self.scale * np.asarray(action)
 
 
+class WorkcellEnv(gym.Wrapper):
+    """The real robot's env on the simulated workcell, which it keeps (``get_wrapper_attr("workcell")``) for
+    the experimenter's part of the protocol: the grasp schedule's re-grasps."""
+
+    def __init__(self, env: gym.Env, workcell: Any) -> None:
+        super().__init__(env)
+        self.workcell = workcell
+
+    def close(self) -> None:
+        """Closes the env and the workcell's renderers."""
+        super().close()
+        self.workcell.close()
+
+
+def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gym.Env:
+    """``PegInHoleRealEnv`` on a simulated workcell (the centre slot, the nominal grasp), with the run's taught
+    target, success classifiers and torque noise.
+
+    Raises:
+        ValueError: the state or the reward reads what a real robot does not report (the oracle's poses).
+        TargetError, RepresentationError: a missing or damaged target file or classifier.
+    """
+    from pathlib import Path
+
+    from cfpred.envs.peg_in_hole_real import INFO_KEYS, PegInHoleRealEnv
+    from cfpred.robot.simulated import TorqueNoise
+    from cfpred.robot.success import ClassifierPair
+    from cfpred.robot.target import TaughtTarget
+    from cfpred.robot.workcell import SimulatedWorkcell
+
+    privileged = sorted(needs - set(INFO_KEYS) - {"psi", "policy_state"})
+    if privileged:
+        raise ValueError(
+            f"state {config.state!r} with reward {config.reward!r} reads {privileged}, which only the simulator "
+            "knows: a robot run takes the auxiliary, terminal or VICE reward"
+        )
+    assert config.target is not None and config.success_classifiers is not None  # PolicyTrainConfig checks
+    classifiers = Path(config.success_classifiers)
+    detector = ClassifierPair(classifiers / "first", classifiers / "second")
+    noise = TorqueNoise(config.torque_noise_std, (config.torque_bias,))
+    workcell = SimulatedWorkcell(image_size, torque_noise=noise, seed=config.seed)
+    env = PegInHoleRealEnv(
+        workcell.driver, workcell.camera, TaughtTarget.load(config.target), detector, image_size=image_size
+    )
+    return WorkcellEnv(env, workcell)
+
+
 def _take_data_env_settings(options: dict[str, Any], data_env_kwargs: Mapping[str, Any]) -> None:
     """Adds to the online env's ``options`` the settings of the env the GVF's data came from.
 
@@ -221,14 +269,19 @@ def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwarg
             f"the GVF sees {gvf_size} x {gvf_size} images and the state's model "
             f"{state.image_size} x {state.image_size}: train them on one image size"
         )
-    options = {**config.env_kwargs, **env_kwargs}
-    if psi_model is not None:
-        _take_data_env_settings(options, psi_model.data_env_kwargs)
-    image_size = gvf_size or state.image_size
-    if image_size is not None:
-        options.setdefault("image_size", image_size)
-    options.setdefault("observe_image", psi_model is not None or state.needs_image)
-    env: gym.Env = gym.wrappers.TimeLimit(PegInHoleEnv(**options), MAX_EPISODE_STEPS)
+    if config.robot is not None:
+        size = gvf_size or state.image_size or IMAGE_SIZE
+        base: gym.Env = robot_env(config, size, needs=set(state.info_keys) | set(reward.info_keys))
+    else:
+        options = {**config.env_kwargs, **env_kwargs}
+        if psi_model is not None:
+            _take_data_env_settings(options, psi_model.data_env_kwargs)
+        image_size = gvf_size or state.image_size
+        if image_size is not None:
+            options.setdefault("image_size", image_size)
+        options.setdefault("observe_image", psi_model is not None or state.needs_image)
+        base = PegInHoleEnv(**options)
+    env: gym.Env = gym.wrappers.TimeLimit(base, MAX_EPISODE_STEPS)
     if psi_model is not None:
         env = PsiWrapper(env, psi_model)
     env = RewardWrapper(StateWrapper(env, state, config.include_force), reward)

@@ -15,6 +15,7 @@ import numpy as np
 from cfpred.envs.constants import (
     GRASP_OFFSET_RANGE,
     GRASP_TILT_RANGE,
+    IMAGE_SIZE,
     SLOT_X_RANGE,
     SLOT_Y_RANGE,
     SLOT_YAW_RANGE,
@@ -52,7 +53,7 @@ class SimulatedWorkcell:
 
     def __init__(
         self,
-        image_size: int = 84,
+        image_size: int = IMAGE_SIZE,
         scene: SceneConfig = SceneConfig(),
         torque_noise: TorqueNoise = TorqueNoise(),
         seed: int = 0,
@@ -71,13 +72,21 @@ class SimulatedWorkcell:
         self.world.apply_layout(layout)
         self.world.place_arm(self.world.arm.joint_positions)
 
-    def regrasp(self) -> EpisodeLayout:
-        """A new random grasp (offset along the peg, tilt about the closing axis); the slot stays."""
+    def regrasp(self, rng: np.random.Generator | None = None) -> EpisodeLayout:
+        """A new random grasp (offset along the peg, tilt about the closing axis) from ``rng`` (the workcell's
+        own stream when None); the slot stays."""
+        rng = self._rng if rng is None else rng
         layout = dataclasses.replace(
             self.layout,
-            grasp_offset=float(self._rng.uniform(*GRASP_OFFSET_RANGE)),
-            grasp_tilt=float(self._rng.uniform(*GRASP_TILT_RANGE)),
+            grasp_offset=float(rng.uniform(*GRASP_OFFSET_RANGE)),
+            grasp_tilt=float(rng.uniform(*GRASP_TILT_RANGE)),
         )
+        self.set_layout(layout)
+        return layout
+
+    def nominal_grasp(self) -> EpisodeLayout:
+        """The peg back at the nominal grasp (no offset, no tilt); the slot stays."""
+        layout = dataclasses.replace(self.layout, grasp_offset=0.0, grasp_tilt=0.0)
         self.set_layout(layout)
         return layout
 

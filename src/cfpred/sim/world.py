@@ -62,7 +62,7 @@ class PegInHoleWorld:
         ValueError: ``scene.timestep`` does not divide the control period.
     """
 
-    def __init__(self, scene: SceneConfig = SceneConfig(), image_size: int = 84) -> None:
+    def __init__(self, scene: SceneConfig, image_size: int) -> None:
         frame_skip = CONTROL_DT / scene.timestep
         if abs(frame_skip - round(frame_skip)) > 1e-6:
             raise ValueError(f"scene.timestep={scene.timestep} must divide the control period 1/30 s exactly")
@@ -100,7 +100,10 @@ class PegInHoleWorld:
         )
 
     def place_arm(self, joints: np.ndarray) -> None:
-        """Puts the arm at rest at ``joints`` with zero velocity command, and updates the derived state."""
+        """Puts the arm at rest at ``joints`` with zero velocity command, and updates the derived state.
+
+        The solver's warm start is cleared too, so that what follows depends on ``joints`` alone."""
+        self.data.qacc_warmstart[:] = 0.0
         self.arm.set_joint_positions(joints)
         self.arm.command_joint_velocities(np.zeros(len(joints)))
         mujoco.mj_forward(self.model, self.data)

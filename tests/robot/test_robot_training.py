@@ -1,0 +1,115 @@
+"""``train-policy --robot simulated``: online RL on the real robot's env on the simulated workcell, with the
+taught target, the classifier pair, the grasp schedule and torque noise; exact resume without noise."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from cfpred.gvf import load as load_gvf
+from cfpred.representations.model import RepresentationNet, RepresentationNetConfig, save
+from cfpred.rl.config import PolicyTrainConfig
+from cfpred.rl.train import train_policy
+from cfpred.rl.wrappers import make_online_env
+from cfpred.robot.workcell import SimulatedWorkcell
+from tests.rl.interrupt import interrupt_training_at
+
+
+@pytest.fixture(scope="module")
+def robot_inputs(tmp_path_factory) -> tuple[Path, Path]:
+    """A taught target on the simulated workcell, and a pair of classifiers that never see success."""
+    root = tmp_path_factory.mktemp("robot")
+    workcell = SimulatedWorkcell(seed=0)
+    workcell.teach().save(root / "target.json")
+    workcell.close()
+    for index, name in enumerate(("first", "second")):
+        torch.manual_seed(index)
+        model = RepresentationNet(RepresentationNetConfig(kind="classifier", image_size=84))
+        with torch.no_grad():
+            model.head.weight.zero_()
+            model.head.bias.fill_(-5.0)
+        save(model, root / "classifiers" / name, {})
+    return root / "target.json", root / "classifiers"
+
+
+def _config(gvf: Path, target: Path, classifiers: Path, **overrides) -> PolicyTrainConfig:
+    values = {
+        "gvf": str(gvf),
+        "robot": "simulated",
+        "target": str(target),
+        "success_classifiers": str(classifiers),
+        "steps": 300,
+        "learning_starts": 100,
+        "batch_size": 32,
+        "eval_interval": 300,
+        "eval_episodes": 1,
+        "checkpoint_interval": 100,
+        "buffer_size": 1000,
+        "grasp_schedule": 0.84,
+    }
+    return PolicyTrainConfig(**{**values, **overrides})
+
+
+def test_a_robot_run_trains_and_resumes_bit_for_bit(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
+    config = _config(tiny_gvf_dir, *robot_inputs)
+    whole = train_policy(config, tmp_path / "whole", progress=False)
+    assert whole["steps"] == 300 and whole["grasp_switch_step"] is None
+    with open(tmp_path / "whole" / "episodes.csv") as file:
+        assert {row["grasp_randomized"] for row in csv.DictReader(file)} == {"False"}
+    assert json.loads((tmp_path / "whole" / "config.json").read_text())["config"]["robot"] == "simulated"
+    with monkeypatch.context() as patch:
+        interrupt_training_at(patch, 250)
+        with pytest.raises(KeyboardInterrupt):
+            train_policy(config, tmp_path / "run", progress=False)
+    resumed = train_policy(config, tmp_path / "run", resume=True, progress=False)
+    assert {**resumed, "wall_seconds": 0} == {**whole, "wall_seconds": 0}
+    assert (tmp_path / "run" / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()
+
+
+def test_the_robot_env_reports_noisy_torques_and_no_privileged_figures(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path
+) -> None:
+    config = _config(tiny_gvf_dir, *robot_inputs, torque_noise_std=0.5, torque_bias=1.0)
+    env = make_online_env(config, load_gvf(tiny_gvf_dir))
+    _, info = env.reset(seed=0)
+    assert "insertion_depth" not in info and "psi" in info
+    assert env.get_wrapper_attr("workcell").driver.torque_noise.enabled
+    env.close()
+
+
+def test_privileged_rewards_and_missing_inputs_are_refused(robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path) -> None:
+    with pytest.raises(ValueError, match="only the simulator"):
+        make_online_env(_config(tiny_gvf_dir, *robot_inputs, reward="oracle"), load_gvf(tiny_gvf_dir))
+    with pytest.raises(ValueError, match="--target"):
+        PolicyTrainConfig(gvf=str(tiny_gvf_dir), robot="simulated")
+    with pytest.raises(ValueError, match="robot"):
+        PolicyTrainConfig(gvf=str(tiny_gvf_dir), torque_noise_std=1.0)
+    target, classifiers = robot_inputs
+    with pytest.raises(ValueError, match="no taught target"):
+        make_online_env(_config(tiny_gvf_dir, target.parent / "missing.json", classifiers), load_gvf(tiny_gvf_dir))
+
+
+def test_after_the_schedules_rate_the_workcell_regrasps_each_episode(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
+    from cfpred.rl.train import PolicyTrainer
+
+    trainer = PolicyTrainer(_config(tiny_gvf_dir, *robot_inputs), tmp_path / "run")
+    try:
+        workcell = trainer.env.get_wrapper_attr("workcell")
+        trainer._apply_grasp_schedule()
+        assert workcell.layout.grasp_offset == 0.0 and workcell.layout.grasp_tilt == 0.0
+        trainer.episodes = [{"step": i, "episode": i, "success": True, "success_rate_100": 0.9} for i in range(1, 101)]
+        trainer._apply_grasp_schedule()
+        first = workcell.layout
+        trainer._apply_grasp_schedule()
+        again = workcell.layout  # one grasp per episode index: the same episode, the same grasp
+        assert first.grasp_offset != 0.0 and (again.grasp_offset, again.grasp_tilt) == (first.grasp_offset, first.grasp_tilt)
+    finally:
+        trainer.close()
