@@ -110,6 +110,7 @@ def test_after_the_schedules_rate_the_workcell_regrasps_each_episode(
         first = workcell.layout
         trainer._apply_grasp_schedule()
         again = workcell.layout  # one grasp per episode index: the same episode, the same grasp
-        assert first.grasp_offset != 0.0 and (again.grasp_offset, again.grasp_tilt) == (first.grasp_offset, first.grasp_tilt)
+        assert first.grasp_offset != 0.0
+        assert (again.grasp_offset, again.grasp_tilt) == (first.grasp_offset, first.grasp_tilt)
     finally:
         trainer.close()
