@@ -75,7 +75,8 @@ def test_documented_info_keys_match_info(env: PegInHoleEnv) -> None:
     assert documented == set(env.step(np.zeros(7))[4])
 
 
-def test_diverged_physics_truncates_the_step_with_a_warning(env_no_image: PegInHoleEnv) -> None:
+def test_diverged_physics_truncates_the_step_with_a_warning(env_no_image: PegInHoleEnv, tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory on a warning
     env_no_image.reset(seed=0)
     env_no_image.data.qvel[:7] = 1e12  # what a diverging integration looks like to MuJoCo
     with pytest.warns(RuntimeWarning, match="physics diverged"):
