@@ -7,6 +7,7 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -68,7 +69,9 @@ def test_a_robot_run_trains_and_resumes_bit_for_bit(
         with pytest.raises(KeyboardInterrupt):
             train_policy(config, tmp_path / "run", progress=False)
     resumed = train_policy(config, tmp_path / "run", resume=True, progress=False)
-    assert {**resumed, "wall_seconds": 0} == {**whole, "wall_seconds": 0}
+    # Robot time is what the arm spent: the resumed run's first reset moves from another pose, so it differs.
+    timeless = {"wall_seconds": 0, "robot_hours": 0}
+    assert {**resumed, **timeless} == {**whole, **timeless}
     assert (tmp_path / "run" / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()
 
 
@@ -114,3 +117,23 @@ def test_after_the_schedules_rate_the_workcell_regrasps_each_episode(
         assert (again.grasp_offset, again.grasp_tilt) == (first.grasp_offset, first.grasp_tilt)
     finally:
         trainer.close()
+
+
+def test_the_scenarios_move_the_workcells_slot_and_put_it_back(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
+    from cfpred.experiments.scenarios import PERTURB_STEP, SLOT_SHIFT, Scenario, play_scenario
+    from cfpred.rl.train import load_finished_run
+
+    train_policy(_config(tiny_gvf_dir, *robot_inputs, steps=200), tmp_path / "run", progress=False)
+    _, env, agent = load_finished_run(tmp_path / "run")
+    workcell = env.get_wrapper_attr("workcell")
+    slot = workcell.layout.slot_position.copy()
+    _, traces = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
+    for trace in traces:
+        moves = np.linalg.norm(np.diff(trace["hole"], axis=0), axis=1)
+        assert moves[PERTURB_STEP - 2] == pytest.approx(SLOT_SHIFT, abs=1e-9)
+    np.testing.assert_array_equal(workcell.layout.slot_position, slot)
+    play_scenario(env, agent, Scenario("random_grasp", random_grasp=True), 1, seed=0)
+    assert workcell.layout.grasp_offset == 0.0  # back at the nominal grasp
+    env.close()

@@ -8,8 +8,8 @@ perturbation:
 
 | scenario | what changes |
 |----------|--------------|
-| ``nominal`` | nothing: the run's own env (its grasp as it trained last) |
-| ``random_grasp`` | the grasp drawn from the env's full ranges at reset |
+| ``nominal`` | nothing: the simulator's env as the run trained on it, or a robot run's workcell at the nominal grasp |
+| ``random_grasp`` | the grasp drawn from the full ranges at the start of each trial |
 | ``peg_moved`` | at step :data:`PERTURB_STEP`, the peg re-seated in the hand at a grasp drawn from those ranges |
 | ``slot_moved`` | at step :data:`PERTURB_STEP`, the slot shifted :data:`SLOT_SHIFT` in a random horizontal direction |
 | ``slot_D`` | the same with a shift of D metres (the displacement sweep) |
@@ -74,15 +74,19 @@ def scenarios(sweep: tuple[float, ...] = SWEEP) -> tuple[Scenario, ...]:
     )
 
 
-def _perturbation(base: Any, scenario: Scenario, rng: np.random.Generator) -> Any:
+def _draw_grasp(layout: Any, rng: np.random.Generator) -> Any:
+    """``layout`` with a grasp drawn from the full ranges."""
+    return dataclasses.replace(
+        layout,
+        grasp_offset=float(rng.uniform(*GRASP_OFFSET_RANGE)),
+        grasp_tilt=float(rng.uniform(*GRASP_TILT_RANGE)),
+    )
+
+
+def _perturbation(layout: Any, scenario: Scenario, rng: np.random.Generator) -> Any:
     """The layout ``scenario`` moves the world to at :data:`PERTURB_STEP`."""
-    layout = base.layout
     if scenario.move_peg:
-        layout = dataclasses.replace(
-            layout,
-            grasp_offset=float(rng.uniform(*GRASP_OFFSET_RANGE)),
-            grasp_tilt=float(rng.uniform(*GRASP_TILT_RANGE)),
-        )
+        layout = _draw_grasp(layout, rng)
     if scenario.slot_shift:
         angle = rng.uniform(-np.pi, np.pi)
         shift = scenario.slot_shift * np.array([np.cos(angle), np.sin(angle), 0.0])
@@ -90,27 +94,59 @@ def _perturbation(base: Any, scenario: Scenario, rng: np.random.Generator) -> An
     return layout
 
 
+class _Experimenter:
+    """Who changes the world during a test: the simulator's env itself, or the simulated workcell of a run
+    on the real robot's env (whose slot and grasp stay until someone moves them)."""
+
+    def __init__(self, env: Any) -> None:
+        try:
+            self.workcell = env.get_wrapper_attr("workcell")
+        except AttributeError:
+            self.workcell = None
+        self.env = env.unwrapped
+        self.world = self.env.world if self.workcell is None else self.workcell.world
+
+    @property
+    def layout(self) -> Any:
+        return self.env.layout if self.workcell is None else self.workcell.layout
+
+    def relayout(self, layout: Any) -> None:
+        """Moves the slot and the peg now."""
+        if self.workcell is None:
+            self.env.relayout(layout)
+        else:
+            self.workcell.set_layout(layout)
+
+
 def _play_trial(
     env: Any, policy: Any, scenario: Scenario, rng: np.random.Generator, seed: int, trace: bool
 ) -> tuple[bool, dict[str, np.ndarray]]:
     """One seeded episode of ``scenario``: whether it succeeded, and (``trace``) its per-step joint torques,
     end-effector position and hole position."""
-    base = env.unwrapped
+    experimenter = _Experimenter(env)
+    world = experimenter.world
     records: list[dict[str, np.ndarray]] = []
 
     def on_step(step: Step) -> None:
         if step.index == PERTURB_STEP - 1 and (scenario.move_peg or scenario.slot_shift):
-            base.relayout(_perturbation(base, scenario, rng))
+            experimenter.relayout(_perturbation(experimenter.layout, scenario, rng))
         if trace:
             records.append(
                 {
-                    "torques": base.arm.external_torques(),
-                    "ee": base.world.ee_transform()[:3, 3].copy(),
-                    "hole": base.data.site_xpos[base.world.hole_site].copy(),
+                    "torques": world.arm.external_torques(),
+                    "ee": world.ee_transform()[:3, 3].copy(),
+                    "hole": world.data.site_xpos[world.hole_site].copy(),
                 }
             )
 
-    episode = run_episode(env, policy, seed, on_step=on_step)
+    start = experimenter.layout if experimenter.workcell is not None else None
+    if start is not None:  # the workcell's own grasp: nominal, or drawn for this trial
+        experimenter.relayout(_draw_grasp(start, rng) if scenario.random_grasp else start)
+    try:
+        episode = run_episode(env, policy, seed, on_step=on_step)
+    finally:
+        if start is not None:
+            experimenter.relayout(start)  # the slot back where it stood, the grasp as it was
     return episode.success, {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
 
 
@@ -118,11 +154,17 @@ def play_scenario(
     env: Any, agent: Any, scenario: Scenario, trials: int, seed: int, trace: bool = False
 ) -> tuple[list[bool], list[dict[str, np.ndarray]]]:
     """``trials`` seeded episodes of ``scenario`` (the same episode seeds for every scenario): whether each
-    succeeded, and (``trace``) what :func:`_play_trial` records."""
-    base = env.unwrapped
-    ranges = (base.grasp_offset_range, base.grasp_tilt_range)
-    if scenario.random_grasp:
-        base.grasp_offset_range, base.grasp_tilt_range = GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
+    succeeded, and (``trace``) what :func:`_play_trial` records. On the simulator's env a random grasp is
+    the env's draw from the full ranges; on a robot run's workcell, the nominal grasp or one drawn per trial."""
+    experimenter = _Experimenter(env)
+    base = experimenter.env
+    simulator = experimenter.workcell is None
+    if simulator:
+        ranges = (base.grasp_offset_range, base.grasp_tilt_range)
+        if scenario.random_grasp:
+            base.grasp_offset_range, base.grasp_tilt_range = GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
+    else:
+        experimenter.workcell.nominal_grasp()
     rng = stream_rng(seed, f"scenario-{scenario.name}")
     policy = deterministic(agent)
     try:
@@ -131,7 +173,8 @@ def play_scenario(
             for trial in range(trials)
         ]
     finally:
-        base.grasp_offset_range, base.grasp_tilt_range = ranges
+        if simulator:
+            base.grasp_offset_range, base.grasp_tilt_range = ranges
     return [success for success, _ in played], [record for _, record in played]
 
 

@@ -58,6 +58,8 @@ TRAIN_EPISODES, EVAL_EPISODES, WARMUP_ACTIONS = "train-episodes", "eval-episodes
 GRASPS = "grasps"
 """The run's random streams (:mod:`cfpred.seeding`): training resets, evaluation resets, warm-up actions, and
 the workcell's re-grasps of a robot run."""
+ROBOT_TIME_RATE = 0.84
+"""The success rate whose robot time a robot run reports: the paper's 84 %, reached after 6.8 h on the robot."""
 
 
 def _file_hash(path: Path) -> str:
@@ -263,6 +265,8 @@ class PolicyTrainer:
             self.vice.load(directory)
         set_actor(self.agent, (directory / "actor.msgpack").read_bytes(), noise_key=True)
         self.steps, self.episodes, self.evaluations = state["steps"], state["episodes"], state["evaluations"]
+        if self.config.robot is not None and self.episodes:
+            self._driver().elapsed = self.episodes[-1]["robot_seconds"]
         self.wall_seconds = state["wall_seconds"]
         self.warmup_rng.bit_generator.state = state["warmup_rng"]
         return True
@@ -307,6 +311,10 @@ class PolicyTrainer:
         """Whether this episode's grasp is drawn from the env's ranges (``config.grasp_schedule``)."""
         schedule = self.config.grasp_schedule
         return schedule is None or steps_to(schedule, self.episodes) is not None
+
+    def _driver(self) -> Any:
+        """The simulated workcell's driver of a robot run (it counts the robot's time)."""
+        return self.env.get_wrapper_attr("workcell").driver
 
     def _apply_grasp_schedule(self) -> None:
         """Sets the grasp of the coming episode: nominal until the schedule's success rate is first reached,
@@ -363,6 +371,7 @@ class PolicyTrainer:
                     "length": episode.steps,
                     "success_rate_100": rate,
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
+                    **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
                 }
             )
             self.agent.logger.record("rollout/success_rate_100", rate)
@@ -437,6 +446,23 @@ class PolicyTrainer:
                 if self.config.grasp_schedule is not None
                 else {}
             ),
+            **(self._robot_time() if self.config.robot is not None else {}),
+        }
+
+    def _robot_time(self) -> dict[str, float | None]:
+        """A robot run's robot time (control periods, reset moves and evaluations), in hours: in all, and
+        until the last 100 episodes' success rate first reached :data:`ROBOT_TIME_RATE`."""
+        reached = next(
+            (
+                row["robot_seconds"]
+                for row in self.episodes
+                if row["episode"] >= SUCCESS_WINDOW and row["success_rate_100"] >= ROBOT_TIME_RATE
+            ),
+            None,
+        )
+        return {
+            "robot_hours": round(self._driver().elapsed / 3600, 3),
+            "robot_hours_to_84": None if reached is None else round(reached / 3600, 3),
         }
 
 
