@@ -28,6 +28,11 @@ def _format_cell(value: object) -> str:
     return str(value)
 
 
+def rate_text(rate: float | None) -> str:
+    """A rate with four decimals, or ``n/a`` when there was nothing to count it on (None)."""
+    return "n/a" if rate is None else f"{rate:.4f}"
+
+
 def json_line(value: Any) -> str:
     """The one line a ``--json`` option prints: strict JSON, with NaN and infinities as null."""
 

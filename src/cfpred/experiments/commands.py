@@ -21,6 +21,7 @@ from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
+from cfpred.experiments.protocol import ProtocolJob
 from cfpred.rl.config import ALGORITHMS
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
@@ -234,3 +235,24 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
     from cfpred.experiments.reward_scale import report, sweep
 
     click.echo(report(sweep(gvf_dir, dataset_dir)))
+
+
+@experiment.command("protocol")
+@click.option("--out", type=DIRECTORY, default=Path("runs/protocol"), show_default=True)
+@click.option("--profile", type=click.Choice(list(PROFILES)), default="paper", show_default=True, help="Stage sizes.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--steps", type=click.IntRange(min=1), default=None, help="Online steps (default: the profile's).")
+@click.option("--trials", type=click.IntRange(min=1), default=_default_of(ProtocolJob, "trials"), show_default=True)
+def protocol_command(out: Path, profile: str, seed: int, steps: int | None, trials: int) -> None:
+    """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
+    from cfpred.data import DatasetError
+    from cfpred.experiments.protocol import protocol_table, run_protocol
+    from cfpred.gvf import GVFModelError
+    from cfpred.threads import use_available_cores
+
+    use_available_cores()
+    job = ProtocolJob(out=out, profile=PROFILES[profile], seed=seed, policy_steps=steps, trials=trials)
+    try:
+        click.echo(protocol_table(run_protocol(job)))
+    except (DatasetError, GVFModelError, ValueError) as error:
+        raise click.UsageError(str(error)) from error

@@ -20,19 +20,20 @@ from cfpred.files import write_json
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.representations.train import held_out_rows, train_representation
 from cfpred.robot.success import DECISION_THRESHOLD, ClassifierPair
-from cfpred.tables import format_table
+from cfpred.tables import format_table, rate_text
 
 CLASSIFIER_DIRS = ("first", "second")
 """The two classifiers' directories under the output directory."""
 FIGURES_FILE = "pair.json"
 
 
-def error_rates(says_success: np.ndarray, is_success: np.ndarray) -> dict[str, float]:
-    """Accuracy, false-positive rate (of failure images) and false-negative rate (of success images)."""
+def error_rates(says_success: np.ndarray, is_success: np.ndarray) -> dict[str, float | None]:
+    """Accuracy, false-positive rate (of failure images) and false-negative rate (of success images); a rate
+    without images to count it on is None."""
     return {
         "accuracy": float(np.mean(says_success == is_success)),
-        "false_positive_rate": float(np.mean(says_success[~is_success])) if (~is_success).any() else float("nan"),
-        "false_negative_rate": float(np.mean(~says_success[is_success])) if is_success.any() else float("nan"),
+        "false_positive_rate": float(np.mean(says_success[~is_success])) if (~is_success).any() else None,
+        "false_negative_rate": float(np.mean(~says_success[is_success])) if is_success.any() else None,
     }
 
 
@@ -78,7 +79,7 @@ def train_success_classifiers(
 def figures_table(figures: dict[str, Any]) -> str:
     """The held-out figures as a Markdown table, one row per classifier and one for the pair."""
     rows = [
-        [name, *(f"{figures[name][key]:.4f}" for key in ("accuracy", "false_positive_rate", "false_negative_rate"))]
+        [name, *(rate_text(figures[name][key]) for key in ("accuracy", "false_positive_rate", "false_negative_rate"))]
         for name in ("first", "second", "pair")
     ]
     return (

@@ -1,0 +1,149 @@
+"""``cfpred experiment protocol``: the paper's real-world protocol, end to end, on the simulated workcell.
+
+Stages, each skipped when done and resumed when interrupted (``OUT/...``):
+
+1. ``dataset``: the profile's offline PBVS and random runs with the slot fixed (the paper trains with it
+   fixed);
+2. ``gvf``: the GVFs on it;
+3. ``classifiers``: two success classifiers (``cfpred train-success-classifier``) and their held-out error
+   rates;
+4. ``target.json``: the taught target (the workcell hand-guides the arm to it);
+5. ``policy``: online RL on the real robot's env (``train-policy --robot simulated``): success from the
+   classifier pair, the grasp nominal until the last 100 episodes reach 84 % and then drawn per episode,
+   torque noise and bias on F_t, the safety monitor;
+6. the Fig. 7 scenarios on that policy (``cfpred evaluate-scenarios``).
+
+It ends with one table (``OUT/protocol.json``): robot hours to 84 % beside the paper's 6.8, the final rate,
+the classifier pair's false-positive rate, and the scenarios' rates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
+from cfpred.files import write_json
+from cfpred.tables import format_table, rate_text
+
+GRASP_SCHEDULE = 0.84
+"""The success rate at which the paper starts to randomise the grasp (Sec. V-B: "when the success rate
+reached 84% after 6.8 hrs of training")."""
+PAPER_ROBOT_HOURS_TO_84 = 6.8
+"""The paper's robot time to that rate (the same sentence)."""
+TORQUE_NOISE_STD = 0.3
+"""Nm of white noise on F_t: cfpred's guess at a Franka's tau_ext_hat_filtered at rest (the paper gives none)."""
+TORQUE_BIAS = 0.5
+"""Nm of constant bias on F_t: the same kind of guess (the estimate's model error in free motion)."""
+CLASSIFIER_STEPS = 5_000
+"""Training steps of each success classifier."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ProtocolJob:
+    """One run of the protocol.
+
+    Attributes:
+        out: Its directory.
+        profile: The pipeline profile whose sizes it takes (its slot is fixed here whatever it says).
+        seed: Seed of every stage.
+        policy_steps: Online steps (the profile's when None).
+        classifier_steps: Training steps of each success classifier.
+        trials: Trials per Fig. 7 scenario.
+        torque_noise_std: Nm of noise on F_t.
+        torque_bias: Nm of bias on F_t.
+    """
+
+    out: Path
+    profile: PipelineProfile
+    seed: int = 0
+    policy_steps: int | None = None
+    classifier_steps: int = CLASSIFIER_STEPS
+    trials: int = 20
+    torque_noise_std: float = TORQUE_NOISE_STD
+    torque_bias: float = TORQUE_BIAS
+
+
+def run_protocol(job: ProtocolJob) -> dict[str, Any]:
+    """Runs (or resumes) every stage and returns the protocol's figures (also in ``OUT/protocol.json``).
+
+    Raises:
+        DatasetError, GVFModelError, ValueError: a stage's input is damaged or of another configuration.
+    """
+    from cfpred.experiments.scenarios import evaluate_scenarios
+    from cfpred.rl.train import train_policy
+    from cfpred.robot.classifiers import FIGURES_FILE, train_success_classifiers
+    from cfpred.robot.workcell import SimulatedWorkcell
+
+    out, profile = Path(job.out), dataclasses.replace(job.profile, randomize_slot=False)
+    out.mkdir(parents=True, exist_ok=True)
+    dataset = dataset_stage(out, profile, job.seed)
+    gvf_stage(out, dataset, profile, job.seed)
+    classifiers = out / "classifiers"
+    if (classifiers / FIGURES_FILE).is_file():
+        classifier_figures = json.loads((classifiers / FIGURES_FILE).read_text())
+    else:
+        classifier_figures = train_success_classifiers(
+            dataset, classifiers, job.classifier_steps, (job.seed, job.seed + 1), str(out / "dataset")
+        )
+    target = out / "target.json"
+    if not target.is_file():
+        workcell = SimulatedWorkcell(seed=job.seed)
+        workcell.teach().save(target)
+        workcell.close()
+    policy = out / "policy"
+    config = profile_policy_config(
+        profile,
+        out / "gvf",
+        out / "dataset",
+        job.seed,
+        env_kwargs={},
+        robot="simulated",
+        target=str(target),
+        success_classifiers=str(classifiers),
+        torque_noise_std=job.torque_noise_std,
+        torque_bias=job.torque_bias,
+        grasp_schedule=GRASP_SCHEDULE,
+        **({} if job.policy_steps is None else {"steps": job.policy_steps}),
+    )
+    if (policy / "summary.json").is_file():
+        summary = json.loads((policy / "summary.json").read_text())
+    else:
+        summary = train_policy(config, policy, resume=(policy / "config.json").exists())
+    scenarios = evaluate_scenarios(policy, job.trials, job.seed)
+    figures = {
+        "robot_hours_to_84": summary["robot_hours_to_84"],
+        "robot_hours": summary["robot_hours"],
+        "grasp_switch_step": summary["grasp_switch_step"],
+        "final_success_rate_100": summary["final_success_rate_100"],
+        "steps": summary["steps"],
+        "classifiers": classifier_figures,
+        "scenarios": scenarios,
+    }
+    write_json(out / "protocol.json", figures)
+    return figures
+
+
+def protocol_table(figures: dict[str, Any]) -> str:
+    """The protocol's figures as one Markdown table: the run, the classifiers, the Fig. 7 scenarios."""
+    hours = figures["robot_hours_to_84"]
+    pair = figures["classifiers"]["pair"]
+    rows: list[list[object]] = [
+        [f"robot hours to 84 % (the paper: {PAPER_ROBOT_HOURS_TO_84})", "not reached" if hours is None else hours],
+        ["robot hours in all", f"{figures['robot_hours']:.2f}"],
+        ["online steps", figures["steps"]],
+        ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
+        ["final success rate (last 100 episodes)", f"{figures['final_success_rate_100']:.2f}"],
+        ["classifier pair: held-out false-positive rate", rate_text(pair["false_positive_rate"])],
+        ["classifier pair: held-out false-negative rate", rate_text(pair["false_negative_rate"])],
+    ]
+    rows += [
+        [
+            f"Fig. 7 {row['scenario']} ({row['trials']} trials)",
+            f"{row['success_rate']:.2f} [{row['ci_low']:.2f}, {row['ci_high']:.2f}]",
+        ]
+        for row in figures["scenarios"]
+    ]
+    return format_table(["figure", "value"], rows)

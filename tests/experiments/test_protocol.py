@@ -1,0 +1,38 @@
+"""``cfpred experiment protocol``: every stage of the real-world protocol at a tiny size, and a rerun that
+redoes nothing."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cfpred.experiments.pipeline import PipelineProfile
+from cfpred.experiments.protocol import ProtocolJob, protocol_table, run_protocol
+
+TINY = PipelineProfile(
+    runs=6,
+    gvf_steps=20,
+    policy_steps=200,
+    eval_states=2,
+    eval_rollouts=1,
+    eval_horizon=5,
+    policy_eval_interval=200,
+    parallel=False,
+)
+
+
+def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -> None:
+    job = ProtocolJob(out=tmp_path / "protocol", profile=TINY, classifier_steps=10, trials=1)
+    figures = run_protocol(job)
+    out = tmp_path / "protocol"
+    for name in ("dataset", "gvf/model.pt", "classifiers/pair.json", "target.json", "policy/summary.json"):
+        assert (out / name).exists(), name
+    config = json.loads((out / "policy" / "config.json").read_text())["config"]
+    assert config["robot"] == "simulated" and config["grasp_schedule"] == 0.84 and config["torque_noise_std"] > 0
+    assert figures["steps"] == 200 and figures["robot_hours"] > 0 and figures["robot_hours_to_84"] is None
+    assert {row["scenario"] for row in figures["scenarios"]} >= {"random_grasp", "peg_moved", "slot_moved"}
+    table = protocol_table(figures)
+    assert "robot hours to 84 % (the paper: 6.8)" in table and "not reached" in table
+    policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
+    assert run_protocol(job) == figures
+    assert (out / "policy" / "policy.msgpack").read_bytes() == policy_bytes
