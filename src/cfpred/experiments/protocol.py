@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
-from cfpred.files import write_json
+from cfpred.files import directory_lock, write_json
 from cfpred.tables import format_table, rate_text
 
 GRASP_SCHEDULE = 0.84
@@ -71,7 +71,14 @@ def run_protocol(job: ProtocolJob) -> dict[str, Any]:
 
     Raises:
         DatasetError, GVFModelError, ValueError: a stage's input is damaged or of another configuration.
+        DirectoryLockedError: another process is running the protocol into ``OUT``.
     """
+    with directory_lock(job.out):
+        return _run_stages(job)
+
+
+def _run_stages(job: ProtocolJob) -> dict[str, Any]:
+    """:func:`run_protocol`'s stages, under its lock."""
     from cfpred.experiments.scenarios import evaluate_scenarios
     from cfpred.rl.train import train_policy
     from cfpred.robot.classifiers import FIGURES_FILE, train_success_classifiers
