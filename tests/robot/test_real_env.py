@@ -7,17 +7,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
-from cfpred.representations.model import RepresentationError, RepresentationNet, RepresentationNetConfig, save
+from cfpred.representations.model import RepresentationError
 from cfpred.robot.driver import RobotFault
 from cfpred.robot.simulated import SimulatedPanda, TorqueNoise
 from cfpred.robot.success import ClassifierPair
 from cfpred.robot.target import TaughtTarget
 from cfpred.robot.workcell import SimulatedWorkcell
+from tests.robot.classifiers import constant_classifier
 
 
 class _GroundTruth:
@@ -126,21 +126,11 @@ def test_torque_noise_and_bias_are_seeded(workcell: SimulatedWorkcell) -> None:
         TorqueNoise(std=-1.0)
 
 
-def _classifier(directory: Path, bias: float, seed: int, image_size: int = 84) -> Path:
-    torch.manual_seed(seed)
-    model = RepresentationNet(RepresentationNetConfig(kind="classifier", image_size=image_size))
-    with torch.no_grad():
-        model.head.weight.zero_()
-        model.head.bias.fill_(bias)  # always (bias > 0) or never (bias < 0) success
-    save(model, directory, {})
-    return directory
-
-
 def test_success_needs_both_classifiers(tmp_path: Path, workcell: SimulatedWorkcell) -> None:
     yes, also_yes, no = (
-        _classifier(tmp_path / "yes", 5.0, 0),
-        _classifier(tmp_path / "also_yes", 5.0, 1),
-        _classifier(tmp_path / "no", -5.0, 2),
+        constant_classifier(tmp_path / "yes", 5.0, 0),
+        constant_classifier(tmp_path / "also_yes", 5.0, 1),
+        constant_classifier(tmp_path / "no", -5.0, 2),
     )
     image = workcell.camera.frame()
     assert ClassifierPair(yes, also_yes)(image)
@@ -149,7 +139,7 @@ def test_success_needs_both_classifiers(tmp_path: Path, workcell: SimulatedWorkc
     with pytest.raises(RepresentationError, match="one classifier"):
         ClassifierPair(yes, yes)
     with pytest.raises(RepresentationError, match="image sizes"):
-        ClassifierPair(yes, _classifier(tmp_path / "small", 5.0, 3, image_size=64))
+        ClassifierPair(yes, constant_classifier(tmp_path / "small", 5.0, 3, image_size=64))
     env = PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), ClassifierPair(yes, also_yes))
     env.reset(seed=0)
     _, reward, terminated, _, info = env.step(np.zeros(7))
@@ -157,7 +147,8 @@ def test_success_needs_both_classifiers(tmp_path: Path, workcell: SimulatedWorkc
 
 
 def test_a_detector_of_another_image_size_is_refused(tmp_path: Path, workcell: SimulatedWorkcell) -> None:
-    pair = ClassifierPair(_classifier(tmp_path / "a", 1.0, 0, 64), _classifier(tmp_path / "b", 1.0, 1, 64))
+    first, second = (constant_classifier(tmp_path / name, 1.0, seed, 64) for seed, name in enumerate("ab"))
+    pair = ClassifierPair(first, second)
     with pytest.raises(ValueError, match="64-pixel"):
         PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), pair)
 

@@ -9,15 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
 from cfpred.gvf import load as load_gvf
-from cfpred.representations.model import RepresentationNet, RepresentationNetConfig, save
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
 from cfpred.rl.wrappers import make_online_env
 from cfpred.robot.workcell import SimulatedWorkcell
 from tests.rl.interrupt import interrupt_training_at
+from tests.robot.classifiers import constant_classifier
 
 
 @pytest.fixture(scope="module")
@@ -28,12 +27,7 @@ def robot_inputs(tmp_path_factory) -> tuple[Path, Path]:
     workcell.teach().save(root / "target.json")
     workcell.close()
     for index, name in enumerate(("first", "second")):
-        torch.manual_seed(index)
-        model = RepresentationNet(RepresentationNetConfig(kind="classifier", image_size=84))
-        with torch.no_grad():
-            model.head.weight.zero_()
-            model.head.bias.fill_(-5.0)
-        save(model, root / "classifiers" / name, {})
+        constant_classifier(root / "classifiers" / name, bias=-5.0, seed=index)
     return root / "target.json", root / "classifiers"
 
 

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from cfpred.sim import transforms
 from cfpred.sim.kinematics import ARM_DOF
 
 JOINT_BOUND_MARGIN = 0.25
@@ -37,6 +38,37 @@ def observation_space(joint_limits: np.ndarray, image_size: int, observe_image: 
     if observe_image:
         observation = {"image": spaces.Box(0, 255, shape=(image_size, image_size, 3), dtype=np.uint8), **observation}
     return spaces.Dict(observation)
+
+
+def draw_approach(
+    rng: np.random.Generator,
+    frame: np.ndarray,
+    distance_range: tuple[float, float],
+    tilt_max: float,
+    yaw_range: tuple[float, float],
+) -> np.ndarray:
+    """A random start pose (4x4) around ``frame``: both envs' reset draw.
+
+    The position lies ``distance_range`` from the frame's origin, 40 to 90 degrees above the horizontal in a
+    random azimuth; the rotation is the frame's, yawed within ``yaw_range`` about its z axis and tilted up
+    to ``tilt_max`` about a random horizontal axis. The simulator draws the peg tip around the hole entrance,
+    the real robot the end-effector around the taught target. The draws' order is part of every dataset's
+    reproducibility: distance, azimuth, elevation, tilt axis, yaw, tilt.
+    """
+    distance = rng.uniform(*distance_range)
+    azimuth = rng.uniform(-np.pi, np.pi)
+    elevation = rng.uniform(np.deg2rad(40.0), np.deg2rad(90.0))
+    offset = distance * np.array(
+        [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
+    )
+    tilt_axis_angle = rng.uniform(-np.pi, np.pi)
+    tilt_axis = np.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0])
+    rotation = (
+        frame[:3, :3]
+        @ transforms.rotation_about_axis(np.array([0.0, 0.0, 1.0]), rng.uniform(*yaw_range))
+        @ transforms.rotation_about_axis(tilt_axis, rng.uniform(0.0, tilt_max) + 1e-9)
+    )
+    return transforms.homogeneous(frame[:3, 3] + offset, rotation)
 
 
 def clipped_action(action: Any) -> np.ndarray:

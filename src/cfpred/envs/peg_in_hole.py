@@ -19,7 +19,7 @@ from cfpred.envs.constants import (
     SUCCESS_DEPTH,
     SUCCESS_TILT,
 )
-from cfpred.envs.interface import action_space, clipped_action, observation_space
+from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
 from cfpred.sim import transforms
 from cfpred.sim.kinematics import ARM_DOF, site_transform, solve_ik
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
@@ -349,20 +349,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         hole = site_transform(data, world.hole_site)
         tip_in_ee = transforms.invert(world.ee_transform()) @ site_transform(data, world.tip_site)
 
-        distance = rng.uniform(*self.start_distance_range)
-        azimuth = rng.uniform(-np.pi, np.pi)
-        elevation = rng.uniform(np.deg2rad(40.0), np.deg2rad(90.0))
-        offset = distance * np.array(
-            [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
-        )
-        tilt_axis_angle = rng.uniform(-np.pi, np.pi)
-        tilt_axis = np.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0])
-        tip_rotation = (
-            hole[:3, :3]
-            @ transforms.rotation_about_axis(np.array([0.0, 0.0, 1.0]), rng.uniform(*self.start_yaw_range))
-            @ transforms.rotation_about_axis(tilt_axis, rng.uniform(0.0, self.start_tilt_max) + 1e-9)
-        )
-        tip_target = transforms.homogeneous(hole[:3, 3] + offset, tip_rotation)
+        tip_target = draw_approach(rng, hole, self.start_distance_range, self.start_tilt_max, self.start_yaw_range)
         ee_target = tip_target @ transforms.invert(tip_in_ee)
 
         result = solve_ik(model, data, world.ee_site, ee_target, q_init=rest, q_rest=rest)

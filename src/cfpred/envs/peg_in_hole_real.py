@@ -16,12 +16,11 @@ import gymnasium as gym
 import numpy as np
 
 from cfpred.envs.constants import IMAGE_SIZE
-from cfpred.envs.interface import action_space, clipped_action, observation_space
+from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
 from cfpred.robot.driver import Camera, RobotDriver, RobotFault, RobotReading
 from cfpred.robot.safety import SafetyLimits, SafetyMonitor
 from cfpred.robot.success import SuccessDetector
 from cfpred.robot.target import TaughtTarget
-from cfpred.sim import transforms
 from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
 
@@ -216,20 +215,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         low, high = np.asarray(self.safety.limits.workspace_low), np.asarray(self.safety.limits.workspace_high)
         for _ in range(self._MAX_RESET_DRAWS):
             rest = self.target.joints + rng.uniform(-0.3, 0.3, ARM_DOF)
-            distance = rng.uniform(*self.start_distance_range)
-            azimuth = rng.uniform(-np.pi, np.pi)
-            elevation = rng.uniform(np.deg2rad(40.0), np.deg2rad(90.0))
-            offset = distance * np.array(
-                [np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)]
-            )
-            tilt_angle = rng.uniform(-np.pi, np.pi)
-            tilt_axis = np.array([np.cos(tilt_angle), np.sin(tilt_angle), 0.0])
-            rotation = (
-                target[:3, :3]
-                @ transforms.rotation_about_axis(np.array([0.0, 0.0, 1.0]), rng.uniform(*self.start_yaw_range))
-                @ transforms.rotation_about_axis(tilt_axis, rng.uniform(0.0, self.start_tilt_max) + 1e-9)
-            )
-            start = transforms.homogeneous(target[:3, 3] + offset, rotation)
+            start = draw_approach(rng, target, self.start_distance_range, self.start_tilt_max, self.start_yaw_range)
             if np.any(start[:3, 3] < low) or np.any(start[:3, 3] > high):
                 continue
             result = self.kinematics.inverse(start, q_init=rest, q_rest=rest)
