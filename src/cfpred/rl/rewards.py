@@ -196,6 +196,10 @@ class OracleReward(SuccessRewardOnly):
         return {"reward_stage": self.staged(info)}
 
 
+VICE_TERM = "reward_vice_log_d"
+"""The info entry of VICE's log D(s') on a step."""
+
+
 class ViceReward(SuccessRewardOnly):
     """VICE's learned reward (Fu et al. 2018, as R3L uses it; the paper's Fig. 4 B and C): success_reward
     on success, else log D(s') of an online success classifier on the policy's next state (``info``'s
@@ -230,12 +234,14 @@ class ViceReward(SuccessRewardOnly):
         return self.classifier.log_success(np.asarray(states))
 
     def rewards(self, info: Mapping[str, np.ndarray], truncated: np.ndarray) -> np.ndarray:
-        """success_reward on success, else log D(s')."""
-        return np.where(info["is_success"], self.success_reward, self.log_success(info["policy_state"]))
+        """success_reward on success, else log D(s') (the step's ``reward_vice_log_d`` term when the reward
+        wrapper has put it into ``info`` already, so that the classifier runs once per step)."""
+        log_d = info[VICE_TERM] if VICE_TERM in info else self.log_success(info["policy_state"])
+        return np.where(info["is_success"], self.success_reward, log_d)
 
     def terms(self, info: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """log D(s'), as ``reward_vice_log_d``."""
-        return {"reward_vice_log_d": self.log_success(info["policy_state"])}
+        return {VICE_TERM: self.log_success(info["policy_state"])}
 
 
 REWARDS: dict[str, type[RewardProvider]] = {
