@@ -163,3 +163,25 @@ def test_robot_teach_writes_a_target_and_keeps_an_existing_one(tmp_path: Path) -
     assert again.exit_code == 1 and "--force" in again.output
     franka = CliRunner().invoke(cli, ["robot", "teach", "--out", str(tmp_path / "f.json"), "--robot", "franka"], env={})
     assert franka.exit_code == 2 and "--host" in franka.output
+
+
+def test_the_docstring_tables_match_the_env(workcell: SimulatedWorkcell) -> None:
+    import inspect
+
+    from cfpred.envs.peg_in_hole_real import INFO_KEYS
+    from tests.envs.test_peg_in_hole import _documented_table
+
+    documented_info = [row[0] for row in _documented_table(PegInHoleRealEnv.__doc__, "Info")]
+    _, info = _env(workcell).reset(seed=0)
+    assert tuple(documented_info) == INFO_KEYS and set(info) == set(INFO_KEYS)
+    parameters = inspect.signature(PegInHoleRealEnv).parameters
+    rows = _documented_table(PegInHoleRealEnv.__doc__, "Arguments")
+    assert [row[0] for row in rows] == list(parameters)
+    for name, default, _ in rows:
+        actual = parameters[name].default
+        if default == "":
+            assert actual is inspect.Parameter.empty, name
+        elif isinstance(actual, (int, float, tuple)):
+            assert eval(default) == actual, name
+        else:
+            assert default == f"{type(actual).__name__}()", name
