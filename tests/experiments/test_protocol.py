@@ -3,22 +3,15 @@ redoes nothing."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
-from cfpred.experiments.pipeline import PipelineProfile
 from cfpred.experiments.protocol import ProtocolJob, protocol_table, run_protocol
+from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
-TINY = PipelineProfile(
-    runs=6,
-    gvf_steps=20,
-    policy_steps=200,
-    eval_states=2,
-    eval_rollouts=1,
-    eval_horizon=5,
-    policy_eval_interval=200,
-    parallel=False,
-)
+TINY = dataclasses.replace(PIPELINE_TINY, runs=6, policy_steps=200, policy_eval_interval=200)
+"""The pipeline test's sizes, with runs enough for success images in the classifiers' training episodes."""
 
 
 def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -> None:
