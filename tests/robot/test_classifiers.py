@@ -37,14 +37,30 @@ def test_the_pair_is_at_most_as_often_falsely_positive_as_either(success_dataset
     assert figures["held_out_success_images"] > 0
     assert json.loads((tmp_path / "pair" / "pair.json").read_text()) == figures
     ClassifierPair(tmp_path / "pair" / "first", tmp_path / "pair" / "second")  # two different models
+    assert sum(row["failure_images"] for row in figures["pair_false_positives_by_depth"]) == (
+        figures["held_out_images"] - figures["held_out_success_images"]
+    )
     with pytest.raises(ValueError, match="different seeds"):
         train_success_classifiers(load_dataset(success_dataset), tmp_path / "same", steps=5, seeds=(3, 3))
+
+
+def test_a_rerun_measures_again_without_training_again(success_dataset: Path, tmp_path: Path, monkeypatch) -> None:
+    from cfpred.robot import classifiers
+
+    dataset = load_dataset(success_dataset)
+    first = train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False)
+
+    def refuse(*_, **__):
+        raise AssertionError("a finished classifier was trained again")
+
+    monkeypatch.setattr(classifiers, "train_representation", refuse)
+    assert train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False) == first
 
 
 def test_the_command_prints_the_table(success_dataset: Path, tmp_path: Path) -> None:
     arguments = ["train-success-classifier", "--dataset", str(success_dataset), "--out", str(tmp_path / "p")]
     result = CliRunner().invoke(cli, [*arguments, "--steps", "5"])
     assert result.exit_code == 0, result.output
-    assert "| pair" in result.output and "false-positive rate" in result.output
+    assert "| pair" in result.output and "false-positive rate" in result.output and "1 to 2 cm" in result.output
     bad = CliRunner().invoke(cli, [*arguments, "--seeds", "0"])
     assert bad.exit_code == 2 and "two integers" in bad.output

@@ -10,6 +10,9 @@ nothing) and false-negative rate.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
+import json
 from pathlib import Path
 from typing import Any
 
@@ -17,11 +20,15 @@ import numpy as np
 
 from cfpred.data import OfflineDataset
 from cfpred.files import write_json
+from cfpred.gvf.learner import dataset_fingerprint
 from cfpred.representations.config import RepresentationTrainConfig
+from cfpred.representations.model import RepresentationError, load
 from cfpred.representations.train import held_out_rows, train_representation
 from cfpred.robot.success import DECISION_THRESHOLD, ClassifierPair
 from cfpred.tables import format_table, rate_text
 
+DEPTH_BINS = (-np.inf, -0.05, 0.0, 0.01, 0.02, np.inf)
+"""m: the insertion depths (of the peg tip below the hole entrance) by which false positives are counted."""
 CLASSIFIER_DIRS = ("first", "second")
 """The two classifiers' directories under the output directory."""
 FIGURES_FILE = "pair.json"
@@ -35,6 +42,44 @@ def error_rates(says_success: np.ndarray, is_success: np.ndarray) -> dict[str, f
         "false_positive_rate": float(np.mean(says_success[~is_success])) if (~is_success).any() else None,
         "false_negative_rate": float(np.mean(~says_success[is_success])) if is_success.any() else None,
     }
+
+
+def _finished(directory: Path, config: RepresentationTrainConfig, dataset: OfflineDataset) -> bool:
+    """Whether ``directory`` holds a classifier trained to ``config`` on ``dataset`` (a rerun does not redo it)."""
+    try:
+        _, saved = load(directory, kind="classifier")
+    except RepresentationError:
+        return False
+    return bool(
+        saved.get("training") == json.loads(json.dumps(dataclasses.asdict(config)))
+        and saved.get("dataset_fingerprint") == dataset_fingerprint(dataset)
+    )
+
+
+def _insertion_depths(dataset: OfflineDataset, rows: np.ndarray) -> np.ndarray:
+    """The peg tip's insertion depth (m) at each of ``rows``, replayed from the dataset's simulator states."""
+    from cfpred.envs.peg_in_hole import PegInHoleEnv
+
+    simulator = PegInHoleEnv(**{**dataset.env_kwargs, "observe_image": False})
+    depths = np.array([simulator.set_state(state)[1]["insertion_depth"] for state in dataset.infos["sim_state"][rows]])
+    simulator.close()
+    return depths
+
+
+def _by_depth(says_success: np.ndarray, is_success: np.ndarray, depths: np.ndarray) -> list[dict[str, Any]]:
+    """The false positives among failure images in each :data:`DEPTH_BINS` interval."""
+    rows = []
+    for low, high in itertools.pairwise(DEPTH_BINS):
+        failures = ~is_success & (depths >= low) & (depths < high)
+        rows.append(
+            {
+                "depth_from_m": None if np.isinf(low) else low,
+                "depth_to_m": None if np.isinf(high) else high,
+                "failure_images": int(failures.sum()),
+                "false_positives": int((says_success & failures).sum()),
+            }
+        )
+    return rows
 
 
 def train_success_classifiers(
@@ -56,24 +101,37 @@ def train_success_classifiers(
     out = Path(out)
     configs = [RepresentationTrainConfig(kind="classifier", steps=steps, seed=seed) for seed in seeds]
     for name, config in zip(CLASSIFIER_DIRS, configs):
-        train_representation(dataset, out / name, config, dataset_path, progress)
+        if not _finished(out / name, config, dataset):
+            train_representation(dataset, out / name, config, dataset_path, progress)
     pair = ClassifierPair(out / CLASSIFIER_DIRS[0], out / CLASSIFIER_DIRS[1])
     rows = held_out_rows(dataset, configs[0].holdout_fraction)
     images, truth = dataset.observations["image"], dataset.infos["is_success"].astype(bool)
     probabilities = np.concatenate([pair.probabilities(images[rows[i : i + 512]]) for i in range(0, len(rows), 512)])
     says = probabilities > DECISION_THRESHOLD
     labels = truth[rows]
+    depths = _insertion_depths(dataset, rows)
     figures = {
         "held_out_images": len(rows),
         "held_out_success_images": int(labels.sum()),
         "first": error_rates(says[:, 0], labels),
         "second": error_rates(says[:, 1], labels),
         "pair": error_rates(np.all(says, axis=1), labels),
+        "pair_false_positives_by_depth": _by_depth(np.all(says, axis=1), labels, depths),
         "seeds": list(seeds),
         "steps": steps,
     }
     write_json(out / FIGURES_FILE, figures)
     return figures
+
+
+def _depth_range(low: float | None, high: float | None) -> str:
+    """A depth interval in cm, as the table prints it."""
+    if low is None and high is not None:
+        return f"below {100 * high:g} cm"
+    if high is None and low is not None:
+        return f"{100 * low:g} cm and deeper"
+    assert low is not None and high is not None  # the bins are bounded on at least one side
+    return f"{100 * low:g} to {100 * high:g} cm"
 
 
 def figures_table(figures: dict[str, Any]) -> str:
@@ -82,7 +140,18 @@ def figures_table(figures: dict[str, Any]) -> str:
         [name, *(rate_text(figures[name][key]) for key in ("accuracy", "false_positive_rate", "false_negative_rate"))]
         for name in ("first", "second", "pair")
     ]
+    depth_rows = [
+        [
+            _depth_range(row["depth_from_m"], row["depth_to_m"]),
+            row["failure_images"],
+            row["false_positives"],
+            rate_text(row["false_positives"] / row["failure_images"] if row["failure_images"] else None),
+        ]
+        for row in figures["pair_false_positives_by_depth"]
+    ]
     return (
         format_table(["classifier", "accuracy", "false-positive rate", "false-negative rate"], rows)
+        + "\n\n"
+        + format_table(["insertion depth", "failure images", "pair's false positives", "rate"], depth_rows)
         + f"\n\nheld out: {figures['held_out_images']} images, {figures['held_out_success_images']} of them success"
     )
