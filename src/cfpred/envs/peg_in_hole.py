@@ -239,7 +239,8 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         clipped = clipped_action(action)
         stable = self.world.step(clipped * self.velocity_scale)
         self._prev_action = clipped.astype(np.float32)
-        info = {**self._info(), "physics_unstable": not stable}
+        info = self._info()
+        info["physics_unstable"] = not stable
         success = info["is_success"] and stable
         if not stable:
             warnings.warn(

@@ -74,19 +74,12 @@ def scenarios(sweep: tuple[float, ...] = SWEEP) -> tuple[Scenario, ...]:
     )
 
 
-def _draw_grasp(layout: Any, rng: np.random.Generator) -> Any:
-    """``layout`` with a grasp drawn from the full ranges."""
-    return dataclasses.replace(
-        layout,
-        grasp_offset=float(rng.uniform(*GRASP_OFFSET_RANGE)),
-        grasp_tilt=float(rng.uniform(*GRASP_TILT_RANGE)),
-    )
-
-
 def _perturbation(layout: Any, scenario: Scenario, rng: np.random.Generator) -> Any:
     """The layout ``scenario`` moves the world to at :data:`PERTURB_STEP`."""
+    from cfpred.robot.workcell import random_grasp
+
     if scenario.move_peg:
-        layout = _draw_grasp(layout, rng)
+        layout = random_grasp(layout, rng)
     if scenario.slot_shift:
         angle = rng.uniform(-np.pi, np.pi)
         shift = scenario.slot_shift * np.array([np.cos(angle), np.sin(angle), 0.0])
@@ -139,9 +132,11 @@ def _play_trial(
                 }
             )
 
+    from cfpred.robot.workcell import random_grasp
+
     start = experimenter.layout if experimenter.workcell is not None else None
     if start is not None:  # the workcell's own grasp: nominal, or drawn for this trial
-        experimenter.relayout(_draw_grasp(start, rng) if scenario.random_grasp else start)
+        experimenter.relayout(random_grasp(start, rng) if scenario.random_grasp else start)
     try:
         episode = run_episode(env, policy, seed, on_step=on_step)
     finally:

@@ -25,7 +25,6 @@ from cfpred.envs.constants import (
 from cfpred.robot.driver import RobotReading
 from cfpred.robot.simulated import SimulatedCamera, SimulatedPanda, TorqueNoise
 from cfpred.robot.target import TaughtTarget
-from cfpred.seeding import stream_rng
 from cfpred.sim.kinematics import solve_ik
 from cfpred.sim.scene import SceneConfig
 from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
@@ -41,6 +40,15 @@ def centre_layout() -> EpisodeLayout:
     )
 
 
+def random_grasp(layout: EpisodeLayout, rng: np.random.Generator) -> EpisodeLayout:
+    """``layout`` with a grasp drawn from the full ranges (offset, then tilt)."""
+    return dataclasses.replace(
+        layout,
+        grasp_offset=float(rng.uniform(*GRASP_OFFSET_RANGE)),
+        grasp_tilt=float(rng.uniform(*GRASP_TILT_RANGE)),
+    )
+
+
 class SimulatedWorkcell:
     """A world with a :class:`SimulatedPanda` and a :class:`SimulatedCamera` on it.
 
@@ -48,7 +56,7 @@ class SimulatedWorkcell:
         image_size: Side of the wrist camera's images.
         scene: Geometry and physics of the scene.
         torque_noise: Noise and bias of the driver's torque estimate.
-        seed: Seed of the experimenter's draws (grasps) and of the torque noise.
+        seed: Seed of the torque noise (the grasps' draws come from their caller's generator).
     """
 
     def __init__(
@@ -61,7 +69,6 @@ class SimulatedWorkcell:
         self.world = PegInHoleWorld(scene, image_size)
         self.driver = SimulatedPanda(self.world, torque_noise, seed=seed)
         self.camera = SimulatedCamera(self.world)
-        self._rng = stream_rng(seed, "workcell")
         self.layout = centre_layout()
         self.world.place_arm(self.world.arm.ready_pose)
         self.set_layout(self.layout)
@@ -72,28 +79,16 @@ class SimulatedWorkcell:
         self.world.apply_layout(layout)
         self.world.place_arm(self.world.arm.joint_positions)
 
-    def regrasp(self, rng: np.random.Generator | None = None) -> EpisodeLayout:
-        """A new random grasp (offset along the peg, tilt about the closing axis) from ``rng`` (the workcell's
-        own stream when None); the slot stays."""
-        rng = self._rng if rng is None else rng
-        layout = dataclasses.replace(
-            self.layout,
-            grasp_offset=float(rng.uniform(*GRASP_OFFSET_RANGE)),
-            grasp_tilt=float(rng.uniform(*GRASP_TILT_RANGE)),
-        )
+    def regrasp(self, rng: np.random.Generator) -> EpisodeLayout:
+        """A new random grasp (offset along the peg, tilt about the closing axis) drawn from ``rng``; the
+        slot stays."""
+        layout = random_grasp(self.layout, rng)
         self.set_layout(layout)
         return layout
 
     def nominal_grasp(self) -> EpisodeLayout:
         """The peg back at the nominal grasp (no offset, no tilt); the slot stays."""
         layout = dataclasses.replace(self.layout, grasp_offset=0.0, grasp_tilt=0.0)
-        self.set_layout(layout)
-        return layout
-
-    def move_slot(self, displacement: np.ndarray) -> EpisodeLayout:
-        """Shifts the slot on the table by ``displacement`` (dx, dy), m."""
-        position = self.layout.slot_position + np.array([*np.asarray(displacement, dtype=np.float64), 0.0])
-        layout = dataclasses.replace(self.layout, slot_position=position)
         self.set_layout(layout)
         return layout
 
