@@ -90,10 +90,20 @@ def test_interrupted_collection_resumes_to_the_same_dataset(tmp_path: Path, monk
     np.testing.assert_array_equal(first.actions, second.actions)
     np.testing.assert_array_equal(first.observations["image"], second.observations["image"])
 
+    # Killed after its dataset was in place, before its partial directory went: the same command finishes.
+    (tmp_path / "resumed.partial" / "shards").mkdir(parents=True)
+    written = (out / "data" / "main_data.hdf5").stat().st_mtime_ns
+    assert collect(out, config, progress=False) == out
+    assert not (tmp_path / "resumed.partial").exists()
+    assert (out / "data" / "main_data.hdf5").stat().st_mtime_ns == written
+
 
 def test_collection_refuses_existing_output_and_a_changed_configuration(tmp_path: Path, tiny_dataset_dir: Path) -> None:
     with pytest.raises(FileExistsError):
         collect(tiny_dataset_dir, CollectionConfig(runs=1), progress=False)
+    (tmp_path / "not_a_dataset").mkdir()
+    with pytest.raises(FileExistsError, match="already exists"):
+        collect(tmp_path / "not_a_dataset", CollectionConfig(runs=1), progress=False)
     partial = tmp_path / "x.partial"
     partial.mkdir()
     (partial / "collection_config.json").write_text('{"runs": 99}')

@@ -188,11 +188,25 @@ def _assemble(
     storage.update_metadata({DIGESTS_KEY: [episode_digest(episode) for episode in written.iterate_episodes()]})
 
 
+def _holds_collection(out: Path, config: CollectionConfig) -> bool:
+    """Whether ``out`` holds an intact dataset that ``config`` collected: the same command's finished work."""
+    from cfpred.data.dataset import DatasetError, load_dataset
+
+    try:
+        stored = load_dataset(out).metadata.get("cfpred_collection_config")
+    except DatasetError:
+        return False
+    return stored is not None and not config.differences_from(stored)
+
+
 def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: bool = True) -> Path:
     """Collects the dataset into ``out`` (resuming an interrupted run); returns ``out``.
 
+    A dataset that ``config`` already collected into ``out`` is kept as it is (a run killed between putting
+    its dataset in place and exiting is finished), so running one command again never loses work.
+
     Raises:
-        FileExistsError: ``out`` already holds something.
+        FileExistsError: ``out`` already holds something else (another configuration's dataset, say).
         ValueError: a partial collection at ``out.partial`` was started with a different configuration.
         DirectoryLockedError: another process is collecting into ``out``.
     """
@@ -205,9 +219,12 @@ def _collect(out: Path, config: CollectionConfig, progress: bool) -> Path:
     """:func:`collect` under its lock."""
     from tqdm import tqdm
 
-    if out.exists():
-        raise FileExistsError(f"{out} already exists; choose another --out or remove it")
     partial = out.with_name(out.name + ".partial")
+    if out.exists():
+        if not _holds_collection(out, config):
+            raise FileExistsError(f"{out} already exists; choose another --out or remove it")
+        shutil.rmtree(partial, ignore_errors=True)  # a run killed after its dataset was in place left this
+        return out
     shards = partial / "shards"
     shards.mkdir(parents=True, exist_ok=True)
     config_file = partial / "collection_config.json"
