@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env_speed.py
 	$(BIN)/python benchmarks/gvf_speed.py
 	$(BIN)/python benchmarks/online_speed.py
+	$(BIN)/python benchmarks/pixel_speed.py
 
 clean:
 	rm -rf $(VENV) demo .pytest_cache

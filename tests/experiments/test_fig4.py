@@ -4,6 +4,7 @@ finished runs, and aggregation that refuses runs of a mismatched config."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from pathlib import Path
 
@@ -32,10 +33,9 @@ def test_bad_input_is_refused_before_any_run(offline: Path, tmp_path: Path) -> N
         run_panel(PanelJob(**{**job.__dict__, "panel": "E"}))
     with pytest.raises(ValueError, match="no arm 'nonsense'"):
         run_panel(PanelJob(**{**job.__dict__, "arms": ("nonsense",)}))
-    with pytest.raises(ValueError, match=r"end_to_end needs state 'end_to_end'.*run the others with --arms psi,"):
-        run_panel(PanelJob(**{**job.__dict__, "panel": "A"}))
-    with pytest.raises(ValueError, match="end_to_end needs state 'end_to_end'"):
-        chosen_arms(PANELS["A"], None)
+    future = Panel("t", (PANELS["A"].arms[0], Arm("sonar", "sonar", {"state": "sonar"})), ())
+    with pytest.raises(ValueError, match=r"sonar needs state 'sonar', which cfpred does not have yet; .*--arms psi$"):
+        chosen_arms(future, None)
     with pytest.raises(ValueError, match="no Ray cluster answers at 127.0.0.1:9"):
         run_panel(PanelJob(**{**job.__dict__, "arms": ("oracle",), "address": "127.0.0.1:9"}))
     with pytest.raises(ValueError, match="a running one .--address. has its own CPUs"):
@@ -91,6 +91,31 @@ def test_a_tiny_panel_runs_on_ray_resumes_and_never_redoes_a_finished_run(offlin
     }
     assert all(_mtimes(results)[name] == first[name] for name in first)
 
+    # Panel B's oracle on [psi, F] is D's oracle_force run: taken from there, not trained again.
+    report = run_panel(PanelJob(**{**job.__dict__, "panel": "B", "arms": ("oracle",)}))
+    assert not (out / "panel_B").exists() or not any((out / "panel_B").rglob("summary.json"))
+    for name in ("config.json", "episodes.csv", "summary.json"):
+        twin = results / "panel_B/oracle/seed_0" / name
+        assert twin.read_bytes() == (results / "panel_D/oracle_force/seed_0" / name).read_bytes()
+    assert "| oracle " in report
+
+
+def test_a_run_is_described_by_its_settings_and_input_contents_not_by_path_spelling(
+    offline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.train import describes_run, input_provenance
+
+    config = PolicyTrainConfig(gvf=str(offline / "gvf"), steps=100, seed=3)
+    stored = {"config": json.loads(json.dumps(dataclasses.asdict(config))), **input_provenance(config)}
+    monkeypatch.chdir(offline)
+    assert describes_run(stored, PolicyTrainConfig(gvf="gvf", steps=100, seed=3))  # another spelling
+    assert not describes_run(stored, PolicyTrainConfig(gvf="gvf", steps=100, seed=4))
+    assert not describes_run({**stored, "gvf_model_hash": "0" * 16}, config)  # a retrained GVF
+    del stored["config"]["include_force"]  # a run from before a setting existed reads it at its default
+    assert describes_run(stored, config)
+    assert not describes_run(stored, PolicyTrainConfig(gvf="gvf", steps=100, seed=3, include_force=False))
+
 
 def _fake_run(root: Path, arm: Arm, seed: int, successes: list[bool], steps: int = 1000, **config) -> None:
     """A run directory as the runner archives it, with the given episode outcomes (10 steps each)."""
@@ -135,6 +160,23 @@ def test_verdicts_follow_the_bootstrap_interval_of_the_difference(tmp_path: Path
     assert any(line.startswith("bad matches bad: agrees") for line in lines)
     assert any(line.startswith("good beats absent: not tested") for line in lines)
     assert (tmp_path / "panel.png").stat().st_size > 0
+
+
+def test_an_arm_with_a_cut_budget_is_compared_over_the_shorter_budget(tmp_path: Path) -> None:
+    """A slow starter beats a cut arm over the whole run, but not over the cut arm's budget."""
+    cut, slow = Arm("cut", "cut", {}, steps=500), Arm("slow", "slow", {})
+    panel = Panel("test", (cut, slow), (Claim("slow", "beats", "cut"), Claim("cut", "beats", "slow")))
+    for seed in range(3):
+        _fake_run(tmp_path, cut, seed, [True] * 25 + [False] * 25, steps=500)  # 10 steps per episode
+        _fake_run(tmp_path, slow, seed, [False] * 50 + [True] * 50)
+    report = panel_report(panel, tmp_path, steps=1000, plot=tmp_path / "panel.png")
+    assert "slow beats cut: disagrees (difference in mean success over the first 500 steps" in report
+    assert "cut beats slow: agrees (difference in mean success over the first 500 steps" in report
+    assert [line.split("|")[3].strip() for line in report.splitlines()[3:5]] == ["500", "1,000"]
+    assert cut.budget(300) == 300 and cut.budget(1000) == 500 and slow.budget(1000) == 1000
+    with pytest.raises(ValueError, match="not a run of arm 'cut' at 500 steps: it has steps 1000"):
+        _fake_run(tmp_path / "long", cut, 0, [True] * 100)
+        panel_report(Panel("t", (cut,), ()), tmp_path / "long", steps=1000)
 
 
 def test_aggregation_refuses_runs_of_a_mismatched_config(tmp_path: Path) -> None:

@@ -22,7 +22,7 @@ def test_unknown_names_and_a_missing_gvf_are_refused_with_the_choices() -> None:
     with pytest.raises(ValueError, match="reads a trained model: give its directory"):
         PolicyTrainConfig(gvf="g", state="pose_features")
     assert not PolicyTrainConfig(state="true_pose", reward="terminal").needs_gvf
-    assert set(STATES) == {"psi", "true_pose", "classifier_features", "pose_features"}
+    assert set(STATES) == {"psi", "true_pose", "classifier_features", "pose_features", "end_to_end"}
     assert set(REWARDS) == {"auxiliary", "terminal", "oracle", "vice"}
 
 

@@ -81,6 +81,19 @@ def test_interrupted_run_resumes_to_the_uninterrupted_run(
         train_policy(_config(tiny_gvf_dir, algo=algo, lam=3.0), run, resume=True, progress=False)
 
 
+def test_a_run_killed_after_its_summary_resumes_to_the_same_bytes(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    """A kill as the finished process exits: resuming reloads the last checkpoint and rewrites the policy,
+    which must be the same file (flax writes dicts in insertion order; a restored network's order differs
+    from a trained one's unless the bytes are canonical)."""
+    run = tmp_path / "run"
+    finished = train_policy(_config(tiny_gvf_dir, steps=200), run, progress=False)
+    policy = (run / "policy.msgpack").read_bytes()
+    (run / "summary.json").unlink()
+    resumed = train_policy(_config(tiny_gvf_dir, steps=200), run, resume=True, progress=False)
+    assert (run / "policy.msgpack").read_bytes() == policy
+    assert resumed["policy_sha256"] == finished["policy_sha256"]
+
+
 def test_a_kill_between_the_checkpoint_swaps_keeps_the_old_checkpoint(tiny_gvf_dir: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     train_policy(_config(tiny_gvf_dir, steps=200), run, progress=False)

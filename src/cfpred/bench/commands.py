@@ -42,3 +42,9 @@ _add_benchmark(
     "Online env steps/s: env + GVF alone, the training loop, and bare SB3 / SBX SAC on a toy env.",
     2000,
 )
+_add_benchmark(
+    "pixels",
+    "pixel_speed",
+    "The end-to-end baseline: CrossQ gradient steps on pixels (unrolled and SBX's loop) and its training loop.",
+    400,
+)

@@ -30,12 +30,21 @@ _RUN_SPECIFIC = ("seed", "gvf", "prior_data", "state_model")
 
 @dataclasses.dataclass(frozen=True)
 class ArmRuns:
-    """One arm's finished runs: seeds, their configs, curves on a common step grid, and summaries."""
+    """One arm's finished runs: seeds, their budget, episodes and summaries."""
 
     arm: Arm
     seeds: tuple[int, ...]
-    curves: np.ndarray
+    budget: int
+    episodes: tuple[list[dict[str, str]], ...]
     summaries: tuple[dict[str, Any], ...]
+
+    def grid(self, horizon: int | None = None) -> np.ndarray:
+        """:data:`CURVE_POINTS` steps from 0 to ``horizon`` (default: the arm's budget)."""
+        return np.linspace(0, self.budget if horizon is None else horizon, CURVE_POINTS)
+
+    def curves(self, horizon: int | None = None) -> np.ndarray:
+        """Each seed's last-100 success rate on :meth:`grid`, shape (seeds, :data:`CURVE_POINTS`)."""
+        return np.stack([success_curve(episodes, self.grid(horizon)) for episodes in self.episodes])
 
 
 def success_curve(episodes: list[dict[str, str]], grid: np.ndarray) -> np.ndarray:
@@ -67,25 +76,25 @@ def _shared_config(config: dict[str, Any]) -> dict[str, Any]:
 
 
 def load_arm(root: Path, arm: Arm, steps: int) -> ArmRuns | None:
-    """The finished runs of ``arm`` under ``root/arm.name`` (None if there are none).
+    """The finished runs of ``arm`` under ``root/arm.name`` in a panel of ``steps`` (None if there are none).
 
     Raises:
-        ValueError: a run of another configuration: another budget than ``steps``, settings that are not
+        ValueError: a run of another configuration: another budget than the arm's in ``steps``, settings that are not
             the arm's, or seeds of one arm that differ in anything but the seed (among the fields both
             configs have: an older run's config lacks the fields added since).
     """
     runs = sorted((root / arm.name).glob("seed_*/summary.json"), key=lambda p: int(p.parent.name[5:]))
     if not runs:
         return None
-    grid = np.linspace(0, steps, CURVE_POINTS)
-    seeds, curves, summaries, reference = [], [], [], None
+    budget = arm.budget(steps)
+    seeds, episodes, summaries, reference = [], [], [], None
     for summary_file in runs:
         run = summary_file.parent
         config = json.loads((run / "config.json").read_text())["config"]
         wrong = {key: config.get(key) for key, value in arm.overrides.items() if config.get(key) != value}
-        if config["steps"] != steps or wrong:
+        if config["steps"] != budget or wrong:
             raise ValueError(
-                f"{run} is not a run of arm {arm.name!r} at {steps} steps: it has steps {config['steps']}"
+                f"{run} is not a run of arm {arm.name!r} at {budget} steps: it has steps {config['steps']}"
                 + (f" and {wrong} (the arm sets {arm.overrides})" if wrong else "")
             )
         shared = _shared_config(config)
@@ -96,9 +105,9 @@ def load_arm(root: Path, arm: Arm, steps: int) -> ArmRuns | None:
                 raise ValueError(f"{run} differs from the arm's other seeds in {differing}: refusing to average them")
         reference = shared if reference is None else {**shared, **reference}
         seeds.append(int(config["seed"]))
-        curves.append(success_curve(read_csv_rows(run / "episodes.csv"), grid))
+        episodes.append(read_csv_rows(run / "episodes.csv"))
         summaries.append(json.loads(summary_file.read_text()))
-    return ArmRuns(arm, tuple(seeds), np.stack(curves), tuple(summaries))
+    return ArmRuns(arm, tuple(seeds), budget, tuple(episodes), tuple(summaries))
 
 
 def _interval_text(mean: float, low: float, high: float, digits: int = 2) -> str:
@@ -123,14 +132,23 @@ def panel_table(runs: dict[str, ArmRuns], seed: int = 0) -> str:
             [
                 name,
                 len(arm_runs.seeds),
-                _interval_text(*bootstrap_interval(arm_runs.curves.mean(axis=1), rng)),
+                f"{arm_runs.budget:,}",
+                _interval_text(*bootstrap_interval(arm_runs.curves().mean(axis=1), rng)),
                 _interval_text(*bootstrap_interval(np.array(finals), rng)),
                 _steps_to_text(arm_runs.summaries, "steps_to_50"),
                 _steps_to_text(arm_runs.summaries, "steps_to_80"),
             ]
         )
     return format_table(
-        ["arm", "seeds", "mean success over the run", "final rate (last 100)", "steps to 50 %", "steps to 80 %"],
+        [
+            "arm",
+            "seeds",
+            "steps",
+            "mean success over the run",
+            "final rate (last 100)",
+            "steps to 50 %",
+            "steps to 80 %",
+        ],
         rows,
     )
 
@@ -140,7 +158,8 @@ def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]
 
     ``beats`` agrees when the 95 % interval of the difference in mean success over the run lies above 0
     and disagrees when it lies below; ``matches`` agrees when it lies above -MATCH_MARGIN and disagrees when
-    it lies below. A claim one of whose arms has not run says so.
+    it lies below. Two arms of different budgets are compared over the shorter one. A claim one of whose
+    arms has not run says so.
     """
     rng = stream_rng(seed, "panel-verdicts")
     lines = []
@@ -150,14 +169,17 @@ def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]
             absent = [name for name in (claim.method, claim.baseline) if name not in runs]
             lines.append(f"{statement}: not tested ({', '.join(absent)} not run)")
             continue
+        method, baseline = runs[claim.method], runs[claim.baseline]
+        horizon = min(method.budget, baseline.budget)
         mean, low, high = difference_interval(
-            runs[claim.method].curves.mean(axis=1), runs[claim.baseline].curves.mean(axis=1), rng
+            method.curves(horizon).mean(axis=1), baseline.curves(horizon).mean(axis=1), rng
         )
+        over = f" over the first {horizon:,} steps" if method.budget != baseline.budget else ""
         bar = 0.0 if claim.relation == "beats" else -MATCH_MARGIN
         verdict = "agrees" if low > bar else "disagrees" if high < bar else "inconclusive"
         seeds = min(len(runs[claim.method].seeds), len(runs[claim.baseline].seeds))
         lines.append(
-            f"{statement}: {verdict} (difference in mean success {_interval_text(mean, low, high)}, "
+            f"{statement}: {verdict} (difference in mean success{over} {_interval_text(mean, low, high)}, "
             f"threshold {bar:+.1f}, {seeds} seeds)"
         )
     return lines
@@ -172,13 +194,14 @@ def plot_panel(panel: Panel, runs: dict[str, ArmRuns], steps: int, destination: 
     import matplotlib.pyplot as plt
 
     rng = stream_rng(seed, "panel-plot")
-    grid = np.linspace(0, steps, CURVE_POINTS)
     figure, axis = plt.subplots(figsize=(6, 3.8), dpi=100)
     for arm_runs in runs.values():
-        resampled = arm_runs.curves[rng.integers(0, len(arm_runs.seeds), (BOOTSTRAP_RESAMPLES, len(arm_runs.seeds)))]
+        curves, grid, label = arm_runs.curves(), arm_runs.grid(), f"{arm_runs.arm.label} ({len(arm_runs.seeds)})"
+        resampled = curves[rng.integers(0, len(arm_runs.seeds), (BOOTSTRAP_RESAMPLES, len(arm_runs.seeds)))]
         low, high = np.percentile(resampled.mean(axis=1), [2.5, 97.5], axis=0)
-        (line,) = axis.plot(grid, arm_runs.curves.mean(axis=0), label=f"{arm_runs.arm.label} ({len(arm_runs.seeds)})")
+        (line,) = axis.plot(grid, curves.mean(axis=0), label=label)
         axis.fill_between(grid, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
+    axis.set_xlim(0, steps)
     axis.set_xlabel("online samples")
     axis.set_ylabel("success rate (last 100)")
     axis.set_ylim(-0.02, 1.02)

@@ -5,7 +5,8 @@ each finished run's small files (``config.json``, ``episodes.csv``, ``eval.csv``
 copied to ``RESULTS/panel_X/ARM/seed_S``, from which :func:`cfpred.experiments.aggregate.panel_report`
 builds the table, the verdicts and ``RESULTS/panel_X/panel.png``. A run whose ``summary.json`` exists is
 never redone; an interrupted one resumes from its checkpoint (``train-policy --resume``), so a panel can be
-run in parts, across days and machines.
+run in parts, across days and machines. A run that another panel has already archived under ``RESULTS`` (the
+same settings on the same inputs, e.g. D's runs with force are B's) is copied from there, not rerun.
 
 Every run is the profile's online run (its budget, learner and prior data) with the arm's settings on top,
 synchronous (one CPU per task), on the GVF and dataset in ``OFFLINE`` (built with the profile if missing);
@@ -18,6 +19,7 @@ free core (:func:`cfpred.threads.claim_core`) with one torch and one XLA thread.
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 import socket
 from pathlib import Path
@@ -84,6 +86,23 @@ def _archive(run_dir: Path, destination: Path) -> None:
                 shutil.copyfile(run_dir / name, staged)
 
 
+def finished_twin(results: Path, config: Any, archived: Path) -> Path | None:
+    """A finished run archived under ``results`` (any panel but ``archived`` itself) that is the run
+    ``config`` makes (:func:`cfpred.rl.train.describes_run`), or None.
+
+    Panels share arms (D's runs with force are B's oracle and auxiliary runs on [psi, F]); training is
+    deterministic in its seed, so such a run's files are the ones a rerun would write, at no cost.
+    """
+    from cfpred.rl.train import describes_run
+
+    for config_file in sorted(results.glob("panel_*/*/seed_*/config.json")):
+        run = config_file.parent
+        finished = run.resolve() != archived.resolve() and (run / "summary.json").is_file()
+        if finished and describes_run(json.loads(config_file.read_text()), config):
+            return run
+    return None
+
+
 def check_ray_address(address: str, timeout: float = 5.0) -> None:
     """Refuses a Ray address that does not answer, before anything starts.
 
@@ -148,7 +167,7 @@ def run_configs(job: PanelJob, arms: tuple[Arm, ...], gvf_dir: Path, dataset_dir
             gvf_dir,
             dataset_dir,
             seed,
-            steps=job.steps,
+            steps=arm.budget(job.steps),
             parallel=False,
             checkpoint_interval=min(5_000, job.steps),
             eval_interval=min(profile.policy_eval_interval, job.steps),
@@ -195,6 +214,9 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
             continue
         if (run_dir / "summary.json").is_file():  # finished, but stopped before its files were archived
             _archive(run_dir, archived)
+        elif (twin := finished_twin(results.parent, config, archived)) is not None:
+            _archive(twin, archived)
+            print(f"{arm} seed {seed}: the run of {twin.relative_to(results.parent)}, taken from there", flush=True)
         else:
             pending[(arm, seed)] = (dataclasses.asdict(config), str(run_dir))
     print(f"panel {job.panel}: {len(configs) - len(pending)} of {len(configs)} runs finished", flush=True)

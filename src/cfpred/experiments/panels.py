@@ -2,7 +2,8 @@
 
 An arm is a name, a label for the plot and the :class:`~cfpred.rl.config.PolicyTrainConfig` fields it sets
 on top of the profile's online run. A claim compares two arms on the mean success rate over the run (the
-area under the curve of the last-100 success rate, divided by the budget, so that learning sooner counts):
+area under the curve of the last-100 success rate, divided by the budget, so that learning sooner counts;
+over the shorter budget when one arm's is cut):
 ``beats`` agrees when the whole 95 % interval of the difference is above zero, ``matches`` when it lies
 above -:data:`MATCH_MARGIN` (the method is at most that much worse). The paper's text (Sec. V) states:
 
@@ -24,12 +25,17 @@ from typing import Any, Literal
 
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.rl.rewards import REWARDS
-from cfpred.rl.states import STATES
+from cfpred.rl.states import END_TO_END_SIDE, STATES
 
 PANEL_STEPS = PROFILES["paper"].policy_steps
 """Online steps per run by default: the paper profile's budget."""
 MATCH_MARGIN = 0.1
 """How much lower the method's mean success rate may be than the oracle's for "matches" to agree."""
+END_TO_END_STEPS = 50_000
+"""The end-to-end arm's cut budget: its CNN learner costs about 80 ms per env step on one core (against about
+8 for psi), so half the panel's budget, about 70 min a run; the other arms reach 80 % by about 22k."""
+END_TO_END_BATCH = 128
+"""The end-to-end arm's batch: a gradient step on 256 images costs 2.8 times one on 128 (104 ms against 37)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,11 +46,18 @@ class Arm:
         name: The arm's directory name and ``--arms`` key.
         label: Its legend entry.
         overrides: ``PolicyTrainConfig`` fields it sets on the profile's run.
+        steps: A cut budget: its runs stop there (or at the panel's budget if that is smaller). None: the
+            panel's budget.
     """
 
     name: str
     label: str
     overrides: dict[str, Any]
+    steps: int | None = None
+
+    def budget(self, panel_steps: int) -> int:
+        """The online steps of this arm's runs in a panel of ``panel_steps``."""
+        return panel_steps if self.steps is None else min(self.steps, panel_steps)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,7 +123,12 @@ PANELS: dict[str, Panel] = {
                 {"state": "classifier_features", "reward": "oracle"},
             ),
             Arm("pose_regression", "pose-regression features", {"state": "pose_features", "reward": "oracle"}),
-            Arm("end_to_end", "end-to-end CNN", {"state": "end_to_end", "reward": "oracle"}),
+            Arm(
+                "end_to_end",
+                f"end-to-end CNN ({END_TO_END_SIDE} x {END_TO_END_SIDE}, {END_TO_END_STEPS // 1000}k steps)",
+                {"state": "end_to_end", "reward": "oracle", "batch_size": END_TO_END_BATCH},
+                steps=END_TO_END_STEPS,
+            ),
             Arm("true_pose", "true pose (upper bound, not in the paper)", {"state": "true_pose", "reward": "oracle"}),
         ),
         tuple(Claim("psi", "beats", baseline) for baseline in ("classifier", "pose_regression", "end_to_end")),

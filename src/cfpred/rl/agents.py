@@ -53,8 +53,24 @@ def vector_size(space: gym.Space) -> int:
 
 
 def build_agent(name: AlgorithmName, env: gym.Env, kwargs: dict[str, Any]) -> Agent:
-    """A fresh SBX agent of algorithm ``name`` on ``env`` with ``kwargs`` (see ``PolicyTrainConfig.agent_kwargs``)."""
-    return algorithm_class(name)("MlpPolicy", env, **kwargs)
+    """A fresh SBX agent of algorithm ``name`` on ``env`` with ``kwargs`` (see ``PolicyTrainConfig.agent_kwargs``).
+
+    A ``pixel_side`` in ``kwargs["policy_kwargs"]`` (the end-to-end state's) makes it a
+    :class:`cfpred.rl.pixels.PixelCrossQ` whose networks encode the observation's leading pixels.
+
+    Raises:
+        ValueError: pixels with another algorithm than CrossQ.
+    """
+    policy_kwargs = dict(kwargs.get("policy_kwargs", {}))
+    side = policy_kwargs.pop("pixel_side", None)
+    if side is None:
+        return algorithm_class(name)("MlpPolicy", env, **kwargs)
+    if name != "crossq":
+        raise ValueError(f"pixel observations train with CrossQ only (cfpred.rl.pixels), not {name!r}")
+    from cfpred.rl.pixels import PixelCrossQ, pixel_policy_kwargs
+
+    policy_kwargs.update(pixel_policy_kwargs(side))
+    return PixelCrossQ("MlpPolicy", env, **{**kwargs, "policy_kwargs": policy_kwargs})
 
 
 _NETWORK_STATES = ("actor_state", "qf_state", "qf1_state", "qf2_state")
@@ -103,11 +119,23 @@ def _learner_state(agent: Agent) -> dict[str, Any]:
     }
 
 
+def _canonical_bytes(tree: Any) -> bytes:
+    """``tree`` as flax bytes with every mapping's keys in sorted order.
+
+    Flax writes a dict in its insertion order, which is not a function of the values: a freshly built or
+    restored network lists a layer's ``kernel`` before its ``bias``, one that optax has updated the other
+    way round (JAX rebuilds dicts in sorted key order). Sorting makes equal states equal bytes, so that a
+    resumed run's policy file is the uninterrupted run's, byte for byte.
+    """
+    import flax.serialization
+    import jax
+
+    return flax.serialization.to_bytes(jax.tree_util.tree_map(np.asarray, flax.serialization.to_state_dict(tree)))
+
+
 def save_learner(agent: Agent, path: Path) -> None:
     """Writes the learner state (:func:`_learner_state`) to ``path`` as flax bytes."""
-    import flax.serialization
-
-    Path(path).write_bytes(flax.serialization.to_bytes(_learner_state(agent)))
+    Path(path).write_bytes(_canonical_bytes(_learner_state(agent)))
 
 
 def load_learner(agent: Agent, path: Path) -> None:
@@ -139,10 +167,8 @@ def _actor_variables(agent: Agent) -> dict[str, Any]:
 
 
 def actor_bytes(agent: Agent) -> bytes:
-    """The acting part of the agent (the actor's variables and the exploration key) as flax bytes."""
-    import flax.serialization
-
-    return flax.serialization.to_bytes({"actor": _actor_variables(agent), "noise_key": agent.policy.noise_key})
+    """The acting part of the agent (the actor's variables and the exploration key) as flax bytes, keys sorted."""
+    return _canonical_bytes({"actor": _actor_variables(agent), "noise_key": agent.policy.noise_key})
 
 
 def set_actor(agent: Agent, data: bytes, noise_key: bool = False) -> None:

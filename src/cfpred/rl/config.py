@@ -28,7 +28,7 @@ class PolicyTrainConfig:
         gvf: Directory of the frozen GVF model; needed when the state or the reward reads psi.
         state: The policy's representation, a name in :data:`cfpred.rl.states.STATES` (``psi``: the paper's
             counterfactual predictions; ``true_pose``: the simulator's pose, the upper bound;
-            ``classifier_features`` and ``pose_features``: the paper's baselines).
+            ``classifier_features``, ``pose_features`` and ``end_to_end``: the paper's baselines).
         state_model: The directory of the state's own model (``cfpred train-representation``), for the
             states that need one.
         reward: The reward, a name in :data:`cfpred.rl.rewards.REWARDS` (``auxiliary``: the paper's alpha,
@@ -157,6 +157,10 @@ class PolicyTrainConfig:
             raise ValueError(f"state {self.state!r} with reward {self.reward!r} reads psi: give the GVF (--gvf)")
         if self.algo not in ALGORITHMS:
             raise ValueError(f"unknown algo {self.algo!r}; choose one of {', '.join(ALGORITHMS)}")
+        if self.pixel_side is not None and self.algo != "crossq":
+            raise ValueError(
+                f"state {self.state!r} learns from pixels with CrossQ only (cfpred.rl.pixels): --algo crossq"
+            )
         if not (math.isfinite(self.lam) and self.lam > 0):
             raise ValueError(f"lam must be positive and finite, got {self.lam}")
         if not 0 < self.action_scale <= 1:
@@ -191,6 +195,11 @@ class PolicyTrainConfig:
         return STATES[self.state].needs_psi or REWARDS[self.reward].needs_psi
 
     @property
+    def pixel_side(self) -> int | None:
+        """The image side of a state that the agent's networks read as pixels (``end_to_end``), else None."""
+        return getattr(STATES[self.state], "pixel_side", None)
+
+    @property
     def gvf_dir(self) -> Path | None:
         """The GVF model directory the run reads, or None when neither its state nor its reward reads psi."""
         return Path(self.gvf) if self.gvf is not None and self.needs_gvf else None
@@ -212,6 +221,7 @@ class PolicyTrainConfig:
             "policy_kwargs": {
                 "net_arch": {"pi": list(self.hidden_sizes), "qf": list(self.hidden_sizes)},
                 "layer_norm": self.layer_norm,
+                **({"pixel_side": self.pixel_side} if self.pixel_side is not None else {}),
             },
         }
         if self.algo != "crossq":

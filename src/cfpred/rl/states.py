@@ -12,6 +12,7 @@ makes that the policy's observation. The same method maps a whole dataset in one
 | ``true_pose`` | the simulator's relative pose / (0.1 m, 0.3 rad) (6-D) | nothing: the upper bound, no image |
 | ``classifier_features`` | a success classifier's second-to-last layer (24-D) | its model (``state_model``) |
 | ``pose_features`` | a pose regressor's second-to-last layer (24-D) | its model (``state_model``) |
+| ``end_to_end`` | the image at 28 x 28, for a CNN encoder the RL losses train (:mod:`cfpred.rl.pixels`) | images |
 
 A new representation is one subclass of :class:`StateProvider`, one entry in :data:`STATES` and one test.
 This module imports neither torch nor gymnasium, so that the config and the command line can list the names.
@@ -33,6 +34,12 @@ if TYPE_CHECKING:
 TRUE_POSE_SCALE = np.array([0.1, 0.1, 0.1, 0.3, 0.3, 0.3], np.float32)
 """Scale of the true relative pose (m, m, m, rad, rad, rad): the spread of the episodes' start poses, so
 that the features are of order one."""
+
+
+END_TO_END_SIDE = 28
+"""Side of the end-to-end baseline's images: the env's 84 x 84 averaged over 3 x 3 blocks. The slot's hole
+still shows at 28 (at 21 it is a blur), and a gradient step of the pixel learner costs 37 ms at batch 128
+on one core, against 121 ms at 42 (``benchmarks/pixel_speed.py``)."""
 
 
 class StateProvider(abc.ABC):
@@ -167,11 +174,46 @@ class PoseFeatures(ImageModelFeatures):
     kind = "pose"
 
 
+class EndToEndState(StateProvider):
+    """The image itself, for the paper's end-to-end baseline: a CNN encoder trained by the RL losses alone.
+
+    The features are the image averaged over square blocks to :data:`END_TO_END_SIDE` pixels a side, in
+    [0, 1], flattened channel last; the agent's networks start with :class:`cfpred.rl.pixels.PixelEncoder`,
+    which maps them to 24 values, the size of psi. Nothing is pre-trained.
+    """
+
+    needs_image = True
+    pixel_side: ClassVar[int] = END_TO_END_SIDE
+
+    @property
+    def size(self) -> int:
+        """The pooled image's values."""
+        return self.pixel_side * self.pixel_side * 3
+
+    def features(self, observation: Mapping[str, np.ndarray], info: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The pooled image / 255, flattened.
+
+        Raises:
+            ValueError: the image's side is not a multiple of :data:`END_TO_END_SIDE`.
+        """
+        image = np.asarray(observation["image"])
+        side, batch = image.shape[-2], image.shape[:-3]
+        if side % self.pixel_side:
+            raise ValueError(
+                f"state 'end_to_end' pools images to {self.pixel_side} x {self.pixel_side}: their side must be a "
+                f"multiple of {self.pixel_side}, got {side}"
+            )
+        block = side // self.pixel_side
+        pooled = image.reshape(*batch, self.pixel_side, block, self.pixel_side, block, 3).mean(axis=(-4, -2))
+        return (pooled.reshape(*batch, -1) / 255.0).astype(np.float32)
+
+
 STATES: dict[str, type[StateProvider]] = {
     "psi": PsiState,
     "true_pose": TruePoseState,
     "classifier_features": ClassifierFeatures,
     "pose_features": PoseFeatures,
+    "end_to_end": EndToEndState,
 }
 """Every state by its name in ``PolicyTrainConfig.state`` and ``--state``."""
 

@@ -90,12 +90,28 @@ def _meaning(run_config: dict[str, Any]) -> dict[str, Any]:
     return {**run_config, "config": config}
 
 
-def _gvf_provenance(gvf_dir: Path) -> dict[str, Any]:
-    """The GVF's model hash and questions, so that a resumed run refuses a retrained GVF."""
-    return {
-        "gvf_model_hash": _file_hash(gvf_dir / "model.pt"),
-        "gvf_config": json.loads((gvf_dir / "config.json").read_text())["questions"],
-    }
+def input_provenance(config: PolicyTrainConfig) -> dict[str, Any]:
+    """What a run's inputs hold, beside their paths: the GVF's model hash and questions and the state model's
+    hash, so that a resumed (or reused) run refuses a retrained GVF or representation."""
+    provenance: dict[str, Any] = {}
+    if config.gvf_dir:
+        provenance["gvf_model_hash"] = _file_hash(config.gvf_dir / "model.pt")
+        provenance["gvf_config"] = json.loads((config.gvf_dir / "config.json").read_text())["questions"]
+    if config.state_model:
+        provenance["state_model_hash"] = _file_hash(Path(config.state_model) / "model.pt")
+    return provenance
+
+
+def describes_run(run_config: dict[str, Any], config: PolicyTrainConfig) -> bool:
+    """Whether a run's stored ``config.json`` (``run_config``) is the run that ``config`` makes: the same
+    settings (paths resolved, fields added since at their defaults) on inputs of the same contents.
+
+    Training is deterministic in its seed, so such a run's results are the ones ``config`` would give: a
+    Fig. 4 panel takes an arm that another panel already ran from there.
+    """
+    saved = _meaning(run_config)
+    wanted = _meaning({"config": json.loads(json.dumps(dataclasses.asdict(config))), **input_provenance(config)})
+    return all(saved.get(key) == value for key, value in wanted.items())
 
 
 def _peg_in_hole(env: gym.Env) -> PegInHoleEnv:
@@ -145,8 +161,7 @@ class PolicyTrainer:
             raise ValueError(f"the policy's action space must be Box(-1, 1), got {space}")
         self.run_config = {
             "config": dataclasses.asdict(config),
-            **(_gvf_provenance(config.gvf_dir) if config.gvf_dir else {}),
-            **({"state_model_hash": _file_hash(Path(config.state_model) / "model.pt")} if config.state_model else {}),
+            **input_provenance(config),
             "observation_size": vector_size(self.env.observation_space),
         }
         self.affinity = os.sched_getaffinity(0)

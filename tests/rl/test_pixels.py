@@ -1,0 +1,103 @@
+"""The end-to-end baseline: the pooled image as the state, CrossQ with unrolled steps equal to SBX's, and a
+tiny run on the real env that trains the CNN encoders and loads back."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import jax
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from cfpred.rl.agents import build_agent
+from cfpred.rl.config import PolicyTrainConfig
+from cfpred.rl.states import END_TO_END_SIDE, EndToEndState
+from cfpred.rl.train import load_finished_run, train_policy
+
+
+def test_the_end_to_end_state_is_the_image_averaged_over_blocks_in_zero_to_one() -> None:
+    rng = np.random.default_rng(0)
+    images = rng.integers(0, 256, (2, 84, 84, 3), dtype=np.uint8)
+    state = EndToEndState()
+    features = state.features({"image": images}, {})
+    assert features.shape == (2, state.size) == (2, END_TO_END_SIDE * END_TO_END_SIDE * 3)
+    assert features.dtype == np.float32 and 0 <= features.min() and features.max() <= 1
+    block = images[1, 3:6, 6:9].reshape(9, 3).mean(axis=0) / 255  # pooled pixel (1, 2)
+    np.testing.assert_allclose(features[1].reshape(END_TO_END_SIDE, END_TO_END_SIDE, 3)[1, 2], block, rtol=1e-6)
+    np.testing.assert_array_equal(state.features({"image": images[0]}, {}), features[0])  # one step
+    with pytest.raises(ValueError, match="their side must be a multiple of 28, got 64"):
+        state.features({"image": images[:, :64, :64]}, {})
+    with pytest.raises(ValueError, match="CrossQ only"):
+        PolicyTrainConfig(state="end_to_end", reward="oracle", algo="sac")
+
+
+class _VectorEnv(gym.Env):
+    """Spaces only: the agents below train on a hand-filled replay buffer."""
+
+    def __init__(self, size: int) -> None:
+        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
+        self.action_space = spaces.Box(-1, 1, (7,), np.float32)
+
+
+def _trained_parameters(agent, size: int) -> list[np.ndarray]:
+    from stable_baselines3.common.logger import configure
+
+    agent.set_logger(configure(None, []))
+    rng = np.random.default_rng(1)
+    for _ in range(64):
+        observation = rng.random((1, size), dtype=np.float32)
+        agent.replay_buffer.add(observation, observation, rng.uniform(-1, 1, (1, 7)), rng.random(1), np.zeros(1), [{}])
+    agent.train(gradient_steps=5, batch_size=16)
+    return [np.asarray(leaf) for leaf in jax.tree_util.tree_leaves((agent.policy.qf_state, agent.policy.actor_state))]
+
+
+def test_pixel_crossq_unrolls_sbx_crossq_to_the_same_updates() -> None:
+    """Without pixels the unrolled loop must compute what SBX's fori_loop does (floats to rounding)."""
+    from sbx import CrossQ
+
+    from cfpred.rl.pixels import PixelCrossQ
+
+    kwargs = {"buffer_size": 100, "learning_starts": 0, "seed": 3, "policy_kwargs": {"net_arch": [16, 16]}}
+    sbx = _trained_parameters(CrossQ("MlpPolicy", _VectorEnv(10), **kwargs), 10)
+    unrolled = _trained_parameters(PixelCrossQ("MlpPolicy", _VectorEnv(10), **kwargs), 10)
+    assert len(sbx) == len(unrolled)
+    for a, b in zip(sbx, unrolled):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_pixel_agents_encode_the_leading_pixels_and_refuse_other_algorithms() -> None:
+    size = END_TO_END_SIDE * END_TO_END_SIDE * 3 + 7
+    config = PolicyTrainConfig(state="end_to_end", reward="oracle", algo="crossq", buffer_size=100, learning_starts=0)
+    agent = build_agent("crossq", _VectorEnv(size), config.agent_kwargs())
+    assert type(agent).__name__ == "PixelCrossQ"
+    assert "PixelEncoder_0" in agent.policy.actor_state.params and "PixelEncoder_0" in agent.policy.qf_state.params
+    before = _trained_parameters(agent, size)
+    assert len(before) > 0 and all(np.isfinite(leaf).all() for leaf in before)
+    with pytest.raises(ValueError, match="CrossQ only"):
+        build_agent("sac", _VectorEnv(size), config.agent_kwargs())
+
+
+def test_a_tiny_end_to_end_run_trains_its_encoders_and_loads_back(tmp_path: Path) -> None:
+    config = PolicyTrainConfig(
+        state="end_to_end",
+        reward="oracle",
+        algo="crossq",
+        steps=150,
+        learning_starts=50,
+        batch_size=16,
+        buffer_size=300,
+        eval_interval=150,
+        eval_episodes=1,
+        checkpoint_interval=150,
+    )
+    summary = train_policy(config, tmp_path / "run", progress=False)
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert summary["steps"] == 150 and saved["observation_size"] == END_TO_END_SIDE * END_TO_END_SIDE * 3 + 7
+    _, env, agent = load_finished_run(tmp_path / "run")
+    observation, _ = env.reset(seed=0)
+    action, _ = agent.predict(observation, deterministic=True)
+    assert action.shape == (7,) and np.isfinite(action).all()
+    env.close()
