@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cfpred.experiments.aggregate import bootstrap_interval, panel_report, success_curve
-from cfpred.experiments.fig4 import PanelJob, check_ray_address, run_panel
+from cfpred.experiments.fig4 import PanelJob, check_ray_address, recheck_run, run_panel
 from cfpred.experiments.panels import PANELS, Arm, Claim, Panel, chosen_arms
 from cfpred.seeding import stream_rng
 
@@ -98,6 +98,14 @@ def test_a_tiny_panel_runs_on_ray_resumes_and_never_redoes_a_finished_run(offlin
         twin = results / "panel_B/oracle/seed_0" / name
         assert twin.read_bytes() == (results / "panel_D/oracle_force/seed_0" / name).read_bytes()
     assert "| oracle " in report
+
+    # An archived run's first steps trained again with this code: the same episodes.
+    figures = recheck_run(results / "panel_D/oracle_force/seed_0", 100, tmp_path / "recheck")
+    assert figures == {"episodes": 1, "identical": True, "first_difference": None}
+    with pytest.raises(ValueError, match=r"steps must be in \[1, 150\]"):
+        recheck_run(results / "panel_D/oracle_force/seed_0", 151, tmp_path / "recheck2")
+    with pytest.raises(ValueError, match="not a finished run's archive"):
+        recheck_run(results / "panel_D", 100, tmp_path / "recheck3")
 
 
 def test_a_run_is_described_by_its_settings_and_input_contents_not_by_path_spelling(

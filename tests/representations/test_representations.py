@@ -49,6 +49,26 @@ def test_the_pose_regressor_reports_its_error_in_mm_and_degrees(success_dataset:
     assert not (tmp_path / "pose" / "checkpoint.pt").exists()
 
 
+def test_a_diverging_loss_stops_training_without_a_model(success_dataset: Path, tmp_path: Path, monkeypatch) -> None:
+    from cfpred.gvf.learner import TrainingDivergedError
+
+    calls = {"n": 0}
+    original = torch.nn.MSELoss.forward
+
+    def nan_at_third(self, prediction, target):
+        calls["n"] += 1
+        loss = original(self, prediction, target)
+        return loss * float("nan") if calls["n"] == 3 else loss
+
+    monkeypatch.setattr(torch.nn.MSELoss, "forward", nan_at_third)
+    config = RepresentationTrainConfig(
+        kind="pose", steps=10, batch_size=8, checkpoint_interval=2, holdout_fraction=0.34
+    )
+    with pytest.raises(TrainingDivergedError, match="pose training diverged at step 2"):
+        train_representation(load_dataset(success_dataset), tmp_path / "pose", config, progress=False)
+    assert not (tmp_path / "pose" / "model.pt").exists() and (tmp_path / "pose" / "checkpoint.pt").exists()
+
+
 def test_an_interrupted_training_resumes_to_the_same_weights(
     success_dataset: Path, tmp_path: Path, monkeypatch
 ) -> None:

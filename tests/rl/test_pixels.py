@@ -101,3 +101,19 @@ def test_a_tiny_end_to_end_run_trains_its_encoders_and_loads_back(tmp_path: Path
     action, _ = agent.predict(observation, deterministic=True)
     assert action.shape == (7,) and np.isfinite(action).all()
     env.close()
+
+
+def test_prior_data_enters_the_replay_buffer_as_pooled_pixels(tiny_dataset_dir: Path, tmp_path: Path) -> None:
+    from cfpred.data import load_dataset
+    from cfpred.rl.train import PolicyTrainer
+
+    config = PolicyTrainConfig(
+        state="end_to_end", reward="oracle", algo="crossq", prior_data=str(tiny_dataset_dir), buffer_size=2000
+    )
+    trainer = PolicyTrainer(config, tmp_path / "run")
+    trainer._prefill()
+    buffer, dataset = trainer.agent.replay_buffer, load_dataset(tiny_dataset_dir)
+    assert buffer.size() > 0 and buffer.observations.shape[-1] == END_TO_END_SIDE * END_TO_END_SIDE * 3 + 7
+    first_image = EndToEndState().features({"image": dataset.observations["image"][0]}, {})
+    np.testing.assert_array_equal(buffer.observations[0, 0, : first_image.size], first_image)
+    trainer.close()

@@ -87,16 +87,35 @@ def _env_alone(gvf_dir: Path, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def _cfpred_loop(
-    gvf_dir: Path, steps: int, learning_starts: int, seed: int, train_freq: int, parallel: bool = False
-) -> float:
-    """Steps/s of ``PolicyTrainer``'s episodes after ``learning_starts`` (and 200 compiling steps)."""
+def trainer_steps_per_second(config: PolicyTrainConfig, steps: int) -> float:
+    """Env steps/s of ``PolicyTrainer``'s own episodes for ``config``, timed over ``steps`` steps after
+    ``config.learning_starts`` and 200 compiling steps (in a scratch run directory)."""
     import collections
 
+    from stable_baselines3.common.logger import configure
     from tqdm import tqdm
 
     from cfpred.rl.train import PolicyTrainer
 
+    with tempfile.TemporaryDirectory() as scratch:
+        trainer = PolicyTrainer(config, Path(scratch))
+        trainer.agent.set_logger(configure(None, [""]))
+        window: collections.deque[bool] = collections.deque(maxlen=100)
+        bar = tqdm(disable=True)
+        while trainer.steps < config.learning_starts + 200:
+            trainer._run_episode(window, bar)
+        first, start = trainer.steps, time.perf_counter()
+        while trainer.steps < first + steps:
+            trainer._run_episode(window, bar)
+        rate = (trainer.steps - first) / (time.perf_counter() - start)
+        trainer.close()
+        return rate
+
+
+def _cfpred_loop(
+    gvf_dir: Path, steps: int, learning_starts: int, seed: int, train_freq: int, parallel: bool = False
+) -> float:
+    """Steps/s of ``PolicyTrainer``'s episodes on [psi, F] after ``learning_starts`` (and 200 compiling steps)."""
     config = PolicyTrainConfig(
         gvf=str(gvf_dir),
         seed=seed,
@@ -107,21 +126,7 @@ def _cfpred_loop(
         eval_interval=10**9,
         parallel=parallel,
     )
-    with tempfile.TemporaryDirectory() as scratch:
-        trainer = PolicyTrainer(config, Path(scratch))
-        from stable_baselines3.common.logger import configure
-
-        trainer.agent.set_logger(configure(None, [""]))
-        window: collections.deque[bool] = collections.deque(maxlen=100)
-        bar = tqdm(disable=True)
-        while trainer.steps < learning_starts + 200:
-            trainer._run_episode(window, bar)
-        first, start = trainer.steps, time.perf_counter()
-        while trainer.steps < first + steps:
-            trainer._run_episode(window, bar)
-        rate = (trainer.steps - first) / (time.perf_counter() - start)
-        trainer.close()
-        return rate
+    return trainer_steps_per_second(config, steps)
 
 
 def measure(steps: int = 2000, learning_starts: int = 300, seed: int = 0) -> dict[str, Any]:

@@ -10,11 +10,8 @@ reward, batch 128, 8 gradient steps every 4 env steps), timed after the warm-up.
 
 from __future__ import annotations
 
-import collections
 import os
-import tempfile
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -57,12 +54,9 @@ def _ms_per_gradient_step(side: int | None, batch: int, unrolled: bool, calls: i
 
 def _end_to_end_loop(steps: int, learning_starts: int = 300) -> float:
     """Env steps/s of the end-to-end arm's training loop after ``learning_starts`` and 200 compiling steps."""
-    from stable_baselines3.common.logger import configure
-    from tqdm import tqdm
-
+    from cfpred.bench.online_speed import trainer_steps_per_second
     from cfpred.experiments.panels import PANELS
     from cfpred.rl.config import PolicyTrainConfig
-    from cfpred.rl.train import PolicyTrainer
 
     arm = PANELS["A"].arm("end_to_end")
     config = PolicyTrainConfig(
@@ -70,19 +64,7 @@ def _end_to_end_loop(steps: int, learning_starts: int = 300) -> float:
         steps=10**9,
         eval_interval=10**9,
     )
-    with tempfile.TemporaryDirectory() as scratch:
-        trainer = PolicyTrainer(config, Path(scratch))
-        trainer.agent.set_logger(configure(None, [""]))
-        window: collections.deque[bool] = collections.deque(maxlen=100)
-        bar = tqdm(disable=True)
-        while trainer.steps < learning_starts + 200:
-            trainer._run_episode(window, bar)
-        first, start = trainer.steps, time.perf_counter()
-        while trainer.steps < first + steps:
-            trainer._run_episode(window, bar)
-        rate = (trainer.steps - first) / (time.perf_counter() - start)
-        trainer.close()
-    return rate
+    return trainer_steps_per_second(config, steps)
 
 
 def measure(steps: int = 400) -> dict[str, Any]:

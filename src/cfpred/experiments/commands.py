@@ -123,6 +123,22 @@ def fig4_report_command(panel: str, steps: int, results: Path) -> None:
         raise click.UsageError(str(error)) from error
 
 
+@experiment.command("fig4-recheck")
+@click.argument("run", type=_EXISTING_DIR)
+@click.option("--steps", type=click.IntRange(min=1), default=5_000, show_default=True, help="Steps to train again.")
+@click.option("--out", type=DIRECTORY, required=True, help="Where the rerun trains (a new directory).")
+def fig4_recheck_command(run: Path, steps: int, out: Path) -> None:
+    """Train an archived run's first STEPS steps again with this code and compare its episodes with RUN's."""
+    from cfpred.experiments.fig4 import recheck_run
+
+    try:
+        figures = recheck_run(run, steps, out)
+    except (ValueError, FileExistsError) as error:
+        raise click.UsageError(str(error)) from error
+    verdict = "identical" if figures["identical"] else f"differ from episode {figures['first_difference'] + 1}"
+    click.echo(f"{figures['episodes']} episodes trained again ({steps} steps): {verdict} to {run}'s")
+
+
 @experiment.command("learning")
 @click.option("--out", type=DIRECTORY, default=Path("runs/learning"), show_default=True)
 @click.option(

@@ -237,3 +237,30 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
                 )
         finally:
             ray.shutdown()
+
+
+def recheck_run(archived: Path, steps: int, out: Path) -> dict[str, Any]:
+    """Trains an archived run's first ``steps`` steps again with this code, into ``out``, and compares its
+    episodes with the archive's: whether results made by earlier code (or another machine) still hold.
+
+    Returns:
+        ``episodes`` (how many the rerun played), ``identical`` (whether each equals the archive's
+        episode of the same index) and ``first_difference`` (that index, or None).
+
+    Raises:
+        ValueError: ``archived`` is not a finished run's archive, or ``steps`` is beyond its budget.
+        FileExistsError: ``out`` already holds a run.
+    """
+    from cfpred.experiments.pipeline import read_csv_rows
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.train import train_policy
+
+    if not (archived / "summary.json").is_file() or not (archived / "config.json").is_file():
+        raise ValueError(f"{archived} is not a finished run's archive (config.json and summary.json)")
+    config = PolicyTrainConfig(**json.loads((archived / "config.json").read_text())["config"])
+    if not 1 <= steps <= config.steps:
+        raise ValueError(f"steps must be in [1, {config.steps}] (the run's budget), got {steps}")
+    train_policy(dataclasses.replace(config, steps=steps), out, progress=False)
+    rerun, original = read_csv_rows(out / "episodes.csv"), read_csv_rows(archived / "episodes.csv")
+    first = next((i for i, row in enumerate(rerun) if i >= len(original) or row != original[i]), None)
+    return {"episodes": len(rerun), "identical": first is None, "first_difference": first}

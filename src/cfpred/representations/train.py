@@ -20,7 +20,7 @@ from torch import nn
 
 from cfpred.data import OfflineDataset
 from cfpred.files import atomic_path, directory_lock
-from cfpred.gvf.learner import dataset_fingerprint, holdout_episodes
+from cfpred.gvf.learner import TrainingDivergedError, dataset_fingerprint, holdout_episodes
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.representations.model import RepresentationNet, RepresentationNetConfig, save
 
@@ -147,6 +147,11 @@ def _train(
         while step < config.steps:
             rows = np.sort(minibatch())
             loss = loss_function(model(torch.from_numpy(images[rows])), torch.from_numpy(targets[rows]) / scale)
+            if not torch.isfinite(loss):
+                raise TrainingDivergedError(
+                    f"{config.kind} training diverged at step {step} (loss {loss.item()}): no model was written; "
+                    f"the last checkpoint in {out} is from before it (try a smaller learning rate)"
+                )
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
