@@ -32,10 +32,10 @@ PANEL_STEPS = PROFILES["paper"].policy_steps
 MATCH_MARGIN = 0.1
 """How much lower the method's mean success rate may be than the oracle's for "matches" to agree."""
 END_TO_END_STEPS = 50_000
-"""The end-to-end arm's cut budget: its CNN learner costs about 80 ms per env step on one core (against about
-8 for psi), so half the panel's budget, about 70 min a run; the other arms reach 80 % by about 22k."""
+"""The end-to-end arm's cut budget: its training loop runs at 14.8 env steps/s on one core (7 to 15 ms a step
+for psi's), so half the panel's budget, about 56 min a run; the other arms reach 80 % by about 22k."""
 END_TO_END_BATCH = 128
-"""The end-to-end arm's batch: a gradient step on 256 images costs 2.8 times one on 128 (104 ms against 37)."""
+"""The end-to-end arm's batch: a gradient step on 256 images costs 2.75 times one on 128 (94.7 ms against 34.4)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,12 +8,11 @@ other representations, as the paper's baselines) and passes them on with the res
 has its own encoder, trained by the actor loss, and the two critics share one, trained by the critic loss
 (as DrQ, Kostrikov et al. 2020, shares the critics' encoder). Nothing is pre-trained.
 
-SBX runs a call's gradient steps inside one compiled ``jax.lax.fori_loop``; on XLA's CPU backend a
-convolution inside a loop body runs about 26 times slower than outside (jax/jaxlib 0.10.2 on this project's
-2-core machine: 2.7 s against 0.105 s per gradient of 512 32 x 32 images), and one compiled function of all
-the steps unrolled was still 5.6 times slower than SBX's update functions called one by one (880 against
-158 ms per step at 32 x 32, batch 256). :class:`PixelCrossQ` therefore calls SBX's compiled critic and
-actor updates from a Python loop: SBX's CrossQ, step for step (``benchmarks/pixel_speed.py``).
+SBX runs a call's gradient steps inside one compiled ``jax.lax.fori_loop``; on XLA's CPU backend the
+convolutions inside that loop body run many times slower than outside it (jax/jaxlib 0.10.2): a gradient
+step at 28 x 28, batch 128, takes 598 ms in SBX's loop against 34.4 ms when :class:`PixelCrossQ` calls
+SBX's compiled critic and actor updates from a Python loop (``benchmarks/pixel_speed.py``). Compiling the
+unrolled steps as one function was slow too, so the loop stays in Python: SBX's CrossQ, step for step.
 """
 
 from __future__ import annotations

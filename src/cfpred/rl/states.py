@@ -38,8 +38,8 @@ that the features are of order one."""
 
 END_TO_END_SIDE = 28
 """Side of the end-to-end baseline's images: the env's 84 x 84 averaged over 3 x 3 blocks. The slot's hole
-still shows at 28 (at 21 it is a blur), and a gradient step of the pixel learner costs 37 ms at batch 128
-on one core, against 121 ms at 42 (``benchmarks/pixel_speed.py``)."""
+still shows at 28 (at 21 it is a blur), and a gradient step of the pixel learner costs 34 ms at batch 128
+on one core, against 138 ms at 42 (``benchmarks/pixel_speed.py``)."""
 
 
 class StateProvider(abc.ABC):
