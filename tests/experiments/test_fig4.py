@@ -209,3 +209,14 @@ def test_curves_and_intervals() -> None:
     np.testing.assert_array_equal(success_curve(episodes, np.array([0, 10, 20, 30, 40])), [0, 0.5, 0.5, 1, 1])
     mean, low, high = bootstrap_interval(np.array([0.2, 0.4, 0.6]), stream_rng(0, "test"))
     assert mean == pytest.approx(0.4) and 0.2 <= low < mean < high <= 0.6
+
+
+def test_seeds_are_a_count_or_a_list_and_one_seed_is_a_list_of_one() -> None:
+    import click
+
+    from cfpred.experiments.commands import seed_list
+
+    assert seed_list("3") == (0, 1, 2) and seed_list("0,4") == (0, 4) and seed_list("2,") == (2,)
+    for bad in ("x", "-1,2", "0", ","):
+        with pytest.raises(click.BadParameter, match="--seeds must"):
+            seed_list(bad)

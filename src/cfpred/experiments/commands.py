@@ -44,13 +44,16 @@ def experiment() -> None:
 
 
 def seed_list(value: str) -> tuple[int, ...]:
-    """``N`` (seeds 0 to N-1) or a comma-separated list.
+    """``N`` (seeds 0 to N-1) or a comma-separated list (one seed alone: ``2,``).
 
     Raises:
         click.BadParameter: neither, or a negative seed.
     """
     try:
-        seeds = tuple(range(int(value))) if "," not in value else tuple(int(s) for s in value.split(","))
+        if "," in value:
+            seeds = tuple(int(s) for s in value.split(",") if s.strip())
+        else:
+            seeds = tuple(range(int(value)))
     except ValueError as error:
         raise click.BadParameter(f"--seeds must be a count or comma-separated integers, got {value!r}") from error
     if not seeds or min(seeds) < 0:
@@ -77,7 +80,7 @@ _STEPS = click.option(
     "--seeds",
     default=_seeds_text(PanelJob.seeds),
     show_default=True,
-    help="A count N (seeds 0 to N-1) or a list: 0,1,2.",
+    help="A count N (seeds 0 to N-1) or a list: 0,1,2 (one seed: 2,).",
 )
 @_STEPS
 @click.option("--arms", default=None, help="Comma-separated arms of the panel to run (default: all).")
