@@ -32,6 +32,8 @@ from cfpred.files import atomic_path, directory_lock
 
 ARCHIVED_FILES = ("config.json", "episodes.csv", "eval.csv", "summary.json")
 """What of a finished run is kept under ``RESULTS``: no replay buffer, checkpoint or model."""
+WAIT_SECONDS = 1.0
+"""How long the job waits for a run to finish before it looks at its signals again (Ctrl-C, kill -INT)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -226,7 +228,10 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
             task = ray.remote(num_cpus=1, max_calls=1)(_train_run)
             futures = {task.remote(*arguments): key for key, arguments in pending.items()}
             while futures:
-                done, _ = ray.wait(list(futures))
+                # A timeout, so that Python sees a SIGINT sent to this process alone (ray.wait blocks in C++).
+                done, _ = ray.wait(list(futures), timeout=WAIT_SECONDS)
+                if not done:
+                    continue
                 arm, seed = futures.pop(done[0])
                 summary = ray.get(done[0])
                 _archive(out / arm / f"seed_{seed}", results / arm / f"seed_{seed}")
