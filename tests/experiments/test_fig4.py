@@ -112,17 +112,17 @@ def test_a_run_is_described_by_its_settings_and_input_contents_not_by_path_spell
     offline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from cfpred.rl.config import PolicyTrainConfig
-    from cfpred.rl.train import describes_run, input_provenance
+    from cfpred.rl.train import describes_run, input_provenance, run_identity
 
     config = PolicyTrainConfig(gvf=str(offline / "gvf"), steps=100, seed=3)
     stored = {"config": json.loads(json.dumps(dataclasses.asdict(config))), **input_provenance(config)}
     monkeypatch.chdir(offline)
-    assert describes_run(stored, PolicyTrainConfig(gvf="gvf", steps=100, seed=3))  # another spelling
-    assert not describes_run(stored, PolicyTrainConfig(gvf="gvf", steps=100, seed=4))
-    assert not describes_run({**stored, "gvf_model_hash": "0" * 16}, config)  # a retrained GVF
+    assert describes_run(stored, run_identity(PolicyTrainConfig(gvf="gvf", steps=100, seed=3)))  # another spelling
+    assert not describes_run(stored, run_identity(PolicyTrainConfig(gvf="gvf", steps=100, seed=4)))
+    assert not describes_run({**stored, "gvf_model_hash": "0" * 16}, run_identity(config))  # a retrained GVF
     del stored["config"]["include_force"]  # a run from before a setting existed reads it at its default
-    assert describes_run(stored, config)
-    assert not describes_run(stored, PolicyTrainConfig(gvf="gvf", steps=100, seed=3, include_force=False))
+    assert describes_run(stored, run_identity(config))
+    assert not describes_run(stored, run_identity(PolicyTrainConfig(gvf="gvf", steps=100, seed=3, include_force=False)))
 
 
 def _fake_run(root: Path, arm: Arm, seed: int, successes: list[bool], steps: int = 1000, **config) -> None:

@@ -6,12 +6,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import gymnasium as gym
 import jax
 import numpy as np
 import pytest
-from gymnasium import spaces
 
+from cfpred.bench.online_speed import ToyEnv
 from cfpred.rl.agents import build_agent
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.states import END_TO_END_SIDE, EndToEndState
@@ -34,14 +33,6 @@ def test_the_end_to_end_state_is_the_image_averaged_over_blocks_in_zero_to_one()
         PolicyTrainConfig(state="end_to_end", reward="oracle", algo="sac")
 
 
-class _VectorEnv(gym.Env):
-    """Spaces only: the agents below train on a hand-filled replay buffer."""
-
-    def __init__(self, size: int) -> None:
-        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
-        self.action_space = spaces.Box(-1, 1, (7,), np.float32)
-
-
 def _trained_parameters(agent, size: int) -> list[np.ndarray]:
     from stable_baselines3.common.logger import configure
 
@@ -61,8 +52,8 @@ def test_pixel_crossq_unrolls_sbx_crossq_to_the_same_updates() -> None:
     from cfpred.rl.pixels import PixelCrossQ
 
     kwargs = {"buffer_size": 100, "learning_starts": 0, "seed": 3, "policy_kwargs": {"net_arch": [16, 16]}}
-    sbx = _trained_parameters(CrossQ("MlpPolicy", _VectorEnv(10), **kwargs), 10)
-    unrolled = _trained_parameters(PixelCrossQ("MlpPolicy", _VectorEnv(10), **kwargs), 10)
+    sbx = _trained_parameters(CrossQ("MlpPolicy", ToyEnv(10), **kwargs), 10)
+    unrolled = _trained_parameters(PixelCrossQ("MlpPolicy", ToyEnv(10), **kwargs), 10)
     assert len(sbx) == len(unrolled)
     for a, b in zip(sbx, unrolled):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
@@ -71,13 +62,13 @@ def test_pixel_crossq_unrolls_sbx_crossq_to_the_same_updates() -> None:
 def test_pixel_agents_encode_the_leading_pixels_and_refuse_other_algorithms() -> None:
     size = END_TO_END_SIDE * END_TO_END_SIDE * 3 + 7
     config = PolicyTrainConfig(state="end_to_end", reward="oracle", algo="crossq", buffer_size=100, learning_starts=0)
-    agent = build_agent("crossq", _VectorEnv(size), config.agent_kwargs())
+    agent = build_agent("crossq", ToyEnv(size), config.agent_kwargs())
     assert type(agent).__name__ == "PixelCrossQ"
     assert "PixelEncoder_0" in agent.policy.actor_state.params and "PixelEncoder_0" in agent.policy.qf_state.params
     before = _trained_parameters(agent, size)
     assert len(before) > 0 and all(np.isfinite(leaf).all() for leaf in before)
     with pytest.raises(ValueError, match="CrossQ only"):
-        build_agent("sac", _VectorEnv(size), config.agent_kwargs())
+        build_agent("sac", ToyEnv(size), config.agent_kwargs())
 
 
 def test_a_tiny_end_to_end_run_trains_its_encoders_and_loads_back(tmp_path: Path) -> None:

@@ -95,12 +95,13 @@ def finished_twin(results: Path, config: Any, archived: Path) -> Path | None:
     Panels share arms (D's runs with force are B's oracle and auxiliary runs on [psi, F]); training is
     deterministic in its seed, so such a run's files are the ones a rerun would write, at no cost.
     """
-    from cfpred.rl.train import describes_run
+    from cfpred.rl.train import describes_run, run_identity
 
+    identity = run_identity(config)
     for config_file in sorted(results.glob("panel_*/*/seed_*/config.json")):
         run = config_file.parent
         finished = run.resolve() != archived.resolve() and (run / "summary.json").is_file()
-        if finished and describes_run(json.loads(config_file.read_text()), config):
+        if finished and describes_run(json.loads(config_file.read_text()), identity):
             return run
     return None
 

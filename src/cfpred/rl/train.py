@@ -102,16 +102,21 @@ def input_provenance(config: PolicyTrainConfig) -> dict[str, Any]:
     return provenance
 
 
-def describes_run(run_config: dict[str, Any], config: PolicyTrainConfig) -> bool:
-    """Whether a run's stored ``config.json`` (``run_config``) is the run that ``config`` makes: the same
-    settings (paths resolved, fields added since at their defaults) on inputs of the same contents.
+def run_identity(config: PolicyTrainConfig) -> dict[str, Any]:
+    """What decides the run that ``config`` makes, as :func:`describes_run` compares it: the settings (paths
+    resolved, every field) and the contents of the inputs (:func:`input_provenance`)."""
+    return _meaning({"config": json.loads(json.dumps(dataclasses.asdict(config))), **input_provenance(config)})
 
-    Training is deterministic in its seed, so such a run's results are the ones ``config`` would give: a
+
+def describes_run(run_config: dict[str, Any], identity: dict[str, Any]) -> bool:
+    """Whether a run's stored ``config.json`` (``run_config``) is the run of ``identity`` (:func:`run_identity`):
+    the same settings (fields added since it was written at their defaults) on inputs of the same contents.
+
+    Training is deterministic in its seed, so such a run's results are the ones a new run would give: a
     Fig. 4 panel takes an arm that another panel already ran from there.
     """
     saved = _meaning(run_config)
-    wanted = _meaning({"config": json.loads(json.dumps(dataclasses.asdict(config))), **input_provenance(config)})
-    return all(saved.get(key) == value for key, value in wanted.items())
+    return all(saved.get(key) == value for key, value in identity.items())
 
 
 def _peg_in_hole(env: gym.Env) -> PegInHoleEnv:
