@@ -177,7 +177,7 @@ def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]
         over = f" over the first {horizon:,} steps" if method.budget != baseline.budget else ""
         bar = 0.0 if claim.relation == "beats" else -MATCH_MARGIN
         verdict = "agrees" if low > bar else "disagrees" if high < bar else "inconclusive"
-        seeds = min(len(runs[claim.method].seeds), len(runs[claim.baseline].seeds))
+        seeds = min(len(method.seeds), len(baseline.seeds))
         lines.append(
             f"{statement}: {verdict} (difference in mean success{over} {_interval_text(mean, low, high)}, "
             f"threshold {bar:+.1f}, {seeds} seeds)"
