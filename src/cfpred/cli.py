@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -11,39 +9,33 @@ import click
 
 from cfpred.bench.commands import bench
 from cfpred.controllers.settings import CONTROLLER_NAMES
-from cfpred.data.config import CollectionConfig
 from cfpred.experiments.commands import DIRECTORY, experiment
 from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
 from cfpred.gvf.config import CORRECTIONS, EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES, Correction, GVFTrainConfig
+from cfpred.options import (
+    TORQUE_THRESHOLDS_HELP,
+    collection_config,
+    collection_options,
+    config_default,
+    config_option,
+    torque_thresholds,
+)
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
+from cfpred.robot.cells import CAMERA_HELP
 from cfpred.robot.commands import robot, train_success_classifier
 from cfpred.tables import json_line
 
 if TYPE_CHECKING:
-    from _typeshed import DataclassInstance
-
     from cfpred.controllers.settings import ControllerName
     from cfpred.experiments.pipeline import ProfileName
     from cfpred.representations.config import RepresentationKind
 
 POSE_COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 """The relative pose's components, the GVF cumulant's order (position, then rotation vector)."""
-
-
-def _default(config: type[DataclassInstance], name: str) -> Any:
-    """The default of field ``name`` of the config dataclass ``config``: the one place it is written."""
-    return {field.name: field for field in dataclasses.fields(config)}[name].default
-
-
-def _config_option(
-    flag: str, config: type[DataclassInstance], name: str, kind: Any, help: str | None = None
-) -> Callable[[Any], Any]:
-    """The option ``flag`` of field ``name`` of ``config``: its default is the field's, shown in ``--help``."""
-    return click.option(flag, type=kind, default=_default(config, name), show_default=True, help=help)
 
 
 @click.group()
@@ -98,60 +90,15 @@ def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Pa
 
 @cli.command()
 @click.option("--out", type=DIRECTORY, required=True, help="Dataset directory to create.")
-@_config_option("--runs", CollectionConfig, "runs", click.IntRange(min=1), "Episodes (100 steps at most).")
-@_config_option(
-    "--pbvs-fraction",
-    CollectionConfig,
-    "pbvs_fraction",
-    click.FloatRange(0.0, 1.0),
-    "Fraction of runs driven by PBVS alone.",
-)
-@_config_option(
-    "--handover-fraction",
-    CollectionConfig,
-    "handover_fraction",
-    click.FloatRange(0.0, 1.0),
-    "Fraction of runs in which PBVS hands over to the random controller after 10 to 40 steps.",
-)
-@_config_option(
-    "--transitions-per-controller",
-    CollectionConfig,
-    "transitions_per_controller",
-    click.IntRange(min=0),
-    "Collect PBVS and random runs until each has this many transitions (the paper: 20000), not --runs.",
-)
-@_config_option("--seed", CollectionConfig, "seed", int)
-@_config_option("--image-size", CollectionConfig, "image_size", click.IntRange(16, 256))
+@collection_options
 @click.option("--fixed-slot", is_flag=True, help="Hold the slot at the centre of its ranges (the paper's real world).")
 @click.pass_context
-def collect(
-    context: click.Context,
-    out: Path,
-    runs: int,
-    pbvs_fraction: float,
-    handover_fraction: float,
-    transitions_per_controller: int,
-    seed: int,
-    image_size: int,
-    fixed_slot: bool,
-) -> None:
+def collect(context: click.Context, out: Path, fixed_slot: bool, **values: Any) -> None:
     """Collect offline runs with PBVS and random controllers into a Minari dataset (resumable)."""
-    from cfpred.data import CollectionConfig
     from cfpred.data import collect as collect_dataset
 
-    given = context.get_parameter_source("runs") is not click.core.ParameterSource.DEFAULT
-    if transitions_per_controller and given:
-        raise click.UsageError("give --runs or --transitions-per-controller, not both")
+    config = collection_config(context, randomize_slot=not fixed_slot, **values)
     try:
-        config = CollectionConfig(
-            runs=runs,
-            pbvs_fraction=pbvs_fraction,
-            handover_fraction=handover_fraction,
-            transitions_per_controller=transitions_per_controller,
-            seed=seed,
-            image_size=image_size,
-            randomize_slot=not fixed_slot,
-        )
         collect_dataset(out, config)
     except (FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error
@@ -161,31 +108,31 @@ def collect(
 @cli.command("train-gvf")
 @click.option("--dataset", "dataset_dir", type=DIRECTORY, required=True)
 @click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
-@_config_option("--steps", GVFTrainConfig, "steps", click.IntRange(min=1))
-@_config_option(
+@config_option("--steps", GVFTrainConfig, "steps", click.IntRange(min=1))
+@config_option(
     "--correction",
     GVFTrainConfig,
     "correction",
     click.Choice(list(CORRECTIONS)),
     "Importance resampling, importance-weighted TD, or no correction.",
 )
-@_config_option("--batch-size", GVFTrainConfig, "batch_size", click.IntRange(min=1))
+@config_option("--batch-size", GVFTrainConfig, "batch_size", click.IntRange(min=1))
 @click.option("--separate-networks", is_flag=True, help="One network per gamma instead of one for all.")
-@_config_option(
+@config_option(
     "--image-shift",
     GVFTrainConfig,
     "image_shift",
     click.IntRange(min=0),
     "Pixels of DrQ random-shift augmentation of the TD update's images (0: off).",
 )
-@_config_option(
+@config_option(
     "--checkpoint-interval",
     GVFTrainConfig,
     "checkpoint_interval",
     click.IntRange(min=1),
     "Steps between checkpoints (resume points).",
 )
-@_config_option("--seed", GVFTrainConfig, "seed", click.IntRange(min=0))
+@config_option("--seed", GVFTrainConfig, "seed", click.IntRange(min=0))
 def train_gvf_command(
     dataset_dir: Path,
     out: Path,
@@ -229,8 +176,8 @@ def train_gvf_command(
 )
 @click.option("--dataset", "dataset_dir", type=DIRECTORY, required=True)
 @click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
-@_config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1))
-@_config_option("--seed", RepresentationTrainConfig, "seed", click.IntRange(min=0))
+@config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1))
+@config_option("--seed", RepresentationTrainConfig, "seed", click.IntRange(min=0))
 def train_representation_command(kind: RepresentationKind, dataset_dir: Path, out: Path, steps: int, seed: int) -> None:
     """Train a baseline image representation offline; print its held-out accuracy; resumes from OUT."""
     from cfpred.data import DatasetError, load_dataset
@@ -324,7 +271,7 @@ def eval_gvf(
     default=None,
     help="Frozen GVF model directory; needed when the state or the reward reads psi (the default's both do).",
 )
-@_config_option(
+@config_option(
     "--state",
     PolicyTrainConfig,
     "state",
@@ -338,7 +285,7 @@ def eval_gvf(
     default=None,
     help="The representation model of classifier_features or pose_features (cfpred train-representation).",
 )
-@_config_option(
+@config_option(
     "--reward",
     PolicyTrainConfig,
     "reward",
@@ -346,31 +293,31 @@ def eval_gvf(
     "auxiliary (alpha - offset), terminal (+-success-reward at the end) or oracle (staged, true poses).",
 )
 @click.option("--out", type=DIRECTORY, required=True, help="Run directory.")
-@_config_option("--steps", PolicyTrainConfig, "steps", click.IntRange(min=1))
-@_config_option("--seed", PolicyTrainConfig, "seed", click.IntRange(min=0))
-@_config_option(
+@config_option("--steps", PolicyTrainConfig, "steps", click.IntRange(min=1))
+@config_option("--seed", PolicyTrainConfig, "seed", click.IntRange(min=0))
+@config_option(
     "--algo",
     PolicyTrainConfig,
     "algo",
     click.Choice(list(ALGORITHMS)),
     "SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.",
 )
-@_config_option(
+@config_option(
     "--lam",
     PolicyTrainConfig,
     "lam",
     click.FloatRange(min=0, min_open=True),
     "lambda of the auxiliary reward exp(-lambda ||psi||).",
 )
-@_config_option("--success-reward", PolicyTrainConfig, "success_reward", float)
-@_config_option(
+@config_option("--success-reward", PolicyTrainConfig, "success_reward", float)
+@config_option(
     "--vice-interval",
     PolicyTrainConfig,
     "vice_interval",
     click.IntRange(min=1),
     "Env steps between updates of VICE's classifier (--reward vice), each relabelling the replay buffer.",
 )
-@_config_option(
+@config_option(
     "--alpha-offset",
     PolicyTrainConfig,
     "alpha_offset",
@@ -378,7 +325,7 @@ def eval_gvf(
     "Subtracted from alpha on steps without success; 0 is the paper's literal reward.",
 )
 @click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
-@_config_option(
+@config_option(
     "--action-scale",
     PolicyTrainConfig,
     "action_scale",
@@ -388,27 +335,27 @@ def eval_gvf(
 @click.option(
     "--target-entropy",
     type=float,
-    default=_default(PolicyTrainConfig, "target_entropy"),
+    default=config_default(PolicyTrainConfig, "target_entropy"),
     help="Entropy the temperature aims for; default -dim(actions) = -7.",
 )
 @click.option(
     "--hidden",
     type=str,
-    default=",".join(map(str, _default(PolicyTrainConfig, "hidden_sizes"))),
+    default=",".join(map(str, config_default(PolicyTrainConfig, "hidden_sizes"))),
     show_default=True,
     help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.",
 )
 @click.option("--layer-norm", is_flag=True, help="Layer normalisation in the critics.")
-@_config_option("--train-freq", PolicyTrainConfig, "train_freq", click.IntRange(min=1), "Env steps between updates.")
-@_config_option(
+@config_option("--train-freq", PolicyTrainConfig, "train_freq", click.IntRange(min=1), "Env steps between updates.")
+@config_option(
     "--gradient-steps",
     PolicyTrainConfig,
     "gradient_steps",
     click.IntRange(min=1),
     "Gradient steps per update (update-to-data ratio: gradient-steps / train-freq).",
 )
-@_config_option("--n-steps", PolicyTrainConfig, "n_steps", click.IntRange(min=1), "n of the critics' n-step returns.")
-@_config_option(
+@config_option("--n-steps", PolicyTrainConfig, "n_steps", click.IntRange(min=1), "n of the critics' n-step returns.")
+@config_option(
     "--learning-starts",
     PolicyTrainConfig,
     "learning_starts",
@@ -426,7 +373,7 @@ def eval_gvf(
     is_flag=True,
     help="Gradient steps in a second process on a second core while this one acts (needs 2 cores).",
 )
-@_config_option(
+@config_option(
     "--checkpoint-interval",
     PolicyTrainConfig,
     "checkpoint_interval",
@@ -450,8 +397,17 @@ def eval_gvf(
     "--robot",
     type=click.Choice(ROBOTS),
     default=None,
-    help="Train on the real robot's env (PegInHoleRealEnv): 'simulated' runs it on the simulated workcell.",
+    help="Train on the real robot's env (PegInHoleRealEnv): 'simulated' runs it on the simulated workcell, "
+    "'franka' on the arm at --host.",
 )
+@click.option(
+    "--host",
+    "robot_host",
+    envvar="CFPRED_ROBOT_IP",
+    default=None,
+    help="The Franka's FCI address (--robot franka; default: $CFPRED_ROBOT_IP).",
+)
+@config_option("--camera", PolicyTrainConfig, "camera", str, f"The Franka's wrist camera: {CAMERA_HELP}.")
 @click.option("--target", type=click.Path(dir_okay=False), default=None, help="The taught target (--robot).")
 @click.option(
     "--success-classifiers",
@@ -459,8 +415,9 @@ def eval_gvf(
     default=None,
     help="A train-success-classifier directory: the robot's success reward (--robot).",
 )
-@_config_option("--torque-noise-std", PolicyTrainConfig, "torque_noise_std", float, "Nm of noise on tau_ext (--robot).")
-@_config_option("--torque-bias", PolicyTrainConfig, "torque_bias", float, "Nm of bias on tau_ext (--robot).")
+@config_option("--torque-noise-std", PolicyTrainConfig, "torque_noise_std", float, "Nm of noise on tau_ext (--robot).")
+@config_option("--torque-bias", PolicyTrainConfig, "torque_bias", float, "Nm of bias on tau_ext (--robot).")
+@click.option("--torque-thresholds", default=None, help=f"{TORQUE_THRESHOLDS_HELP} (--robot)")
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(
@@ -479,6 +436,10 @@ def train_policy_command(
     from cfpred.threads import use_available_cores
 
     use_available_cores()
+    from_environment = click.get_current_context().get_parameter_source("robot_host")
+    if options["robot"] != "franka" and from_environment is click.core.ParameterSource.ENVIRONMENT:
+        options["robot_host"] = None  # $CFPRED_ROBOT_IP names the Franka; it does not concern other runs
+    options["torque_thresholds"] = torque_thresholds(options["torque_thresholds"])
     try:
         hidden_sizes = tuple(int(h) for h in hidden.split(",") if h.strip())
     except ValueError as error:

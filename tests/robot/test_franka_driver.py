@@ -4,7 +4,6 @@ keeping, errors and recovery. The hardware test runs only when ``CFPRED_ROBOT_IP
 from __future__ import annotations
 
 import os
-import types
 
 import numpy as np
 import pytest
@@ -12,76 +11,7 @@ import pytest
 from cfpred.robot.driver import RobotFault
 from cfpred.robot.franka import HOLD_MARGIN, RESET_DYNAMICS, FrankaPanda
 from cfpred.sim.world import CONTROL_DT
-
-
-class _ControlException(Exception):
-    pass
-
-
-class _NetworkException(Exception):
-    pass
-
-
-class _CommandException(Exception):
-    pass
-
-
-class _Motion:
-    def __init__(self, target, duration=None, relative_dynamics_factor=1.0):
-        self.target, self.duration = np.asarray(target), duration
-        self.relative_dynamics_factor = relative_dynamics_factor
-
-
-class _StandInRobot:
-    """What the driver uses of ``franky.Robot``: it records every call."""
-
-    refuse_connection = False
-
-    def __init__(self, host: str) -> None:
-        if self.refuse_connection:
-            raise _NetworkException("Connection timeout")
-        self.host, self.moves, self.recoveries, self.stops = host, [], 0, 0
-        self.fail_next_poll = False
-        self.collision_behavior = None
-        pose = np.eye(4)
-        pose[:3, 3] = [0.5, 0.0, 0.3]
-        self.state = types.SimpleNamespace(
-            q=list(np.linspace(-0.3, 0.3, 7)),
-            dq=np.full((7, 1), 0.01),
-            tau_ext_hat_filtered=np.arange(7.0).reshape(7, 1),
-            O_T_EE=types.SimpleNamespace(matrix=pose),
-        )
-
-    def set_collision_behavior(self, torques, forces) -> None:
-        self.collision_behavior = (torques, forces)
-
-    def move(self, motion, asynchronous: bool = False) -> None:
-        self.moves.append((motion, asynchronous))
-
-    def poll_motion(self) -> bool:
-        if self.fail_next_poll:
-            self.fail_next_poll = False
-            raise _ControlException("cartesian_reflex: Reflex")
-        return True
-
-    def recover_from_errors(self) -> bool:
-        self.recoveries += 1
-        return True
-
-    def stop(self) -> None:
-        self.stops += 1
-
-
-def _franky() -> types.SimpleNamespace:
-    return types.SimpleNamespace(
-        Robot=_StandInRobot,
-        JointVelocityMotion=_Motion,
-        JointMotion=_Motion,
-        Duration=lambda milliseconds: milliseconds,
-        ControlException=_ControlException,
-        NetworkException=_NetworkException,
-        CommandException=_CommandException,
-    )
+from tests.robot.franky_standin import StandInRobot, standin_franky
 
 
 class _Clock:
@@ -96,9 +26,9 @@ class _Clock:
         self.now += seconds
 
 
-def _driver(clock: _Clock | None = None) -> tuple[FrankaPanda, _StandInRobot, _Clock]:
+def _driver(clock: _Clock | None = None) -> tuple[FrankaPanda, StandInRobot, _Clock]:
     clock = clock or _Clock()
-    driver = FrankaPanda("172.16.0.2", franky_module=_franky(), clock=clock, sleep=clock.sleep)
+    driver = FrankaPanda("172.16.0.2", franky_module=standin_franky(), clock=clock, sleep=clock.sleep)
     return driver, driver._robot, clock
 
 
@@ -154,7 +84,7 @@ def test_a_reset_move_is_a_slow_joint_motion() -> None:
 
 
 def test_a_robot_that_does_not_answer_is_a_clear_fault(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(_StandInRobot, "refuse_connection", True)
+    monkeypatch.setattr(StandInRobot, "refuse_connection", True)
     with pytest.raises(RobotFault, match="172.16.0.2"):
         _driver()
 

@@ -28,7 +28,7 @@ class _GroundTruth:
     def __init__(self, workcell: SimulatedWorkcell) -> None:
         self.workcell = workcell
 
-    def __call__(self, image: np.ndarray) -> bool:
+    def __call__(self, image: np.ndarray, reading: object) -> bool:
         return self.workcell.is_success()
 
 

@@ -14,6 +14,7 @@ from cfpred.gvf import load as load_gvf
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
 from cfpred.rl.wrappers import make_online_env
+from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.workcell import SimulatedWorkcell
 from tests.rl.interrupt import interrupt_training_at
 from tests.robot.classifiers import constant_classifier
@@ -77,6 +78,11 @@ def test_the_robot_env_reports_noisy_torques_and_no_privileged_figures(
     _, info = env.reset(seed=0)
     assert "insertion_depth" not in info and "psi" in info
     assert env.get_wrapper_attr("workcell").driver.torque_noise.enabled
+    assert env.unwrapped.safety.limits.torque_thresholds == SafetyLimits().torque_thresholds
+    env.close()
+    raised = (50.0, 50.0, 45.0, 45.0, 16.0, 14.0, 12.0)
+    env = make_online_env(_config(tiny_gvf_dir, *robot_inputs, torque_thresholds=raised), load_gvf(tiny_gvf_dir))
+    assert env.unwrapped.safety.limits.torque_thresholds == raised
     env.close()
 
 

@@ -14,6 +14,12 @@ terminated, truncated, and infos (``relative_pose``, ``is_success``, ``sim_state
 ``behaviour_log_prob``). Infos have one entry more than actions (the reset's first), like observations;
 ``behaviour_log_prob[t + 1]`` is the log-density of ``actions[t]`` under the controller that chose it (NaN
 at reset). It is for evaluation only: the GVF learner treats the behaviour policy as unknown.
+
+:func:`collect_on_robot` runs the same collection on a robot cell (:mod:`cfpred.robot.cells`) through the
+real robot's env: ``relative_pose`` is the taught target seen from the end-effector, ``is_success`` the
+kinematic label (:class:`~cfpred.robot.success.KinematicSuccess`), and there is no ``sim_state`` (a robot
+has no simulator state to save), so the evaluations that replay simulator states refuse such a dataset. An
+episode that the safety monitor or a reflex stops is truncated there.
 """
 
 from __future__ import annotations
@@ -23,9 +29,9 @@ import json
 import os
 import shutil
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -34,12 +40,20 @@ from cfpred.controllers.base import Controller
 from cfpred.controllers.factory import make_controller
 from cfpred.controllers.settings import ControllerName
 from cfpred.data.config import CollectionConfig
-from cfpred.data.dataset import DATASET_FORMAT_VERSION, DIGESTS_KEY, episode_digest
+from cfpred.data.dataset import DATASET_FORMAT_VERSION, DIGESTS_KEY, ROBOT_KEY, episode_digest
 from cfpred.envs import PEG_IN_HOLE_ID
+from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, run_episode
 from cfpred.files import atomic_path, directory_lock
 from cfpred.seeding import stream_seed
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+
+    from cfpred.robot.cells import RobotCell
+    from cfpred.robot.safety import SafetyLimits
+    from cfpred.robot.target import TaughtTarget
 
 INFO_KEYS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
 BUDGET_CONTROLLERS: tuple[ControllerName, ...] = ("pbvs", "random")
@@ -64,10 +78,38 @@ def _code_version() -> str:
         return cfpred.__version__
 
 
+@dataclasses.dataclass(frozen=True)
+class EpisodeSource:
+    """Where a collection's episodes run, and what its dataset records of that.
+
+    Attributes:
+        env: The env the controllers drive (the simulator's, or the real robot's on a cell).
+        env_id: The env's id, stored as the dataset's ``cfpred_env_id``.
+        sim_state: The simulator's state now, saved after the reset and each step; None on a robot.
+        robot: What the dataset stores as ``cfpred_robot`` (the cell and the taught target); None in the
+            simulator.
+    """
+
+    env: gym.Env
+    env_id: str
+    sim_state: Callable[[], np.ndarray] | None = None
+    robot: dict[str, Any] | None = None
+
+    @property
+    def info_keys(self) -> tuple[str, ...]:
+        """The infos its episodes store."""
+        return INFO_KEYS if self.sim_state is not None else tuple(k for k in INFO_KEYS if k != "sim_state")
+
+
 def run_collection_episode(
-    env: PegInHoleEnv, controller: Controller, seed: int, max_steps: int
+    source: EpisodeSource, controller: Controller, seed: int, max_steps: int
 ) -> dict[str, np.ndarray]:
-    """One episode as flat arrays: ``observations/KEY`` and ``infos/KEY`` (T + 1 rows), the rest T rows."""
+    """One episode as flat arrays: ``observations/KEY`` and ``infos/KEY`` (T + 1 rows), the rest T rows.
+
+    The last step is truncated (bootstrapped past) when the step limit, a safety stop or a robot fault
+    ended the episode, and terminated on success.
+    """
+    env, sim_state = source.env, source.sim_state
     controller.reset(seed=seed)
     observations: list[dict[str, np.ndarray]] = []
     infos: list[dict[str, Any]] = []
@@ -79,21 +121,26 @@ def run_collection_episode(
         log_probs.append(log_prob)
         return action
 
+    def record(info: dict[str, Any], log_prob: float) -> None:
+        infos.append(
+            {**info, "behaviour_log_prob": log_prob, **({} if sim_state is None else {"sim_state": sim_state()})}
+        )
+
     def on_reset(observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         observations.append(observation)
-        infos.append({**info, "sim_state": env.get_state(), "behaviour_log_prob": np.nan})
+        record(info, np.nan)
 
     def on_step(step: Step) -> None:
         observations.append(step.next_observation)
-        infos.append({**step.info, "sim_state": env.get_state(), "behaviour_log_prob": log_probs[-1]})
+        record(step.info, log_probs[-1])
         actions.append(step.action)
         rewards.append(step.reward)
         terminations.append(step.terminated)
-        truncations.append(not step.terminated and step.index == max_steps - 1)
+        truncations.append(not step.terminated and (step.truncated or step.index == max_steps - 1))
 
     run_episode(env, act, seed, on_reset=on_reset, on_step=on_step, max_steps=max_steps)
     episode = {f"observations/{key}": np.stack([o[key] for o in observations]) for key in observations[0]}
-    episode.update({f"infos/{key}": np.stack([np.asarray(i[key]) for i in infos]) for key in INFO_KEYS})
+    episode.update({f"infos/{key}": np.stack([np.asarray(i[key]) for i in infos]) for key in source.info_keys})
     episode["infos/is_success"] = episode["infos/is_success"].astype(bool)
     episode["infos/behaviour_log_prob"] = episode["infos/behaviour_log_prob"].astype(np.float64)
     episode["actions"] = np.stack(actions).astype(np.float32)
@@ -135,7 +182,7 @@ def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[tuple[int,
 
 
 def _assemble(
-    shards: Path, destination: Path, config: CollectionConfig, env: PegInHoleEnv, names: list[ControllerName]
+    shards: Path, destination: Path, config: CollectionConfig, source: EpisodeSource, names: list[ControllerName]
 ) -> None:
     """Writes the shards of the episodes ``names`` drove into one Minari dataset at ``destination``."""
     from minari.data_collector import EpisodeBuffer
@@ -147,12 +194,13 @@ def _assemble(
     import gymnasium as gym
     import minari
 
-    env_spec = dataclasses.replace(gym.spec(PEG_IN_HOLE_ID), kwargs=config.env_kwargs())
+    simulated = source.env_id == PEG_IN_HOLE_ID  # only the simulator's env is registered with Gymnasium
+    env_spec = dataclasses.replace(gym.spec(PEG_IN_HOLE_ID), kwargs=config.env_kwargs()) if simulated else None
     # Images are stored raw: JPEG would make offline images differ from the ones the env gives online.
     storage = MinariStorage.new(
         destination / "data",
-        observation_space=env.observation_space,
-        action_space=env.action_space,
+        observation_space=source.env.observation_space,
+        action_space=source.env.action_space,
         env_spec=env_spec,
         jpeg_encoding=False,
     )
@@ -178,9 +226,10 @@ def _assemble(
             "cfpred_format_version": DATASET_FORMAT_VERSION,
             "cfpred_version": _code_version(),
             "cfpred_collection_config": config.stored_json(),
-            "cfpred_env_id": PEG_IN_HOLE_ID,
+            "cfpred_env_id": source.env_id,
             "cfpred_env_kwargs": json.dumps(config.env_kwargs()),
-            "cfpred_state_size": env.state_size,
+            **({} if source.sim_state is None else {"cfpred_state_size": len(source.sim_state())}),
+            **({} if source.robot is None else {ROBOT_KEY: json.dumps(source.robot, sort_keys=True)}),
         }
     )
     # Digests of the arrays as they read back from the file, so that loading can tell a damaged file.
@@ -188,15 +237,25 @@ def _assemble(
     storage.update_metadata({DIGESTS_KEY: [episode_digest(episode) for episode in written.iterate_episodes()]})
 
 
-def _holds_collection(out: Path, config: CollectionConfig) -> bool:
-    """Whether ``out`` holds an intact dataset that ``config`` collected: the same command's finished work."""
+def _holds_collection(out: Path, config: CollectionConfig, source: EpisodeSource) -> bool:
+    """Whether ``out`` holds an intact dataset that ``config`` collected from ``source``: the same command's
+    finished work."""
     from cfpred.data.dataset import DatasetError, load_dataset
 
     try:
-        stored = load_dataset(out).metadata.get("cfpred_collection_config")
+        metadata = load_dataset(out).metadata
     except DatasetError:
         return False
-    return stored is not None and not config.differences_from(stored)
+    stored = metadata.get("cfpred_collection_config")
+    robot = None if source.robot is None else json.dumps(source.robot, sort_keys=True)
+    same_source = metadata.get("cfpred_env_id") == source.env_id and metadata.get(ROBOT_KEY) == robot
+    return stored is not None and same_source and not config.differences_from(stored)
+
+
+def _simulator(config: CollectionConfig) -> EpisodeSource:
+    """The simulator's env of ``config``, saving its state at every step."""
+    env = PegInHoleEnv(**config.env_kwargs())
+    return EpisodeSource(env, PEG_IN_HOLE_ID, sim_state=env.get_state)
 
 
 def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: bool = True) -> Path:
@@ -210,18 +269,65 @@ def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: 
         ValueError: a partial collection at ``out.partial`` was started with a different configuration.
         DirectoryLockedError: another process is collecting into ``out``.
     """
+    return _collect_locked(out, config, progress, lambda: _simulator(config), close_env=True)
+
+
+def collect_on_robot(
+    out: Path,
+    config: CollectionConfig,
+    cell: RobotCell,
+    target: TaughtTarget,
+    safety: SafetyLimits | None = None,
+    progress: bool = True,
+) -> Path:
+    """:func:`collect` on a robot cell, through the real robot's env with ``target``, the safety limits
+    ``safety`` (:class:`~cfpred.robot.safety.SafetyLimits`' defaults when None) and kinematic success labels
+    (the module docstring); resumes as :func:`collect` does. The cell is left open.
+
+    Raises:
+        ValueError: ``config`` randomises the slot (a cell's slot stays where the target was taught:
+            ``randomize_slot=False``), or a partial collection was started with another configuration.
+        FileExistsError, DirectoryLockedError: as for :func:`collect`.
+    """
+    from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
+    from cfpred.robot.safety import SafetyLimits
+    from cfpred.robot.success import KinematicSuccess
+
+    if config.randomize_slot:
+        raise ValueError("on a robot the slot stays where the target was taught: collect with a fixed slot")
+    limits = SafetyLimits() if safety is None else safety
+
+    def robot_source() -> EpisodeSource:
+        detector = KinematicSuccess(target)
+        env = PegInHoleRealEnv(cell.driver, cell.camera, target, detector, config.image_size, safety=limits)
+        robot = {"robot": target.robot, "target": target.pose.tolist(), "safety": dataclasses.asdict(limits)}
+        return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot)
+
+    return _collect_locked(out, config, progress, robot_source, close_env=False)
+
+
+def _collect_locked(
+    out: Path, config: CollectionConfig, progress: bool, open_source: Callable[[], EpisodeSource], close_env: bool
+) -> Path:
+    """Collects into ``out`` from the source ``open_source`` gives, under ``out``'s lock; closes the source's
+    env after when ``close_env`` (a robot env's cell belongs to the caller)."""
     out = Path(out).resolve()  # Minari resolves relative paths against its own root
     with directory_lock(out):
-        return _collect(out, config, progress)
+        source = open_source()
+        try:
+            return _collect(out, config, progress, source)
+        finally:
+            if close_env:
+                source.env.close()
 
 
-def _collect(out: Path, config: CollectionConfig, progress: bool) -> Path:
-    """:func:`collect` under its lock."""
+def _collect(out: Path, config: CollectionConfig, progress: bool, source: EpisodeSource) -> Path:
+    """:func:`collect` under its lock, with the source's env open."""
     from tqdm import tqdm
 
     partial = out.with_name(out.name + ".partial")
     if out.exists():
-        if not _holds_collection(out, config):
+        if not _holds_collection(out, config, source):
             raise FileExistsError(f"{out} already exists; choose another --out or remove it")
         shutil.rmtree(partial, ignore_errors=True)  # a run killed after its dataset was in place left this
         return out
@@ -236,21 +342,17 @@ def _collect(out: Path, config: CollectionConfig, progress: bool) -> Path:
         )
     config_file.write_text(config_json)
 
-    env = PegInHoleEnv(**config.env_kwargs())
-    try:
-        names: list[ControllerName] = []
-        total = None if config.by_transitions else config.runs
-        with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
-            for index, name, max_steps in _episode_plan(config, shards):
-                names.append(name)
-                if not _shard_path(shards, index).exists():
-                    controller = make_controller(name, config.controller_settings())
-                    episode = run_collection_episode(env, controller, config.seed + index, max_steps)
-                    _write_shard(_shard_path(shards, index), episode)
-                bar.update(1)
-        _assemble(shards, partial / "dataset", config, env, names)
-    finally:
-        env.close()
+    names: list[ControllerName] = []
+    total = None if config.by_transitions else config.runs
+    with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
+        for index, name, max_steps in _episode_plan(config, shards):
+            names.append(name)
+            if not _shard_path(shards, index).exists():
+                controller = make_controller(name, config.controller_settings())
+                episode = run_collection_episode(source, controller, config.seed + index, max_steps)
+                _write_shard(_shard_path(shards, index), episode)
+            bar.update(1)
+    _assemble(shards, partial / "dataset", config, source, names)
     os.replace(partial / "dataset", out)
     shutil.rmtree(partial)
     return out

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.envs.constants import PEG_IN_HOLE_ID
+from cfpred.envs.constants import PEG_IN_HOLE_ID, PEG_IN_HOLE_REAL_ID
 
 DATASET_FORMAT_VERSION = 2
 """The layout of a cfpred dataset's arrays and metadata; loading refuses any other. (``cfpred_version``, the
@@ -18,6 +18,8 @@ code that collected it, is recorded for people; what decides compatibility is th
 Version 2 added the episodes' digests."""
 DIGESTS_KEY = "cfpred_episode_digests"
 """The metadata entry with each episode's SHA-256 digest (:func:`episode_digest`), checked on every load."""
+ROBOT_KEY = "cfpred_robot"
+"""The metadata entry of a robot dataset: the cell's robot and the taught target (JSON)."""
 
 
 def episode_digest(episode: Any) -> str:
@@ -40,7 +42,11 @@ def episode_digest(episode: Any) -> str:
 
 
 REQUIRED_OBSERVATIONS = ("joints", "torques", "prev_action")
-REQUIRED_INFOS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
+REQUIRED_INFOS = {
+    PEG_IN_HOLE_ID: ("relative_pose", "is_success", "sim_state", "behaviour_log_prob"),
+    PEG_IN_HOLE_REAL_ID: ("relative_pose", "is_success", "behaviour_log_prob"),
+}
+"""The infos a dataset of each env must hold: a robot has no simulator state to save."""
 
 
 class DatasetError(ValueError):
@@ -57,8 +63,8 @@ class OfflineDataset:
 
     Attributes:
         observations: Observation arrays by key (``image`` if stored, ``joints``, ``torques``, ``prev_action``).
-        infos: Info arrays by key, observation-indexed (``relative_pose``, ``is_success``, ``sim_state``,
-            ``behaviour_log_prob``).
+        infos: Info arrays by key, observation-indexed (``relative_pose``, ``is_success``, ``sim_state``
+            (not in a robot's dataset), ``behaviour_log_prob``).
         actions: (N, 7) float32 actions.
         rewards: (N,) rewards.
         terminated: (N,) whether the transition ends the episode by success (no bootstrap past it).
@@ -102,8 +108,23 @@ class OfflineDataset:
         """Constructor arguments of the env that produced the data."""
         return json.loads(self.metadata["cfpred_env_kwargs"])
 
+    def sim_states(self, purpose: str) -> np.ndarray:
+        """The simulator state saved at every observation, which ``purpose`` (a phrase for the error) needs.
 
-def _episode_arrays(episode, index: int) -> tuple[dict, dict, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        Raises:
+            DatasetError: the dataset was collected on a robot, which saves none.
+        """
+        if "sim_state" not in self.infos:
+            raise DatasetError(
+                f"{purpose} replays the simulator states of the dataset's observations, and this dataset was "
+                f"collected on a robot ({self.metadata.get(ROBOT_KEY)}), which has none"
+            )
+        return self.infos["sim_state"]
+
+
+def _episode_arrays(
+    episode, index: int, required_infos: tuple[str, ...]
+) -> tuple[dict, dict, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     steps = len(episode.actions)
     observations = episode.observations
     if not isinstance(observations, dict):
@@ -112,7 +133,7 @@ def _episode_arrays(episode, index: int) -> tuple[dict, dict, np.ndarray, np.nda
     if missing:
         raise DatasetError(f"episode {index}: observations lack {missing}; present: {sorted(observations)}")
     infos = episode.infos or {}
-    missing = [key for key in REQUIRED_INFOS if key not in infos]
+    missing = [key for key in required_infos if key not in infos]
     if missing:
         raise DatasetError(f"episode {index}: infos lack {missing}; present: {sorted(infos)}")
     for group, arrays in (("observations", observations), ("infos", infos)):
@@ -129,7 +150,7 @@ def _episode_arrays(episode, index: int) -> tuple[dict, dict, np.ndarray, np.nda
         raise DatasetError(f"episode {index}: actions must be finite and inside [-1, 1]")
     for group, arrays, keys in (
         ("observations", observations, REQUIRED_OBSERVATIONS),
-        ("infos", infos, ("relative_pose", "sim_state")),
+        ("infos", infos, tuple(key for key in ("relative_pose", "sim_state") if key in required_infos)),
     ):
         for key in keys:
             if not np.all(np.isfinite(arrays[key])):
@@ -201,11 +222,14 @@ def load_dataset(path: Path | str) -> OfflineDataset:
             f"{path} has dataset format version {metadata.get('cfpred_format_version')!r}; this cfpred reads "
             f"version {DATASET_FORMAT_VERSION}: collect it again"
         )
-    if metadata.get("cfpred_env_id") != PEG_IN_HOLE_ID:
+    env_id = metadata.get("cfpred_env_id")
+    if env_id not in REQUIRED_INFOS:
         raise DatasetError(
-            f"{path} was collected in {metadata.get('cfpred_env_id')!r}, whose dynamics differ from this cfpred's "
-            f"{PEG_IN_HOLE_ID!r} (the version history is in PegInHoleEnv's docstring): collect it again"
+            f"{path} was collected in {env_id!r}, whose dynamics differ from this cfpred's {PEG_IN_HOLE_ID!r} "
+            f"(the version history is in PegInHoleEnv's docstring) and which is not the robot's "
+            f"{PEG_IN_HOLE_REAL_ID!r}: collect it again"
         )
+    required_infos = REQUIRED_INFOS[env_id]
 
     digests = metadata.get(DIGESTS_KEY)
     if not isinstance(digests, list) or len(digests) != len(episodes):
@@ -218,13 +242,13 @@ def load_dataset(path: Path | str) -> OfflineDataset:
             f"{path}: episodes {damaged} do not match the digests recorded at collection: the data file is "
             "damaged; collect it again"
         )
-    parts = [_episode_arrays(episode, index) for index, episode in enumerate(episodes)]
+    parts = [_episode_arrays(episode, index, required_infos) for index, episode in enumerate(episodes)]
     keys = set(parts[0][0])
     for index, part in enumerate(parts):
         if set(part[0]) != keys:
             raise DatasetError(f"episode {index}: observation keys {sorted(part[0])} differ from {sorted(keys)}")
     observations = {key: np.concatenate([p[0][key] for p in parts]) for key in keys}
-    infos = {key: np.concatenate([np.asarray(p[1][key]) for p in parts]) for key in REQUIRED_INFOS}
+    infos = {key: np.concatenate([np.asarray(p[1][key]) for p in parts]) for key in required_infos}
     lengths = np.array([len(p[2]) for p in parts])
     starts = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])
     obs_index = np.concatenate([start + np.arange(length) for start, length in zip(starts, lengths)])

@@ -3,6 +3,9 @@ rewards, the configs and the command line read them without building an env."""
 
 PEG_IN_HOLE_ID = "cfpred/PegInHole-v1"
 """The registered env id; its version goes up whenever the dynamics change (``PegInHoleEnv``'s history)."""
+PEG_IN_HOLE_REAL_ID = "cfpred/PegInHoleReal-v0"
+"""The real robot's env (``PegInHoleRealEnv``), as robot datasets record it; not registered with Gymnasium,
+since it is built on a robot cell (:mod:`cfpred.robot.cells`), not from keyword arguments."""
 
 MAX_EPISODE_STEPS = 100
 """The registered time limit (steps at 30 Hz)."""

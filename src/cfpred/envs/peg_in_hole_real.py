@@ -40,7 +40,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | key | meaning |
     |-----|---------|
     | relative_pose | (6,) the taught target seen from the end-effector: position (m), rotation vector (rad) |
-    | is_success | whether the success detector (both classifiers) sees the peg inserted |
+    | is_success | whether the success detector sees the peg inserted (:mod:`cfpred.robot.success`) |
     | safety_stop | why the safety monitor stopped the arm this step (the episode is truncated), or None |
     | robot_fault | the driver's fault this step (a reflex; the episode is truncated), or None |
     | reward_success | the success term of the reward |
@@ -62,7 +62,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | driver | | the robot (:class:`~cfpred.robot.driver.RobotDriver`) |
     | camera | | the wrist camera; its frames must be ``image_size`` square |
     | target | | the taught target (:class:`~cfpred.robot.target.TaughtTarget`) |
-    | success_detector | | success from an image (:class:`~cfpred.robot.success.ClassifierPair`) |
+    | success_detector | | success from the image (``ClassifierPair``) or the pose (``KinematicSuccess``) |
     | image_size | 84 | side of the square camera image |
     | max_joint_velocity | 1.0 | joint velocity (rad/s) of a unit action, capped at Franka's limits |
     | success_reward | 1.0 | reward on success |
@@ -93,7 +93,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         start_tilt_max: float = 0.2,
         start_yaw_range: tuple[float, float] = (-0.3, 0.3),
     ) -> None:
-        if success_detector.image_size != image_size:
+        if success_detector.image_size not in (None, image_size):
             raise ValueError(
                 f"the success detector reads {success_detector.image_size}-pixel images, the env gives {image_size}"
             )
@@ -186,7 +186,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "torques": reading.external_torques.astype(np.float32),
             "prev_action": self._prev_action.copy(),
         }
-        return observation, self.success_detector(image)
+        return observation, self.success_detector(image, reading)
 
     def _info(self, reading: RobotReading, success: bool, stop: str | None, fault: str | None) -> dict[str, Any]:
         return {

@@ -61,7 +61,13 @@ def monte_carlo_targets(
 ) -> MonteCarloTargets:
     """Rolls the demon out from each dataset state (observation rows); see the module docstring."""
     returns, errors = monte_carlo_returns(
-        dataset.env_kwargs, dataset.infos["sim_state"][obs_rows], questions, rollouts, horizon, seed, progress
+        dataset.env_kwargs,
+        dataset.sim_states("the Monte-Carlo evaluation of a GVF")[obs_rows],
+        questions,
+        rollouts,
+        horizon,
+        seed,
+        progress,
     )
     return MonteCarloTargets(obs_rows, returns, errors)
 

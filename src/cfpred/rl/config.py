@@ -15,9 +15,10 @@ from cfpred.rl.states import STATES
 
 AlgorithmName = Literal["sac", "crossq", "tqc"]
 ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq", "tqc")
-RobotName = Literal["simulated"]
-ROBOTS: tuple[RobotName, ...] = ("simulated",)
-"""The robots ``train-policy`` can train on through the real-robot env (``PegInHoleRealEnv``)."""
+RobotName = Literal["simulated", "franka"]
+ROBOTS: tuple[RobotName, ...] = ("simulated", "franka")
+"""The robots ``train-policy`` can train on through the real-robot env (``PegInHoleRealEnv``); the same names
+as :data:`cfpred.robot.cells.CELLS`."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,12 +75,18 @@ class PolicyTrainConfig:
         checkpoint_interval: Steps between checkpoints (taken at the first episode end past each interval).
         robot: None trains on the simulator's env; ``simulated`` on the real robot's env
             (:class:`~cfpred.envs.peg_in_hole_real.PegInHoleRealEnv`) on the simulated workcell: the slot
-            fixed at the centre, the taught target, success from two classifiers, the safety monitor.
+            fixed at the centre, the taught target, success from two classifiers, the safety monitor;
+            ``franka`` the same env on the Franka at ``robot_host`` (:mod:`cfpred.robot.cells`).
+        robot_host: The Franka's FCI address (``franka`` only).
+        camera: The Franka's wrist camera (``franka`` only; :data:`cfpred.robot.cells.CAMERA_HELP`).
         target: The taught target file (``cfpred robot teach``), for ``robot``.
         success_classifiers: A ``cfpred train-success-classifier`` directory (``first/``, ``second/``), for
             ``robot``.
-        torque_noise_std: Std (Nm) of white noise on the robot's torque estimate (``robot`` only).
-        torque_bias: Constant offset (Nm) of the robot's torque estimate on every joint (``robot`` only).
+        torque_noise_std: Std (Nm) of white noise on the simulated workcell's torque estimate (``robot``
+            ``simulated`` only: a Franka's noise is its own).
+        torque_bias: Constant offset (Nm) of that estimate on every joint (the same).
+        torque_thresholds: The safety monitor's stop thresholds (Nm, 7) on the robot's external torques
+            (``robot`` only); None: :class:`~cfpred.robot.safety.SafetyLimits`'s.
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
@@ -117,10 +124,13 @@ class PolicyTrainConfig:
     eval_episodes: int = 10
     checkpoint_interval: int = 10_000
     robot: RobotName | None = None
+    robot_host: str | None = None
+    camera: str = "realsense"
     target: str | None = None
     success_classifiers: str | None = None
     torque_noise_std: float = 0.0
     torque_bias: float = 0.0
+    torque_thresholds: tuple[float, ...] | None = None
     grasp_schedule: float | None = None
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
@@ -181,8 +191,23 @@ class PolicyTrainConfig:
                 raise ValueError(f"torque_noise_std must be a non-negative number (Nm), got {self.torque_noise_std}")
             if not math.isfinite(self.torque_bias):
                 raise ValueError(f"torque_bias must be finite (Nm), got {self.torque_bias}")
-        elif self.torque_noise_std or self.torque_bias:
-            raise ValueError("torque noise and bias are the robot's (--robot); the simulator's torques are exact")
+            if self.robot == "franka":
+                if not self.robot_host:
+                    raise ValueError("a run on the Franka needs its FCI address (--host, or $CFPRED_ROBOT_IP)")
+                if self.torque_noise_std or self.torque_bias:
+                    raise ValueError("torque noise and bias are simulated on the simulated workcell only")
+        elif self.torque_noise_std or self.torque_bias or self.torque_thresholds is not None:
+            raise ValueError(
+                "torque noise, bias and thresholds are the robot's (--robot); the simulator's torques are exact "
+                "and it has no safety monitor"
+            )
+        if self.torque_thresholds is not None:
+            thresholds = tuple(float(t) for t in self.torque_thresholds)
+            if len(thresholds) != 7 or not all(math.isfinite(t) and t > 0 for t in thresholds):
+                raise ValueError(f"torque_thresholds must be 7 positive Nm values, got {self.torque_thresholds}")
+            object.__setattr__(self, "torque_thresholds", thresholds)
+        if self.robot != "franka" and self.robot_host is not None:
+            raise ValueError("--host names a Franka: it goes with --robot franka")
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")
         if any(int(h) < 1 for h in self.hidden_sizes):

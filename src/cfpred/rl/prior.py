@@ -42,7 +42,7 @@ def observation_infos(
     replayed = sorted(keys - set(infos))
     if replayed:
         simulator = PegInHoleEnv(**{**config.env_kwargs, "observe_image": False})
-        rows = [simulator.set_state(state)[1] for state in dataset.infos["sim_state"]]
+        rows = [simulator.set_state(state)[1] for state in dataset.sim_states(f"prior data for {sorted(replayed)}")]
         simulator.close()
         infos.update({key: np.array([row[key] for row in rows]) for key in replayed})
     return infos

@@ -333,7 +333,7 @@ class PolicyTrainer:
         return schedule is None or steps_to(schedule, self.episodes) is not None
 
     def _driver(self) -> Any:
-        """The simulated workcell's driver of a robot run (it counts the robot's time)."""
+        """The driver of a robot run's cell (it counts the robot's time)."""
         return self.env.get_wrapper_attr("workcell").driver
 
     def _apply_grasp_schedule(self) -> None:

@@ -178,34 +178,39 @@ class ScaledActionWrapper(gym.ActionWrapper):
 
 
 class WorkcellEnv(gym.Wrapper):
-    """The real robot's env on the simulated workcell, which it keeps (``get_wrapper_attr("workcell")``) for
-    the experimenter's part of the protocol: the grasp schedule's re-grasps."""
+    """The real robot's env with the cell it runs in (``get_wrapper_attr("workcell")``, a
+    :class:`~cfpred.robot.cells.RobotCell`), for the experimenter's part of the protocol: the grasp
+    schedule's re-grasps, and the robot time its driver counts."""
 
     def __init__(self, env: gym.Env, workcell: Any) -> None:
         super().__init__(env)
         self.workcell = workcell
 
     def close(self) -> None:
-        """Closes the env and the workcell's renderers."""
+        """Closes the env and the cell (the arm stopped, the camera and renderers released)."""
         super().close()
         self.workcell.close()
 
 
 def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gym.Env:
-    """``PegInHoleRealEnv`` on a simulated workcell (the centre slot, the nominal grasp), with the run's taught
-    target, success classifiers and torque noise.
+    """``PegInHoleRealEnv`` in the run's cell (:func:`cfpred.robot.cells.open_cell`: the simulated workcell
+    at the centre slot and the nominal grasp, or the Franka), with the run's taught target, success
+    classifiers and (simulated) torque noise.
 
     Raises:
         ValueError: the state or the reward reads what a real robot does not report (the oracle's poses).
-        TargetError, RepresentationError: a missing or damaged target file or classifier.
+        TargetError, RepresentationError: a missing or damaged target file or classifier (checked before the
+            robot is touched).
+        ImportError, RobotFault: the Franka's libraries are missing or no Franka answers.
     """
     from pathlib import Path
 
     from cfpred.envs.peg_in_hole_real import INFO_KEYS, PegInHoleRealEnv
+    from cfpred.robot.cells import open_cell
+    from cfpred.robot.safety import SafetyLimits
     from cfpred.robot.simulated import TorqueNoise
     from cfpred.robot.success import ClassifierPair
     from cfpred.robot.target import TaughtTarget
-    from cfpred.robot.workcell import SimulatedWorkcell
 
     privileged = sorted(needs - set(INFO_KEYS) - {"psi", "policy_state"})
     if privileged:
@@ -213,15 +218,25 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
             f"state {config.state!r} with reward {config.reward!r} reads {privileged}, which only the simulator "
             "knows: a robot run takes the auxiliary, terminal or VICE reward"
         )
-    assert config.target is not None and config.success_classifiers is not None  # PolicyTrainConfig checks
+    assert config.robot is not None and config.target is not None and config.success_classifiers is not None
     classifiers = Path(config.success_classifiers)
     detector = ClassifierPair(classifiers / "first", classifiers / "second")
+    target = TaughtTarget.load(config.target).require_robot(config.robot)
     noise = TorqueNoise(config.torque_noise_std, (config.torque_bias,))
-    workcell = SimulatedWorkcell(image_size, torque_noise=noise, seed=config.seed)
-    env = PegInHoleRealEnv(
-        workcell.driver, workcell.camera, TaughtTarget.load(config.target), detector, image_size=image_size
+    safety = (
+        SafetyLimits() if config.torque_thresholds is None else SafetyLimits(torque_thresholds=config.torque_thresholds)
     )
-    return WorkcellEnv(env, workcell)
+    cell = open_cell(
+        config.robot,
+        image_size,
+        host=config.robot_host,
+        camera=config.camera,
+        torque_noise=noise,
+        torque_thresholds=safety.torque_thresholds,
+        seed=config.seed,
+    )
+    env = PegInHoleRealEnv(cell.driver, cell.camera, target, detector, image_size=image_size, safety=safety)
+    return WorkcellEnv(env, cell)
 
 
 def _take_data_env_settings(options: dict[str, Any], data_env_kwargs: Mapping[str, Any]) -> None:

@@ -60,8 +60,9 @@ def _insertion_depths(dataset: OfflineDataset, rows: np.ndarray) -> np.ndarray:
     """The peg tip's insertion depth (m) at each of ``rows``, replayed from the dataset's simulator states."""
     from cfpred.envs.peg_in_hole import PegInHoleEnv
 
+    states = dataset.sim_states("counting false positives by insertion depth")[rows]
     simulator = PegInHoleEnv(**{**dataset.env_kwargs, "observe_image": False})
-    depths = np.array([simulator.set_state(state)[1]["insertion_depth"] for state in dataset.infos["sim_state"][rows]])
+    depths = np.array([simulator.set_state(state)[1]["insertion_depth"] for state in states])
     simulator.close()
     return depths
 
@@ -109,17 +110,18 @@ def train_success_classifiers(
     probabilities = np.concatenate([pair.probabilities(images[rows[i : i + 512]]) for i in range(0, len(rows), 512)])
     says = probabilities > DECISION_THRESHOLD
     labels = truth[rows]
-    depths = _insertion_depths(dataset, rows)
+    pair_says = np.all(says, axis=1)
     figures = {
         "held_out_images": len(rows),
         "held_out_success_images": int(labels.sum()),
         "first": error_rates(says[:, 0], labels),
         "second": error_rates(says[:, 1], labels),
-        "pair": error_rates(np.all(says, axis=1), labels),
-        "pair_false_positives_by_depth": _by_depth(np.all(says, axis=1), labels, depths),
+        "pair": error_rates(pair_says, labels),
         "seeds": list(seeds),
         "steps": steps,
     }
+    if "sim_state" in dataset.infos:  # a robot's dataset cannot tell how deep a false positive's peg was
+        figures["pair_false_positives_by_depth"] = _by_depth(pair_says, labels, _insertion_depths(dataset, rows))
     write_json(out / FIGURES_FILE, figures)
     return figures
 
@@ -140,18 +142,17 @@ def figures_table(figures: dict[str, Any]) -> str:
         [name, *(rate_text(figures[name][key]) for key in ("accuracy", "false_positive_rate", "false_negative_rate"))]
         for name in ("first", "second", "pair")
     ]
-    depth_rows = [
-        [
-            _depth_range(row["depth_from_m"], row["depth_to_m"]),
-            row["failure_images"],
-            row["false_positives"],
-            rate_text(row["false_positives"] / row["failure_images"] if row["failure_images"] else None),
+    tables = [format_table(["classifier", "accuracy", "false-positive rate", "false-negative rate"], rows)]
+    if "pair_false_positives_by_depth" in figures:
+        depth_rows = [
+            [
+                _depth_range(row["depth_from_m"], row["depth_to_m"]),
+                row["failure_images"],
+                row["false_positives"],
+                rate_text(row["false_positives"] / row["failure_images"] if row["failure_images"] else None),
+            ]
+            for row in figures["pair_false_positives_by_depth"]
         ]
-        for row in figures["pair_false_positives_by_depth"]
-    ]
-    return (
-        format_table(["classifier", "accuracy", "false-positive rate", "false-negative rate"], rows)
-        + "\n\n"
-        + format_table(["insertion depth", "failure images", "pair's false positives", "rate"], depth_rows)
-        + f"\n\nheld out: {figures['held_out_images']} images, {figures['held_out_success_images']} of them success"
-    )
+        tables.append(format_table(["insertion depth", "failure images", "pair's false positives", "rate"], depth_rows))
+    held_out = f"held out: {figures['held_out_images']} images, {figures['held_out_success_images']} of them success"
+    return "\n\n".join([*tables, held_out])

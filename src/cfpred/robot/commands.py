@@ -7,16 +7,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import click
 import numpy as np
 
+from cfpred.options import TORQUE_THRESHOLDS_HELP, collection_config, collection_options, torque_thresholds
+from cfpred.robot.cells import CAMERA_HELP, CELLS
 from cfpred.robot.driver import RobotFault
-from cfpred.robot.target import TaughtTarget
+from cfpred.robot.safety_study import SCALES
+from cfpred.robot.target import TargetError, TaughtTarget
 
-ROBOTS = ("simulated", "franka")
-"""The ``--robot`` choices."""
 RobotName = Literal["simulated", "franka"]
 
 _GUIDE_PROMPT = (
@@ -32,7 +33,7 @@ def robot() -> None:
 
 @robot.command()
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The target file.")
-@click.option("--robot", "robot_name", type=click.Choice(ROBOTS), default="simulated", show_default=True)
+@click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True)
 @click.option("--host", envvar="CFPRED_ROBOT_IP", help="The Franka's FCI address (default: $CFPRED_ROBOT_IP).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="The simulated workcell's.")
 @click.option("--force", is_flag=True, help="Replace an existing target file.")
@@ -64,6 +65,98 @@ def teach(out: Path, robot_name: RobotName, host: str | None, seed: int, force: 
     target.save(out)
     position = np.round(target.pose[:3, 3], 4).tolist()
     click.echo(f"taught target at {position} m (base frame) on the {robot_name} robot, written to {out}")
+
+
+@robot.command("collect")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory.")
+@click.option(
+    "--target",
+    "target_file",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="The taught target (cfpred robot teach).",
+)
+@click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True)
+@click.option("--host", envvar="CFPRED_ROBOT_IP", help="The Franka's FCI address (default: $CFPRED_ROBOT_IP).")
+@click.option("--camera", default="realsense", show_default=True, help=f"The Franka's wrist camera: {CAMERA_HELP}.")
+@click.option("--torque-thresholds", "thresholds_text", default=None, help=TORQUE_THRESHOLDS_HELP)
+@collection_options
+@click.pass_context
+def collect(
+    context: click.Context,
+    out: Path,
+    target_file: Path,
+    robot_name: RobotName,
+    host: str | None,
+    camera: str,
+    thresholds_text: str | None,
+    **values: Any,
+) -> None:
+    """Collect the offline PBVS and random runs on the robot (resumable): the slot where the target was taught,
+    success labels from the arm's pose, every step under the safety monitor."""
+    from cfpred.data import DatasetError, load_dataset
+    from cfpred.data.collection import collect_on_robot
+    from cfpred.robot.cells import open_cell
+    from cfpred.robot.safety import SafetyLimits
+
+    config = collection_config(context, randomize_slot=False, **values)
+    thresholds = torque_thresholds(thresholds_text)
+    try:
+        safety = SafetyLimits() if thresholds is None else SafetyLimits(torque_thresholds=thresholds)
+        target = TaughtTarget.load(target_file).require_robot(robot_name)
+        host = host if robot_name == "franka" else None
+        cell = open_cell(
+            robot_name, config.image_size, host=host, camera=camera, torque_thresholds=safety.torque_thresholds
+        )
+    except (TargetError, ValueError, ImportError, RobotFault) as error:
+        raise click.ClickException(str(error)) from error
+    try:
+        collect_on_robot(out, config, cell, target, safety)
+    except (FileExistsError, ValueError, RobotFault) as error:
+        raise click.ClickException(str(error)) from error
+    finally:
+        cell.close()
+    try:
+        dataset = load_dataset(out)
+    except DatasetError as error:
+        raise click.ClickException(str(error)) from error
+    click.echo(describe_collection(dataset, config.max_steps))
+    click.echo(f"dataset written to {out}")
+
+
+def describe_collection(dataset: Any, max_steps: int) -> str:
+    """Per controller: episodes, how many inserted, and how many stopped early: truncated before ``max_steps``
+    by the safety monitor or a reflex (or, under a transition budget, the controller's last, cut episode)."""
+    ends = np.flatnonzero(np.r_[np.diff(dataset.episode_index) != 0, True])
+    lengths = np.bincount(dataset.episode_index)
+    lines = []
+    for name in sorted(set(dataset.episode_controllers)):
+        episodes = np.flatnonzero(dataset.episode_controllers == name)
+        inserted = int(dataset.terminated[ends[episodes]].sum())
+        stopped = int(np.sum(dataset.truncated[ends[episodes]] & (lengths[episodes] < max_steps)))
+        lines.append(f"{name}: {len(episodes)} episodes, {inserted} inserted, {stopped} stopped early")
+    return "\n".join(lines)
+
+
+@robot.command("safety-study")
+@click.option("--scales", default=",".join(f"{scale:g}" for scale in SCALES), show_default=True)
+@click.option("--episodes", type=click.IntRange(min=1), default=30, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=10, show_default=True, help="Episode i uses seed + i.")
+@click.option("--json", "json_file", type=click.Path(dir_okay=False, path_type=Path), help="Also write the rows.")
+def safety_study(scales: str, episodes: int, seed: int, json_file: Path | None) -> None:
+    """PBVS on the simulated workcell under the safety monitor at torque thresholds scaled from libfranka's
+    example values: how many insert, and how many the torque stop cuts short (and how deep)."""
+    from cfpred.files import write_json
+    from cfpred.robot.safety_study import pbvs_under_thresholds, study_table
+
+    try:
+        chosen = tuple(float(scale) for scale in scales.split(","))
+        rows = pbvs_under_thresholds(chosen, episodes, seed)
+    except ValueError as error:
+        raise click.BadParameter(f"--scales must be positive numbers, as in 1,2.5: {error}") from error
+    click.echo(study_table(rows))
+    if json_file is not None:
+        write_json(json_file, {"episodes": episodes, "seed": seed, "rows": rows})
 
 
 @click.command("train-success-classifier")

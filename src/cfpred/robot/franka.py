@@ -18,10 +18,15 @@ from typing import Any
 import numpy as np
 
 from cfpred.robot.driver import RobotFault, RobotReading
+from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.sim.world import CONTROL_DT
 
 HOLD_MARGIN = 2.0
 """A velocity target is held for this many control periods, so that a late next command does not stop the arm."""
+REFLEX_FACTOR = 2.0
+"""libfranka's collision thresholds are this many times the safety monitor's, so that the monitor stops first."""
+DEFAULT_COLLISION_TORQUES = tuple(REFLEX_FACTOR * threshold for threshold in DEFAULT_TORQUE_THRESHOLDS)
+"""libfranka's collision thresholds (Nm) under the safety monitor's default thresholds."""
 RESET_DYNAMICS = 0.1
 """franky's relative dynamics factor for reset moves: a tenth of Franka's velocity, acceleration and jerk."""
 
@@ -57,7 +62,7 @@ class FrankaPanda:
     def __init__(
         self,
         host: str,
-        collision_torques: tuple[float, ...] = (40.0, 40.0, 36.0, 36.0, 32.0, 28.0, 24.0),
+        collision_torques: tuple[float, ...] = DEFAULT_COLLISION_TORQUES,
         franky_module: ModuleType | Any | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
@@ -73,6 +78,9 @@ class FrankaPanda:
         self._next_tick: float | None = None
         self.overruns = 0
         """Periods that ended late (the policy or the camera took longer than a period)."""
+        self.elapsed = 0.0
+        """Robot time spent so far (s): the clock's time inside commands, moves and stops, as the simulated
+        driver counts it (a resumed run sets it to where its log stopped)."""
 
     @property
     def control_period(self) -> float:
@@ -97,6 +105,7 @@ class FrankaPanda:
         """
         franky = self._franky
         hold = franky.Duration(round(HOLD_MARGIN * CONTROL_DT * 1000))
+        start = self._clock()
         try:
             motion = franky.JointVelocityMotion(np.asarray(velocities, dtype=np.float64), hold)
             self._robot.move(motion, asynchronous=True)
@@ -105,6 +114,8 @@ class FrankaPanda:
         except franky.ControlException as error:
             self._next_tick = None
             raise RobotFault(f"the robot stopped: {error}") from error
+        finally:
+            self.elapsed += self._clock() - start
         return self.read()
 
     def _keep_period(self) -> None:
@@ -124,6 +135,7 @@ class FrankaPanda:
             RobotFault: the move was stopped by a reflex.
         """
         franky = self._franky
+        start = self._clock()
         try:
             self._robot.move(
                 franky.JointMotion(np.asarray(joints, dtype=np.float64), relative_dynamics_factor=RESET_DYNAMICS)
@@ -132,6 +144,7 @@ class FrankaPanda:
             raise RobotFault(f"the reset move stopped: {error}") from error
         finally:
             self._next_tick = None
+            self.elapsed += self._clock() - start
         return self.read()
 
     def stop(self) -> RobotReading:

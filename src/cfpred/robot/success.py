@@ -1,9 +1,15 @@
-"""Success without ground truth: the terminal reward of the real robot from two image classifiers.
+"""Success without ground truth: the real robot's terminal reward, from images or from the arm's own pose.
 
 The paper trains two success classifiers independently and counts an episode a success only when both
 agree, so that one classifier's false positive does not reward the policy. :class:`ClassifierPair` loads two
 ``classifier`` representation models (``cfpred train-representation --kind classifier``, trained with
 different seeds) and answers for one wrist image.
+
+The classifiers learn from labelled images, and the offline runs that give those images have a label that
+needs no camera: with the slot fixed and the peg in the grasp it was taught with, the peg is in the hole
+exactly when the end-effector stands ``SUCCESS_DEPTH`` below the taught target (:class:`KinematicSuccess`).
+That is true only in those conditions (a moved slot or another grasp breaks it), which are the offline
+collection's; online, where the grasp changes, the classifiers decide.
 """
 
 from __future__ import annotations
@@ -14,20 +20,75 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from cfpred.envs.constants import SUCCESS_DEPTH, SUCCESS_TILT
 from cfpred.representations.model import RepresentationError, load
+from cfpred.robot.driver import RobotReading
+from cfpred.robot.target import TaughtTarget
+from cfpred.sim import transforms
 
 DECISION_THRESHOLD = 0.5
 """Probability of success above which a classifier says success."""
 
 
+KINEMATIC_LATERAL_TOLERANCE = 0.005
+"""m: how far off the taught target's axis the end-effector may be for :class:`KinematicSuccess`. Deep in the
+hole the clearance (1.5 mm in the simulated scene) bounds it anyway; the tolerance only absorbs the error
+of teaching by hand."""
+
+
 class SuccessDetector(Protocol):
-    """Says from a wrist image whether the peg is inserted."""
+    """Says whether the peg is inserted, from the wrist image or the robot's reading at the same instant."""
 
-    image_size: int
-
-    def __call__(self, image: np.ndarray) -> bool:
-        """Whether ``image`` (H, W, 3) uint8 shows success."""
+    @property
+    def image_size(self) -> int | None:
+        """The side of the images it reads; None when it reads none."""
         ...
+
+    def __call__(self, image: np.ndarray, reading: RobotReading) -> bool:
+        """Whether the peg is inserted, given ``image`` (H, W, 3) uint8 and ``reading``."""
+        ...
+
+
+class KinematicSuccess:
+    """Success from the robot's kinematics: the end-effector ``depth`` beyond the taught target along its
+    axis, within ``lateral_tolerance`` of the axis and tilted at most ``tilt`` from it.
+
+    Valid only with the slot where the target was taught and the peg in the taught grasp (the module
+    docstring): the offline collection's labels.
+
+    Args:
+        target: The taught target (the end-effector's pose with the peg aligned at the hole entrance).
+        depth: Insertion depth that counts as success (m; the simulator's ``SUCCESS_DEPTH``).
+        lateral_tolerance: Largest distance from the target's axis (m).
+        tilt: Largest angle between the end-effector's axis and the target's (rad; ``SUCCESS_TILT``).
+    """
+
+    image_size = None
+
+    def __init__(
+        self,
+        target: TaughtTarget,
+        depth: float = SUCCESS_DEPTH,
+        lateral_tolerance: float = KINEMATIC_LATERAL_TOLERANCE,
+        tilt: float = SUCCESS_TILT,
+    ) -> None:
+        if not (depth > 0 and lateral_tolerance > 0 and tilt > 0):
+            raise ValueError(
+                f"depth, lateral tolerance and tilt must be positive, got {depth}, {lateral_tolerance}, {tilt}"
+            )
+        self.target, self.depth, self.lateral_tolerance, self.tilt = target, depth, lateral_tolerance, tilt
+
+    def insertion(self, ee_pose: np.ndarray) -> tuple[float, float, float]:
+        """The end-effector seen from the taught target: depth along its axis (m, positive into the hole),
+        distance from the axis (m) and tilt from it (rad)."""
+        relative = transforms.invert(self.target.pose) @ ee_pose
+        tilt = float(np.arccos(np.clip(relative[2, 2], -1.0, 1.0)))
+        return float(relative[2, 3]), float(np.hypot(relative[0, 3], relative[1, 3])), tilt
+
+    def __call__(self, image: np.ndarray, reading: RobotReading) -> bool:
+        """Whether ``reading``'s end-effector stands inserted (the image is not read)."""
+        depth, lateral, tilt = self.insertion(reading.ee_pose)
+        return depth >= self.depth and lateral <= self.lateral_tolerance and tilt <= self.tilt
 
 
 class ClassifierPair:
@@ -61,8 +122,8 @@ class ClassifierPair:
             logits = torch.cat([self._first(batch), self._second(batch)], dim=1)
         return torch.sigmoid(logits).numpy()
 
-    def __call__(self, image: np.ndarray) -> bool:
-        """Whether both classifiers see success in ``image``."""
+    def __call__(self, image: np.ndarray, reading: RobotReading | None = None) -> bool:
+        """Whether both classifiers see success in ``image`` (``reading`` is not read)."""
         if image.shape != (self.image_size, self.image_size, 3):
             raise ValueError(
                 f"the classifiers read {self.image_size}x{self.image_size} RGB images, got shape {image.shape}"

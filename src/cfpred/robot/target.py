@@ -64,6 +64,16 @@ class TaughtTarget:
         relative = transforms.invert(ee_pose) @ self.pose
         return np.concatenate([relative[:3, 3], transforms.rotation_to_rotvec(relative[:3, :3])])
 
+    def require_robot(self, robot: str) -> TaughtTarget:
+        """This target, if it was taught on ``robot``.
+
+        Raises:
+            TargetError: it was taught on another robot (a simulated target means nothing to a real arm).
+        """
+        if self.robot != robot:
+            raise TargetError(f"the target was taught on the {self.robot} robot, not the {robot}: teach it there")
+        return self
+
     def save(self, path: Path) -> None:
         """Writes ``path`` whole."""
         pose, joints = self.pose.tolist(), self.joints.tolist()

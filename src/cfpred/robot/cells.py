@@ -1,0 +1,188 @@
+"""A robot cell by name: the arm, its wrist camera, and the experimenter's hands.
+
+The real-robot env needs only a driver and a camera; the protocol also needs someone to change how the peg
+sits in the gripper (the paper: a person, once the success rate reaches 84 %). A :class:`RobotCell` is that
+whole. On the simulated workcell (:class:`~cfpred.robot.workcell.SimulatedWorkcell`) cfpred re-grasps the
+peg itself; on the Franka (:class:`FrankaCell`) it draws the grasp as the simulator would and asks the
+operator at the terminal to set it, so that the grasps stay seeded and logged on a real arm too.
+:func:`open_cell` builds either from the names the command line takes (``--robot``, ``--camera``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from cfpred.envs.constants import IMAGE_SIZE
+from cfpred.robot.driver import Camera, RobotDriver
+
+if TYPE_CHECKING:  # the simulated robot imports MuJoCo; the command line reads this module's names
+    from cfpred.robot.simulated import TorqueNoise
+
+CELLS = ("simulated", "franka")
+"""The ``--robot`` choices."""
+CAMERA_HELP = "realsense, realsense:SERIAL or opencv:INDEX (a UVC camera at /dev/videoINDEX)"
+"""What ``--camera`` accepts (the Franka's wrist camera)."""
+
+
+class TimedDriver(RobotDriver, Protocol):
+    """A driver that counts the robot time it has spent (control periods and moves), in seconds.
+
+    ``elapsed`` is writable: a resumed run sets it to where its log stopped.
+    """
+
+    elapsed: float
+
+
+class RobotCell(Protocol):
+    """The arm, the wrist camera, and whoever changes the peg's grasp."""
+
+    @property
+    def driver(self) -> TimedDriver:
+        """The arm."""
+        ...
+
+    @property
+    def camera(self) -> Camera:
+        """The wrist camera."""
+        ...
+
+    def regrasp(self, rng: np.random.Generator) -> Any:
+        """The peg in a new grasp drawn from ``rng`` (offset along the peg, tilt about the closing axis)."""
+        ...
+
+    def nominal_grasp(self) -> Any:
+        """The peg back in the grasp the target was taught with."""
+        ...
+
+    def close(self) -> None:
+        """Stops the arm and releases the camera."""
+        ...
+
+
+@dataclasses.dataclass(frozen=True)
+class Grasp:
+    """A grasp the operator sets: the peg ``offset`` (m) along its axis from the taught grasp, ``tilt`` (rad)
+    about the gripper's closing axis."""
+
+    offset: float
+    tilt: float
+
+    def instruction(self) -> str:
+        """How to set it, in the operator's units."""
+        return (
+            f"re-grasp the peg {1000 * self.offset:+.1f} mm along its axis from the taught grasp, tilted "
+            f"{np.rad2deg(self.tilt):+.1f} deg about the closing axis"
+        )
+
+
+NOMINAL_GRASP = Grasp(0.0, 0.0)
+
+
+def ask_operator(message: str) -> None:
+    """Shows ``message`` and waits for Enter (the Franka cell's default way to reach its operator)."""
+    input(f"{message}; then press Enter ")
+
+
+class FrankaCell:
+    """The Franka, its wrist camera, and the operator who changes the grasp when asked.
+
+    Args:
+        driver: The arm (:class:`~cfpred.robot.franka.FrankaPanda`).
+        camera: The wrist camera.
+        ask: Shows an instruction and returns once the operator has carried it out (:func:`ask_operator`).
+    """
+
+    def __init__(self, driver: TimedDriver, camera: Camera, ask: Callable[[str], None] = ask_operator) -> None:
+        self.driver, self.camera, self._ask = driver, camera, ask
+        self.grasp = NOMINAL_GRASP
+
+    def regrasp(self, rng: np.random.Generator) -> Grasp:
+        """Draws a grasp from the simulator's ranges (offset, then tilt) and has the operator set it."""
+        from cfpred.envs.constants import GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
+
+        self._set(Grasp(float(rng.uniform(*GRASP_OFFSET_RANGE)), float(rng.uniform(*GRASP_TILT_RANGE))))
+        return self.grasp
+
+    def nominal_grasp(self) -> Grasp:
+        """Has the operator put the peg back in the taught grasp, unless it is there."""
+        if self.grasp != NOMINAL_GRASP:
+            self._set(NOMINAL_GRASP)
+        return self.grasp
+
+    def _set(self, grasp: Grasp) -> None:
+        self.driver.stop()
+        self._ask(grasp.instruction() if grasp != NOMINAL_GRASP else "put the peg back in the taught grasp")
+        self.grasp = grasp
+
+    def close(self) -> None:
+        """Stops the arm and releases the camera."""
+        self.driver.close()
+        self.camera.close()
+
+
+def open_camera(spec: str, image_size: int) -> Camera:
+    """The wrist camera named by ``spec`` (:data:`CAMERA_HELP`), delivering ``image_size`` square frames.
+
+    Raises:
+        ValueError: an unknown camera name or a bad index.
+        ImportError: the camera's library (the ``robot`` extra) is not installed.
+    """
+    from cfpred.robot.cameras import OpenCVCamera, RealSenseCamera
+
+    kind, _, detail = spec.partition(":")
+    if kind == "realsense":
+        return RealSenseCamera(image_size, serial=detail or None)
+    if kind == "opencv":
+        if not detail.isdigit():
+            raise ValueError(f"an OpenCV camera is opencv:INDEX (the N of /dev/videoN), got {spec!r}")
+        return OpenCVCamera(int(detail), image_size)
+    raise ValueError(f"unknown camera {spec!r}; choose {CAMERA_HELP}")
+
+
+def open_cell(
+    robot: str,
+    image_size: int = IMAGE_SIZE,
+    *,
+    host: str | None = None,
+    camera: str = "realsense",
+    torque_noise: TorqueNoise | None = None,
+    torque_thresholds: tuple[float, ...] | None = None,
+    seed: int = 0,
+) -> RobotCell:
+    """The cell ``robot`` names: the simulated workcell (with ``torque_noise`` on its estimate, none when
+    None, seeded by ``seed``) or the Franka at ``host`` with the wrist ``camera``, whose own collision
+    reflex is set to :data:`~cfpred.robot.franka.REFLEX_FACTOR` times the safety monitor's
+    ``torque_thresholds`` (the monitor's defaults when None), so that the monitor's stop comes first.
+
+    Raises:
+        ValueError: an unknown robot, a Franka without a host, torque noise asked of a real arm (its noise is
+            its own), or an unknown camera.
+        ImportError: the ``robot`` extra is not installed (Franka only).
+        RobotFault: no Franka takes commands at ``host``.
+    """
+    if robot == "simulated":
+        from cfpred.robot.simulated import TorqueNoise
+        from cfpred.robot.workcell import SimulatedWorkcell
+
+        return SimulatedWorkcell(image_size, torque_noise=torque_noise or TorqueNoise(), seed=seed)
+    if robot != "franka":
+        raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(CELLS)}")
+    if not host:
+        raise ValueError("the Franka needs its FCI address: --host (or $CFPRED_ROBOT_IP)")
+    if torque_noise is not None and torque_noise.enabled:
+        raise ValueError("torque noise and bias are simulated on the simulated workcell only; a Franka's are real")
+    from cfpred.robot.franka import REFLEX_FACTOR, FrankaPanda
+    from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
+
+    thresholds = DEFAULT_TORQUE_THRESHOLDS if torque_thresholds is None else torque_thresholds
+    lens = open_camera(camera, image_size)
+    try:
+        driver = FrankaPanda(host, collision_torques=tuple(REFLEX_FACTOR * t for t in thresholds))
+    except BaseException:
+        lens.close()
+        raise
+    return FrankaCell(driver, lens)

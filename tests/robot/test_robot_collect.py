@@ -1,0 +1,157 @@
+"""``cfpred robot collect``: the offline collection on a robot cell, through the real robot's env, with
+kinematic success labels and no simulator state; the GVF and the classifiers learn from such a dataset."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cfpred.cli import cli
+from cfpred.controllers.factory import make_controller
+from cfpred.controllers.settings import ControllerSettings
+from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
+from cfpred.data.collection import collect_on_robot
+from cfpred.data.dataset import ROBOT_KEY
+from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
+from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
+from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
+from cfpred.robot.success import KinematicSuccess
+from cfpred.robot.target import TargetError, TaughtTarget
+from cfpred.robot.workcell import SimulatedWorkcell
+
+CONFIG = CollectionConfig(runs=4, seed=0, max_steps=60, randomize_slot=False)
+
+
+@pytest.fixture(scope="module")
+def robot_dataset(tmp_path_factory) -> tuple[Path, TaughtTarget]:
+    """4 runs (2 PBVS, 2 random) collected on the simulated workcell, and the target they used."""
+    root = tmp_path_factory.mktemp("robot_data")
+    cell = SimulatedWorkcell(seed=0)
+    target = cell.teach()
+    try:
+        collect_on_robot(root / "dataset", CONFIG, cell, target, progress=False)
+    finally:
+        cell.close()
+    return root / "dataset", target
+
+
+def test_a_robot_dataset_holds_the_real_envs_readings_and_no_simulator_state(
+    robot_dataset: tuple[Path, TaughtTarget],
+) -> None:
+    directory, target = robot_dataset
+    dataset = load_dataset(directory)
+    assert dataset.num_episodes == 4 and sorted(dataset.episode_controllers) == ["pbvs", "pbvs", "random", "random"]
+    assert "sim_state" not in dataset.infos
+    assert dataset.metadata["cfpred_env_id"] == PEG_IN_HOLE_REAL_ID
+    robot = json.loads(dataset.metadata[ROBOT_KEY])
+    assert robot["robot"] == "simulated" and robot["target"] == target.pose.tolist()
+    assert robot["safety"]["torque_thresholds"] == list(DEFAULT_TORQUE_THRESHOLDS)
+    with pytest.raises(DatasetError, match="collected on a robot"):
+        dataset.sim_states("the Monte-Carlo evaluation")
+    # Success labels are the episodes' terminations, and every episode ends exactly once.
+    ends = np.r_[np.flatnonzero(np.diff(dataset.episode_index)), dataset.num_transitions - 1]
+    assert np.all(dataset.terminated[ends] | dataset.truncated[ends])
+    np.testing.assert_array_equal(dataset.infos["is_success"][dataset.next_obs_index], dataset.terminated)
+    assert np.all(np.isfinite(dataset.infos["relative_pose"]))
+
+
+def test_the_kinematic_label_is_the_simulators_success_at_the_taught_slot_and_grasp() -> None:
+    cell = SimulatedWorkcell(seed=0)
+    target = cell.teach()
+    detector = KinematicSuccess(target)
+    env = PegInHoleRealEnv(cell.driver, cell.camera, target, detector)
+    labels, truths = [], []
+    for seed in range(6):
+        controller = make_controller("pbvs", ControllerSettings())
+        controller.reset(seed=seed)
+        observation, info = env.reset(seed=seed)
+        for _ in range(100):
+            observation, _, terminated, truncated, info = env.step(controller.act(observation, info)[0])
+            labels.append(terminated)
+            truths.append(cell.is_success())
+            if terminated or truncated:
+                break
+    cell.close()
+    assert labels == truths and any(labels)  # PBVS inserts in some of them
+
+
+def test_rerunning_keeps_the_dataset_and_other_sources_are_refused(
+    robot_dataset: tuple[Path, TaughtTarget], tmp_path: Path
+) -> None:
+    directory, target = robot_dataset
+    before = (directory / "data" / "main_data.hdf5").read_bytes()
+    cell = SimulatedWorkcell(seed=0)
+    try:
+        collect_on_robot(directory, CONFIG, cell, target, progress=False)  # the same command's finished work
+        with pytest.raises(ValueError, match="fixed slot"):
+            collect_on_robot(tmp_path / "other", CollectionConfig(runs=2), cell, target, progress=False)
+    finally:
+        cell.close()
+    assert (directory / "data" / "main_data.hdf5").read_bytes() == before
+    with pytest.raises(FileExistsError):
+        collect(directory, CONFIG, progress=False)  # the simulator's collection is another dataset
+
+
+def test_the_gvf_and_the_classifier_pair_learn_from_a_robot_dataset(
+    robot_dataset: tuple[Path, TaughtTarget], tmp_path: Path
+) -> None:
+    from cfpred.gvf import GVFTrainConfig, train_gvf
+    from cfpred.robot.classifiers import figures_table, train_success_classifiers
+
+    dataset = load_dataset(robot_dataset[0])
+    config = GVFTrainConfig(steps=10, batch_size=16, discriminator_warmup_steps=5, rho_refresh_interval=5)
+    train_gvf(dataset, tmp_path / "gvf", config, progress=False)
+    assert (tmp_path / "gvf" / "model.pt").is_file()
+    figures = train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False)
+    assert "pair_false_positives_by_depth" not in figures  # no simulator state to replay the depth from
+    assert "insertion depth" not in figures_table(figures)
+
+
+def test_the_command_collects_on_the_simulated_workcell_and_reports_each_controller(tmp_path: Path) -> None:
+    runner = CliRunner()
+    target = tmp_path / "target.json"
+    assert runner.invoke(cli, ["robot", "teach", "--out", str(target)]).exit_code == 0
+    out = tmp_path / "dataset"
+    args = ["robot", "collect", "--out", str(out), "--target", str(target), "--runs", "2", "--pbvs-fraction", "1"]
+    result = runner.invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    assert "pbvs: 2 episodes" in result.output and f"dataset written to {out}" in result.output
+    franka_target = tmp_path / "franka.json"
+    taught = TaughtTarget.load(target)
+    TaughtTarget(taught.pose, taught.joints, robot="franka").save(franka_target)
+    refused = runner.invoke(cli, ["robot", "collect", "--out", str(tmp_path / "x"), "--target", str(franka_target)])
+    assert refused.exit_code != 0 and "taught on the franka robot" in refused.output
+    with pytest.raises(TargetError, match="not the franka"):
+        taught.require_robot("franka")
+
+
+def test_the_safety_study_counts_how_pbvs_episodes_end_at_each_threshold(tmp_path: Path) -> None:
+    out = tmp_path / "study.json"
+    result = CliRunner().invoke(
+        cli, ["robot", "safety-study", "--scales", "1,3", "--episodes", "2", "--json", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    rows = json.loads(out.read_text())["rows"]
+    assert [row["scale"] for row in rows] == [1.0, 3.0]
+    for row in rows:
+        assert row["inserted"] + row["torque_stop"] + row["reflex"] + row["time_limit"] == 2
+    assert rows[1]["thresholds_nm"] == [3 * t for t in DEFAULT_TORQUE_THRESHOLDS]
+    assert "threshold scale" in result.output
+    bad = CliRunner().invoke(cli, ["robot", "safety-study", "--scales", "0,1"])
+    assert bad.exit_code != 0 and "positive" in bad.output
+
+
+def test_torque_thresholds_are_checked_where_they_are_given(tmp_path: Path) -> None:
+    runner = CliRunner()
+    target = tmp_path / "target.json"
+    runner.invoke(cli, ["robot", "teach", "--out", str(target)])
+    args = ["robot", "collect", "--out", str(tmp_path / "d"), "--target", str(target), "--torque-thresholds", "40,40"]
+    result = runner.invoke(cli, args)
+    assert result.exit_code != 0 and "7 positive Nm values" in result.output
+    no_robot = ["train-policy", "--state", "true_pose", "--reward", "oracle", "--out", str(tmp_path / "p")]
+    refused = runner.invoke(cli, [*no_robot, "--torque-thresholds", "1,1,1,1,1,1,1"])
+    assert refused.exit_code != 0 and "the robot's (--robot)" in refused.output
