@@ -6,13 +6,14 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cfpred.experiments.aggregate import bootstrap_interval, panel_report, success_curve
-from cfpred.experiments.fig4 import PanelJob, check_ray_address, recheck_run, run_panel
+from cfpred.experiments.fig4 import PanelJob, PanelRunsFailedError, check_ray_address, recheck_run, run_panel
 from cfpred.experiments.panels import PANELS, Arm, Claim, Panel, chosen_arms
 from cfpred.seeding import stream_rng
 
@@ -106,6 +107,16 @@ def test_a_tiny_panel_runs_on_ray_resumes_and_never_redoes_a_finished_run(offlin
         recheck_run(results / "panel_D/oracle_force/seed_0", 151, tmp_path / "recheck2")
     with pytest.raises(ValueError, match="not a finished run's archive"):
         recheck_run(results / "panel_D", 100, tmp_path / "recheck3")
+
+    # A run that fails in its worker (its directory holds another run's config) is reported at the end; the
+    # panel's other runs train and are archived meanwhile.
+    broken = out / "panel_D/oracle_no_force/seed_2"
+    shutil.copytree(out / "panel_D/oracle_force/seed_0", broken)
+    (broken / "summary.json").unlink()
+    with pytest.raises(PanelRunsFailedError, match="oracle_no_force seed 2: ValueError: .*another configuration"):
+        run_panel(PanelJob(**{**job.__dict__, "seeds": (2,)}))
+    assert (results / "panel_D/oracle_force/seed_2/summary.json").is_file()
+    assert not (results / "panel_D/oracle_no_force/seed_2").exists()
 
 
 def test_a_run_is_described_by_its_settings_and_input_contents_not_by_path_spelling(

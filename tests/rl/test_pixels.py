@@ -29,8 +29,10 @@ def test_the_end_to_end_state_is_the_image_averaged_over_blocks_in_zero_to_one()
     np.testing.assert_array_equal(state.features({"image": images[0]}, {}), features[0])  # one step
     with pytest.raises(ValueError, match="their side must be a multiple of 28, got 64"):
         state.features({"image": images[:, :64, :64]}, {})
-    with pytest.raises(ValueError, match="CrossQ only"):
-        PolicyTrainConfig(state="end_to_end", reward="oracle", algo="sac")
+    with pytest.raises(ValueError, match="from pixels with sac or crossq only"):
+        PolicyTrainConfig(state="end_to_end", reward="oracle", algo="tqc")
+    with pytest.raises(ValueError, match=r"pixel_shift must be in \[0, 28\)"):
+        PolicyTrainConfig(state="end_to_end", reward="oracle", algo="sac", pixel_shift=28)
 
 
 def _trained_parameters(agent, size: int) -> list[np.ndarray]:
@@ -45,18 +47,45 @@ def _trained_parameters(agent, size: int) -> list[np.ndarray]:
     return [np.asarray(leaf) for leaf in jax.tree_util.tree_leaves((agent.policy.qf_state, agent.policy.actor_state))]
 
 
-def test_pixel_crossq_unrolls_sbx_crossq_to_the_same_updates() -> None:
-    """Without pixels the unrolled loop must compute what SBX's fori_loop does (floats to rounding)."""
-    from sbx import CrossQ
+@pytest.mark.parametrize("algo", ["crossq", "sac"])
+def test_the_pixel_learners_unroll_sbx_to_the_same_updates(algo: str) -> None:
+    """Without pixels (no shift) the unrolled loop must compute what SBX's fori_loop does (floats to rounding)."""
+    from sbx import SAC, CrossQ
 
-    from cfpred.rl.pixels import PixelCrossQ
+    from cfpred.rl.pixels import PixelCrossQ, PixelSAC
 
     kwargs = {"buffer_size": 100, "learning_starts": 0, "seed": 3, "policy_kwargs": {"net_arch": [16, 16]}}
-    sbx = _trained_parameters(CrossQ("MlpPolicy", ToyEnv(10), **kwargs), 10)
-    unrolled = _trained_parameters(PixelCrossQ("MlpPolicy", ToyEnv(10), **kwargs), 10)
+    sbx_class, unrolled_class = (CrossQ, PixelCrossQ) if algo == "crossq" else (SAC, PixelSAC)
+    sbx = _trained_parameters(sbx_class("MlpPolicy", ToyEnv(10), **kwargs), 10)
+    unrolled = _trained_parameters(unrolled_class("MlpPolicy", ToyEnv(10), **kwargs), 10)
     assert len(sbx) == len(unrolled)
     for a, b in zip(sbx, unrolled):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_a_shift_moves_each_image_by_its_own_offset_and_leaves_the_rest() -> None:
+    from cfpred.rl.pixels import shift_pixels
+
+    side, pad = 6, 2
+    rng = np.random.default_rng(0)
+    observations = rng.random((5, side * side * 3 + 4), dtype=np.float32)
+    shifted = np.asarray(shift_pixels(observations, jax.random.PRNGKey(0), side, pad))
+    np.testing.assert_array_equal(shifted[:, side * side * 3 :], observations[:, side * side * 3 :])
+    images = observations[:, : side * side * 3].reshape(5, side, side, 3)
+    padded = np.pad(images, ((0, 0), (pad, pad), (pad, pad), (0, 0)), mode="edge")
+    offsets = []
+    for image, result in zip(padded, shifted[:, : side * side * 3].reshape(5, side, side, 3)):
+        found = [
+            (row, column)
+            for row in range(2 * pad + 1)
+            for column in range(2 * pad + 1)
+            if np.array_equal(image[row : row + side, column : column + side], result)
+        ]
+        assert found, "every shifted image is a crop of its padded image"
+        offsets.append(found[0])
+    assert len(set(offsets)) > 1  # each image its own offset
+    again = np.asarray(shift_pixels(observations, jax.random.PRNGKey(0), side, pad))
+    np.testing.assert_array_equal(shifted, again)  # the key decides it
 
 
 def test_pixel_agents_encode_the_leading_pixels_and_refuse_other_algorithms() -> None:
@@ -67,15 +96,16 @@ def test_pixel_agents_encode_the_leading_pixels_and_refuse_other_algorithms() ->
     assert "PixelEncoder_0" in agent.policy.actor_state.params and "PixelEncoder_0" in agent.policy.qf_state.params
     before = _trained_parameters(agent, size)
     assert len(before) > 0 and all(np.isfinite(leaf).all() for leaf in before)
-    with pytest.raises(ValueError, match="CrossQ only"):
-        build_agent("sac", ToyEnv(size), config.agent_kwargs())
+    assert type(build_agent("sac", ToyEnv(size), config.agent_kwargs())).pixel_shift == config.pixel_shift == 2
+    with pytest.raises(ValueError, match="crossq or sac"):
+        build_agent("tqc", ToyEnv(size), config.agent_kwargs())
 
 
 def test_a_tiny_end_to_end_run_trains_its_encoders_and_loads_back(tmp_path: Path) -> None:
     config = PolicyTrainConfig(
         state="end_to_end",
         reward="oracle",
-        algo="crossq",
+        algo="sac",
         steps=150,
         learning_starts=50,
         batch_size=16,

@@ -231,3 +231,13 @@ def test_a_run_from_before_a_new_setting_resumes(tiny_gvf_dir: Path, tmp_path: P
     del saved["config"]["grasp_schedule"]
     path.write_text(json.dumps(saved))
     assert train_policy(_config(tiny_gvf_dir, steps=100), tmp_path / "run", resume=True, progress=False)["steps"] == 100
+
+
+def test_a_diverged_agent_stops_the_run_with_a_clear_error_and_keeps_its_checkpoint(tmp_path: Path) -> None:
+    from cfpred.gvf.learner import TrainingDivergedError
+
+    # A learning rate of 1e12 drives the networks to NaN within the first updates.
+    config = _config(None, state="true_pose", reward="oracle", learning_starts=50, learning_rate=1e12)
+    with pytest.raises(TrainingDivergedError, match="action at step 51 is not finite"):
+        train_policy(config, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run" / "summary.json").exists() and not (tmp_path / "run" / "policy.msgpack").exists()

@@ -36,7 +36,7 @@ def _ms_per_gradient_step(side: int | None, batch: int, unrolled: bool, calls: i
     from cfpred.rl.pixels import PixelCrossQ, pixel_policy_kwargs
 
     size = 31 if side is None else side * side * 3 + 7
-    policy_kwargs: dict[str, Any] = {"net_arch": [64, 64], **(pixel_policy_kwargs(side) if side else {})}
+    policy_kwargs: dict[str, Any] = {"net_arch": [64, 64], **(pixel_policy_kwargs(CrossQ, side) if side else {})}
     algorithm = PixelCrossQ if unrolled else CrossQ
     agent = algorithm("MlpPolicy", ToyEnv(size), buffer_size=4096, learning_starts=0, policy_kwargs=policy_kwargs)
     agent.set_logger(configure(None, [""]))

@@ -22,6 +22,7 @@ from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
 from cfpred.experiments.protocol import ProtocolJob
+from cfpred.options import TORQUE_THRESHOLDS_HELP, torque_thresholds
 from cfpred.rl.config import ALGORITHMS
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
@@ -96,7 +97,7 @@ _STEPS = click.option(
 @click.option("--num-cpus", type=click.IntRange(min=1), default=None, help="CPUs of the local cluster (default: all).")
 def fig4_command(panel: str, seeds: str, arms: str | None, **options: Any) -> None:
     """Run a panel's arms x seeds (one Ray task per run), archive them, print the table and verdicts."""
-    from cfpred.experiments.fig4 import PanelJob, run_panel
+    from cfpred.experiments.fig4 import PanelJob, PanelRunsFailedError, run_panel
 
     job = PanelJob(
         panel=panel,
@@ -106,6 +107,10 @@ def fig4_command(panel: str, seeds: str, arms: str | None, **options: Any) -> No
     )
     try:
         click.echo(run_panel(job))
+    except PanelRunsFailedError as error:
+        click.echo(error.report)
+        resume = "run the panel again to resume them from their last checkpoints"
+        raise click.ClickException(f"{error}\n{resume}") from error
     except (ValueError, FileExistsError) as error:
         raise click.UsageError(str(error)) from error
 
@@ -262,7 +267,10 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Online steps (default: the profile's).")
 @click.option("--trials", type=click.IntRange(min=1), default=_default_of(ProtocolJob, "trials"), show_default=True)
-def protocol_command(out: Path, profile: str, seed: int, steps: int | None, trials: int) -> None:
+@click.option("--torque-thresholds", "thresholds_text", default=None, help=TORQUE_THRESHOLDS_HELP)
+def protocol_command(
+    out: Path, profile: str, seed: int, steps: int | None, trials: int, thresholds_text: str | None
+) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
     from cfpred.data import DatasetError
     from cfpred.experiments.protocol import protocol_table, run_protocol
@@ -270,7 +278,10 @@ def protocol_command(out: Path, profile: str, seed: int, steps: int | None, tria
     from cfpred.threads import use_available_cores
 
     use_available_cores()
-    job = ProtocolJob(out=out, profile=PROFILES[profile], seed=seed, policy_steps=steps, trials=trials)
+    thresholds = torque_thresholds(thresholds_text)
+    job = ProtocolJob(
+        out=out, profile=PROFILES[profile], seed=seed, policy_steps=steps, trials=trials, torque_thresholds=thresholds
+    )
     try:
         click.echo(protocol_table(run_protocol(job)))
     except (DatasetError, GVFModelError, ValueError) as error:

@@ -88,6 +88,19 @@ def _archive(run_dir: Path, destination: Path) -> None:
                 shutil.copyfile(run_dir / name, staged)
 
 
+class PanelRunsFailedError(RuntimeError):
+    """Some of a panel's runs failed; the others finished and were archived.
+
+    Attributes:
+        report: The panel's report over the runs that finished.
+        failures: One line per failed run: its arm, seed and error.
+    """
+
+    def __init__(self, report: str, failures: list[str]) -> None:
+        super().__init__(f"{len(failures)} run(s) failed:\n" + "\n".join(failures))
+        self.report, self.failures = report, failures
+
+
 def finished_twin(results: Path, config: Any, archived: Path) -> Path | None:
     """A finished run archived under ``results`` (any panel but ``archived`` itself) that is the run
     ``config`` makes (:func:`cfpred.rl.train.describes_run`), or None.
@@ -189,6 +202,7 @@ def run_panel(job: PanelJob) -> str:
         ValueError: an unknown panel or arm, an arm whose state or reward does not exist yet, a bad setting,
             a missing offline stage or a Ray address that does not answer; all before any run starts.
         DirectoryLockedError: another process is running this panel into ``job.out``.
+        PanelRunsFailedError: some runs failed (the others finished; the error holds the report).
     """
     panel = panel_named(job.panel)
     arms = chosen_arms(panel, job.arms)
@@ -202,15 +216,20 @@ def run_panel(job: PanelJob) -> str:
     configs = run_configs(job, arms, gvf_dir, dataset_dir)
     out, results = Path(job.out) / f"panel_{job.panel}", Path(job.results) / f"panel_{job.panel}"
     with directory_lock(out):
-        _run_missing(job, configs, out, results)
-    return panel_report(panel, results, job.steps, plot=results / "panel.png")
+        failures = _run_missing(job, configs, out, results)
+    report = panel_report(panel, results, job.steps, plot=results / "panel.png")
+    if failures:
+        raise PanelRunsFailedError(report, failures)
+    return report
 
 
-def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, results: Path) -> None:
-    """Archives the finished runs and runs the others on Ray (under the panel's lock)."""
+def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, results: Path) -> list[str]:
+    """Archives the finished runs and runs the others on Ray (under the panel's lock); returns one line per
+    run that failed (the others run to their end, and a failed run resumes from its last checkpoint when the
+    panel is run again)."""
     import ray
 
-    pending = {}
+    pending, failures = {}, []
     for (arm, seed), config in configs.items():
         run_dir, archived = out / arm / f"seed_{seed}", results / arm / f"seed_{seed}"
         if (archived / "summary.json").is_file():
@@ -234,15 +253,22 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
                 if not done:
                     continue
                 arm, seed = futures.pop(done[0])
-                summary = ray.get(done[0])
+                try:
+                    summary = ray.get(done[0])
+                except ray.exceptions.RayTaskError as error:  # one run's failure must not stop the others
+                    cause = str(error.cause) if error.cause is not None else str(error).splitlines()[-1]
+                    failures.append(f"{arm} seed {seed}: {type(error.cause).__name__}: {cause}")
+                    print(f"{failures[-1]} (the other runs go on)", flush=True)
+                    continue
                 _archive(out / arm / f"seed_{seed}", results / arm / f"seed_{seed}")
                 print(
                     f"{arm} seed {seed}: final rate {summary['final_success_rate_100']:.2f}; "
-                    f"{len(configs) - len(futures)} of {len(configs)} runs finished",
+                    f"{len(configs) - len(futures)} of {len(configs)} runs done",
                     flush=True,
                 )
         finally:
             ray.shutdown()
+    return failures
 
 
 def recheck_run(archived: Path, steps: int, out: Path) -> dict[str, Any]:

@@ -54,6 +54,7 @@ class ProtocolJob:
         trials: Trials per Fig. 7 scenario.
         torque_noise_std: Nm of noise on F_t.
         torque_bias: Nm of bias on F_t.
+        torque_thresholds: The safety monitor's stop thresholds (Nm, 7); None: libfranka's example values.
     """
 
     out: Path
@@ -64,6 +65,7 @@ class ProtocolJob:
     trials: int = 20
     torque_noise_std: float = TORQUE_NOISE_STD
     torque_bias: float = TORQUE_BIAS
+    torque_thresholds: tuple[float, ...] | None = None
 
 
 def run_protocol(job: ProtocolJob) -> dict[str, Any]:
@@ -112,6 +114,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         success_classifiers=str(classifiers),
         torque_noise_std=job.torque_noise_std,
         torque_bias=job.torque_bias,
+        torque_thresholds=job.torque_thresholds,
         grasp_schedule=GRASP_SCHEDULE,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )

@@ -55,7 +55,8 @@ CHECKPOINT_FILE = "checkpoint.pt"
 
 
 class TrainingDivergedError(ValueError):
-    """A loss of the GVF or the discriminator became NaN or infinite."""
+    """A learner's loss or output became NaN or infinite: the GVF's or the discriminator's loss, a
+    representation's loss, or an online agent's action."""
 
 
 def dataset_fingerprint(dataset: OfflineDataset) -> str:

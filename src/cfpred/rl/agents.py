@@ -55,22 +55,23 @@ def vector_size(space: gym.Space) -> int:
 def build_agent(name: AlgorithmName, env: gym.Env, kwargs: dict[str, Any]) -> Agent:
     """A fresh SBX agent of algorithm ``name`` on ``env`` with ``kwargs`` (see ``PolicyTrainConfig.agent_kwargs``).
 
-    A ``pixel_side`` in ``kwargs["policy_kwargs"]`` (the end-to-end state's) makes it a
-    :class:`cfpred.rl.pixels.PixelCrossQ` whose networks encode the observation's leading pixels.
+    A ``pixel_side`` in ``kwargs["policy_kwargs"]`` (the end-to-end state's, with its ``pixel_shift``) makes it
+    a pixel learner (:func:`cfpred.rl.pixels.pixel_agent_class`) whose networks encode the observation's
+    leading pixels.
 
     Raises:
-        ValueError: pixels with another algorithm than CrossQ.
+        ValueError: pixels with an algorithm that has no pixel learner.
     """
     policy_kwargs = dict(kwargs.get("policy_kwargs", {}))
     side = policy_kwargs.pop("pixel_side", None)
+    shift = policy_kwargs.pop("pixel_shift", 0)
     if side is None:
         return algorithm_class(name)("MlpPolicy", env, **kwargs)
-    if name != "crossq":
-        raise ValueError(f"pixel observations train with CrossQ only (cfpred.rl.pixels), not {name!r}")
-    from cfpred.rl.pixels import PixelCrossQ, pixel_policy_kwargs
+    from cfpred.rl.pixels import pixel_agent_class, pixel_policy_kwargs
 
-    policy_kwargs.update(pixel_policy_kwargs(side))
-    return PixelCrossQ("MlpPolicy", env, **{**kwargs, "policy_kwargs": policy_kwargs})
+    algorithm = pixel_agent_class(name, side, shift)
+    policy_kwargs.update(pixel_policy_kwargs(algorithm, side))
+    return algorithm("MlpPolicy", env, **{**kwargs, "policy_kwargs": policy_kwargs})
 
 
 _NETWORK_STATES = ("actor_state", "qf_state", "qf1_state", "qf2_state")

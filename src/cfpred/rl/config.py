@@ -15,6 +15,8 @@ from cfpred.rl.states import STATES
 
 AlgorithmName = Literal["sac", "crossq", "tqc"]
 ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq", "tqc")
+PIXEL_ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq")
+"""The algorithms with a pixel learner (:mod:`cfpred.rl.pixels`), for states read as pixels."""
 RobotName = Literal["simulated", "franka"]
 ROBOTS: tuple[RobotName, ...] = ("simulated", "franka")
 """The robots ``train-policy`` can train on through the real-robot env (``PegInHoleRealEnv``); the same names
@@ -50,6 +52,9 @@ class PolicyTrainConfig:
             ``ScaledActionWrapper``. The agent's early, nearly uniform actions at full scale carry the arm out
             of the offline data's states within a few steps, where psi says nothing.
         include_force: Put the joint torques F_t into the state (False: the paper's ablation).
+        pixel_shift: Pixels of DrQ's random shift of the images in every update, for a state read as pixels
+            (``end_to_end``; other states do not read it): DrQ's 4 on 84-pixel images, scaled to the arm's 28
+            (1.33) and rounded up. 0 turns it off.
         hidden_sizes: Hidden layers of the actor and the critics; () is a purely linear actor and critic.
         layer_norm: Layer normalisation in the critics (stabilises high update-to-data ratios).
         learning_rate: Adam step size of actor, critics and temperature.
@@ -106,6 +111,7 @@ class PolicyTrainConfig:
     alpha_offset: float = 1.0
     action_scale: float = 0.3
     include_force: bool = True
+    pixel_shift: int = 2
     hidden_sizes: tuple[int, ...] = (64, 64)
     layer_norm: bool = False
     learning_rate: float = 3e-4
@@ -167,10 +173,13 @@ class PolicyTrainConfig:
             raise ValueError(f"state {self.state!r} with reward {self.reward!r} reads psi: give the GVF (--gvf)")
         if self.algo not in ALGORITHMS:
             raise ValueError(f"unknown algo {self.algo!r}; choose one of {', '.join(ALGORITHMS)}")
-        if self.pixel_side is not None and self.algo != "crossq":
+        if self.pixel_side is not None and self.algo not in PIXEL_ALGORITHMS:
             raise ValueError(
-                f"state {self.state!r} learns from pixels with CrossQ only (cfpred.rl.pixels): --algo crossq"
+                f"state {self.state!r} learns from pixels with {' or '.join(PIXEL_ALGORITHMS)} only "
+                f"(cfpred.rl.pixels), not {self.algo!r}"
             )
+        if self.pixel_side is not None and not 0 <= self.pixel_shift < self.pixel_side:
+            raise ValueError(f"pixel_shift must be in [0, {self.pixel_side}) pixels, got {self.pixel_shift}")
         if not (math.isfinite(self.lam) and self.lam > 0):
             raise ValueError(f"lam must be positive and finite, got {self.lam}")
         if not 0 < self.action_scale <= 1:
@@ -246,7 +255,11 @@ class PolicyTrainConfig:
             "policy_kwargs": {
                 "net_arch": {"pi": list(self.hidden_sizes), "qf": list(self.hidden_sizes)},
                 "layer_norm": self.layer_norm,
-                **({"pixel_side": self.pixel_side} if self.pixel_side is not None else {}),
+                **(
+                    {"pixel_side": self.pixel_side, "pixel_shift": self.pixel_shift}
+                    if self.pixel_side is not None
+                    else {}
+                ),
             },
         }
         if self.algo != "crossq":

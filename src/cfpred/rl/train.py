@@ -40,6 +40,7 @@ import numpy as np
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, deterministic, run_episode
 from cfpred.files import check_digest, directory_lock, sha256_of, write_bytes, write_csv, write_json
+from cfpred.gvf.learner import TrainingDivergedError
 from cfpred.gvf.model import load as load_gvf
 from cfpred.rl.agents import actor_bytes, build_agent, explore, replay_buffer, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
@@ -311,7 +312,13 @@ class PolicyTrainer:
         """Uniform random actions before ``learning_starts``, then samples of the policy."""
         if self.steps < self.config.learning_starts:
             return self.warmup_rng.uniform(-1.0, 1.0, self.env.action_space.shape).astype(np.float32)
-        return explore(self.agent, observation)
+        action = explore(self.agent, observation)
+        if not np.all(np.isfinite(action)):
+            raise TrainingDivergedError(
+                f"the policy's action at step {self.steps} is not finite ({action.tolist()}): the agent's networks "
+                "diverged; the last checkpoint is as it was (lower the learning rate or change the seed)"
+            )
+        return action
 
     def _update(self) -> None:
         """Asks the learner for its update every ``train_freq`` env steps (it skips those of the warm-up)."""
