@@ -303,6 +303,13 @@ def eval_gvf(
     "SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.",
 )
 @config_option(
+    "--pixel-shift",
+    PolicyTrainConfig,
+    "pixel_shift",
+    click.IntRange(min=0),
+    "Pixels of DrQ's random image shift in every update of a pixel state (--state end_to_end); 0: none.",
+)
+@config_option(
     "--lam",
     PolicyTrainConfig,
     "lam",
