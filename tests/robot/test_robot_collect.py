@@ -3,6 +3,7 @@ kinematic success labels and no simulator state; the GVF and the classifiers lea
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -94,6 +95,34 @@ def test_rerunning_keeps_the_dataset_and_other_sources_are_refused(
     assert (directory / "data" / "main_data.hdf5").read_bytes() == before
     with pytest.raises(FileExistsError):
         collect(directory, CONFIG, progress=False)  # the simulator's collection is another dataset
+
+
+def test_an_interrupted_robot_collection_resumes_only_for_its_own_target(
+    robot_dataset: tuple[Path, TaughtTarget], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from cfpred.data import collection
+
+    _, target = robot_dataset
+    pose = target.pose.copy()
+    pose[0, 3] += 0.01
+    elsewhere = TaughtTarget(pose, target.joints, target.robot)
+    config = dataclasses.replace(CONFIG, runs=2)
+    cell = SimulatedWorkcell(seed=0)
+    try:
+        with monkeypatch.context() as patch:
+            patch.setattr(collection, "_assemble", _interrupt)
+            with pytest.raises(KeyboardInterrupt):
+                collect_on_robot(tmp_path / "data", config, cell, target, progress=False)
+        with pytest.raises(ValueError, match="another configuration"):
+            collect_on_robot(tmp_path / "data", config, cell, elsewhere, progress=False)
+        collect_on_robot(tmp_path / "data", config, cell, target, progress=False)
+    finally:
+        cell.close()
+    assert load_dataset(tmp_path / "data").num_episodes == 2
+
+
+def _interrupt(*_: object) -> None:
+    raise KeyboardInterrupt
 
 
 def test_the_gvf_and_the_classifier_pair_learn_from_a_robot_dataset(

@@ -334,7 +334,10 @@ def _collect(out: Path, config: CollectionConfig, progress: bool, source: Episod
     shards = partial / "shards"
     shards.mkdir(parents=True, exist_ok=True)
     config_file = partial / "collection_config.json"
-    config_json = json.dumps(json.loads(config.stored_json()), sort_keys=True)
+    started = json.loads(config.stored_json())
+    if source.robot is not None:  # a robot's shards are not the simulator's, nor another target's
+        started["source"] = {"env_id": source.env_id, **source.robot}
+    config_json = json.dumps(started, sort_keys=True)
     if config_file.exists() and config_file.read_text() != config_json:
         raise ValueError(
             f"{partial} holds a collection started with another configuration "
