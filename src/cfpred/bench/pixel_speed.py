@@ -60,7 +60,7 @@ def _end_to_end_loop(steps: int, learning_starts: int = 300) -> float:
 
     arm = PANELS["A"].arm("end_to_end")
     config = PolicyTrainConfig(
-        **{**arm.overrides, "algo": "crossq", "train_freq": 4, "gradient_steps": 8, "learning_starts": learning_starts},
+        **{**arm.overrides, "train_freq": 4, "gradient_steps": 8, "learning_starts": learning_starts},
         steps=10**9,
         eval_interval=10**9,
     )
@@ -102,7 +102,13 @@ def report(figures: dict[str, Any]) -> str:
     steps = format_table(["state", "batch", "loop", "ms per gradient step"], rows)
     loop = format_table(
         ["run", "timed steps", "env steps/s"],
-        [["end-to-end arm (28 x 28, oracle, batch 128, 8 per 4 steps)", figures["steps"], figures["loop"]]],
+        [
+            [
+                "end-to-end arm (28 x 28, SAC + shifts, oracle, batch 128, 8 per 4 steps)",
+                figures["steps"],
+                figures["loop"],
+            ]
+        ],
     )
     return (
         f"CrossQ gradient step, {figures['threads']} thread, {GRADIENT_STEPS} steps per call\n{steps}\n\n"

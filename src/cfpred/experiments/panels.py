@@ -36,6 +36,9 @@ END_TO_END_STEPS = 50_000
 for psi's), so half the panel's budget, about 56 min a run; the other arms reach 80 % by about 22k."""
 END_TO_END_BATCH = 128
 """The end-to-end arm's batch: a gradient step on 256 images costs 2.75 times one on 128 (94.7 ms against 34.4)."""
+END_TO_END_ALGO = "sac"
+"""The end-to-end arm's learner: SAC with DrQ's image shifts (``cfpred.rl.pixels``), the field's recipe for
+pixels; CrossQ without shifts, the other arms' learner, did not stay stable on pixels (docs/fig4.md)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,7 +129,7 @@ PANELS: dict[str, Panel] = {
             Arm(
                 "end_to_end",
                 f"end-to-end CNN ({END_TO_END_SIDE} x {END_TO_END_SIDE}, {END_TO_END_STEPS // 1000}k steps)",
-                {"state": "end_to_end", "reward": "oracle", "batch_size": END_TO_END_BATCH},
+                {"state": "end_to_end", "reward": "oracle", "batch_size": END_TO_END_BATCH, "algo": END_TO_END_ALGO},
                 steps=END_TO_END_STEPS,
             ),
             Arm("true_pose", "true pose (upper bound, not in the paper)", {"state": "true_pose", "reward": "oracle"}),
