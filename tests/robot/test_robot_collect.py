@@ -125,7 +125,7 @@ def _interrupt(*_: object) -> None:
     raise KeyboardInterrupt
 
 
-def test_the_gvf_and_the_classifier_pair_learn_from_a_robot_dataset(
+def test_the_gvf_the_classifier_pair_and_a_robot_run_learn_from_a_robot_dataset(
     robot_dataset: tuple[Path, TaughtTarget], tmp_path: Path
 ) -> None:
     from cfpred.gvf import GVFTrainConfig, train_gvf
@@ -138,6 +138,28 @@ def test_the_gvf_and_the_classifier_pair_learn_from_a_robot_dataset(
     figures = train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False)
     assert "pair_false_positives_by_depth" not in figures  # no simulator state to replay the depth from
     assert "insertion depth" not in figures_table(figures)
+    # The real workflow's last stage: online RL on the robot's env, its replay buffer prefilled with the robot's
+    # own offline runs (no simulator state needed).
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.train import train_policy
+
+    directory, target = robot_dataset
+    target.save(tmp_path / "target.json")
+    config = PolicyTrainConfig(
+        gvf=str(tmp_path / "gvf"),
+        robot="simulated",
+        target=str(tmp_path / "target.json"),
+        success_classifiers=str(tmp_path / "pair"),
+        prior_data=str(directory),
+        steps=60,
+        learning_starts=30,
+        batch_size=16,
+        eval_interval=60,
+        eval_episodes=1,
+        buffer_size=1000,
+        grasp_schedule=0.84,
+    )
+    assert train_policy(config, tmp_path / "run", progress=False)["steps"] == 60
 
 
 def test_the_command_collects_on_the_simulated_workcell_and_reports_each_controller(tmp_path: Path) -> None:
