@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import click
 import numpy as np
@@ -17,6 +17,9 @@ from cfpred.robot.cells import CAMERA_HELP, CELLS
 from cfpred.robot.driver import RobotFault
 from cfpred.robot.safety_study import SCALES
 from cfpred.robot.target import TargetError, TaughtTarget
+
+if TYPE_CHECKING:
+    from cfpred.data import OfflineDataset
 
 RobotName = Literal["simulated", "franka"]
 
@@ -124,7 +127,7 @@ def collect(
     click.echo(f"dataset written to {out}")
 
 
-def describe_collection(dataset: Any, max_steps: int) -> str:
+def describe_collection(dataset: OfflineDataset, max_steps: int) -> str:
     """Per controller: episodes, how many inserted, and how many stopped early: truncated before ``max_steps``
     by the safety monitor or a reflex (or, under a transition budget, the controller's last, cut episode)."""
     ends = np.flatnonzero(np.r_[np.diff(dataset.episode_index) != 0, True])
