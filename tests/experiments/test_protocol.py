@@ -20,6 +20,9 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     out = tmp_path / "protocol"
     for name in ("dataset", "gvf/model.pt", "classifiers/pair.json", "target.json", "policy/summary.json"):
         assert (out / name).exists(), name
+    from cfpred.data import load_dataset
+
+    assert "sim_state" not in load_dataset(out / "dataset").infos  # collected through the robot's env
     config = json.loads((out / "policy" / "config.json").read_text())["config"]
     assert config["robot"] == "simulated" and config["grasp_schedule"] == 0.84 and config["torque_noise_std"] > 0
     assert figures["steps"] == 200 and figures["robot_hours"] > 0 and figures["robot_hours_to_84"] is None

@@ -11,7 +11,7 @@ import contextlib
 import dataclasses
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -121,8 +121,11 @@ def _stage(name: str, durations: dict[str, float]) -> Iterator[None]:
     durations[name] = round(time.perf_counter() - start, 1)
 
 
-def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
-    """Loads ``out/dataset``, collecting it first if it is missing.
+def dataset_stage(
+    out: Path, profile: PipelineProfile, seed: int, collect_with: Callable[[Path, Any], Any] | None = None
+):
+    """Loads ``out/dataset``, collecting it first if it is missing: with ``collect_with(path, config)`` when
+    given (the protocol's collection on the robot cell), else in the simulator (:func:`cfpred.data.collect`).
 
     Raises:
         DatasetError: ``out/dataset`` is unreadable, or was collected with another configuration than this
@@ -140,7 +143,7 @@ def dataset_stage(out: Path, profile: PipelineProfile, seed: int):
         randomize_slot=profile.randomize_slot,
     )
     if not path.exists():
-        collect(path, config)
+        (collect if collect_with is None else collect_with)(path, config)
     try:
         dataset = load_dataset(path)
     except DatasetError as error:

@@ -1,13 +1,15 @@
 """``cfpred experiment protocol``: the paper's real-world protocol, end to end, on the simulated workcell.
 
-Stages, each skipped when done and resumed when interrupted (``OUT/...``):
+Stages, each skipped when done and resumed when interrupted (``OUT/...``), in the order a user of a real
+arm takes them:
 
-1. ``dataset``: the profile's offline PBVS and random runs with the slot fixed (the paper trains with it
-   fixed);
-2. ``gvf``: the GVFs on it;
-3. ``classifiers``: two success classifiers (``cfpred train-success-classifier``) and their held-out error
+1. ``target.json``: the taught target (the workcell hand-guides the arm to it);
+2. ``dataset``: the profile's offline PBVS and random runs through the real robot's env
+   (``cfpred robot collect``): the slot where the target was taught (the paper trains with it fixed),
+   kinematic success labels, the safety monitor, no simulator state;
+3. ``gvf``: the GVFs on it;
+4. ``classifiers``: two success classifiers (``cfpred train-success-classifier``) and their held-out error
    rates;
-4. ``target.json``: the taught target (the workcell hand-guides the arm to it);
 5. ``policy``: online RL on the real robot's env (``train-policy --robot simulated``): success from the
    classifier pair, the grasp nominal until the last 100 episodes reach 84 % and then drawn per episode,
    torque noise and bias on F_t, the safety monitor;
@@ -81,14 +83,38 @@ def run_protocol(job: ProtocolJob) -> dict[str, Any]:
 
 def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     """:func:`run_protocol`'s stages, under its lock."""
+    from cfpred.data import CollectionConfig, DatasetError
+    from cfpred.data.collection import collect_on_robot
+    from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
     from cfpred.experiments.scenarios import evaluate_scenarios
     from cfpred.rl.train import train_policy
     from cfpred.robot.classifiers import FIGURES_FILE, train_success_classifiers
+    from cfpred.robot.safety import SafetyLimits
+    from cfpred.robot.target import TaughtTarget
     from cfpred.robot.workcell import SimulatedWorkcell
 
     out, profile = Path(job.out), dataclasses.replace(job.profile, randomize_slot=False)
     out.mkdir(parents=True, exist_ok=True)
-    dataset = dataset_stage(out, profile, job.seed)
+    target = out / "target.json"
+    if not target.is_file():
+        workcell = SimulatedWorkcell(seed=job.seed)
+        workcell.teach().save(target)
+        workcell.close()
+    safety = SafetyLimits() if job.torque_thresholds is None else SafetyLimits(torque_thresholds=job.torque_thresholds)
+
+    def collect_on_the_workcell(path: Path, config: CollectionConfig) -> None:
+        workcell = SimulatedWorkcell(seed=job.seed)
+        try:
+            collect_on_robot(path, config, workcell, TaughtTarget.load(target), safety)
+        finally:
+            workcell.close()
+
+    dataset = dataset_stage(out, profile, job.seed, collect_with=collect_on_the_workcell)
+    if dataset.metadata.get("cfpred_env_id") != PEG_IN_HOLE_REAL_ID:
+        raise DatasetError(
+            f"{out / 'dataset'} was collected with the simulator's env (an older protocol's): remove it to collect "
+            "it on the workcell"
+        )
     gvf_stage(out, dataset, profile, job.seed)
     classifiers = out / "classifiers"
     if (classifiers / FIGURES_FILE).is_file():
@@ -97,11 +123,6 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         classifier_figures = train_success_classifiers(
             dataset, classifiers, job.classifier_steps, (job.seed, job.seed + 1), str(out / "dataset")
         )
-    target = out / "target.json"
-    if not target.is_file():
-        workcell = SimulatedWorkcell(seed=job.seed)
-        workcell.teach().save(target)
-        workcell.close()
     policy = out / "policy"
     config = profile_policy_config(
         profile,
