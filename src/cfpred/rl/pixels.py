@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import flax.linen as nn
@@ -100,12 +101,15 @@ def pixel_policy_kwargs(algorithm: type[SAC | CrossQ], side: int) -> dict[str, t
     return {name: with_pixel_encoder(parameters[name].default, side) for name in ("actor_class", "vector_critic_class")}
 
 
-class _Shifted:
-    """The images of an update's batch shifted as DrQ does (the module docstring): ``pixel_side`` and
-    ``pixel_shift`` are set per agent class by :func:`pixel_agent_class`; a shift of 0 leaves them as they are."""
+class _PixelUpdates:
+    """SBX's ``_train`` as a Python loop of its compiled updates (the module docstring), each step's images
+    shifted as DrQ does: ``pixel_side`` and ``pixel_shift`` are set per agent class by
+    :func:`pixel_agent_class`; a shift of 0 leaves the batches as they are, and the updates are SBX's."""
 
     pixel_side: ClassVar[int] = 0
     pixel_shift: ClassVar[int] = 0
+    update_critic: Any
+    update_actor_and_temperature: Any
 
     @classmethod
     def _shifted(cls, key: jax.Array, observations: jax.Array, next_observations: jax.Array) -> tuple[Any, ...]:
@@ -119,79 +123,58 @@ class _Shifted:
             shift_pixels(next_observations, following, cls.pixel_side, cls.pixel_shift),
         )
 
+    @classmethod
+    def _unrolled(
+        cls,
+        after_critic: Callable[[Any], Any],
+        target_entropy: Any,
+        gradient_steps: int,
+        data: Any,
+        policy_delay: int,
+        policy_delay_offset: int,
+        qf_state: Any,
+        actor_state: Any,
+        ent_coef_state: Any,
+        key: jax.Array,
+    ) -> tuple[Any, ...]:
+        """``gradient_steps`` critic updates, each followed by ``after_critic`` on the critics' state (SAC's
+        Polyak step) and, every ``policy_delay``, an actor and temperature update: SBX's order and keys."""
+        batch_size = data.observations.shape[0] // gradient_steps
+        actor_loss = ent_coef_loss = jnp.array(0.0)
+        for step in range(gradient_steps):
+            batch = [field[step * batch_size : (step + 1) * batch_size] for field in data]
+            observations, actions, next_observations, dones, rewards, discounts = batch
+            key, observations, next_observations = cls._shifted(key, observations, next_observations)
+            qf_state, (qf_loss, ent_coef_value), key = cls.update_critic(
+                actor_state, qf_state, ent_coef_state, observations, actions, next_observations, rewards, dones,
+                discounts, key,
+            )  # fmt: skip
+            qf_state = after_critic(qf_state)
+            if (policy_delay_offset + step) % policy_delay == 0:
+                actor_state, qf_state, ent_coef_state, actor_loss, ent_coef_loss, key = (
+                    cls.update_actor_and_temperature(
+                        actor_state, qf_state, ent_coef_state, observations, target_entropy, key
+                    )
+                )
+        return qf_state, actor_state, ent_coef_state, key, (actor_loss, qf_loss, ent_coef_loss, ent_coef_value)
 
-class PixelCrossQ(_Shifted, CrossQ):
+
+class PixelCrossQ(_PixelUpdates, CrossQ):
     """SBX's CrossQ with its gradient steps in a Python loop (see the module's docstring): for pixels."""
 
     @classmethod
-    def _train(  # type: ignore[override]
-        cls,
-        target_entropy: Any,
-        gradient_steps: int,
-        data: Any,
-        policy_delay: int,
-        policy_delay_offset: int,
-        qf_state: Any,
-        actor_state: Any,
-        ent_coef_state: Any,
-        key: jax.Array,
-    ) -> tuple[Any, ...]:
-        """SBX's ``CrossQ._train`` as a Python loop of its compiled updates: the same updates, order and keys."""
-        batch_size = data.observations.shape[0] // gradient_steps
-        actor_loss = ent_coef_loss = jnp.array(0.0)
-        for step in range(gradient_steps):
-            batch = [field[step * batch_size : (step + 1) * batch_size] for field in data]
-            observations, actions, next_observations, dones, rewards, discounts = batch
-            key, observations, next_observations = cls._shifted(key, observations, next_observations)
-            qf_state, (qf_loss, ent_coef_value), key = cls.update_critic(
-                actor_state, qf_state, ent_coef_state, observations, actions, next_observations, rewards, dones,
-                discounts, key,
-            )  # fmt: skip
-            if (policy_delay_offset + step) % policy_delay == 0:
-                actor_state, qf_state, ent_coef_state, actor_loss, ent_coef_loss, key = (
-                    cls.update_actor_and_temperature(
-                        actor_state, qf_state, ent_coef_state, observations, target_entropy, key
-                    )
-                )
-        return qf_state, actor_state, ent_coef_state, key, (actor_loss, qf_loss, ent_coef_loss, ent_coef_value)
+    def _train(cls, *arguments: Any) -> tuple[Any, ...]:  # type: ignore[override]
+        """SBX's ``CrossQ._train`` (its arguments: target entropy, gradient steps, data, ...), unrolled."""
+        return cls._unrolled(lambda qf_state: qf_state, *arguments)
 
 
-class PixelSAC(_Shifted, SAC):
+class PixelSAC(_PixelUpdates, SAC):
     """SBX's SAC (target networks, Polyak-averaged) with its gradient steps in a Python loop: for pixels."""
 
     @classmethod
-    def _train(  # type: ignore[override]
-        cls,
-        tau: float,
-        target_entropy: Any,
-        gradient_steps: int,
-        data: Any,
-        policy_delay: int,
-        policy_delay_offset: int,
-        qf_state: Any,
-        actor_state: Any,
-        ent_coef_state: Any,
-        key: jax.Array,
-    ) -> tuple[Any, ...]:
-        """SBX's ``SAC._train`` as a Python loop of its compiled updates: the same updates, order and keys."""
-        batch_size = data.observations.shape[0] // gradient_steps
-        actor_loss = ent_coef_loss = jnp.array(0.0)
-        for step in range(gradient_steps):
-            batch = [field[step * batch_size : (step + 1) * batch_size] for field in data]
-            observations, actions, next_observations, dones, rewards, discounts = batch
-            key, observations, next_observations = cls._shifted(key, observations, next_observations)
-            qf_state, (qf_loss, ent_coef_value), key = cls.update_critic(
-                actor_state, qf_state, ent_coef_state, observations, actions, next_observations, rewards, dones,
-                discounts, key,
-            )  # fmt: skip
-            qf_state = cls.soft_update(tau, qf_state)
-            if (policy_delay_offset + step) % policy_delay == 0:
-                actor_state, qf_state, ent_coef_state, actor_loss, ent_coef_loss, key = (
-                    cls.update_actor_and_temperature(
-                        actor_state, qf_state, ent_coef_state, observations, target_entropy, key
-                    )
-                )
-        return qf_state, actor_state, ent_coef_state, key, (actor_loss, qf_loss, ent_coef_loss, ent_coef_value)
+    def _train(cls, tau: float, *arguments: Any) -> tuple[Any, ...]:  # type: ignore[override]
+        """SBX's ``SAC._train`` (its arguments: tau, then CrossQ's), unrolled."""
+        return cls._unrolled(lambda qf_state: cls.soft_update(tau, qf_state), *arguments)
 
 
 PIXEL_LEARNERS: dict[str, type[PixelCrossQ | PixelSAC]] = {"crossq": PixelCrossQ, "sac": PixelSAC}
