@@ -85,15 +85,14 @@ def torque_thresholds(text: str | None) -> tuple[float, ...] | None:
     """
     if text is None:
         return None
+    from cfpred.robot.safety import SafetyLimits  # its check, once
+
     try:
-        values = tuple(float(value) for value in text.split(","))
+        return SafetyLimits.with_torque_thresholds([float(value) for value in text.split(",")]).torque_thresholds
     except ValueError:
-        values = ()
-    if len(values) != 7 or not all(value > 0 for value in values):
         raise click.BadParameter(
             f"--torque-thresholds takes 7 positive Nm values, as in 40,40,36,36,16,14,12; got {text!r}"
-        )
-    return values
+        ) from None
 
 
 TORQUE_THRESHOLDS_HELP = (

@@ -206,3 +206,21 @@ def test_torque_thresholds_are_checked_where_they_are_given(tmp_path: Path) -> N
     no_robot = ["train-policy", "--state", "true_pose", "--reward", "oracle", "--out", str(tmp_path / "p")]
     refused = runner.invoke(cli, [*no_robot, "--torque-thresholds", "1,1,1,1,1,1,1"])
     assert refused.exit_code != 0 and "the robot's (--robot)" in refused.output
+
+
+def test_the_collection_report_tells_safety_stops_from_budget_cuts(tmp_path: Path) -> None:
+    runner = CliRunner()
+    target = tmp_path / "target.json"
+    runner.invoke(cli, ["robot", "teach", "--out", str(target)])
+    out = tmp_path / "dataset"
+    args = ["robot", "collect", "--out", str(out), "--target", str(target), "--transitions-per-controller", "150"]
+    result = runner.invoke(cli, [*args, "--torque-thresholds", "3,3,3,3,3,3,3"])  # PBVS's contacts exceed 3 Nm
+    assert result.exit_code == 0, result.output
+    dataset = load_dataset(out)
+    stopped = dataset.infos["safety_stop"][dataset.next_obs_index]
+    assert stopped.any() and np.all(dataset.truncated[stopped])  # a stop ends its episode, truncated
+    assert not dataset.infos["robot_fault"].any()
+    # The random controller's 150 transitions are one full episode (100 steps) and one the budget cut at 50.
+    assert "random: 2 episodes, 0 inserted, 0 stopped by the safety monitor, 0 by a reflex, 1 cut" in result.output
+    assert f"pbvs: {dataset.num_episodes - 2} episodes" in result.output
+    assert f"inserted, {int(stopped.sum())} stopped by the safety monitor" in result.output.split("pbvs:")[1]

@@ -19,7 +19,8 @@ at reset). It is for evaluation only: the GVF learner treats the behaviour polic
 real robot's env: ``relative_pose`` is the taught target seen from the end-effector, ``is_success`` the
 kinematic label (:class:`~cfpred.robot.success.KinematicSuccess`), and there is no ``sim_state`` (a robot
 has no simulator state to save), so the evaluations that replay simulator states refuse such a dataset. An
-episode that the safety monitor or a reflex stops is truncated there.
+episode that the safety monitor or a reflex stops is truncated there, and its infos ``safety_stop`` and
+``robot_fault`` (booleans, robot datasets only) say at which step and by which.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from cfpred.controllers.base import Controller
 from cfpred.controllers.factory import make_controller
 from cfpred.controllers.settings import ControllerName
 from cfpred.data.config import CollectionConfig
-from cfpred.data.dataset import DATASET_FORMAT_VERSION, DIGESTS_KEY, ROBOT_KEY, episode_digest
+from cfpred.data.dataset import DATASET_FORMAT_VERSION, DIGESTS_KEY, ROBOT_KEY, ROBOT_STOP_KEYS, episode_digest
 from cfpred.envs import PEG_IN_HOLE_ID
 from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
@@ -97,8 +98,10 @@ class EpisodeSource:
 
     @property
     def info_keys(self) -> tuple[str, ...]:
-        """The infos its episodes store."""
-        return INFO_KEYS if self.sim_state is not None else tuple(k for k in INFO_KEYS if k != "sim_state")
+        """The infos its episodes store: a robot's have no ``sim_state`` but say where the arm was stopped."""
+        if self.sim_state is not None:
+            return INFO_KEYS
+        return (*(key for key in INFO_KEYS if key != "sim_state"), *ROBOT_STOP_KEYS)
 
 
 def run_collection_episode(
@@ -122,8 +125,14 @@ def run_collection_episode(
         return action
 
     def record(info: dict[str, Any], log_prob: float) -> None:
+        stops = {key: info[key] is not None for key in ROBOT_STOP_KEYS if key in info}  # a reason, or None
         infos.append(
-            {**info, "behaviour_log_prob": log_prob, **({} if sim_state is None else {"sim_state": sim_state()})}
+            {
+                **info,
+                **stops,
+                "behaviour_log_prob": log_prob,
+                **({} if sim_state is None else {"sim_state": sim_state()}),
+            }
         )
 
     def on_reset(observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:

@@ -42,11 +42,13 @@ def episode_digest(episode: Any) -> str:
 
 
 REQUIRED_OBSERVATIONS = ("joints", "torques", "prev_action")
+ROBOT_STOP_KEYS = ("safety_stop", "robot_fault")
+"""A robot dataset's infos that say whether the safety monitor or a reflex stopped the arm at an observation."""
 REQUIRED_INFOS = {
     PEG_IN_HOLE_ID: ("relative_pose", "is_success", "sim_state", "behaviour_log_prob"),
-    PEG_IN_HOLE_REAL_ID: ("relative_pose", "is_success", "behaviour_log_prob"),
+    PEG_IN_HOLE_REAL_ID: ("relative_pose", "is_success", "behaviour_log_prob", *ROBOT_STOP_KEYS),
 }
-"""The infos a dataset of each env must hold: a robot has no simulator state to save."""
+"""The infos a dataset of each env must hold: a robot has no simulator state to save, but its stops."""
 
 
 class DatasetError(ValueError):
@@ -64,7 +66,7 @@ class OfflineDataset:
     Attributes:
         observations: Observation arrays by key (``image`` if stored, ``joints``, ``torques``, ``prev_action``).
         infos: Info arrays by key, observation-indexed (``relative_pose``, ``is_success``, ``sim_state``
-            (not in a robot's dataset), ``behaviour_log_prob``).
+            (not in a robot's dataset), ``behaviour_log_prob``; a robot's ``safety_stop`` and ``robot_fault``).
         actions: (N, 7) float32 actions.
         rewards: (N,) rewards.
         terminated: (N,) whether the transition ends the episode by success (no bootstrap past it).

@@ -100,7 +100,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         workcell = SimulatedWorkcell(seed=job.seed)
         workcell.teach().save(target)
         workcell.close()
-    safety = SafetyLimits() if job.torque_thresholds is None else SafetyLimits(torque_thresholds=job.torque_thresholds)
+    safety = SafetyLimits.with_torque_thresholds(job.torque_thresholds)
 
     def collect_on_the_workcell(path: Path, config: CollectionConfig) -> None:
         workcell = SimulatedWorkcell(seed=job.seed)

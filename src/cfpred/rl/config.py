@@ -211,10 +211,10 @@ class PolicyTrainConfig:
                 "and it has no safety monitor"
             )
         if self.torque_thresholds is not None:
-            thresholds = tuple(float(t) for t in self.torque_thresholds)
-            if len(thresholds) != 7 or not all(math.isfinite(t) and t > 0 for t in thresholds):
-                raise ValueError(f"torque_thresholds must be 7 positive Nm values, got {self.torque_thresholds}")
-            object.__setattr__(self, "torque_thresholds", thresholds)
+            from cfpred.robot.safety import SafetyLimits  # its check, once: 7 positive finite Nm values
+
+            limits = SafetyLimits.with_torque_thresholds(self.torque_thresholds)
+            object.__setattr__(self, "torque_thresholds", limits.torque_thresholds)
         if self.robot != "franka" and self.robot_host is not None:
             raise ValueError("--host names a Franka: it goes with --robot franka")
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:

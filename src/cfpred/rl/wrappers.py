@@ -223,9 +223,7 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
     detector = ClassifierPair(classifiers / "first", classifiers / "second")
     target = TaughtTarget.load(config.target).require_robot(config.robot)
     noise = TorqueNoise(config.torque_noise_std, (config.torque_bias,))
-    safety = (
-        SafetyLimits() if config.torque_thresholds is None else SafetyLimits(torque_thresholds=config.torque_thresholds)
-    )
+    safety = SafetyLimits.with_torque_thresholds(config.torque_thresholds)
     cell = open_cell(
         config.robot,
         image_size,

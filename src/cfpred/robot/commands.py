@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import click
 import numpy as np
 
+from cfpred.data.dataset import ROBOT_STOP_KEYS
 from cfpred.options import TORQUE_THRESHOLDS_HELP, collection_config, collection_options, torque_thresholds
 from cfpred.robot.cells import CAMERA_HELP, CELLS
 from cfpred.robot.driver import RobotFault
@@ -105,7 +106,7 @@ def collect(
     config = collection_config(context, randomize_slot=False, **values)
     thresholds = torque_thresholds(thresholds_text)
     try:
-        safety = SafetyLimits() if thresholds is None else SafetyLimits(torque_thresholds=thresholds)
+        safety = SafetyLimits.with_torque_thresholds(thresholds)
         target = TaughtTarget.load(target_file).require_robot(robot_name)
         host = host if robot_name == "franka" else None
         cell = open_cell(
@@ -128,16 +129,21 @@ def collect(
 
 
 def describe_collection(dataset: OfflineDataset, max_steps: int) -> str:
-    """Per controller: episodes, how many inserted, and how many stopped early: truncated before ``max_steps``
-    by the safety monitor or a reflex (or, under a transition budget, the controller's last, cut episode)."""
+    """Per controller: episodes, how many inserted, how many the safety monitor or a reflex stopped, and how
+    many a transition budget cut short (a controller's last episode, truncated before ``max_steps``)."""
     ends = np.flatnonzero(np.r_[np.diff(dataset.episode_index) != 0, True])
     lengths = np.bincount(dataset.episode_index)
+    safety_stops, reflexes = (dataset.infos[key][dataset.next_obs_index[ends]] for key in ROBOT_STOP_KEYS)
+    short = dataset.truncated[ends] & (lengths < max_steps) & ~safety_stops & ~reflexes
     lines = []
     for name in sorted(set(dataset.episode_controllers)):
         episodes = np.flatnonzero(dataset.episode_controllers == name)
         inserted = int(dataset.terminated[ends[episodes]].sum())
-        stopped = int(np.sum(dataset.truncated[ends[episodes]] & (lengths[episodes] < max_steps)))
-        lines.append(f"{name}: {len(episodes)} episodes, {inserted} inserted, {stopped} stopped early")
+        lines.append(
+            f"{name}: {len(episodes)} episodes, {inserted} inserted, {int(safety_stops[episodes].sum())} stopped "
+            f"by the safety monitor, {int(reflexes[episodes].sum())} by a reflex, {int(short[episodes].sum())} cut "
+            "by the transition budget"
+        )
     return "\n".join(lines)
 
 

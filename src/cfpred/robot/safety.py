@@ -10,6 +10,7 @@ real arm would.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -64,6 +65,15 @@ class SafetyLimits:
             )
         if not (np.isfinite(self.retract_height) and 0 <= self.retract_height <= 0.2):
             raise ValueError(f"retract_height must be in [0, 0.2] m, got {self.retract_height!r}")
+
+    @classmethod
+    def with_torque_thresholds(cls, thresholds: Sequence[float] | None) -> SafetyLimits:
+        """The default limits with the torque stop at ``thresholds`` (Nm, 7); None keeps libfranka's values.
+
+        Raises:
+            ValueError: not 7 positive finite numbers.
+        """
+        return cls() if thresholds is None else cls(torque_thresholds=tuple(float(t) for t in thresholds))
 
 
 class SafetyMonitor:
