@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cfpred.experiments.aggregate import bootstrap_interval, panel_report, success_curve
+from cfpred.experiments.aggregate import bootstrap_interval, overview_report, panel_report, success_curve
 from cfpred.experiments.fig4 import PanelJob, PanelRunsFailedError, check_ray_address, recheck_run, run_panel
 from cfpred.experiments.panels import PANELS, Arm, Claim, Panel, chosen_arms
 from cfpred.seeding import stream_rng
@@ -179,6 +179,30 @@ def test_verdicts_follow_the_bootstrap_interval_of_the_difference(tmp_path: Path
     assert any(line.startswith("bad matches bad: agrees") for line in lines)
     assert any(line.startswith("good beats absent: not tested") for line in lines)
     assert (tmp_path / "panel.png").stat().st_size > 0
+
+
+def test_the_overview_reports_every_panel_and_draws_them_side_by_side(tmp_path: Path) -> None:
+    good, bad = Arm("good", "good", {}), Arm("bad", "bad", {})
+    panels = {
+        "X": Panel("first", (good, bad), (Claim("good", "beats", "bad"),)),
+        "Y": Panel("second", (good,), (Claim("good", "matches", "good"),)),
+    }
+    for letter in panels:
+        for seed in range(2):
+            _fake_run(tmp_path / f"panel_{letter}", good, seed, [True] * 100)
+            _fake_run(tmp_path / f"panel_{letter}", bad, seed, [False] * 100)
+    report = overview_report(panels, tmp_path, steps=1000, plot=tmp_path / "panels.png")
+    assert report.startswith("Panel X: first") and "\n\nPanel Y: second" in report
+    claims = report.split("Every claim\n")[1].splitlines()
+    assert [line.split(" (")[0] for line in claims] == ["X: good beats bad: agrees", "Y: good matches good: agrees"]
+    for figure in ("panels.png", "panel_X/panel.png", "panel_Y/panel.png"):
+        assert (tmp_path / figure).stat().st_size > 0
+    shutil.rmtree(tmp_path / "panel_X" / "bad" / "seed_1")  # one seed of an arm: no verdict
+    claim = overview_report(panels, tmp_path, steps=1000).split("Every claim\n")[1].splitlines()[0]
+    assert claim.startswith("X: good beats bad: inconclusive with 1 seed of an arm (") and claim.endswith("1 seed)")
+    shutil.rmtree(tmp_path / "panel_Y")
+    with pytest.raises(ValueError, match="holds no finished run"):
+        overview_report(panels, tmp_path, steps=1000)
 
 
 def test_an_arm_with_a_cut_budget_is_compared_over_the_shorter_budget(tmp_path: Path) -> None:

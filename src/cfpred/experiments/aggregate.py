@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.experiments.panels import MATCH_MARGIN, Arm, Panel
+from cfpred.experiments.panels import MATCH_MARGIN, MIN_VERDICT_SEEDS, Arm, Panel
 from cfpred.experiments.pipeline import read_csv_rows
 from cfpred.seeding import stream_rng
 from cfpred.tables import format_table
@@ -159,7 +159,8 @@ def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]
     ``beats`` agrees when the 95 % interval of the difference in mean success over the run lies above 0
     and disagrees when it lies below; ``matches`` agrees when it lies above -MATCH_MARGIN and disagrees when
     it lies below. Two arms of different budgets are compared over the shorter one. A claim one of whose
-    arms has not run says so.
+    arms has not run says so, and one with an arm of fewer than :data:`MIN_VERDICT_SEEDS` seeds is
+    inconclusive whatever its interval.
     """
     rng = stream_rng(seed, "panel-verdicts")
     lines = []
@@ -176,25 +177,20 @@ def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]
         )
         over = f" over the first {horizon:,} steps" if method.budget != baseline.budget else ""
         bar = 0.0 if claim.relation == "beats" else -MATCH_MARGIN
-        verdict = "agrees" if low > bar else "disagrees" if high < bar else "inconclusive"
         seeds = min(len(method.seeds), len(baseline.seeds))
+        verdict = "agrees" if low > bar else "disagrees" if high < bar else "inconclusive"
+        if seeds < MIN_VERDICT_SEEDS:
+            verdict = f"inconclusive with {seeds} seed of an arm"
         lines.append(
             f"{statement}: {verdict} (difference in mean success{over} {_interval_text(mean, low, high)}, "
-            f"threshold {bar:+.1f}, {seeds} seeds)"
+            f"threshold {bar:+.1f}, {seeds} seed{'s' if seeds != 1 else ''})"
         )
     return lines
 
 
-def plot_panel(panel: Panel, runs: dict[str, ArmRuns], steps: int, destination: Path, seed: int = 0) -> None:
-    """The panel as in the paper: the last-100 success rate against online steps, the mean over seeds with
-    a 95 % bootstrap band, one colour per arm."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rng = stream_rng(seed, "panel-plot")
-    figure, axis = plt.subplots(figsize=(6, 3.8), dpi=100)
+def _draw_panel(axis: Any, panel: Panel, runs: dict[str, ArmRuns], steps: int, rng: np.random.Generator) -> None:
+    """Draws ``panel`` on ``axis``: each arm's mean last-100 success rate over seeds, with its 95 % bootstrap
+    band."""
     for arm_runs in runs.values():
         curves, grid, label = arm_runs.curves(), arm_runs.grid(), f"{arm_runs.arm.label} ({len(arm_runs.seeds)})"
         resampled = curves[rng.integers(0, len(arm_runs.seeds), (BOOTSTRAP_RESAMPLES, len(arm_runs.seeds)))]
@@ -208,13 +204,33 @@ def plot_panel(panel: Panel, runs: dict[str, ArmRuns], steps: int, destination: 
     axis.grid(alpha=0.3)
     axis.legend(loc="upper left", fontsize=7)
     axis.set_title(panel.title, fontsize=10)
+
+
+def plot_panels(
+    panels: list[tuple[Panel, dict[str, ArmRuns]]], steps: int, destination: Path, columns: int = 2, seed: int = 0
+) -> None:
+    """The panels as in the paper, side by side in rows of ``columns`` (one panel: one plot): the last-100
+    success rate against online steps, the mean over seeds with a 95 % bootstrap band, one colour per arm."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rng = stream_rng(seed, "panel-plot")
+    columns = min(columns, len(panels))
+    rows = -(-len(panels) // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(6 * columns, 3.8 * rows), dpi=100, squeeze=False)
+    for axis, (panel, runs) in zip(axes.flat, panels):
+        _draw_panel(axis, panel, runs, steps, rng)
+    for axis in axes.flat[len(panels) :]:
+        axis.set_visible(False)
     figure.tight_layout()
     figure.savefig(destination)
     plt.close(figure)
 
 
-def panel_report(panel: Panel, root: Path, steps: int, plot: Path | None = None) -> str:
-    """The table and the verdicts of the runs under ``root`` (and the plot into ``plot``).
+def load_panel(panel: Panel, root: Path, steps: int) -> dict[str, ArmRuns]:
+    """The finished runs under ``root`` of each of ``panel``'s arms that has any, by arm name.
 
     Raises:
         ValueError: no finished run at all, or a run of a mismatched config (:func:`load_arm`).
@@ -222,9 +238,39 @@ def panel_report(panel: Panel, root: Path, steps: int, plot: Path | None = None)
     runs = {arm.name: loaded for arm in panel.arms if (loaded := load_arm(Path(root), arm, steps)) is not None}
     if not runs:
         raise ValueError(f"{root} holds no finished run of this panel's arms ({', '.join(a.name for a in panel.arms)})")
+    return runs
+
+
+def panel_report(panel: Panel, root: Path, steps: int, plot: Path | None = None) -> str:
+    """The table and the verdicts of the runs under ``root`` (and the plot into ``plot``).
+
+    Raises:
+        ValueError: as :func:`load_panel`.
+    """
+    runs = load_panel(panel, root, steps)
     if plot is not None:
-        plot_panel(panel, runs, steps, plot)
+        plot_panels([(panel, runs)], steps, plot)
     return "\n".join([panel.title, panel_table(runs), *verdicts(panel, runs)])
+
+
+def overview_report(panels: dict[str, Panel], root: Path, steps: int, plot: Path | None = None) -> str:
+    """Every panel's report from ``root/panel_X`` (and each one's plot there), then every claim's verdict by
+    panel; ``plot``: all the panels side by side in one figure.
+
+    Raises:
+        ValueError: a panel has no finished run, or a run of a mismatched config (:func:`load_arm`).
+    """
+    loaded = {letter: (panel, load_panel(panel, root / f"panel_{letter}", steps)) for letter, panel in panels.items()}
+    if plot is not None:
+        plot_panels(list(loaded.values()), steps, plot)
+    reports: list[str] = []
+    claims: list[str] = []
+    for letter, (panel, runs) in loaded.items():
+        plot_panels([(panel, runs)], steps, root / f"panel_{letter}" / "panel.png")
+        lines = verdicts(panel, runs)
+        reports.append("\n".join([f"Panel {letter}: {panel.title}", panel_table(runs), *lines]))
+        claims.extend(f"{letter}: {line}" for line in lines)
+    return "\n\n".join([*reports, "\n".join(["Every claim", *claims])])
 
 
 def plot_sweep(root: Path, destination: Path) -> None:
@@ -240,4 +286,4 @@ def plot_sweep(root: Path, destination: Path) -> None:
     steps = json.loads(summaries[0].read_text())["steps"]
     arms = tuple(Arm(d.name, d.name, {}) for d in sorted(root.iterdir()) if d.is_dir())
     runs = {arm.name: loaded for arm in arms if (loaded := load_arm(root, arm, steps)) is not None}
-    plot_panel(Panel(f"success rate of the last 100 episodes: {root.name}", arms, ()), runs, steps, destination)
+    plot_panels([(Panel(f"success rate of the last 100 episodes: {root.name}", arms, ()), runs)], steps, destination)

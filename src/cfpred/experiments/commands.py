@@ -116,17 +116,25 @@ def fig4_command(panel: str, seeds: str, arms: str | None, **options: Any) -> No
 
 
 @experiment.command("fig4-report")
-@_PANEL
+@click.option(
+    "--panel",
+    type=click.Choice([*PANEL_LETTERS, "all"]),
+    required=True,
+    help="Fig. 4's panel, or all: the four side by side in RESULTS/panels.png, then every claim's verdict.",
+)
 @_STEPS
 @_RESULTS
 def fig4_report_command(panel: str, steps: int, results: Path) -> None:
     """Rebuild a panel's table, verdicts and RESULTS/panel_X/panel.png from the archived runs alone."""
-    from cfpred.experiments.aggregate import panel_report
-    from cfpred.experiments.panels import panel_named
+    from cfpred.experiments.aggregate import overview_report, panel_report
+    from cfpred.experiments.panels import PANELS, panel_named
 
-    root = results / f"panel_{panel}"
     try:
-        click.echo(panel_report(panel_named(panel), root, steps, plot=root / "panel.png"))
+        if panel == "all":
+            click.echo(overview_report(PANELS, results, steps, plot=results / "panels.png"))
+        else:
+            root = results / f"panel_{panel}"
+            click.echo(panel_report(panel_named(panel), root, steps, plot=root / "panel.png"))
     except ValueError as error:
         raise click.UsageError(str(error)) from error
 

@@ -31,6 +31,8 @@ PANEL_STEPS = PROFILES["paper"].policy_steps
 """Online steps per run by default: the paper profile's budget."""
 MATCH_MARGIN = 0.1
 """How much lower the method's mean success rate may be than the oracle's for "matches" to agree."""
+MIN_VERDICT_SEEDS = 2
+"""Seeds each arm of a claim needs for a verdict: a bootstrap over one seed cannot see the seeds' spread."""
 END_TO_END_STEPS = 50_000
 """The end-to-end arm's cut budget: its training loop runs at 14.8 env steps/s on one core (7 to 15 ms a step
 for psi's), so half the panel's budget, about 56 min a run; the other arms reach 80 % by about 22k."""
