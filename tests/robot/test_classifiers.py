@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.data import CollectionConfig, collect, load_dataset
-from cfpred.robot.classifiers import error_rates, train_success_classifiers
+from cfpred.robot.classifiers import _by_episode, error_rates, figures_table, train_success_classifiers
 from cfpred.robot.success import ClassifierPair
 
 
@@ -29,6 +29,23 @@ def test_error_rates_count_each_kind_of_mistake() -> None:
     assert error_rates(said, truth) == {"accuracy": 0.6, "false_positive_rate": 1 / 3, "false_negative_rate": 0.5}
 
 
+def test_the_episode_figures_say_where_the_first_call_would_end_each_episode() -> None:
+    # Four episodes: called at its success, 3 steps early, missed, and a failure called once.
+    truth = np.array([0, 0, 1, 0, 0, 0, 1, 0, 1, 0, 0, 0], bool)
+    said = np.array([0, 0, 1, 1, 0, 1, 1, 0, 0, 0, 1, 0], bool)
+    episodes = np.array([0, 0, 0, 1, 1, 1, 1, 2, 2, 3, 3, 3])
+    figures = _by_episode(said, truth, episodes)
+    assert figures == {
+        "success_episodes": 3,
+        "called_at_success": 1,
+        "called_early": 1,
+        "median_steps_early": 3.0,
+        "missed": 1,
+        "failure_episodes": 1,
+        "called_on_failure": 1,
+    }
+
+
 def test_the_pair_is_at_most_as_often_falsely_positive_as_either(success_dataset: Path, tmp_path: Path) -> None:
     figures = train_success_classifiers(load_dataset(success_dataset), tmp_path / "pair", steps=20, progress=False)
     for name in ("first", "second"):
@@ -40,6 +57,9 @@ def test_the_pair_is_at_most_as_often_falsely_positive_as_either(success_dataset
     assert sum(row["failure_images"] for row in figures["pair_false_positives_by_depth"]) == (
         figures["held_out_images"] - figures["held_out_success_images"]
     )
+    episodes = figures["pair_by_episode"]
+    assert episodes["called_at_success"] + episodes["called_early"] + episodes["missed"] == episodes["success_episodes"]
+    assert "the pair's first call of success" in figures_table(figures)
     with pytest.raises(ValueError, match="different seeds"):
         train_success_classifiers(load_dataset(success_dataset), tmp_path / "same", steps=5, seeds=(3, 3))
 

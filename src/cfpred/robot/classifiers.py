@@ -5,7 +5,8 @@ different seeds (initial weights and minibatches), so that their errors are not 
 says success only when both do (:class:`~cfpred.robot.success.ClassifierPair`). Both hold out the same
 episodes (the dataset's last ``holdout_fraction``), on which this module measures each classifier's and the
 pair's accuracy, false-positive rate (failure images called success: the error that rewards a policy for
-nothing) and false-negative rate.
+nothing) and false-negative rate, and, per held-out episode, what the pair's first call of success would do
+as a terminal reward: end a successful episode at its success, before it, or never, and end a failed one.
 """
 
 from __future__ import annotations
@@ -83,6 +84,30 @@ def _by_depth(says_success: np.ndarray, is_success: np.ndarray, depths: np.ndarr
     return rows
 
 
+def _by_episode(says_success: np.ndarray, is_success: np.ndarray, episodes: np.ndarray) -> dict[str, Any]:
+    """Where the pair first says success in each episode (``episodes``: each image's episode, in step order),
+    as a terminal reward would end it: at a successful episode's success (its first success image), before
+    it (how many steps before, the median), or never; and in how many failed episodes at all."""
+    early, counts = [], {"success_episodes": 0, "called_at_success": 0, "missed": 0, "failure_episodes": 0}
+    counts["called_on_failure"] = 0
+    for episode in np.unique(episodes):
+        says, truth = says_success[episodes == episode], is_success[episodes == episode]
+        called = int(np.argmax(says)) if says.any() else None
+        if not truth.any():
+            counts["failure_episodes"] += 1
+            counts["called_on_failure"] += called is not None
+            continue
+        counts["success_episodes"] += 1
+        success = int(np.argmax(truth))
+        if called is None or called > success:
+            counts["missed"] += 1
+        elif called == success:
+            counts["called_at_success"] += 1
+        else:
+            early.append(success - called)
+    return {**counts, "called_early": len(early), "median_steps_early": float(np.median(early)) if early else None}
+
+
 def train_success_classifiers(
     dataset: OfflineDataset,
     out: Path,
@@ -111,12 +136,14 @@ def train_success_classifiers(
     says = probabilities > DECISION_THRESHOLD
     labels = truth[rows]
     pair_says = np.all(says, axis=1)
+    image_episodes = np.repeat(np.arange(dataset.num_episodes), np.bincount(dataset.episode_index) + 1)
     figures = {
         "held_out_images": len(rows),
         "held_out_success_images": int(labels.sum()),
         "first": error_rates(says[:, 0], labels),
         "second": error_rates(says[:, 1], labels),
         "pair": error_rates(pair_says, labels),
+        "pair_by_episode": _by_episode(pair_says, labels, image_episodes[rows]),
         "seeds": list(seeds),
         "steps": steps,
     }
@@ -154,5 +181,24 @@ def figures_table(figures: dict[str, Any]) -> str:
             for row in figures["pair_false_positives_by_depth"]
         ]
         tables.append(format_table(["insertion depth", "failure images", "pair's false positives", "rate"], depth_rows))
+    if "pair_by_episode" in figures:  # figures written before it was measured lack it
+        tables.append(_episode_table(figures["pair_by_episode"]))
     held_out = f"held out: {figures['held_out_images']} images, {figures['held_out_success_images']} of them success"
     return "\n\n".join([*tables, held_out])
+
+
+def _episode_table(episodes: dict[str, Any]) -> str:
+    """:func:`_by_episode`'s figures as a table: where the pair's first call of success ends each episode."""
+    early = episodes["median_steps_early"]
+    rows = [
+        ["successful", episodes["success_episodes"], "at its success", episodes["called_at_success"]],
+        [
+            "successful",
+            episodes["success_episodes"],
+            "before it" + (f" (median {early:g} steps)" if early is not None else ""),
+            episodes["called_early"],
+        ],
+        ["successful", episodes["success_episodes"], "never", episodes["missed"]],
+        ["failed", episodes["failure_episodes"], "anywhere", episodes["called_on_failure"]],
+    ]
+    return format_table(["held-out episodes", "count", "the pair's first call of success", "episodes"], rows)
