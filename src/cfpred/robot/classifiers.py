@@ -88,8 +88,9 @@ def _by_episode(says_success: np.ndarray, is_success: np.ndarray, episodes: np.n
     """Where the pair first says success in each episode (``episodes``: each image's episode, in step order),
     as a terminal reward would end it: at a successful episode's success (its first success image), before
     it (how many steps before, the median), or never; and in how many failed episodes at all."""
-    early, counts = [], {"success_episodes": 0, "called_at_success": 0, "missed": 0, "failure_episodes": 0}
-    counts["called_on_failure"] = 0
+    early: list[int] = []
+    kinds = ("success_episodes", "called_at_success", "missed", "failure_episodes", "called_on_failure")
+    counts = dict.fromkeys(kinds, 0)
     for episode in np.unique(episodes):
         says, truth = says_success[episodes == episode], is_success[episodes == episode]
         called = int(np.argmax(says)) if says.any() else None
