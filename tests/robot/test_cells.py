@@ -53,6 +53,12 @@ def test_a_franka_cell_asks_the_operator_for_each_grasp_and_counts_robot_time(fr
     assert "mm along its axis" in asked[-1] and f"{1000 * grasp.offset:+.1f}" in asked[-1]
     cell.nominal_grasp()
     assert asked[-1] == "put the peg back in the taught grasp" and cell.grasp == NOMINAL_GRASP
+    cell.move_slot(np.array([0.01, -0.002]))
+    assert asked[-1].startswith("move the slot +10.0 mm along the robot's x axis and -2.0 mm along its y axis")
+    count = len(asked)
+    cell.move_slot(np.array([0.01, -0.002, 0.0]))  # already there: nobody is asked
+    cell.move_slot(np.zeros(3))
+    assert len(asked) == count + 1 and asked[-1] == "put the slot back where the target was taught"
     before = cell.driver.elapsed
     cell.driver.command_joint_velocities(np.zeros(7))
     assert cell.driver.elapsed - before == pytest.approx(1 / 30, abs=0.02)
@@ -73,8 +79,8 @@ def test_bad_cells_are_refused_before_any_hardware_is_touched() -> None:
         open_camera("opencv:front", 84)
 
 
-def test_train_policy_runs_on_the_franka_through_the_real_robot_env(
-    franka_boundaries: None, tiny_gvf_dir: Path, tmp_path: Path
+def test_train_policy_and_the_scenarios_run_on_the_franka_through_the_real_robot_env(
+    franka_boundaries: None, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from cfpred.rl.config import PolicyTrainConfig
     from cfpred.rl.train import train_policy
@@ -107,3 +113,18 @@ def test_train_policy_runs_on_the_franka_through_the_real_robot_env(
         PolicyTrainConfig(**{**values, "robot": "simulated"}, robot_host=HOST)
     summary = train_policy(PolicyTrainConfig(**values, robot_host=HOST), tmp_path / "run", progress=False)
     assert summary["steps"] == 40 and summary["robot_hours"] > 0
+    # Fig. 7's tests on the Franka: the arm holds at the perturbation step while the operator moves things.
+    from cfpred.experiments.scenarios import SLOT_SHIFT, Scenario, play_scenario
+    from cfpred.rl.train import load_finished_run
+
+    prompts: list[str] = []
+    monkeypatch.setattr("builtins.input", lambda prompt: prompts.append(prompt) or "")
+    _, env, agent = load_finished_run(tmp_path / "run")
+    _, traces = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 1, seed=0, trace=True)
+    assert prompts[0].startswith("move the slot") and prompts[1].startswith("put the slot back")
+    hole = traces[0]["hole"]
+    assert np.linalg.norm(hole[-1] - hole[0]) == pytest.approx(SLOT_SHIFT)  # the taught entrance, moved
+    play_scenario(env, agent, Scenario("peg_moved", random_grasp=True, move_peg=True), 1, seed=0)
+    assert sum("re-grasp the peg" in prompt for prompt in prompts) == 2  # the trial's grasp, then mid-episode
+    assert prompts[-1].startswith("put the peg back in the taught grasp")
+    env.close()

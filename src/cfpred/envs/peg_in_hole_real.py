@@ -169,6 +169,12 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         reward = self.success_reward if success else 0.0
         return observation, reward, success, truncated, self._info(reading, success, stop, fault)
 
+    def hold(self) -> RobotReading:
+        """Stops the arm mid-episode (while someone changes the world, Fig. 7's tests) so that the next
+        command starts from rest under the acceleration limit."""
+        self.safety.reset()
+        return self.driver.stop()
+
     def close(self) -> None:
         """Stops the arm and releases the camera."""
         self.driver.close()

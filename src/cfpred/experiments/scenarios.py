@@ -2,13 +2,15 @@
 
 The paper tests its real-robot policy in continuous runs of 20 trials each: with a random grasp, with the peg
 moved in the hand mid-episode, and with the slot moved mid-episode, and claims robustness to a slot moved by
-less than 1 cm. Here the same tests run on the simulator with a finished ``train-policy`` run's
-deterministic policy; every scenario plays the same seeded episodes, so their rates differ only by the
-perturbation:
+less than 1 cm. Here the same tests run with a finished ``train-policy`` run's deterministic policy, on
+the simulator's env or on a robot run's cell: the simulated workcell, where cfpred moves the peg and the
+slot, or the Franka, where the arm holds still at the perturbation step while the operator does what the
+terminal asks (re-grasp the peg as drawn, move the slot by the drawn displacement; put it back after the
+trial). Every scenario plays the same seeded episodes, so their rates differ only by the perturbation:
 
 | scenario | what changes |
 |----------|--------------|
-| ``nominal`` | nothing: the simulator's env as the run trained on it, or a robot run's workcell at the nominal grasp |
+| ``nominal`` | nothing: the simulator's env as the run trained on it, or a robot run's cell at the nominal grasp |
 | ``random_grasp`` | the grasp drawn from the full ranges at the start of each trial |
 | ``peg_moved`` | at step :data:`PERTURB_STEP`, the peg re-seated in the hand at a grasp drawn from those ranges |
 | ``slot_moved`` | at step :data:`PERTURB_STEP`, the slot shifted :data:`SLOT_SHIFT` in a random horizontal direction |
@@ -74,74 +76,136 @@ def scenarios(sweep: tuple[float, ...] = SWEEP) -> tuple[Scenario, ...]:
     )
 
 
-def _perturbation(layout: Any, scenario: Scenario, rng: np.random.Generator) -> Any:
-    """The layout ``scenario`` moves the world to at :data:`PERTURB_STEP`."""
-    from cfpred.robot.workcell import random_grasp
-
-    if scenario.move_peg:
-        layout = random_grasp(layout, rng)
-    if scenario.slot_shift:
-        angle = rng.uniform(-np.pi, np.pi)
-        shift = scenario.slot_shift * np.array([np.cos(angle), np.sin(angle), 0.0])
-        layout = dataclasses.replace(layout, slot_position=layout.slot_position + shift)
-    return layout
+def _slot_shift(scenario: Scenario, rng: np.random.Generator) -> np.ndarray:
+    """The horizontal displacement (x, y, 0) of ``scenario``'s moved slot, in a random direction."""
+    angle = rng.uniform(-np.pi, np.pi)
+    return scenario.slot_shift * np.array([np.cos(angle), np.sin(angle), 0.0])
 
 
-class _Experimenter:
-    """Who changes the world during a test: the simulator's env itself, or the simulated workcell of a run
-    on the real robot's env (whose slot and grasp stay until someone moves them)."""
+class _SimulatorHands:
+    """Who changes the world in a test on the simulator's env: the env itself (its grasp is its own draw)."""
 
     def __init__(self, env: Any) -> None:
-        try:
-            self.workcell = env.get_wrapper_attr("workcell")
-        except AttributeError:
-            self.workcell = None
         self.env = env.unwrapped
-        self.world = self.env.world if self.workcell is None else self.workcell.world
+        self._ranges = (self.env.grasp_offset_range, self.env.grasp_tilt_range)
 
-    @property
-    def layout(self) -> Any:
-        return self.env.layout if self.workcell is None else self.workcell.layout
+    def start_scenario(self, scenario: Scenario) -> None:
+        """A random-grasp scenario widens the env's grasp ranges to the full ones."""
+        if scenario.random_grasp:
+            self.env.grasp_offset_range, self.env.grasp_tilt_range = GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
 
-    def relayout(self, layout: Any) -> None:
-        """Moves the slot and the peg now."""
-        if self.workcell is None:
-            self.env.relayout(layout)
+    def end_scenario(self) -> None:
+        """The env's grasp ranges as they were."""
+        self.env.grasp_offset_range, self.env.grasp_tilt_range = self._ranges
+
+    def start_trial(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        """Nothing: the env draws the grasp from its ranges at reset."""
+
+    def perturb(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        """Re-seats the peg (``move_peg``, a grasp drawn from the full ranges) and moves the slot, now."""
+        from cfpred.robot.workcell import random_grasp
+
+        layout = random_grasp(self.env.layout, rng) if scenario.move_peg else self.env.layout
+        if scenario.slot_shift:
+            layout = dataclasses.replace(layout, slot_position=layout.slot_position + _slot_shift(scenario, rng))
+        self.env.relayout(layout)
+
+    def end_trial(self) -> None:
+        """Nothing: the next reset lays the world out anew."""
+
+    def record(self) -> dict[str, np.ndarray]:
+        """The joint torques, the end-effector position and the hole's, now."""
+        world = self.env.world
+        return {
+            "torques": world.arm.external_torques(),
+            "ee": world.ee_transform()[:3, 3].copy(),
+            "hole": world.data.site_xpos[world.hole_site].copy(),
+        }
+
+
+class _CellHands:
+    """Who changes the world in a test on a robot run's cell (:class:`~cfpred.robot.cells.RobotCell`):
+    cfpred on the simulated workcell, the operator on the Franka, asked with the arm held still. The slot
+    and the grasp stay until the cell moves them; each trial starts at the nominal grasp or a drawn one, and
+    ends with the slot back where the target was taught."""
+
+    def __init__(self, env: Any, cell: Any) -> None:
+        self.env, self.cell = env.unwrapped, cell
+        self.shift = np.zeros(3)
+
+    def start_scenario(self, scenario: Scenario) -> None:
+        """Nothing: each trial sets its grasp."""
+
+    def end_scenario(self) -> None:
+        """The peg back in the taught grasp."""
+        self.cell.nominal_grasp()
+
+    def start_trial(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        """The trial's grasp: drawn from ``rng`` (``random_grasp``) or the taught one."""
+        if scenario.random_grasp:
+            self.cell.regrasp(rng)
         else:
-            self.workcell.set_layout(layout)
+            self.cell.nominal_grasp()
+
+    def perturb(self, scenario: Scenario, rng: np.random.Generator) -> None:
+        """Holds the arm, then re-seats the peg (``move_peg``) and moves the slot."""
+        self.env.hold()
+        if scenario.move_peg:
+            self.cell.regrasp(rng)
+        if scenario.slot_shift:
+            self.shift = _slot_shift(scenario, rng)
+            self.cell.move_slot(self.shift)
+
+    def end_trial(self) -> None:
+        """The slot back where the target was taught."""
+        if self.shift.any():
+            self.shift = np.zeros(3)
+            self.cell.move_slot(self.shift)
+
+    def record(self) -> dict[str, np.ndarray]:
+        """The driver's joint torques and end-effector position, and the hole's entrance (the taught target,
+        moved with the slot), now."""
+        reading = self.cell.driver.read()
+        return {
+            "torques": reading.external_torques,
+            "ee": reading.ee_pose[:3, 3].copy(),
+            "hole": self.env.target.pose[:3, 3] + self.shift,
+        }
+
+
+def _hands(env: Any) -> _SimulatorHands | _CellHands:
+    """The experimenter of ``env``: its cell's when it runs on one (a robot run), else the simulator's."""
+    try:
+        cell = env.get_wrapper_attr("workcell")
+    except AttributeError:
+        return _SimulatorHands(env)
+    return _CellHands(env, cell)
 
 
 def _play_trial(
-    env: Any, policy: Any, scenario: Scenario, rng: np.random.Generator, seed: int, trace: bool
+    env: Any,
+    hands: _SimulatorHands | _CellHands,
+    policy: Any,
+    scenario: Scenario,
+    rng: np.random.Generator,
+    seed: int,
+    trace: bool,
 ) -> tuple[bool, dict[str, np.ndarray]]:
-    """One seeded episode of ``scenario``: whether it succeeded, and (``trace``) its per-step joint torques,
-    end-effector position and hole position."""
-    experimenter = _Experimenter(env)
-    world = experimenter.world
+    """One seeded episode of ``scenario`` on ``env``, whose world ``hands`` change: whether it succeeded,
+    and (``trace``) its per-step joint torques, end-effector position and hole position."""
     records: list[dict[str, np.ndarray]] = []
 
     def on_step(step: Step) -> None:
         if step.index == PERTURB_STEP - 1 and (scenario.move_peg or scenario.slot_shift):
-            experimenter.relayout(_perturbation(experimenter.layout, scenario, rng))
+            hands.perturb(scenario, rng)
         if trace:
-            records.append(
-                {
-                    "torques": world.arm.external_torques(),
-                    "ee": world.ee_transform()[:3, 3].copy(),
-                    "hole": world.data.site_xpos[world.hole_site].copy(),
-                }
-            )
+            records.append(hands.record())
 
-    from cfpred.robot.workcell import random_grasp
-
-    start = experimenter.layout if experimenter.workcell is not None else None
-    if start is not None:  # the workcell's own grasp: nominal, or drawn for this trial
-        experimenter.relayout(random_grasp(start, rng) if scenario.random_grasp else start)
+    hands.start_trial(scenario, rng)
     try:
         episode = run_episode(env, policy, seed, on_step=on_step)
     finally:
-        if start is not None:
-            experimenter.relayout(start)  # the slot back where it stood, the grasp as it was
+        hands.end_trial()
     return episode.success, {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
 
 
@@ -150,26 +214,19 @@ def play_scenario(
 ) -> tuple[list[bool], list[dict[str, np.ndarray]]]:
     """``trials`` seeded episodes of ``scenario`` (the same episode seeds for every scenario): whether each
     succeeded, and (``trace``) what :func:`_play_trial` records. On the simulator's env a random grasp is
-    the env's draw from the full ranges; on a robot run's workcell, the nominal grasp or one drawn per trial."""
-    experimenter = _Experimenter(env)
-    base = experimenter.env
-    simulator = experimenter.workcell is None
-    if simulator:
-        ranges = (base.grasp_offset_range, base.grasp_tilt_range)
-        if scenario.random_grasp:
-            base.grasp_offset_range, base.grasp_tilt_range = GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
-    else:
-        experimenter.workcell.nominal_grasp()
+    the env's draw from the full ranges; on a robot run's cell, the nominal grasp or one drawn per trial;
+    the cell is left at the nominal grasp."""
+    hands = _hands(env)
+    hands.start_scenario(scenario)
     rng = stream_rng(seed, f"scenario-{scenario.name}")
     policy = deterministic(agent)
     try:
         played = [
-            _play_trial(env, policy, scenario, rng, stream_seed(seed, "scenario-episodes", trial), trace)
+            _play_trial(env, hands, policy, scenario, rng, stream_seed(seed, "scenario-episodes", trial), trace)
             for trial in range(trials)
         ]
     finally:
-        if simulator:
-            base.grasp_offset_range, base.grasp_tilt_range = ranges
+        hands.end_scenario()
     return [success for success, _ in played], [record for _, record in played]
 
 

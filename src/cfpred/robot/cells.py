@@ -1,10 +1,12 @@
 """A robot cell by name: the arm, its wrist camera, and the experimenter's hands.
 
 The real-robot env needs only a driver and a camera; the protocol also needs someone to change how the peg
-sits in the gripper (the paper: a person, once the success rate reaches 84 %). A :class:`RobotCell` is that
-whole. On the simulated workcell (:class:`~cfpred.robot.workcell.SimulatedWorkcell`) cfpred re-grasps the
-peg itself; on the Franka (:class:`FrankaCell`) it draws the grasp as the simulator would and asks the
-operator at the terminal to set it, so that the grasps stay seeded and logged on a real arm too.
+sits in the gripper (the paper: a person, once the success rate reaches 84 %) and, in the Fig. 7 tests, to
+move the peg in the hand or the slot mid-episode. A :class:`RobotCell` is that whole. On the simulated
+workcell (:class:`~cfpred.robot.workcell.SimulatedWorkcell`) cfpred re-grasps the peg and moves the slot
+itself; on the Franka (:class:`FrankaCell`) it draws the grasp as the simulator would and asks the operator
+at the terminal to set it, or to move the slot by a given displacement, so that the changes stay seeded
+and logged on a real arm too.
 :func:`open_cell` builds either from the names the command line takes (``--robot``, ``--camera``).
 """
 
@@ -58,6 +60,11 @@ class RobotCell(Protocol):
         """The peg back in the grasp the target was taught with."""
         ...
 
+    def move_slot(self, shift: np.ndarray) -> None:
+        """The slot moved by ``shift`` (x, y in the robot's base frame, m) from where the target was taught;
+        zeros put it back."""
+        ...
+
     def close(self) -> None:
         """Stops the arm and releases the camera."""
         ...
@@ -99,6 +106,7 @@ class FrankaCell:
     def __init__(self, driver: TimedDriver, camera: Camera, ask: Callable[[str], None] = ask_operator) -> None:
         self.driver, self.camera, self._ask = driver, camera, ask
         self.grasp = NOMINAL_GRASP
+        self.slot_shift = np.zeros(2)
 
     def regrasp(self, rng: np.random.Generator) -> Grasp:
         """Draws a grasp from the simulator's ranges (offset, then tilt) and has the operator set it."""
@@ -112,6 +120,21 @@ class FrankaCell:
         if self.grasp != NOMINAL_GRASP:
             self._set(NOMINAL_GRASP)
         return self.grasp
+
+    def move_slot(self, shift: np.ndarray) -> None:
+        """Has the operator move the slot by ``shift`` (x, y, m) from where the target was taught, unless it
+        stands there."""
+        shift = np.asarray(shift, dtype=np.float64)[:2]
+        if np.array_equal(shift, self.slot_shift):
+            return
+        self.driver.stop()
+        self._ask(
+            f"move the slot {1000 * shift[0]:+.1f} mm along the robot's x axis and {1000 * shift[1]:+.1f} mm along "
+            "its y axis from where the target was taught"
+            if shift.any()
+            else "put the slot back where the target was taught"
+        )
+        self.slot_shift = shift
 
     def _set(self, grasp: Grasp) -> None:
         self.driver.stop()

@@ -70,6 +70,7 @@ class SimulatedWorkcell:
         self.driver = SimulatedPanda(self.world, torque_noise, seed=seed)
         self.camera = SimulatedCamera(self.world)
         self.layout = centre_layout()
+        self._taught_slot = self.layout.slot_position.copy()  # where the slot stands while a target is taught
         self.world.place_arm(self.world.arm.ready_pose)
         self.set_layout(self.layout)
 
@@ -91,6 +92,12 @@ class SimulatedWorkcell:
         layout = dataclasses.replace(self.layout, grasp_offset=0.0, grasp_tilt=0.0)
         self.set_layout(layout)
         return layout
+
+    def move_slot(self, shift: np.ndarray) -> None:
+        """The slot moved by ``shift`` (x, y, m) from where it stood at the start (where targets are taught);
+        zeros put it back. The arm stays where it is."""
+        position = self._taught_slot + np.array([shift[0], shift[1], 0.0])
+        self.set_layout(dataclasses.replace(self.layout, slot_position=position))
 
     def guide_to_target(self) -> RobotReading:
         """Hand-guides the arm to where the peg stands aligned at the hole entrance (the teaching pose)."""
