@@ -255,3 +255,5 @@ def test_seeds_are_a_count_or_a_list_and_one_seed_is_a_list_of_one() -> None:
     for bad in ("x", "-1,2", "0", ","):
         with pytest.raises(click.BadParameter, match="--seeds must"):
             seed_list(bad)
+    with pytest.raises(click.BadParameter, match="seed 0 alone is '0,'"):
+        seed_list("0")

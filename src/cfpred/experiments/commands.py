@@ -58,7 +58,8 @@ def seed_list(value: str) -> tuple[int, ...]:
     except ValueError as error:
         raise click.BadParameter(f"--seeds must be a count or comma-separated integers, got {value!r}") from error
     if not seeds or min(seeds) < 0:
-        raise click.BadParameter(f"--seeds must give at least one seed >= 0, got {value!r}")
+        alone = " (a count: no seeds; seed 0 alone is '0,')" if value.strip() == "0" else ""
+        raise click.BadParameter(f"--seeds must give at least one seed >= 0, got {value!r}{alone}")
     return seeds
 
 
