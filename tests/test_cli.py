@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import imageio.v2 as imageio
@@ -87,6 +88,11 @@ def test_experiment_tables_are_built_from_the_committed_results(tmp_path: Path) 
     )
     assert windows.exit_code == 0, windows.output
     assert "seed_0" in windows.output
+    shutil.copytree(RESULTS / "fig4", tmp_path / "fig4")  # the report redraws the plots where the runs are
+    report = ["experiment", "fig4-report", "--panel", "all", "--results", str(tmp_path / "fig4")]
+    panels = CliRunner().invoke(cli, report)
+    assert panels.exit_code == 0, panels.output
+    assert "A: psi beats classifier: agrees" in panels.output and (tmp_path / "fig4" / "panels.png").is_file()
 
 
 def test_experiment_commands_refuse_what_is_not_there(tmp_path: Path) -> None:
