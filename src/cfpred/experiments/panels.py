@@ -34,10 +34,10 @@ MATCH_MARGIN = 0.1
 MIN_VERDICT_SEEDS = 2
 """Seeds each arm of a claim needs for a verdict: a bootstrap over one seed cannot see the seeds' spread."""
 END_TO_END_STEPS = 50_000
-"""The end-to-end arm's cut budget: its training loop runs at 14.8 env steps/s on one core (7 to 15 ms a step
-for psi's), so half the panel's budget, about 56 min a run; the other arms reach 80 % by about 22k."""
+"""The end-to-end arm's cut budget: its training loop runs at 10 to 13 env steps/s on one core (7 to 15 ms a
+step for psi's), so half the panel's budget, about 80 min a run; the other arms reach 80 % by about 22k."""
 END_TO_END_BATCH = 128
-"""The end-to-end arm's batch: a gradient step on 256 images costs 2.75 times one on 128 (94.7 ms against 34.4)."""
+"""The end-to-end arm's batch: a gradient step on 256 images costs 2.6 times one on 128 (94.8 ms against 36.3)."""
 END_TO_END_ALGO = "sac"
 """The end-to-end arm's learner: SAC with DrQ's image shifts (``cfpred.rl.pixels``), the field's recipe for
 pixels; CrossQ without shifts, the other arms' learner, did not stay stable on pixels (docs/fig4.md)."""
