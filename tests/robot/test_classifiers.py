@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -60,6 +61,11 @@ def test_the_pair_is_at_most_as_often_falsely_positive_as_either(success_dataset
     episodes = figures["pair_by_episode"]
     assert episodes["called_at_success"] + episodes["called_early"] + episodes["missed"] == episodes["success_episodes"]
     assert "the pair's first call of success" in figures_table(figures)
+    sweep = figures["pair_by_threshold"]
+    assert {key: value for key, value in sweep[0].items() if key != "threshold"} == figures["pair"]
+    assert all(a["false_positive_rate"] >= b["false_positive_rate"] for a, b in itertools.pairwise(sweep))
+    assert all(a["false_negative_rate"] <= b["false_negative_rate"] for a, b in itertools.pairwise(sweep))
+    assert "pair's decision threshold" in figures_table(figures)
     with pytest.raises(ValueError, match="different seeds"):
         train_success_classifiers(load_dataset(success_dataset), tmp_path / "same", steps=5, seeds=(3, 3))
 

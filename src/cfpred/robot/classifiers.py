@@ -6,7 +6,9 @@ says success only when both do (:class:`~cfpred.robot.success.ClassifierPair`). 
 episodes (the dataset's last ``holdout_fraction``), on which this module measures each classifier's and the
 pair's accuracy, false-positive rate (failure images called success: the error that rewards a policy for
 nothing) and false-negative rate, and, per held-out episode, what the pair's first call of success would do
-as a terminal reward: end a successful episode at its success, before it, or never, and end a failed one.
+as a terminal reward: end a successful episode at its success, before it, or never, and end a failed one;
+and the pair's error rates at higher decision thresholds (:data:`THRESHOLD_SWEEP`), to show what a stricter
+pair would trade (measured on the held-out images, so a threshold is not to be chosen from them).
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ DEPTH_BINS = (-np.inf, -0.05, 0.0, 0.01, 0.02, np.inf)
 CLASSIFIER_DIRS = ("first", "second")
 """The two classifiers' directories under the output directory."""
 FIGURES_FILE = "pair.json"
+THRESHOLD_SWEEP = (DECISION_THRESHOLD, 0.9, 0.97, 0.99)
+"""The decision thresholds at which the pair's held-out error rates are also measured; the first is the one
+the pair uses."""
 
 
 def error_rates(says_success: np.ndarray, is_success: np.ndarray) -> dict[str, float | None]:
@@ -138,6 +143,10 @@ def train_success_classifiers(
     labels = truth[rows]
     pair_says = np.all(says, axis=1)
     image_episodes = np.repeat(np.arange(dataset.num_episodes), np.bincount(dataset.episode_index) + 1)
+    by_threshold = [
+        {"threshold": threshold, **error_rates(np.all(probabilities > threshold, axis=1), labels)}
+        for threshold in THRESHOLD_SWEEP
+    ]
     figures = {
         "held_out_images": len(rows),
         "held_out_success_images": int(labels.sum()),
@@ -145,6 +154,7 @@ def train_success_classifiers(
         "second": error_rates(says[:, 1], labels),
         "pair": error_rates(pair_says, labels),
         "pair_by_episode": _by_episode(pair_says, labels, image_episodes[rows]),
+        "pair_by_threshold": by_threshold,
         "seeds": list(seeds),
         "steps": steps,
     }
@@ -184,6 +194,8 @@ def figures_table(figures: dict[str, Any]) -> str:
         tables.append(format_table(["insertion depth", "failure images", "pair's false positives", "rate"], depth_rows))
     if "pair_by_episode" in figures:  # figures written before it was measured lack it
         tables.append(_episode_table(figures["pair_by_episode"]))
+    if "pair_by_threshold" in figures:  # as above
+        tables.append(_threshold_table(figures["pair_by_threshold"]))
     held_out = f"held out: {figures['held_out_images']} images, {figures['held_out_success_images']} of them success"
     return "\n\n".join([*tables, held_out])
 
@@ -203,3 +215,10 @@ def _episode_table(episodes: dict[str, Any]) -> str:
         ["failed", episodes["failure_episodes"], "anywhere", episodes["called_on_failure"]],
     ]
     return format_table(["held-out episodes", "count", "the pair's first call of success", "episodes"], rows)
+
+
+def _threshold_table(by_threshold: list[dict[str, Any]]) -> str:
+    """The pair's held-out error rates at each of :data:`THRESHOLD_SWEEP`'s decision thresholds."""
+    keys = ("accuracy", "false_positive_rate", "false_negative_rate")
+    rows = [[f"{row['threshold']:g}", *(rate_text(row[key]) for key in keys)] for row in by_threshold]
+    return format_table(["pair's decision threshold", "accuracy", "false-positive rate", "false-negative rate"], rows)
