@@ -96,9 +96,27 @@ def test_an_interrupted_training_resumes_to_the_same_weights(
         train_representation(dataset, tmp_path / "other", longer, progress=False)
 
 
+def test_the_classifier_sees_its_share_of_success_images(success_dataset: Path, tmp_path: Path, monkeypatch) -> None:
+    shares = []
+    original = torch.nn.BCEWithLogitsLoss.forward
+
+    def recording(self, logits, targets):
+        shares.append(float(targets.mean()))
+        return original(self, logits, targets)
+
+    monkeypatch.setattr(torch.nn.BCEWithLogitsLoss, "forward", recording)
+    config = RepresentationTrainConfig(
+        kind="classifier", steps=3, batch_size=16, positive_fraction=0.25, holdout_fraction=0.34
+    )
+    train_representation(load_dataset(success_dataset), tmp_path / "c", config, progress=False)
+    assert shares == [0.25] * 3
+
+
 def test_bad_input_is_refused(success_dataset: Path, tiny_dataset_dir: Path, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown representation kind 'depth'"):
         RepresentationTrainConfig(kind="depth")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"positive_fraction must be in \(0, 1\), got 1.0"):
+        RepresentationTrainConfig(kind="classifier", positive_fraction=1.0)
     with pytest.raises(ValueError, match="success and"):
         failures_only = load_dataset(tiny_dataset_dir)
         assert not failures_only.infos["is_success"].any()

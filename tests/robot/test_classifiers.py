@@ -81,6 +81,11 @@ def test_a_rerun_measures_again_without_training_again(success_dataset: Path, tm
 
     monkeypatch.setattr(classifiers, "train_representation", refuse)
     assert train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False) == first
+    for name in ("first", "second"):  # as written before the minibatch's share of success images was a setting
+        saved = json.loads((tmp_path / "pair" / name / "config.json").read_text())
+        del saved["training"]["positive_fraction"]
+        (tmp_path / "pair" / name / "config.json").write_text(json.dumps(saved))
+    assert train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False) == first
 
 
 def test_the_command_prints_the_table(success_dataset: Path, tmp_path: Path) -> None:
@@ -90,3 +95,5 @@ def test_the_command_prints_the_table(success_dataset: Path, tmp_path: Path) -> 
     assert "| pair" in result.output and "false-positive rate" in result.output and "1 to 2 cm" in result.output
     bad = CliRunner().invoke(cli, [*arguments, "--seeds", "0"])
     assert bad.exit_code == 2 and "two integers" in bad.output
+    share = CliRunner().invoke(cli, [*arguments, "--positive-fraction", "1"])
+    assert share.exit_code == 2 and "--positive-fraction" in share.output

@@ -17,7 +17,10 @@ class RepresentationTrainConfig:
     Attributes:
         kind: ``classifier`` (success vs failure images) or ``pose`` (the relative pose from the image).
         steps: Gradient steps.
-        batch_size: Images per step (half success, half failure for the classifier).
+        batch_size: Images per step.
+        positive_fraction: The classifier's share of success images in each minibatch (success images are
+            about 1 in 200 of a dataset's images, so a share well above that makes the classifier see them
+            at all; the rest are failure images). The pose regressor ignores it.
         learning_rate: Adam's step size.
         holdout_fraction: Fraction of the episodes (the last ones) kept out for the held-out figure.
         checkpoint_interval: Steps between checkpoints.
@@ -27,6 +30,7 @@ class RepresentationTrainConfig:
     kind: RepresentationKind
     steps: int = 5_000
     batch_size: int = 64
+    positive_fraction: float = 0.5
     learning_rate: float = 3e-4
     holdout_fraction: float = 0.1
     checkpoint_interval: int = 1_000
@@ -38,5 +42,7 @@ class RepresentationTrainConfig:
         for name in ("steps", "batch_size", "checkpoint_interval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 < self.positive_fraction < 1:
+            raise ValueError(f"positive_fraction must be in (0, 1), got {self.positive_fraction}")
         if not 0 < self.holdout_fraction < 1:
             raise ValueError(f"holdout_fraction must be in (0, 1), got {self.holdout_fraction}")

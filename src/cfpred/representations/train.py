@@ -1,7 +1,8 @@
 """``cfpred train-representation``: a baseline representation trained offline, with a held-out figure.
 
 The held-out episodes are the dataset's last ``holdout_fraction`` (as for the GVF). The classifier learns
-from class-balanced minibatches (success images are about 1 in 200 observations), and reports its
+from minibatches with a fixed share of success images (``positive_fraction``; they are about 1 in 200
+observations), and reports its
 accuracy on held-out success and failure images and their mean (balanced accuracy); the pose regressor
 learns the relative pose divided by its per-component spread, and reports its held-out RMSE in mm and
 degrees beside that of always answering the training mean. Training checkpoints every
@@ -133,10 +134,10 @@ def _train(
 
     def minibatch() -> np.ndarray:
         if config.kind == "classifier":
-            half = config.batch_size // 2
+            share = max(1, min(config.batch_size - 1, round(config.positive_fraction * config.batch_size)))
             pick = [
                 torch.randint(len(rows), (n,), generator=generator).numpy()
-                for rows, n in ((positives, half), (negatives, config.batch_size - half))
+                for rows, n in ((positives, share), (negatives, config.batch_size - share))
             ]
             return np.concatenate([positives[pick[0]], negatives[pick[1]]])
         return train_rows[torch.randint(len(train_rows), (config.batch_size,), generator=generator).numpy()]

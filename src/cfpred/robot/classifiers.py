@@ -13,9 +13,7 @@ pair would trade (measured on the held-out images, so a threshold is not to be c
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
-import json
 from pathlib import Path
 from typing import Any
 
@@ -51,15 +49,15 @@ def error_rates(says_success: np.ndarray, is_success: np.ndarray) -> dict[str, f
 
 
 def _finished(directory: Path, config: RepresentationTrainConfig, dataset: OfflineDataset) -> bool:
-    """Whether ``directory`` holds a classifier trained to ``config`` on ``dataset`` (a rerun does not redo it)."""
+    """Whether ``directory`` holds a classifier trained to ``config`` on ``dataset`` (a rerun does not redo it).
+
+    A saved config that lacks a setting added since it was written had that setting's default."""
     try:
         _, saved = load(directory, kind="classifier")
-    except RepresentationError:
+        trained_with = RepresentationTrainConfig(**saved.get("training", {}))
+    except (RepresentationError, TypeError, ValueError):  # no model, or a config this code cannot read
         return False
-    return bool(
-        saved.get("training") == json.loads(json.dumps(dataclasses.asdict(config)))
-        and saved.get("dataset_fingerprint") == dataset_fingerprint(dataset)
-    )
+    return trained_with == config and saved.get("dataset_fingerprint") == dataset_fingerprint(dataset)
 
 
 def _insertion_depths(dataset: OfflineDataset, rows: np.ndarray) -> np.ndarray:
@@ -121,9 +119,11 @@ def train_success_classifiers(
     seeds: tuple[int, int] = (0, 1),
     dataset_path: str = "",
     progress: bool = True,
+    positive_fraction: float = RepresentationTrainConfig.positive_fraction,
 ) -> dict[str, Any]:
     """Trains (or resumes) both classifiers into ``out/first`` and ``out/second``, measures them and the
-    pair on the held-out images, and writes the figures to ``out/pair.json``.
+    pair on the held-out images, and writes the figures to ``out/pair.json``. ``positive_fraction`` is each
+    minibatch's share of success images (:class:`~cfpred.representations.config.RepresentationTrainConfig`).
 
     Raises:
         ValueError: equal seeds, or what :func:`~cfpred.representations.train.train_representation` refuses.
@@ -131,7 +131,10 @@ def train_success_classifiers(
     if seeds[0] == seeds[1]:
         raise ValueError(f"the two classifiers need different seeds, got {seeds[0]} twice")
     out = Path(out)
-    configs = [RepresentationTrainConfig(kind="classifier", steps=steps, seed=seed) for seed in seeds]
+    configs = [
+        RepresentationTrainConfig(kind="classifier", steps=steps, seed=seed, positive_fraction=positive_fraction)
+        for seed in seeds
+    ]
     for name, config in zip(CLASSIFIER_DIRS, configs):
         if not _finished(out / name, config, dataset):
             train_representation(dataset, out / name, config, dataset_path, progress)

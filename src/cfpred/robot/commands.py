@@ -13,7 +13,14 @@ import click
 import numpy as np
 
 from cfpred.data.dataset import ROBOT_STOP_KEYS
-from cfpred.options import TORQUE_THRESHOLDS_HELP, collection_config, collection_options, torque_thresholds
+from cfpred.options import (
+    TORQUE_THRESHOLDS_HELP,
+    collection_config,
+    collection_options,
+    config_option,
+    torque_thresholds,
+)
+from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.robot.cells import CAMERA_HELP, CELLS
 from cfpred.robot.driver import RobotFault
 from cfpred.robot.safety_study import SCALES
@@ -171,9 +178,16 @@ def safety_study(scales: str, episodes: int, seed: int, json_file: Path | None) 
 @click.command("train-success-classifier")
 @click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Directory of the pair.")
-@click.option("--steps", type=click.IntRange(min=1), default=5_000, show_default=True, help="Steps per classifier.")
+@config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1), "Steps per classifier.")
 @click.option("--seeds", default="0,1", show_default=True, help="The two classifiers' seeds.")
-def train_success_classifier(dataset_dir: Path, out: Path, steps: int, seeds: str) -> None:
+@config_option(
+    "--positive-fraction",
+    RepresentationTrainConfig,
+    "positive_fraction",
+    click.FloatRange(0, 1, min_open=True, max_open=True),
+    "Share of success images in each minibatch.",
+)
+def train_success_classifier(dataset_dir: Path, out: Path, steps: int, seeds: str, positive_fraction: float) -> None:
     """Train the two success classifiers of the real robot's reward; print their held-out error rates."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.robot.classifiers import figures_table, train_success_classifiers
@@ -185,7 +199,14 @@ def train_success_classifier(dataset_dir: Path, out: Path, steps: int, seeds: st
         raise click.BadParameter(f"--seeds must be two integers, as in 0,1; got {seeds!r}") from error
     use_available_cores()
     try:
-        figures = train_success_classifiers(load_dataset(dataset_dir), out, steps, (first, second), str(dataset_dir))
+        figures = train_success_classifiers(
+            load_dataset(dataset_dir),
+            out,
+            steps,
+            (first, second),
+            str(dataset_dir),
+            positive_fraction=positive_fraction,
+        )
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error
     click.echo(figures_table(figures))
