@@ -2,11 +2,10 @@
 
 The held-out episodes are the dataset's last ``holdout_fraction`` (as for the GVF). The classifier learns
 from minibatches with a fixed share of success images (``positive_fraction``; they are about 1 in 200
-observations), and reports its
-accuracy on held-out success and failure images and their mean (balanced accuracy); the pose regressor
-learns the relative pose divided by its per-component spread, and reports its held-out RMSE in mm and
-degrees beside that of always answering the training mean. Training checkpoints every
-``checkpoint_interval`` steps and a rerun resumes exactly.
+observations), and reports its accuracy on held-out success and failure images and their mean (balanced
+accuracy); the pose regressor learns the relative pose divided by its per-component spread, and reports its
+held-out RMSE in mm and degrees beside that of always answering the training mean. Training checkpoints
+every ``checkpoint_interval`` steps and a rerun resumes exactly.
 """
 
 from __future__ import annotations

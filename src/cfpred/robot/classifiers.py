@@ -160,6 +160,7 @@ def train_success_classifiers(
         "pair_by_threshold": by_threshold,
         "seeds": list(seeds),
         "steps": steps,
+        "positive_fraction": positive_fraction,
     }
     if "sim_state" in dataset.infos:  # a robot's dataset cannot tell how deep a false positive's peg was
         figures["pair_false_positives_by_depth"] = _by_depth(pair_says, labels, _insertion_depths(dataset, rows))
