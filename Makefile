@@ -22,8 +22,10 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/cfpred pipeline --out demo --profile quick
 
+# Two workers, one per core, then the tests that need both cores, alone (`pytest` alone runs all serially).
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 -m "not two_cores"
+	$(BIN)/python -m pytest -m two_cores
 
 # The style and type gates CI runs before the tests (also in .pre-commit-config.yaml).
 lint: $(STAMP)

@@ -2,13 +2,52 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import pytest
+
+def _share_jax_compilations() -> None:
+    """Points JAX at one compilation cache for the session: this process and every process it starts
+    (Ray workers, parallel learners) inherit it through the environment.
+
+    The suite builds the same small agents dozens of times, and XLA would compile each one anew (about a
+    third of the SBX tests' time). A cached executable is the one a fresh compilation would give, so the
+    results are unchanged. The cache is new for each session and removed at its end, so a run is timed cold.
+    """
+    if "JAX_COMPILATION_CACHE_DIR" in os.environ:
+        return
+    directory = tempfile.mkdtemp(prefix="cfpred-test-jax-cache-")
+    atexit.register(shutil.rmtree, directory, ignore_errors=True)
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = directory
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
+
+
+def _one_core_per_worker() -> None:
+    """Pins each pytest-xdist worker (``make test`` runs two) to a core of its own, before torch or JAX
+    sizes its thread pools, so that two workers do not each run two threads on two cores.
+
+    The tests marked ``two_cores`` need both cores and run after the others, alone (see the Makefile).
+    """
+    worker = os.environ.get("PYTEST_XDIST_WORKER")  # "gw0", "gw1", ... under xdist, else unset
+    if worker is None:
+        return
+    cores = sorted(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cores[int(worker.removeprefix("gw")) % len(cores)]})
+
+
+_share_jax_compilations()
+_one_core_per_worker()
+
+import pytest  # after the environment that JAX reads when it is imported
 
 from cfpred.envs.peg_in_hole import PegInHoleEnv
+from cfpred.threads import use_available_cores
+
+use_available_cores()  # one torch and one XLA thread on a worker's one core
 
 
 @pytest.fixture

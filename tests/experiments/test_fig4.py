@@ -52,6 +52,7 @@ def _mtimes(root: Path) -> dict[str, float]:
     return {str(p.relative_to(root)): p.stat().st_mtime_ns for p in root.rglob("summary.json")}
 
 
+@pytest.mark.two_cores
 def test_a_tiny_panel_runs_on_ray_resumes_and_never_redoes_a_finished_run(offline: Path, tmp_path: Path) -> None:
     out, results = tmp_path / "runs", tmp_path / "results"
     job = PanelJob(

@@ -54,7 +54,10 @@ def test_tiny_run_writes_the_documented_run_directory(tiny_gvf_dir: Path, tmp_pa
     assert set(rows[0]) == {"step", "episode", "success", "return", "length", "success_rate_100"}
 
 
-@pytest.mark.parametrize(("algo", "parallel"), [("sac", False), ("crossq", False), ("tqc", False), ("sac", True)])
+@pytest.mark.parametrize(
+    ("algo", "parallel"),
+    [("sac", False), ("crossq", False), ("tqc", False), pytest.param("sac", True, marks=pytest.mark.two_cores)],
+)
 def test_interrupted_run_resumes_to_the_uninterrupted_run(
     algo: str, parallel: bool, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch
 ) -> None:
@@ -154,6 +157,7 @@ def test_a_true_pose_run_with_the_oracle_reward_needs_no_gvf(tmp_path: Path) -> 
     assert agent.predict(observation, deterministic=True)[0].shape == (7,)
 
 
+@pytest.mark.two_cores
 def test_the_parallel_learner_acts_one_update_later_than_the_synchronous_one(
     tiny_gvf_dir: Path, tmp_path: Path
 ) -> None:

@@ -276,9 +276,30 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Online steps (default: the profile's).")
 @click.option("--trials", type=click.IntRange(min=1), default=_default_of(ProtocolJob, "trials"), show_default=True)
+@click.option(
+    "--torque-noise-std",
+    type=click.FloatRange(min=0),
+    default=_default_of(ProtocolJob, "torque_noise_std"),
+    show_default=True,
+    help="Nm of white noise on the joint torques F_t (0: none).",
+)
+@click.option(
+    "--torque-bias",
+    type=float,
+    default=_default_of(ProtocolJob, "torque_bias"),
+    show_default=True,
+    help="Nm of constant bias on F_t (0: none).",
+)
 @click.option("--torque-thresholds", "thresholds_text", default=None, help=TORQUE_THRESHOLDS_HELP)
 def protocol_command(
-    out: Path, profile: str, seed: int, steps: int | None, trials: int, thresholds_text: str | None
+    out: Path,
+    profile: str,
+    seed: int,
+    steps: int | None,
+    trials: int,
+    torque_noise_std: float,
+    torque_bias: float,
+    thresholds_text: str | None,
 ) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
     from cfpred.data import DatasetError
@@ -289,7 +310,14 @@ def protocol_command(
     use_available_cores()
     thresholds = torque_thresholds(thresholds_text)
     job = ProtocolJob(
-        out=out, profile=PROFILES[profile], seed=seed, policy_steps=steps, trials=trials, torque_thresholds=thresholds
+        out=out,
+        profile=PROFILES[profile],
+        seed=seed,
+        policy_steps=steps,
+        trials=trials,
+        torque_noise_std=torque_noise_std,
+        torque_bias=torque_bias,
+        torque_thresholds=thresholds,
     )
     try:
         click.echo(protocol_table(run_protocol(job)))

@@ -221,7 +221,8 @@ def run_faults(
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     inputs = {"dataset": work / "collect-uninterrupted", "gvf": work / "train-gvf-uninterrupted"}
-    order = ("collect", "train-gvf", *(name for name in JOBS if name not in ("collect", "train-gvf")))
+    needed = ("collect", "train-gvf")
+    order = (*needed, *(name for name in JOBS if name in jobs and name not in needed))
     killed = [kill_trials(JOBS[name], work, inputs, kills if name in jobs else 0, seed) for name in order]
     killed = [row for row in killed if row["job"] in jobs]
     damaged = [
