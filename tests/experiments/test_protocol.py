@@ -27,8 +27,11 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert config["robot"] == "simulated" and config["grasp_schedule"] == 0.84 and config["torque_noise_std"] > 0
     assert figures["steps"] == 200 and figures["robot_hours"] > 0 and figures["robot_hours_to_84"] is None
     assert {row["scenario"] for row in figures["scenarios"]} >= {"random_grasp", "peg_moved", "slot_moved"}
+    assert 0 <= figures["final_inserted_rate_100"] <= 1  # the simulator's ground truth beside the pair's calls
+    assert all(0 <= row["inserted_rate"] <= 1 for row in figures["scenarios"])
     table = protocol_table(figures)
     assert "robot hours to 84 % (the paper: 6.8)" in table and "not reached" in table
+    assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     assert run_protocol(job) == figures
     assert (out / "policy" / "policy.msgpack").read_bytes() == policy_bytes

@@ -34,14 +34,15 @@ def test_the_wilson_interval_matches_its_formula() -> None:
 
 def test_a_moved_slot_moves_by_the_shift_at_the_perturbation_step(tiny_run: Path) -> None:
     _, env, agent = load_finished_run(tiny_run)
-    _, traces = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
-    for trace in traces:
+    played = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
+    assert played.inserted == [None, None]  # the simulator's env: its success is the ground truth
+    for trace in played.traces:
         hole = trace["hole"]
         moves = np.linalg.norm(np.diff(hole, axis=0), axis=1)
         assert moves[PERTURB_STEP - 2] == pytest.approx(SLOT_SHIFT, abs=1e-9)  # between steps 9 and 10
         assert np.sum(moves > 1e-9) == 1 and abs(hole[-1, 2] - hole[0, 2]) < 1e-12
-    nominal, _ = play_scenario(env, agent, Scenario("nominal"), 2, seed=0)
-    unshifted, _ = play_scenario(env, agent, Scenario("slot_0", slot_shift=0.0), 2, seed=0)
+    nominal = play_scenario(env, agent, Scenario("nominal"), 2, seed=0).successes
+    unshifted = play_scenario(env, agent, Scenario("slot_0", slot_shift=0.0), 2, seed=0).successes
     assert nominal == unshifted  # the same seeded episodes
 
 

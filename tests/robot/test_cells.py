@@ -120,7 +120,9 @@ def test_train_policy_and_the_scenarios_run_on_the_franka_through_the_real_robot
     prompts: list[str] = []
     monkeypatch.setattr("builtins.input", lambda prompt: prompts.append(prompt) or "")
     _, env, agent = load_finished_run(tmp_path / "run")
-    _, traces = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 1, seed=0, trace=True)
+    played = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 1, seed=0, trace=True)
+    assert played.inserted == [None]  # a real arm has no ground truth
+    traces = played.traces
     assert prompts[0].startswith("move the slot") and prompts[1].startswith("put the slot back")
     hole = traces[0]["hole"]
     assert np.linalg.norm(hole[-1] - hole[0]) == pytest.approx(SLOT_SHIFT)  # the taught entrance, moved

@@ -70,6 +70,22 @@ def test_a_robot_run_trains_and_resumes_bit_for_bit(
     assert (tmp_path / "run" / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()
 
 
+def test_a_simulated_robot_run_logs_the_ground_truth_beside_the_pairs_calls(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
+    """A pair that calls every image success ends each episode at its first step with the peg in the air:
+    the run's success rate is 1 and the simulator's insertion rate, logged beside it, is 0."""
+    target, _ = robot_inputs
+    for index, name in enumerate(("first", "second")):
+        constant_classifier(tmp_path / "always" / name, bias=5.0, seed=index)
+    config = _config(tiny_gvf_dir, target, tmp_path / "always", steps=40, learning_starts=20, eval_interval=40)
+    summary = train_policy(config, tmp_path / "run", progress=False)
+    assert summary["final_success_rate_100"] == 1.0 and summary["final_inserted_rate_100"] == 0.0
+    with open(tmp_path / "run" / "episodes.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == 40 and {(row["success"], row["inserted"]) for row in rows} == {("True", "False")}
+
+
 def test_the_robot_env_reports_noisy_torques_and_no_privileged_figures(
     robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path
 ) -> None:
@@ -129,8 +145,9 @@ def test_the_scenarios_move_the_workcells_slot_and_put_it_back(
     _, env, agent = load_finished_run(tmp_path / "run")
     workcell = env.get_wrapper_attr("workcell")
     slot = workcell.layout.slot_position.copy()
-    _, traces = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
-    for trace in traces:
+    played = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
+    assert all(isinstance(inserted, bool) for inserted in played.inserted)  # the workcell's ground truth
+    for trace in played.traces:
         moves = np.linalg.norm(np.diff(trace["hole"], axis=0), axis=1)
         assert moves[PERTURB_STEP - 2] == pytest.approx(SLOT_SHIFT, abs=1e-9)
     np.testing.assert_array_equal(workcell.layout.slot_position, slot)

@@ -149,12 +149,20 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "robot_hours": summary["robot_hours"],
         "grasp_switch_step": summary["grasp_switch_step"],
         "final_success_rate_100": summary["final_success_rate_100"],
+        "final_inserted_rate_100": summary.get("final_inserted_rate_100"),
         "steps": summary["steps"],
+        "torque_noise_std": job.torque_noise_std,
+        "torque_bias": job.torque_bias,
         "classifiers": classifier_figures,
         "scenarios": scenarios,
     }
     write_json(out / "protocol.json", figures)
     return figures
+
+
+def _two_decimals(rate: float | None) -> str:
+    """A rate as the table prints it; ``n/a`` for one that a protocol run from before it was measured lacks."""
+    return "n/a" if rate is None else f"{rate:.2f}"
 
 
 def protocol_table(figures: dict[str, Any]) -> str:
@@ -165,15 +173,27 @@ def protocol_table(figures: dict[str, Any]) -> str:
         [f"robot hours to 84 % (the paper: {PAPER_ROBOT_HOURS_TO_84})", "not reached" if hours is None else hours],
         ["robot hours in all", f"{figures['robot_hours']:.2f}"],
         ["online steps", figures["steps"]],
+        [
+            "torque noise and bias on F_t (Nm)",
+            f"{figures.get('torque_noise_std', 'n/a')}, {figures.get('torque_bias', 'n/a')}",
+        ],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
-        ["final success rate (last 100 episodes)", f"{figures['final_success_rate_100']:.2f}"],
+        [
+            "final success rate (last 100 episodes, as the classifier pair called it)",
+            f"{figures['final_success_rate_100']:.2f}",
+        ],
+        [
+            "final insertion rate (last 100 episodes, the simulator's ground truth)",
+            _two_decimals(figures.get("final_inserted_rate_100")),
+        ],
         ["classifier pair: held-out false-positive rate", rate_text(pair["false_positive_rate"])],
         ["classifier pair: held-out false-negative rate", rate_text(pair["false_negative_rate"])],
     ]
     rows += [
         [
             f"Fig. 7 {row['scenario']} ({row['trials']} trials)",
-            f"{row['success_rate']:.2f} [{row['ci_low']:.2f}, {row['ci_high']:.2f}]",
+            f"{row['success_rate']:.2f} [{row['ci_low']:.2f}, {row['ci_high']:.2f}]"
+            + (f", inserted {row['inserted_rate']:.2f}" if "inserted_rate" in row else ""),
         ]
         for row in figures["scenarios"]
     ]

@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -113,6 +113,10 @@ class _SimulatorHands:
     def end_trial(self) -> None:
         """Nothing: the next reset lays the world out anew."""
 
+    def inserted(self) -> bool | None:
+        """None: the simulator's env already reports its ground truth as the episode's success."""
+        return None
+
     def record(self) -> dict[str, np.ndarray]:
         """The joint torques, the end-effector position and the hole's, now."""
         world = self.env.world
@@ -156,6 +160,12 @@ class _CellHands:
             self.shift = _slot_shift(scenario, rng)
             self.cell.move_slot(self.shift)
 
+    def inserted(self) -> bool | None:
+        """Whether the peg is in the (moved) slot now, by the simulator's ground truth on the simulated
+        workcell; None on a cell that cannot tell (a real arm's success is its detector's call)."""
+        is_success = getattr(self.cell, "is_success", None)
+        return None if is_success is None else bool(is_success())
+
     def end_trial(self) -> None:
         """The slot back where the target was taught."""
         if self.shift.any():
@@ -190,9 +200,11 @@ def _play_trial(
     rng: np.random.Generator,
     seed: int,
     trace: bool,
-) -> tuple[bool, dict[str, np.ndarray]]:
+) -> tuple[bool, bool | None, dict[str, np.ndarray]]:
     """One seeded episode of ``scenario`` on ``env``, whose world ``hands`` change: whether it succeeded,
-    and (``trace``) its per-step joint torques, end-effector position and hole position."""
+    whether the peg was inserted at its end by the simulator's ground truth (None where ``hands`` cannot
+    tell, or need not: see :meth:`_CellHands.inserted`), and (``trace``) its per-step joint torques,
+    end-effector position and hole position."""
     records: list[dict[str, np.ndarray]] = []
 
     def on_step(step: Step) -> None:
@@ -204,16 +216,30 @@ def _play_trial(
     hands.start_trial(scenario, rng)
     try:
         episode = run_episode(env, policy, seed, on_step=on_step)
+        inserted = hands.inserted()
     finally:
         hands.end_trial()
-    return episode.success, {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
+    traces = {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
+    return episode.success, inserted, traces
+
+
+class PlayedScenario(NamedTuple):
+    """The trials of one scenario, in order."""
+
+    successes: list[bool]
+    """Whether each trial succeeded, as the run's env says (a robot run: its success detector's call)."""
+    inserted: list[bool | None]
+    """Whether the peg was inserted at each trial's end by the simulator's ground truth (None: not known)."""
+    traces: list[dict[str, np.ndarray]]
+    """What :func:`_play_trial` records of each trial (empty arrays unless traced)."""
 
 
 def play_scenario(
     env: Any, agent: Any, scenario: Scenario, trials: int, seed: int, trace: bool = False
-) -> tuple[list[bool], list[dict[str, np.ndarray]]]:
+) -> PlayedScenario:
     """``trials`` seeded episodes of ``scenario`` (the same episode seeds for every scenario): whether each
-    succeeded, and (``trace``) what :func:`_play_trial` records. On the simulator's env a random grasp is
+    succeeded, whether its peg was inserted, and (``trace``) what :func:`_play_trial` records. On the
+    simulator's env a random grasp is
     the env's draw from the full ranges; on a robot run's cell, the nominal grasp or one drawn per trial;
     the cell is left at the nominal grasp."""
     hands = _hands(env)
@@ -227,7 +253,8 @@ def play_scenario(
         ]
     finally:
         hands.end_scenario()
-    return [success for success, _ in played], [record for _, record in played]
+    successes, inserted, traces = zip(*played)
+    return PlayedScenario(list(successes), list(inserted), list(traces))
 
 
 def evaluate_scenarios(
@@ -246,22 +273,32 @@ def evaluate_scenarios(
     rows = []
     for scenario in scenarios(sweep):
         probing = plot is not None and scenario.name == "slot_moved"
-        outcomes, traces = play_scenario(env, agent, scenario, trials, seed, trace=probing)
-        low, high = wilson_interval(sum(outcomes), trials)
-        rate = float(np.mean(outcomes))
-        rows.append({"scenario": scenario.name, "trials": trials, "success_rate": rate, "ci_low": low, "ci_high": high})
+        played = play_scenario(env, agent, scenario, trials, seed, trace=probing)
+        low, high = wilson_interval(sum(played.successes), trials)
+        rate = float(np.mean(played.successes))
+        row = {"scenario": scenario.name, "trials": trials, "success_rate": rate, "ci_low": low, "ci_high": high}
+        if all(inserted is not None for inserted in played.inserted):
+            row["inserted_rate"] = float(np.mean(played.inserted))
+        rows.append(row)
         if probing and plot is not None:
-            plot_probing(outcomes, traces, plot)
+            plot_probing(played.successes, played.traces, plot)
     env.close()
     return rows
 
 
 def scenario_table(rows: list[dict[str, Any]]) -> str:
-    """The scenarios' rates as a Markdown table."""
+    """The scenarios' rates as a Markdown table (with the ground truth's rate where it is known)."""
+    truth = all("inserted_rate" in r for r in rows)
     return format_table(
-        ["scenario", "trials", "success rate", "95 % interval"],
+        ["scenario", "trials", "success rate", "95 % interval", *(["inserted (ground truth)"] if truth else [])],
         [
-            [r["scenario"], r["trials"], f"{r['success_rate']:.2f}", f"[{r['ci_low']:.2f}, {r['ci_high']:.2f}]"]
+            [
+                r["scenario"],
+                r["trials"],
+                f"{r['success_rate']:.2f}",
+                f"[{r['ci_low']:.2f}, {r['ci_high']:.2f}]",
+                *([f"{r['inserted_rate']:.2f}"] if truth else []),
+            ]
             for r in rows
         ],
     )

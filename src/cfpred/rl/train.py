@@ -13,7 +13,10 @@ A run directory holds:
 | policy.msgpack, summary.json | the final actor and the figures (``final_success_rate_100``, ``steps_to_80`` ...) |
 
 A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and ``numpy_rng.pkl``, and the
-loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``).
+loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``). A run on the
+simulated workcell (``robot="simulated"``) also logs ``inserted`` per episode and ``final_inserted_rate_100``:
+the simulator's ground truth at the episode's end, beside the success its detector (the classifier pair)
+called, which is what the run learns from.
 
 The loop is cfpred's own (not SB3's ``learn``): each training episode ``i`` resets the env with its own seed
 from the ``train-episodes`` stream, and checkpoints are taken only between episodes, with every random
@@ -343,6 +346,11 @@ class PolicyTrainer:
         """The driver of a robot run's cell (it counts the robot's time)."""
         return self.env.get_wrapper_attr("workcell").driver
 
+    def _inserted(self) -> bool:
+        """Whether the simulated workcell's peg is inserted now, by the simulator's ground truth: what the
+        success detector (the classifier pair, on a robot run) should have said at the episode's end."""
+        return bool(self.env.get_wrapper_attr("workcell").is_success())
+
     def _apply_grasp_schedule(self) -> None:
         """Sets the grasp of the coming episode: nominal until the schedule's success rate is first reached,
         drawn from the env's ranges after. A function of the episode log (and, on the robot's workcell, of
@@ -399,6 +407,7 @@ class PolicyTrainer:
                     "success_rate_100": rate,
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
+                    **({"inserted": self._inserted()} if config.robot == "simulated" else {}),
                 }
             )
             self.agent.logger.record("rollout/success_rate_100", rate)
@@ -474,6 +483,11 @@ class PolicyTrainer:
                 else {}
             ),
             **(self._robot_time() if self.config.robot is not None else {}),
+            **(
+                {"final_inserted_rate_100": float(np.mean([e["inserted"] for e in last])) if last else 0.0}
+                if self.config.robot == "simulated"
+                else {}
+            ),
         }
 
     def _robot_time(self) -> dict[str, float | None]:
