@@ -277,8 +277,9 @@ def evaluate_scenarios(
         low, high = wilson_interval(sum(played.successes), trials)
         rate = float(np.mean(played.successes))
         row = {"scenario": scenario.name, "trials": trials, "success_rate": rate, "ci_low": low, "ci_high": high}
-        if all(inserted is not None for inserted in played.inserted):
-            row["inserted_rate"] = float(np.mean(played.inserted))
+        known = [inserted for inserted in played.inserted if inserted is not None]
+        if len(known) == trials:
+            row["inserted_rate"] = float(np.mean(known))
         rows.append(row)
         if probing and plot is not None:
             plot_probing(played.successes, played.traces, plot)
