@@ -5,9 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
-from cfpred.experiments.protocol import ProtocolJob, protocol_table, run_protocol
+import pytest
+from click.testing import CliRunner
+
+from cfpred.cli import cli
+from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, protocol_report, protocol_table, run_protocol
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
 TINY = dataclasses.replace(PIPELINE_TINY, runs=6, policy_steps=200, policy_eval_interval=200)
@@ -33,5 +38,22 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert "robot hours to 84 % (the paper: 6.8)" in table and "not reached" in table
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
-    assert run_protocol(job) == figures
+    results = tmp_path / "results"
+    assert run_protocol(dataclasses.replace(job, results=results / "noisy")) == figures  # a rerun: nothing redone
     assert (out / "policy" / "policy.msgpack").read_bytes() == policy_bytes
+    for name in ARCHIVED_FILES:
+        assert (results / "noisy" / name).read_bytes() == (out / name).read_bytes(), name
+    assert not (results / "noisy" / "policy" / "checkpoint").exists()  # small files only
+
+    # The archived runs side by side, one column each; runs with other figures are refused.
+    shutil.copytree(results / "noisy", results / "quiet")
+    report = CliRunner().invoke(cli, ["experiment", "protocol-report", "--results", str(results)])
+    assert report.exit_code == 0, report.output
+    header = [cell.strip() for cell in report.output.splitlines()[0].strip("|").split("|")]
+    assert header == ["figure", "noisy", "quiet"]
+    other = json.loads((results / "quiet" / "protocol.json").read_text())
+    (results / "quiet" / "protocol.json").write_text(json.dumps({**other, "scenarios": other["scenarios"][:1]}))
+    with pytest.raises(ValueError, match="quiet lists other figures than noisy"):
+        protocol_report(results)
+    with pytest.raises(FileNotFoundError, match="no archived protocol run"):
+        protocol_report(tmp_path / "nothing")

@@ -291,6 +291,12 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
     help="Nm of constant bias on F_t (0: none).",
 )
 @click.option("--torque-thresholds", "thresholds_text", default=None, help=TORQUE_THRESHOLDS_HELP)
+@click.option(
+    "--results",
+    type=DIRECTORY,
+    default=None,
+    help="Copy the finished run's small files here (e.g. results/protocol/NAME) for protocol-report.",
+)
 def protocol_command(
     out: Path,
     profile: str,
@@ -300,6 +306,7 @@ def protocol_command(
     torque_noise_std: float,
     torque_bias: float,
     thresholds_text: str | None,
+    results: Path | None,
 ) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
     from cfpred.data import DatasetError
@@ -318,8 +325,21 @@ def protocol_command(
         torque_noise_std=torque_noise_std,
         torque_bias=torque_bias,
         torque_thresholds=thresholds,
+        results=results,
     )
     try:
         click.echo(protocol_table(run_protocol(job)))
     except (DatasetError, GVFModelError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+
+
+@experiment.command("protocol-report")
+@click.option("--results", type=DIRECTORY, default=Path("results/protocol"), show_default=True)
+def protocol_report_command(results: Path) -> None:
+    """The archived protocol runs (``protocol --results``) side by side: one column each."""
+    from cfpred.experiments.protocol import protocol_report
+
+    try:
+        click.echo(protocol_report(results))
+    except (FileNotFoundError, ValueError) as error:
         raise click.UsageError(str(error)) from error

@@ -15,19 +15,22 @@ arm takes them:
    torque noise and bias on F_t, the safety monitor;
 6. the Fig. 7 scenarios on that policy (``cfpred evaluate-scenarios``).
 
-It ends with one table (``OUT/protocol.json``): robot hours to 84 % beside the paper's 6.8, the final rate,
-the classifier pair's false-positive rate, and the scenarios' rates.
+It ends with one table (``OUT/protocol.json``): robot hours to 84 % beside the paper's 6.8, the final rate
+(as the classifier pair called it, and by the simulator's ground truth), the classifier pair's error rates,
+and the scenarios' rates. With ``results``, the run's small files are copied there
+(:data:`ARCHIVED_FILES`), and ``cfpred experiment protocol-report`` sets the archived runs side by side.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 from typing import Any
 
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
-from cfpred.files import directory_lock, write_json
+from cfpred.files import atomic_path, directory_lock, write_json
 from cfpred.tables import format_table, rate_text
 
 GRASP_SCHEDULE = 0.84
@@ -41,6 +44,18 @@ TORQUE_BIAS = 0.5
 """Nm of constant bias on F_t: the same kind of guess (the estimate's model error in free motion)."""
 CLASSIFIER_STEPS = 5_000
 """Training steps of each success classifier."""
+FIGURES_NAME = "protocol.json"
+ARCHIVED_FILES = (
+    "target.json",
+    "classifiers/pair.json",
+    "policy/config.json",
+    "policy/episodes.csv",
+    "policy/eval.csv",
+    "policy/summary.json",
+    FIGURES_NAME,
+)
+"""A finished protocol's small files (relative to its directory) that ``results`` keeps, its figures last so
+that an archive holding them is whole."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +72,7 @@ class ProtocolJob:
         torque_noise_std: Nm of noise on F_t.
         torque_bias: Nm of bias on F_t.
         torque_thresholds: The safety monitor's stop thresholds (Nm, 7); None: libfranka's example values.
+        results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`); None: nowhere.
     """
 
     out: Path
@@ -68,6 +84,7 @@ class ProtocolJob:
     torque_noise_std: float = TORQUE_NOISE_STD
     torque_bias: float = TORQUE_BIAS
     torque_thresholds: tuple[float, ...] | None = None
+    results: Path | None = None
 
 
 def run_protocol(job: ProtocolJob) -> dict[str, Any]:
@@ -78,7 +95,18 @@ def run_protocol(job: ProtocolJob) -> dict[str, Any]:
         DirectoryLockedError: another process is running the protocol into ``OUT``.
     """
     with directory_lock(job.out):
-        return _run_stages(job)
+        figures = _run_stages(job)
+        if job.results is not None:
+            archive_protocol(Path(job.out), Path(job.results))
+        return figures
+
+
+def archive_protocol(out: Path, results: Path) -> None:
+    """Copies the small files of the finished protocol in ``out`` to ``results`` (:data:`ARCHIVED_FILES`)."""
+    for name in ARCHIVED_FILES:
+        (results / name).parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(results / name) as staged:
+            shutil.copyfile(out / name, staged)
 
 
 def _run_stages(job: ProtocolJob) -> dict[str, Any]:
@@ -156,7 +184,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "classifiers": classifier_figures,
         "scenarios": scenarios,
     }
-    write_json(out / "protocol.json", figures)
+    write_json(out / FIGURES_NAME, figures)
     return figures
 
 
@@ -167,6 +195,33 @@ def _two_decimals(rate: float | None) -> str:
 
 def protocol_table(figures: dict[str, Any]) -> str:
     """The protocol's figures as one Markdown table: the run, the classifiers, the Fig. 7 scenarios."""
+    return format_table(["figure", "value"], protocol_rows(figures))
+
+
+def protocol_report(results: Path) -> str:
+    """The archived protocol runs under ``results`` (each a directory with its ``protocol.json``) side by
+    side, one column each, in name order.
+
+    Raises:
+        FileNotFoundError: no archived run under ``results``.
+        ValueError: runs whose tables list other figures (other scenarios), which cannot share rows.
+    """
+    paths = sorted(Path(results).glob(f"*/{FIGURES_NAME}"))
+    if not paths:
+        raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
+    columns = [protocol_rows(json.loads(path.read_text())) for path in paths]
+    labels = [row[0] for row in columns[0]]
+    for path, rows in zip(paths, columns):
+        if [row[0] for row in rows] != labels:
+            raise ValueError(f"{path.parent.name} lists other figures than {paths[0].parent.name}: compare them apart")
+    names = [path.parent.name for path in paths]
+    return format_table(
+        ["figure", *names], [[label, *(rows[i][1] for rows in columns)] for i, label in enumerate(labels)]
+    )
+
+
+def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
+    """The protocol table's rows: [figure, value]."""
     hours = figures["robot_hours_to_84"]
     pair = figures["classifiers"]["pair"]
     rows: list[list[object]] = [
@@ -186,6 +241,7 @@ def protocol_table(figures: dict[str, Any]) -> str:
             "final insertion rate (last 100 episodes, the simulator's ground truth)",
             _two_decimals(figures.get("final_inserted_rate_100")),
         ],
+        ["classifier pair: held-out accuracy", rate_text(pair["accuracy"])],
         ["classifier pair: held-out false-positive rate", rate_text(pair["false_positive_rate"])],
         ["classifier pair: held-out false-negative rate", rate_text(pair["false_negative_rate"])],
     ]
@@ -197,4 +253,4 @@ def protocol_table(figures: dict[str, Any]) -> str:
         ]
         for row in figures["scenarios"]
     ]
-    return format_table(["figure", "value"], rows)
+    return rows
