@@ -70,6 +70,21 @@ def test_a_robot_run_trains_and_resumes_bit_for_bit(
     assert (tmp_path / "run" / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()
 
 
+def test_a_robot_run_evaluates_between_its_training_episodes(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
+    """One robot: an evaluation due mid-episode waits for the episode's end, which it neither cuts short nor
+    (on an evaluation episode that the env ended) breaks."""
+    summary = train_policy(_config(tiny_gvf_dir, *robot_inputs, eval_interval=30), tmp_path / "run", progress=False)
+    with open(tmp_path / "run" / "episodes.csv") as file:
+        episodes = list(csv.DictReader(file))
+    with open(tmp_path / "run" / "eval.csv") as file:
+        evaluations = [int(row["step"]) for row in csv.DictReader(file)]
+    ends = {int(row["step"]) for row in episodes}
+    assert summary["steps"] == 300 and len(evaluations) >= 3 and set(evaluations) <= ends | {300}
+    assert all(int(row["length"]) > 3 for row in episodes)  # none cut short by an evaluation's time limit
+
+
 def test_a_simulated_robot_run_logs_the_ground_truth_beside_the_pairs_calls(
     robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
 ) -> None:

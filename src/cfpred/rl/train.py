@@ -16,7 +16,8 @@ A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and 
 loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``). A run on the
 simulated workcell (``robot="simulated"``) also logs ``inserted`` per episode and ``final_inserted_rate_100``:
 the simulator's ground truth at the episode's end, beside the success its detector (the classifier pair)
-called, which is what the run learns from.
+called, which is what the run learns from. A robot run evaluates on its one robot, so an evaluation that
+falls due mid-episode waits for that training episode to end (eval.csv's step says when it ran).
 
 The loop is cfpred's own (not SB3's ``learn``): each training episode ``i`` resets the env with its own seed
 from the ``train-episodes`` stream, and checkpoints are taken only between episodes, with every random
@@ -163,7 +164,8 @@ class PolicyTrainer:
         self.run_dir = Path(run_dir)
         self.gvf = load_gvf(config.gvf_dir) if config.gvf_dir else None
         self.env = make_online_env(config, self.gvf)
-        # One robot: a robot run evaluates on its training env (a simulator run on a twin, for its own seeds).
+        # One robot: a robot run evaluates on its training env (a simulator run on a twin, for its own seeds),
+        # so its evaluations wait for the training episode to end (see _run_episode).
         self.eval_env = self.env if config.robot is not None else make_online_env(config, self.gvf)
         space = self.env.action_space
         if not (isinstance(space, spaces.Box) and np.all(space.low == -1) and np.all(space.high == 1)):
@@ -372,8 +374,10 @@ class PolicyTrainer:
         """Plays training episode ``len(self.episodes)`` (or until ``config.steps``), learning as it goes."""
         config = self.config
         self._apply_grasp_schedule()
+        evaluation_due = False
 
         def learn(step: Step) -> None:
+            nonlocal evaluation_due
             self.learner.add(
                 (step.observation, step.next_observation, step.action, step.reward, step.terminated, step.truncated)
             )
@@ -384,7 +388,10 @@ class PolicyTrainer:
                 if loss is not None:
                     self.agent.logger.record("vice/loss", loss)
             if self.steps % config.eval_interval == 0:
-                self._evaluate()
+                if self.eval_env is self.env:  # the arm is mid-episode: evaluate once this episode ends
+                    evaluation_due = True
+                else:
+                    self._evaluate()
             bar.update(1)
 
         episode = run_episode(
@@ -394,6 +401,8 @@ class PolicyTrainer:
             on_step=learn,
             max_steps=config.steps - self.steps,
         )
+        if evaluation_due:
+            self._evaluate()
         if episode.ended:
             window.append(episode.success)
             rate = float(np.mean(window))
