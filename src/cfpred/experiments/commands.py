@@ -275,6 +275,12 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @click.option("--profile", type=click.Choice(list(PROFILES)), default="paper", show_default=True, help="Stage sizes.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Online steps (default: the profile's).")
+@click.option(
+    "--policy-seed",
+    type=click.IntRange(min=0),
+    default=None,
+    help="Seed of the online stage (default: --seed), for another online run on offline stages copied into --out.",
+)
 @click.option("--trials", type=click.IntRange(min=1), default=_default_of(ProtocolJob, "trials"), show_default=True)
 @click.option(
     "--torque-noise-std",
@@ -302,6 +308,7 @@ def protocol_command(
     profile: str,
     seed: int,
     steps: int | None,
+    policy_seed: int | None,
     trials: int,
     torque_noise_std: float,
     torque_bias: float,
@@ -321,6 +328,7 @@ def protocol_command(
         profile=PROFILES[profile],
         seed=seed,
         policy_steps=steps,
+        policy_seed=policy_seed,
         trials=trials,
         torque_noise_std=torque_noise_std,
         torque_bias=torque_bias,

@@ -65,7 +65,9 @@ class ProtocolJob:
     Attributes:
         out: Its directory.
         profile: The pipeline profile whose sizes it takes (its slot is fixed here whatever it says).
-        seed: Seed of every stage.
+        seed: Seed of every stage (of the offline ones only, with ``policy_seed``).
+        policy_seed: Seed of the online stage when not ``seed``: another online run on the same offline
+            stages (copy them into ``out`` first), to tell an online seed's luck from the setting's effect.
         policy_steps: Online steps (the profile's when None).
         classifier_steps: Training steps of each success classifier.
         trials: Trials per Fig. 7 scenario.
@@ -78,6 +80,7 @@ class ProtocolJob:
     out: Path
     profile: PipelineProfile
     seed: int = 0
+    policy_seed: int | None = None
     policy_steps: int | None = None
     classifier_steps: int = CLASSIFIER_STEPS
     trials: int = 20
@@ -156,7 +159,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         profile,
         out / "gvf",
         out / "dataset",
-        job.seed,
+        job.seed if job.policy_seed is None else job.policy_seed,
         env_kwargs={},
         robot="simulated",
         target=str(target),
@@ -179,6 +182,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "final_success_rate_100": summary["final_success_rate_100"],
         "final_inserted_rate_100": summary.get("final_inserted_rate_100"),
         "steps": summary["steps"],
+        "policy_seed": job.seed if job.policy_seed is None else job.policy_seed,
         "torque_noise_std": job.torque_noise_std,
         "torque_bias": job.torque_bias,
         "classifiers": classifier_figures,
@@ -228,6 +232,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         [f"robot hours to 84 % (the paper: {PAPER_ROBOT_HOURS_TO_84})", "not reached" if hours is None else hours],
         ["robot hours in all", f"{figures['robot_hours']:.2f}"],
         ["online steps", figures["steps"]],
+        ["seed of the online stage", figures.get("policy_seed", "n/a")],
         [
             "torque noise and bias on F_t (Nm)",
             f"{figures.get('torque_noise_std', 'n/a')}, {figures.get('torque_bias', 'n/a')}",
