@@ -45,6 +45,18 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
         assert (results / "noisy" / name).read_bytes() == (out / name).read_bytes(), name
     assert not (results / "noisy" / "policy" / "checkpoint").exists()  # small files only
 
+    # Another online seed on the same offline stages: only the policy is trained anew.
+    again = tmp_path / "again"
+    again.mkdir()
+    for name in ("target.json", "dataset", "gvf", "classifiers"):
+        (shutil.copytree if (out / name).is_dir() else shutil.copyfile)(out / name, again / name)
+    offline = {path: path.stat().st_mtime_ns for path in again.rglob("*") if path.is_file()}
+    reseeded = run_protocol(dataclasses.replace(job, out=again, policy_seed=1))
+    assert all(path.stat().st_mtime_ns == mtime for path, mtime in offline.items())  # none written again
+    assert reseeded["policy_seed"] == 1 and figures["policy_seed"] == 0
+    assert json.loads((again / "policy" / "config.json").read_text())["config"]["seed"] == 1
+    assert reseeded["classifiers"] == figures["classifiers"]  # the same pair, measured the same
+
     # The archived runs side by side, one column each; runs with other figures are refused.
     shutil.copytree(results / "noisy", results / "quiet")
     report = CliRunner().invoke(cli, ["experiment", "protocol-report", "--results", str(results)])
