@@ -63,6 +63,10 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert report.exit_code == 0, report.output
     header = [cell.strip() for cell in report.output.splitlines()[0].strip("|").split("|")]
     assert header == ["figure", "noisy", "quiet"]
+    outcomes = report.output.split("noisy:\n", 1)[1].splitlines()  # the first run's training outcomes
+    episodes = len((results / "noisy" / "policy" / "episodes.csv").read_text().splitlines()) - 1
+    assert outcomes[0].startswith("| online steps | episodes |")
+    assert [cell.strip() for cell in outcomes[2].strip("|").split("|")][:2] == ["0k to 20k", str(episodes)]
     other = json.loads((results / "quiet" / "protocol.json").read_text())
     (results / "quiet" / "protocol.json").write_text(json.dumps({**other, "scenarios": other["scenarios"][:1]}))
     with pytest.raises(ValueError, match="quiet lists other figures than noisy"):

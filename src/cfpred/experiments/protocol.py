@@ -23,6 +23,7 @@ and the scenarios' rates. With ``results``, the run's small files are copied the
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import shutil
@@ -219,9 +220,44 @@ def protocol_report(results: Path) -> str:
         if [row[0] for row in rows] != labels:
             raise ValueError(f"{path.parent.name} lists other figures than {paths[0].parent.name}: compare them apart")
     names = [path.parent.name for path in paths]
-    return format_table(
+    table = format_table(
         ["figure", *names], [[label, *(rows[i][1] for rows in columns)] for i, label in enumerate(labels)]
     )
+    outcomes = [f"{path.parent.name}:\n{training_outcomes(path.parent / 'policy' / 'episodes.csv')}" for path in paths]
+    return "\n\n".join([table, *outcomes])
+
+
+def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
+    """How a protocol run's training episodes ended, per ``window`` online steps: the pair's calls of success,
+    the simulator's insertions, where the two disagree, and the episodes that ended early without a call
+    (a safety stop or a robot fault: the time limit is the other end).
+
+    Raises:
+        KeyError: a run without the ground truth (``inserted``: runs from before it was logged).
+    """
+    from cfpred.envs.constants import MAX_EPISODE_STEPS
+
+    with open(episodes_csv) as file:
+        episodes = list(csv.DictReader(file))
+    rows = []
+    for start in range(0, int(episodes[-1]["step"]) if episodes else 0, window):
+        chunk = [e for e in episodes if start < int(e["step"]) <= start + window]
+        called = [e["success"] == "True" for e in chunk]
+        inserted = [e["inserted"] == "True" for e in chunk]
+        early = [int(e["length"]) < MAX_EPISODE_STEPS and not c for e, c in zip(chunk, called)]
+        rows.append(
+            [
+                f"{start // 1000}k to {(start + window) // 1000}k",
+                len(chunk),
+                sum(called),
+                sum(inserted),
+                sum(c and not i for c, i in zip(called, inserted)),
+                sum(i and not c for c, i in zip(called, inserted)),
+                sum(early),
+            ]
+        )
+    headers = ["online steps", "episodes", "called success", "inserted", "called, not inserted"]
+    return format_table([*headers, "inserted, not called", "ended early, not called"], rows)
 
 
 def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
