@@ -59,8 +59,11 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
 
     # The archived runs side by side, one column each; runs with other figures are refused.
     shutil.copytree(results / "noisy", results / "quiet")
-    report = CliRunner().invoke(cli, ["experiment", "protocol-report", "--results", str(results)])
+    plot = tmp_path / "fig6.png"
+    arguments = ["experiment", "protocol-report", "--results", str(results), "--plot", str(plot)]
+    report = CliRunner().invoke(cli, arguments)
     assert report.exit_code == 0, report.output
+    assert plot.read_bytes().startswith(b"\x89PNG")
     header = [cell.strip() for cell in report.output.splitlines()[0].strip("|").split("|")]
     assert header == ["figure", "noisy", "quiet"]
     outcomes = report.output.split("noisy:\n", 1)[1].splitlines()  # the first run's training outcomes

@@ -343,11 +343,14 @@ def protocol_command(
 
 @experiment.command("protocol-report")
 @click.option("--results", type=DIRECTORY, default=Path("results/protocol"), show_default=True)
-def protocol_report_command(results: Path) -> None:
+@click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Fig. 6 as a PNG here.")
+def protocol_report_command(results: Path, plot: Path | None) -> None:
     """The archived protocol runs (``protocol --results``) side by side: one column each."""
-    from cfpred.experiments.protocol import protocol_report
+    from cfpred.experiments.protocol import plot_training, protocol_report
 
     try:
         click.echo(protocol_report(results))
+        if plot is not None:
+            plot_training(results, plot)
     except (FileNotFoundError, ValueError) as error:
         raise click.UsageError(str(error)) from error

@@ -227,6 +227,53 @@ def protocol_report(results: Path) -> str:
     return "\n\n".join([table, *outcomes])
 
 
+def plot_training(results: Path, destination: Path) -> None:
+    """Fig. 6 of the archived runs under ``results``: the success rate of the last 100 training episodes
+    (as the pair called it, solid; the simulator's insertions, dotted) against robot hours, the schedule's
+    84 % and each run's grasp switch marked.
+
+    Raises:
+        FileNotFoundError: no archived run under ``results``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cfpred.rl.train import SUCCESS_WINDOW
+
+    runs = sorted(path.parent for path in Path(results).glob(f"*/{FIGURES_NAME}"))
+    if not runs:
+        raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
+    figure, axes = plt.subplots(figsize=(8, 4.5))
+    for index, run in enumerate(runs):
+        with open(run / "policy" / "episodes.csv") as file:
+            episodes = list(csv.DictReader(file))
+        hours = [float(e["robot_seconds"]) / 3600 for e in episodes]
+        colour = f"C{index}"
+        axes.plot(hours, [float(e["success_rate_100"]) for e in episodes], color=colour, label=run.name)
+        inserted = [e["inserted"] == "True" for e in episodes]
+        window = [sum(inserted[max(0, i + 1 - SUCCESS_WINDOW) : i + 1]) / SUCCESS_WINDOW for i in range(len(inserted))]
+        axes.plot(hours, window, color=colour, linestyle=":")
+        switch = next((h for h, e in zip(hours, episodes) if e["grasp_randomized"] == "True"), None)
+        if switch is not None:
+            axes.axvline(switch, color=colour, linestyle="--", linewidth=1)
+    axes.axhline(GRASP_SCHEDULE, color="grey", linewidth=0.8)
+    axes.text(0, GRASP_SCHEDULE + 0.01, "the grasp changes from here (dashed: when it did)", fontsize=7)
+    axes.set(
+        xlabel="robot hours",
+        ylabel="success rate of the last 100 episodes",
+        ylim=(0, 1),
+        title="the protocol's training (solid: the pair's calls; dotted: the simulator's insertions)",
+    )
+    axes.legend(fontsize=8)
+    figure.tight_layout()
+    destination.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(destination) as staged:
+        figure.savefig(staged, dpi=120, format="png")
+    plt.close(figure)
+
+
 def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
     """How a protocol run's training episodes ended, per ``window`` online steps: the pair's calls of success,
     the simulator's insertions, where the two disagree, and the episodes that ended early without a call
