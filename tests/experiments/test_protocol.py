@@ -12,7 +12,8 @@ import pytest
 from click.testing import CliRunner
 
 from cfpred.cli import cli
-from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, protocol_report, protocol_table, run_protocol
+from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, run_protocol
+from cfpred.experiments.protocol_report import protocol_report, protocol_table
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
 TINY = dataclasses.replace(PIPELINE_TINY, runs=6, policy_steps=200, policy_eval_interval=200)

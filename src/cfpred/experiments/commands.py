@@ -317,7 +317,8 @@ def protocol_command(
 ) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
     from cfpred.data import DatasetError
-    from cfpred.experiments.protocol import protocol_table, run_protocol
+    from cfpred.experiments.protocol import run_protocol
+    from cfpred.experiments.protocol_report import protocol_table
     from cfpred.gvf import GVFModelError
     from cfpred.threads import use_available_cores
 
@@ -346,7 +347,7 @@ def protocol_command(
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Fig. 6 as a PNG here.")
 def protocol_report_command(results: Path, plot: Path | None) -> None:
     """The archived protocol runs (``protocol --results``) side by side: one column each."""
-    from cfpred.experiments.protocol import plot_training, protocol_report
+    from cfpred.experiments.protocol_report import plot_training, protocol_report
 
     try:
         click.echo(protocol_report(results))

@@ -17,13 +17,13 @@ arm takes them:
 
 It ends with one table (``OUT/protocol.json``): robot hours to 84 % beside the paper's 6.8, the final rate
 (as the classifier pair called it, and by the simulator's ground truth), the classifier pair's error rates,
-and the scenarios' rates. With ``results``, the run's small files are copied there
-(:data:`ARCHIVED_FILES`), and ``cfpred experiment protocol-report`` sets the archived runs side by side.
+and the scenarios' rates (:mod:`cfpred.experiments.protocol_report` prints it). With ``results``, the run's
+small files are copied there (:data:`ARCHIVED_FILES`), and ``cfpred experiment protocol-report`` sets the
+archived runs side by side.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import shutil
@@ -32,7 +32,6 @@ from typing import Any
 
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
 from cfpred.files import atomic_path, directory_lock, write_json
-from cfpred.tables import format_table, rate_text
 
 GRASP_SCHEDULE = 0.84
 """The success rate at which the paper starts to randomise the grasp (Sec. V-B: "when the success rate
@@ -191,154 +190,3 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     }
     write_json(out / FIGURES_NAME, figures)
     return figures
-
-
-def _two_decimals(rate: float | None) -> str:
-    """A rate as the table prints it; ``n/a`` for one that a protocol run from before it was measured lacks."""
-    return "n/a" if rate is None else f"{rate:.2f}"
-
-
-def protocol_table(figures: dict[str, Any]) -> str:
-    """The protocol's figures as one Markdown table: the run, the classifiers, the Fig. 7 scenarios."""
-    return format_table(["figure", "value"], protocol_rows(figures))
-
-
-def protocol_report(results: Path) -> str:
-    """The archived protocol runs under ``results`` (each a directory with its ``protocol.json``) side by
-    side, one column each, in name order.
-
-    Raises:
-        FileNotFoundError: no archived run under ``results``.
-        ValueError: runs whose tables list other figures (other scenarios), which cannot share rows.
-    """
-    paths = sorted(Path(results).glob(f"*/{FIGURES_NAME}"))
-    if not paths:
-        raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
-    columns = [protocol_rows(json.loads(path.read_text())) for path in paths]
-    labels = [row[0] for row in columns[0]]
-    for path, rows in zip(paths, columns):
-        if [row[0] for row in rows] != labels:
-            raise ValueError(f"{path.parent.name} lists other figures than {paths[0].parent.name}: compare them apart")
-    names = [path.parent.name for path in paths]
-    table = format_table(
-        ["figure", *names], [[label, *(rows[i][1] for rows in columns)] for i, label in enumerate(labels)]
-    )
-    outcomes = [f"{path.parent.name}:\n{training_outcomes(path.parent / 'policy' / 'episodes.csv')}" for path in paths]
-    return "\n\n".join([table, *outcomes])
-
-
-def plot_training(results: Path, destination: Path) -> None:
-    """Fig. 6 of the archived runs under ``results``: the success rate of the last 100 training episodes
-    (as the pair called it, solid; the simulator's insertions, dotted) against robot hours, the schedule's
-    84 % and each run's grasp switch marked.
-
-    Raises:
-        FileNotFoundError: no archived run under ``results``.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from cfpred.rl.train import SUCCESS_WINDOW
-
-    runs = sorted(path.parent for path in Path(results).glob(f"*/{FIGURES_NAME}"))
-    if not runs:
-        raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
-    figure, axes = plt.subplots(figsize=(8, 4.5))
-    for index, run in enumerate(runs):
-        with open(run / "policy" / "episodes.csv") as file:
-            episodes = list(csv.DictReader(file))
-        hours = [float(e["robot_seconds"]) / 3600 for e in episodes]
-        colour = f"C{index}"
-        axes.plot(hours, [float(e["success_rate_100"]) for e in episodes], color=colour, label=run.name)
-        inserted = [e["inserted"] == "True" for e in episodes]
-        window = [sum(inserted[max(0, i + 1 - SUCCESS_WINDOW) : i + 1]) / SUCCESS_WINDOW for i in range(len(inserted))]
-        axes.plot(hours, window, color=colour, linestyle=":")
-        switch = next((h for h, e in zip(hours, episodes) if e["grasp_randomized"] == "True"), None)
-        if switch is not None:
-            axes.axvline(switch, color=colour, linestyle="--", linewidth=1)
-    axes.axhline(GRASP_SCHEDULE, color="grey", linewidth=0.8)
-    axes.text(0, GRASP_SCHEDULE + 0.01, "the grasp changes from here (dashed: when it did)", fontsize=7)
-    axes.set(
-        xlabel="robot hours",
-        ylabel="success rate of the last 100 episodes",
-        ylim=(0, 1),
-        title="the protocol's training (solid: the pair's calls; dotted: the simulator's insertions)",
-    )
-    axes.legend(fontsize=8)
-    figure.tight_layout()
-    destination.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(destination) as staged:
-        figure.savefig(staged, dpi=120, format="png")
-    plt.close(figure)
-
-
-def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
-    """How a protocol run's training episodes ended, per ``window`` online steps: the pair's calls of success,
-    the simulator's insertions, where the two disagree, and the episodes that ended early without a call
-    (a safety stop or a robot fault: the time limit is the other end).
-
-    Raises:
-        KeyError: a run without the ground truth (``inserted``: runs from before it was logged).
-    """
-    from cfpred.envs.constants import MAX_EPISODE_STEPS
-
-    with open(episodes_csv) as file:
-        episodes = list(csv.DictReader(file))
-    rows = []
-    for start in range(0, int(episodes[-1]["step"]) if episodes else 0, window):
-        chunk = [e for e in episodes if start < int(e["step"]) <= start + window]
-        called = [e["success"] == "True" for e in chunk]
-        inserted = [e["inserted"] == "True" for e in chunk]
-        early = [int(e["length"]) < MAX_EPISODE_STEPS and not c for e, c in zip(chunk, called)]
-        rows.append(
-            [
-                f"{start // 1000}k to {(start + window) // 1000}k",
-                len(chunk),
-                sum(called),
-                sum(inserted),
-                sum(c and not i for c, i in zip(called, inserted)),
-                sum(i and not c for c, i in zip(called, inserted)),
-                sum(early),
-            ]
-        )
-    headers = ["online steps", "episodes", "called success", "inserted", "called, not inserted"]
-    return format_table([*headers, "inserted, not called", "ended early, not called"], rows)
-
-
-def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
-    """The protocol table's rows: [figure, value]."""
-    hours = figures["robot_hours_to_84"]
-    pair = figures["classifiers"]["pair"]
-    rows: list[list[object]] = [
-        [f"robot hours to 84 % (the paper: {PAPER_ROBOT_HOURS_TO_84})", "not reached" if hours is None else hours],
-        ["robot hours in all", f"{figures['robot_hours']:.2f}"],
-        ["online steps", figures["steps"]],
-        ["seed of the online stage", figures.get("policy_seed", "n/a")],
-        [
-            "torque noise and bias on F_t (Nm)",
-            f"{figures.get('torque_noise_std', 'n/a')}, {figures.get('torque_bias', 'n/a')}",
-        ],
-        ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
-        [
-            "final success rate (last 100 episodes, as the classifier pair called it)",
-            f"{figures['final_success_rate_100']:.2f}",
-        ],
-        [
-            "final insertion rate (last 100 episodes, the simulator's ground truth)",
-            _two_decimals(figures.get("final_inserted_rate_100")),
-        ],
-        ["classifier pair: held-out accuracy", rate_text(pair["accuracy"])],
-        ["classifier pair: held-out false-positive rate", rate_text(pair["false_positive_rate"])],
-        ["classifier pair: held-out false-negative rate", rate_text(pair["false_negative_rate"])],
-    ]
-    rows += [
-        [
-            f"Fig. 7 {row['scenario']} ({row['trials']} trials)",
-            f"{row['success_rate']:.2f} [{row['ci_low']:.2f}, {row['ci_high']:.2f}]"
-            + (f", inserted {row['inserted_rate']:.2f}" if "inserted_rate" in row else ""),
-        ]
-        for row in figures["scenarios"]
-    ]
-    return rows

@@ -239,9 +239,8 @@ def play_scenario(
 ) -> PlayedScenario:
     """``trials`` seeded episodes of ``scenario`` (the same episode seeds for every scenario): whether each
     succeeded, whether its peg was inserted, and (``trace``) what :func:`_play_trial` records. On the
-    simulator's env a random grasp is
-    the env's draw from the full ranges; on a robot run's cell, the nominal grasp or one drawn per trial;
-    the cell is left at the nominal grasp."""
+    simulator's env a random grasp is the env's draw from the full ranges; on a robot run's cell, the
+    nominal grasp or one drawn per trial; the cell is left at the nominal grasp."""
     hands = _hands(env)
     hands.start_scenario(scenario)
     rng = stream_rng(seed, f"scenario-{scenario.name}")
