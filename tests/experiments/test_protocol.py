@@ -12,6 +12,7 @@ import pytest
 from click.testing import CliRunner
 
 from cfpred.cli import cli
+from cfpred.data import DatasetError
 from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, run_protocol
 from cfpred.experiments.protocol_report import protocol_report, protocol_table
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
@@ -27,8 +28,12 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     for name in ("dataset", "gvf/model.pt", "classifiers/pair.json", "target.json", "policy/summary.json"):
         assert (out / name).exists(), name
     from cfpred.data import load_dataset
+    from cfpred.data.dataset import ROBOT_KEY
 
-    assert "sim_state" not in load_dataset(out / "dataset").infos  # collected through the robot's env
+    dataset = load_dataset(out / "dataset")
+    assert "sim_state" not in dataset.infos  # collected through the robot's env
+    noise = json.loads(dataset.metadata[ROBOT_KEY])["torque_noise"]  # the online stage's, offline too
+    assert noise == {"std": job.torque_noise_std, "bias": [job.torque_bias]}
     config = json.loads((out / "policy" / "config.json").read_text())["config"]
     assert config["robot"] == "simulated" and config["grasp_schedule"] == 0.84 and config["torque_noise_std"] > 0
     assert figures["steps"] == 200 and figures["robot_hours"] > 0 and figures["robot_hours_to_84"] is None
@@ -57,6 +62,11 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert reseeded["policy_seed"] == 1 and figures["policy_seed"] == 0
     assert json.loads((again / "policy" / "config.json").read_text())["config"]["seed"] == 1
     assert reseeded["classifiers"] == figures["classifiers"]  # the same pair, measured the same
+    quiet = dataclasses.replace(job, out=again, policy_seed=1, torque_noise_std=0.0, torque_bias=0.0)
+    with pytest.raises(
+        DatasetError, match=r"collected with torque noise \{'bias': \[0.5\], 'std': 0.3\}, .* reads None"
+    ):
+        run_protocol(quiet)  # offline data from another torque estimate than the online stage's
 
     # The archived runs side by side, one column each; runs with other figures are refused.
     shutil.copytree(results / "noisy", results / "quiet")

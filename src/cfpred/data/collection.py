@@ -291,7 +291,8 @@ def collect_on_robot(
 ) -> Path:
     """:func:`collect` on a robot cell, through the real robot's env with ``target``, the safety limits
     ``safety`` (:class:`~cfpred.robot.safety.SafetyLimits`' defaults when None) and kinematic success labels
-    (the module docstring); resumes as :func:`collect` does. The cell is left open.
+    (the module docstring); resumes as :func:`collect` does. The cell is left open. A simulated workcell's
+    torque noise, when it has one, is part of the dataset's robot description (so of its identity).
 
     Raises:
         ValueError: ``config`` randomises the slot (a cell's slot stays where the target was taught:
@@ -310,6 +311,9 @@ def collect_on_robot(
         detector = KinematicSuccess(target)
         env = PegInHoleRealEnv(cell.driver, cell.camera, target, detector, config.image_size, safety=limits)
         robot = {"robot": target.robot, "target": target.pose.tolist(), "safety": dataclasses.asdict(limits)}
+        noise = getattr(cell.driver, "torque_noise", None)  # the simulated workcell's; a real arm's is its own
+        if noise is not None and noise.enabled:
+            robot["torque_noise"] = dataclasses.asdict(noise)
         return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot)
 
     return _collect_locked(out, config, progress, robot_source, close_env=False)

@@ -6,7 +6,8 @@ arm takes them:
 1. ``target.json``: the taught target (the workcell hand-guides the arm to it);
 2. ``dataset``: the profile's offline PBVS and random runs through the real robot's env
    (``cfpred robot collect``): the slot where the target was taught (the paper trains with it fixed),
-   kinematic success labels, the safety monitor, no simulator state;
+   kinematic success labels, the safety monitor, the online stage's torque noise and bias, no simulator
+   state;
 3. ``gvf``: the GVFs on it;
 4. ``classifiers``: two success classifiers (``cfpred train-success-classifier``) and their held-out error
    rates;
@@ -116,11 +117,13 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     """:func:`run_protocol`'s stages, under its lock."""
     from cfpred.data import CollectionConfig, DatasetError
     from cfpred.data.collection import collect_on_robot
+    from cfpred.data.dataset import ROBOT_KEY
     from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
     from cfpred.experiments.scenarios import evaluate_scenarios
     from cfpred.rl.train import train_policy
     from cfpred.robot.classifiers import FIGURES_FILE, train_success_classifiers
     from cfpred.robot.safety import SafetyLimits
+    from cfpred.robot.simulated import TorqueNoise
     from cfpred.robot.target import TaughtTarget
     from cfpred.robot.workcell import SimulatedWorkcell
 
@@ -133,8 +136,12 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         workcell.close()
     safety = SafetyLimits.with_torque_thresholds(job.torque_thresholds)
 
+    # The offline runs read the same torque estimate as the online ones, as on a real arm: prior data
+    # without the noise and bias gave states that no online state resembles (docs/real_robot.md).
+    noise = TorqueNoise(job.torque_noise_std, (job.torque_bias,))
+
     def collect_on_the_workcell(path: Path, config: CollectionConfig) -> None:
-        workcell = SimulatedWorkcell(seed=job.seed)
+        workcell = SimulatedWorkcell(torque_noise=noise, seed=job.seed)
         try:
             collect_on_robot(path, config, workcell, TaughtTarget.load(target), safety)
         finally:
@@ -145,6 +152,13 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         raise DatasetError(
             f"{out / 'dataset'} was collected with the simulator's env (an older protocol's): remove it to collect "
             "it on the workcell"
+        )
+    collected_with = json.loads(dataset.metadata.get(ROBOT_KEY, "{}")).get("torque_noise")
+    wanted = json.loads(json.dumps(dataclasses.asdict(noise))) if noise.enabled else None
+    if collected_with != wanted:
+        raise DatasetError(
+            f"{out / 'dataset'} was collected with torque noise {collected_with}, this protocol's online stage "
+            f"reads {wanted}: remove it to collect it again"
         )
     gvf_stage(out, dataset, profile, job.seed)
     classifiers = out / "classifiers"
