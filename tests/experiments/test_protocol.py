@@ -87,3 +87,18 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
         protocol_report(results)
     with pytest.raises(FileNotFoundError, match="no archived protocol run"):
         protocol_report(tmp_path / "nothing")
+
+
+def test_the_insertion_curve_is_computed_as_the_trainer_computes_its_success_rate() -> None:
+    """Fig. 6's dotted line (the simulator's insertions) and its solid one (the trainer's logged rate) are the
+    same statistic: on a committed run, the helper gives the logged success rate back exactly."""
+    import csv
+
+    import numpy as np
+
+    from cfpred.experiments.protocol_report import _last_window_rate
+
+    with open(Path(__file__).parents[2] / "results/protocol/no_noise/policy/episodes.csv") as file:
+        episodes = list(csv.DictReader(file))
+    logged = np.array([float(e["success_rate_100"]) for e in episodes])
+    np.testing.assert_array_equal(_last_window_rate([e["success"] == "True" for e in episodes]), logged)

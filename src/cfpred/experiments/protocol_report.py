@@ -8,6 +8,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cfpred.experiments.protocol import FIGURES_NAME, GRASP_SCHEDULE, PAPER_ROBOT_HOURS_TO_84
 from cfpred.files import atomic_path
 from cfpred.tables import format_table, rate_text
@@ -60,8 +62,6 @@ def plot_training(results: Path, destination: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from cfpred.rl.train import SUCCESS_WINDOW
-
     runs = sorted(path.parent for path in Path(results).glob(f"*/{FIGURES_NAME}"))
     if not runs:
         raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
@@ -72,9 +72,7 @@ def plot_training(results: Path, destination: Path) -> None:
         hours = [float(e["robot_seconds"]) / 3600 for e in episodes]
         colour = f"C{index}"
         axes.plot(hours, [float(e["success_rate_100"]) for e in episodes], color=colour, label=run.name)
-        inserted = [e["inserted"] == "True" for e in episodes]
-        window = [sum(inserted[max(0, i + 1 - SUCCESS_WINDOW) : i + 1]) / SUCCESS_WINDOW for i in range(len(inserted))]
-        axes.plot(hours, window, color=colour, linestyle=":")
+        axes.plot(hours, _last_window_rate([e["inserted"] == "True" for e in episodes]), color=colour, linestyle=":")
         switch = next((h for h, e in zip(hours, episodes) if e["grasp_randomized"] == "True"), None)
         if switch is not None:
             axes.axvline(switch, color=colour, linestyle="--", linewidth=1)
@@ -92,6 +90,17 @@ def plot_training(results: Path, destination: Path) -> None:
     with atomic_path(destination) as staged:
         figure.savefig(staged, dpi=120, format="png")
     plt.close(figure)
+
+
+def _last_window_rate(outcomes: list[bool]) -> np.ndarray:
+    """The rate of ``outcomes`` over the last :data:`~cfpred.rl.train.SUCCESS_WINDOW` at each episode, over
+    fewer before there are that many: as the trainer computes ``success_rate_100``."""
+    from cfpred.rl.train import SUCCESS_WINDOW
+
+    ends = np.arange(1, len(outcomes) + 1)
+    starts = np.maximum(0, ends - SUCCESS_WINDOW)
+    counts = np.concatenate([[0], np.cumsum(outcomes)])
+    return (counts[ends] - counts[starts]) / (ends - starts)
 
 
 def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
