@@ -21,6 +21,7 @@ def _env(gvf_dir, **overrides):
 def test_state_has_the_documented_shape(tiny_gvf_dir, include_force, size) -> None:
     env = _env(tiny_gvf_dir, include_force=include_force)
     observation, info = env.reset(seed=0)
+    env.action_space.seed(0)
     assert observation.shape == (size,) and observation.dtype == np.float32
     assert env.observation_space.contains(observation)
     assert info["psi"].shape == (24,)
@@ -50,6 +51,7 @@ def test_gvf_runs_once_per_step(tiny_gvf_dir, monkeypatch) -> None:
     monkeypatch.setattr(model, "predict", counting)
     env = make_online_env(PolicyTrainConfig(gvf=str(tiny_gvf_dir)), model)
     env.reset(seed=0)
+    env.action_space.seed(0)
     for _ in range(5):
         env.step(env.action_space.sample())
     assert calls["count"] == 6  # the reset and five steps: the state and the reward share one pass

@@ -52,11 +52,13 @@ def _move_ee(env: PegInHoleRealEnv, observation: dict, twist: np.ndarray) -> np.
 def test_the_cumulant_from_the_taught_target_is_the_simulators_relative_pose(workcell: SimulatedWorkcell) -> None:
     """Equal within the teaching's precision (the simulated hand-guiding stops within 0.1 mm and 1 mrad)."""
     env = _env(workcell)
+    rng = np.random.default_rng(0)
     for seed in range(3):
         observation, info = env.reset(seed=seed)
         np.testing.assert_allclose(info["relative_pose"], workcell.world.ground_truth()["relative_pose"], atol=1e-3)
         for _ in range(5):
-            observation, _, _, _, info = env.step(env.action_space.sample())
+            # Seeded, and a third of full speed: a full-speed draw may trip a safety stop, which ends the episode.
+            observation, _, _, _, info = env.step(rng.uniform(-0.3, 0.3, size=7).astype(np.float32))
         np.testing.assert_allclose(info["relative_pose"], workcell.world.ground_truth()["relative_pose"], atol=1e-3)
     assert observation["image"].shape == (84, 84, 3) and observation["image"].std() > 0
 
