@@ -80,7 +80,11 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     outcomes = report.output.split("noisy:\n", 1)[1].splitlines()  # the first run's training outcomes
     episodes = len((results / "noisy" / "policy" / "episodes.csv").read_text().splitlines()) - 1
     assert outcomes[0].startswith("| online steps | episodes |")
-    assert [cell.strip() for cell in outcomes[2].strip("|").split("|")][:2] == ["0k to 20k", str(episodes)]
+    cells = dict(zip(*([cell.strip() for cell in line.strip("|").split("|")] for line in outcomes[0:3:2])))
+    assert (cells["online steps"], cells["episodes"]) == ("0k to 20k", str(episodes))
+    torque_stops = int(cells["torque stop (by joint)"].split()[0])
+    endings = [cells[name] for name in ("called success", "workspace stop", "reflex", "time limit")]
+    assert sum(map(int, endings)) + torque_stops == episodes  # each episode ends one way
     other = json.loads((results / "quiet" / "protocol.json").read_text())
     (results / "quiet" / "protocol.json").write_text(json.dumps({**other, "scenarios": other["scenarios"][:1]}))
     with pytest.raises(ValueError, match="quiet lists other figures than noisy"):

@@ -84,6 +84,8 @@ def test_pushing_into_the_slot_stops_the_arm_lifts_it_and_truncates(workcell: Si
         if truncated:
             break
     assert truncated and not terminated and "external torque" in info["safety_stop"]
+    joint = info["safety_stop"].split("on joint ")[1].split()[0]
+    assert info["ended_by"] == f"torque stop, joint {joint}"
     assert not np.any(np.abs(observation["torques"]) > 20.0)  # lifted clear of the contact
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(7))
@@ -99,9 +101,9 @@ def test_a_reflex_is_a_fault_and_the_next_episode_starts_after_recovery() -> Non
         observation, _, _, truncated, info = env.step(_move_ee(env, observation, np.array([0, 0, -0.5, 0, 0, 0])))
         if truncated:
             break
-    assert truncated and "reflex" in info["robot_fault"]
+    assert truncated and "reflex" in info["robot_fault"] and info["ended_by"] == "reflex"
     _, info = env.reset()
-    assert info["robot_fault"] is None
+    assert info["robot_fault"] is None and info["ended_by"] is None
     cell.close()
 
 

@@ -99,6 +99,7 @@ def test_a_simulated_robot_run_logs_the_ground_truth_beside_the_pairs_calls(
     with open(tmp_path / "run" / "episodes.csv") as file:
         rows = list(csv.DictReader(file))
     assert len(rows) == 40 and {(row["success"], row["inserted"]) for row in rows} == {("True", "False")}
+    assert {row["ended_by"] for row in rows} == {"success"}
 
 
 def test_the_robot_env_reports_noisy_torques_and_no_privileged_figures(

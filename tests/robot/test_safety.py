@@ -43,9 +43,13 @@ def test_a_torque_over_its_threshold_or_a_pose_out_of_the_box_stops_the_arm() ->
     assert monitor.violation(_reading()) is None
     torques = np.zeros(7)
     torques[3] = -19.0  # joint 4's threshold is 18 Nm
-    assert "joint 4" in monitor.violation(_reading(torques))
-    assert "workspace box" in monitor.violation(_reading(position=(0.5, 0.0, -0.01)))
-    assert "workspace box" in monitor.violation(_reading(position=(0.9, 0.0, 0.2)))
+    torque_stop = monitor.violation(_reading(torques))
+    assert (torque_stop.kind, torque_stop.joint, torque_stop.ending) == ("torque", 4, "torque stop, joint 4")
+    assert "joint 4" in torque_stop.message and "19.0 Nm" in torque_stop.message
+    for position in ((0.5, 0.0, -0.01), (0.9, 0.0, 0.2)):
+        box = monitor.violation(_reading(position=position))
+        assert (box.kind, box.joint, box.ending) == ("workspace", None, "workspace stop")
+        assert "workspace box" in box.message
 
 
 @pytest.mark.parametrize(

@@ -18,13 +18,13 @@ import numpy as np
 from cfpred.envs.constants import IMAGE_SIZE
 from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
 from cfpred.robot.driver import Camera, RobotDriver, RobotFault, RobotReading
-from cfpred.robot.safety import SafetyLimits, SafetyMonitor
+from cfpred.robot.safety import SafetyLimits, SafetyMonitor, Violation
 from cfpred.robot.success import SuccessDetector
 from cfpred.robot.target import TaughtTarget
 from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
 
-INFO_KEYS = ("relative_pose", "is_success", "safety_stop", "robot_fault", "reward_success")
+INFO_KEYS = ("relative_pose", "is_success", "safety_stop", "robot_fault", "ended_by", "reward_success")
 """What the env's ``info`` holds (the class docstring's table)."""
 
 
@@ -43,6 +43,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | is_success | whether the success detector sees the peg inserted (:mod:`cfpred.robot.success`) |
     | safety_stop | why the safety monitor stopped the arm this step (the episode is truncated), or None |
     | robot_fault | the driver's fault this step (a reflex; the episode is truncated), or None |
+    | ended_by | what ended the episode this step (success, torque stop, joint N, workspace stop, reflex), or None |
     | reward_success | the success term of the reward |
 
     ## Starting state
@@ -153,7 +154,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         clipped = clipped_action(action)
         command = self.safety.limit(clipped * self.velocity_scale)
         self._prev_action = clipped.astype(np.float32)
-        fault = stop = None
+        fault: str | None = None
+        stop: Violation | None = None
         try:
             reading = self.driver.command_joint_velocities(command)
             stop = self.safety.violation(reading)
@@ -194,12 +196,19 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         }
         return observation, self.success_detector(image, reading)
 
-    def _info(self, reading: RobotReading, success: bool, stop: str | None, fault: str | None) -> dict[str, Any]:
+    def _info(self, reading: RobotReading, success: bool, stop: Violation | None, fault: str | None) -> dict[str, Any]:
+        if success:
+            ended_by: str | None = "success"
+        elif stop is not None:
+            ended_by = stop.ending
+        else:
+            ended_by = None if fault is None else "reflex"
         return {
             "relative_pose": self.target.relative_to(reading.ee_pose),
             "is_success": success,
-            "safety_stop": stop,
+            "safety_stop": None if stop is None else stop.message,
             "robot_fault": fault,
+            "ended_by": ended_by,
             "reward_success": self.success_reward if success else 0.0,
         }
 

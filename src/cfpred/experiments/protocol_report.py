@@ -3,6 +3,7 @@ training episodes ended, and Fig. 6 (the training curve with the grasp switch)."
 
 from __future__ import annotations
 
+import collections
 import csv
 import json
 from pathlib import Path
@@ -105,8 +106,9 @@ def _last_window_rate(outcomes: list[bool]) -> np.ndarray:
 
 def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
     """How a protocol run's training episodes ended, per ``window`` online steps: the pair's calls of success,
-    the simulator's insertions, where the two disagree, and the episodes that ended early without a call
-    (a safety stop or a robot fault: the time limit is the other end).
+    the simulator's insertions, where the two disagree, and the episodes that ended early without a call.
+    Runs that log ``ended_by`` split those early ends into torque stops (with the joints that stopped most),
+    workspace stops and reflexes, and count the time limits; older runs give one count of early ends.
 
     Raises:
         KeyError: a run without the ground truth (``inserted``: runs from before it was logged).
@@ -115,25 +117,45 @@ def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
 
     with open(episodes_csv) as file:
         episodes = list(csv.DictReader(file))
+    by_ending = bool(episodes) and "ended_by" in episodes[0]
     rows = []
     for start in range(0, int(episodes[-1]["step"]) if episodes else 0, window):
         chunk = [e for e in episodes if start < int(e["step"]) <= start + window]
         called = [e["success"] == "True" for e in chunk]
         inserted = [e["inserted"] == "True" for e in chunk]
-        early = [int(e["length"]) < MAX_EPISODE_STEPS and not c for e, c in zip(chunk, called)]
-        rows.append(
-            [
-                f"{start // 1000}k to {(start + window) // 1000}k",
-                len(chunk),
-                sum(called),
-                sum(inserted),
-                sum(c and not i for c, i in zip(called, inserted)),
-                sum(i and not c for c, i in zip(called, inserted)),
-                sum(early),
-            ]
-        )
+        row: list[object] = [
+            f"{start // 1000}k to {(start + window) // 1000}k",
+            len(chunk),
+            sum(called),
+            sum(inserted),
+            sum(c and not i for c, i in zip(called, inserted)),
+            sum(i and not c for c, i in zip(called, inserted)),
+        ]
+        if by_ending:
+            row += _endings([e["ended_by"] for e in chunk])
+        else:
+            row.append(sum(int(e["length"]) < MAX_EPISODE_STEPS and not c for e, c in zip(chunk, called)))
+        rows.append(row)
     headers = ["online steps", "episodes", "called success", "inserted", "called, not inserted"]
-    return format_table([*headers, "inserted, not called", "ended early, not called"], rows)
+    headers.append("inserted, not called")
+    if by_ending:
+        headers += ["torque stop (by joint)", "workspace stop", "reflex", "time limit"]
+    else:
+        headers.append("ended early, not called")
+    return format_table(headers, rows)
+
+
+def _endings(endings: list[str]) -> list[object]:
+    """Counts of torque stops (and the two joints that stopped most), workspace stops, reflexes, time limits."""
+    joints = collections.Counter(e.removeprefix("torque stop, joint ") for e in endings if e.startswith("torque stop"))
+    most = ", ".join(f"j{joint}: {count}" for joint, count in joints.most_common(2))
+    torque_stops = sum(joints.values())
+    return [
+        f"{torque_stops} ({most})" if torque_stops else "0",
+        endings.count("workspace stop"),
+        endings.count("reflex"),
+        endings.count("time limit"),
+    ]
 
 
 def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:

@@ -16,8 +16,10 @@ A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and 
 loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``). A run on the
 simulated workcell (``robot="simulated"``) also logs ``inserted`` per episode and ``final_inserted_rate_100``:
 the simulator's ground truth at the episode's end, beside the success its detector (the classifier pair)
-called, which is what the run learns from. A robot run evaluates on its one robot, so an evaluation that
-falls due mid-episode waits for that training episode to end (eval.csv's step says when it ran).
+called, which is what the run learns from. Every robot run logs ``robot_seconds`` (the robot time so far)
+and ``ended_by`` (``success``, ``torque stop, joint N``, ``workspace stop``, ``reflex`` or ``time limit``).
+A robot run evaluates on its one robot, so an evaluation that falls due mid-episode waits for that training
+episode to end (eval.csv's step says when it ran).
 
 The loop is cfpred's own (not SB3's ``learn``): each training episode ``i`` resets the env with its own seed
 from the ``train-episodes`` stream, and checkpoints are taken only between episodes, with every random
@@ -416,6 +418,7 @@ class PolicyTrainer:
                     "success_rate_100": rate,
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
+                    **({"ended_by": episode.info.get("ended_by") or "time limit"} if config.robot is not None else {}),
                     **({"inserted": self._inserted()} if config.robot == "simulated" else {}),
                 }
             )

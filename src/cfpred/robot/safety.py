@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -76,6 +77,26 @@ class SafetyLimits:
         return cls() if thresholds is None else cls(torque_thresholds=tuple(float(t) for t in thresholds))
 
 
+class Violation(NamedTuple):
+    """Why a reading must stop the arm.
+
+    Attributes:
+        kind: ``"torque"`` (an external joint torque over its threshold) or ``"workspace"`` (the end-effector
+            left the workspace box).
+        joint: The joint (1 to 7) of a torque stop, the one furthest over its threshold; None otherwise.
+        message: The reason in words, with the reading's numbers.
+    """
+
+    kind: str
+    joint: int | None
+    message: str
+
+    @property
+    def ending(self) -> str:
+        """A short name of this stop as an episode's end (``"torque stop, joint 2"``, ``"workspace stop"``)."""
+        return f"torque stop, joint {self.joint}" if self.kind == "torque" else "workspace stop"
+
+
 class SafetyMonitor:
     """Limits commands and judges readings against :class:`SafetyLimits`.
 
@@ -104,19 +125,21 @@ class SafetyMonitor:
         self._last_command = self._last_command + change
         return self._last_command.copy()
 
-    def violation(self, reading: RobotReading) -> str | None:
+    def violation(self, reading: RobotReading) -> Violation | None:
         """Why ``reading`` must stop the arm, or None when it is within the limits."""
         over = np.abs(reading.external_torques) > self._thresholds
         if over.any():
             joint = int(np.argmax(np.abs(reading.external_torques) / self._thresholds))
-            return (
+            message = (
                 f"external torque {reading.external_torques[joint]:.1f} Nm on joint {joint + 1} over its "
                 f"threshold {self._thresholds[joint]:.1f} Nm"
             )
+            return Violation("torque", joint + 1, message)
         position = reading.ee_pose[:3, 3]
         if np.any(position < self._low) or np.any(position > self._high):
-            return (
+            message = (
                 f"end-effector at {np.round(position, 3).tolist()} m left the workspace box "
                 f"{self._low.tolist()} to {self._high.tolist()}"
             )
+            return Violation("workspace", None, message)
         return None

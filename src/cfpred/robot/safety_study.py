@@ -56,11 +56,12 @@ def pbvs_under_thresholds(
             for _ in range(max_steps):
                 depth = cell.world.ground_truth()["insertion_depth"]  # before the stop's retract moves the peg
                 observation, _, terminated, truncated, info = env.step(controller.act(observation, info)[0])
+                ended_by = info["ended_by"] or ""
                 if terminated:
                     outcome = "inserted"
-                elif info["robot_fault"] is not None:
+                elif ended_by == "reflex":
                     outcome = "reflex"
-                elif info["safety_stop"] is not None and "torque" in info["safety_stop"]:
+                elif ended_by.startswith("torque stop"):
                     outcome = "torque_stop"
                     stop_depths.append(1000 * depth)
                 if terminated or truncated:
