@@ -15,6 +15,7 @@ from cfpred.cli import cli
 from cfpred.data import DatasetError
 from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, run_protocol
 from cfpred.experiments.protocol_report import protocol_report, protocol_table
+from cfpred.robot.safety import SafetyLimits
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
 TINY = dataclasses.replace(PIPELINE_TINY, runs=6, policy_steps=200, policy_eval_interval=200)
@@ -40,9 +41,13 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert {row["scenario"] for row in figures["scenarios"]} >= {"random_grasp", "peg_moved", "slot_moved"}
     assert 0 <= figures["final_inserted_rate_100"] <= 1  # the simulator's ground truth beside the pair's calls
     assert all(0 <= row["inserted_rate"] <= 1 for row in figures["scenarios"])
+    assert all(sum(row["endings"].values()) == row["trials"] for row in figures["scenarios"])
+    assert figures["torque_thresholds"] == list(SafetyLimits().torque_thresholds)
     table = protocol_table(figures)
     assert "robot hours to 84 % (the paper: 6.8)" in table and "not reached" in table
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
+    assert "| safety monitor's torque stop thresholds (Nm) | 20, 20, 18, 18, 16, 14, 12" in table
+    assert "| Fig. 7 nominal: how the trials ended" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     results = tmp_path / "results"
     assert run_protocol(dataclasses.replace(job, results=results / "noisy")) == figures  # a rerun: nothing redone

@@ -163,6 +163,9 @@ def test_the_scenarios_move_the_workcells_slot_and_put_it_back(
     slot = workcell.layout.slot_position.copy()
     played = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
     assert all(isinstance(inserted, bool) for inserted in played.inserted)  # the workcell's ground truth
+    for success, ending in zip(played.successes, played.endings):
+        assert (ending == "success") == success
+        assert ending in ("success", "workspace stop", "reflex", "time limit") or ending.startswith("torque stop")
     for trace in played.traces:
         moves = np.linalg.norm(np.diff(trace["hole"], axis=0), axis=1)
         assert moves[PERTURB_STEP - 2] == pytest.approx(SLOT_SHIFT, abs=1e-9)

@@ -199,6 +199,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "policy_seed": job.seed if job.policy_seed is None else job.policy_seed,
         "torque_noise_std": job.torque_noise_std,
         "torque_bias": job.torque_bias,
+        "torque_thresholds": list(safety.torque_thresholds),
         "classifiers": classifier_figures,
         "scenarios": scenarios,
     }

@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 
 from cfpred.experiments.protocol import FIGURES_NAME, GRASP_SCHEDULE, PAPER_ROBOT_HOURS_TO_84
+from cfpred.experiments.scenarios import endings_text
 from cfpred.files import atomic_path
+from cfpred.robot.safety import SafetyLimits
 from cfpred.tables import format_table, rate_text
 
 
@@ -37,7 +39,7 @@ def protocol_report(results: Path) -> str:
     paths = sorted(Path(results).glob(f"*/{FIGURES_NAME}"))
     if not paths:
         raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
-    columns = [protocol_rows(json.loads(path.read_text())) for path in paths]
+    columns = [protocol_rows(_archived_figures(path.parent)) for path in paths]
     labels = [row[0] for row in columns[0]]
     for path, rows in zip(paths, columns):
         if [row[0] for row in rows] != labels:
@@ -48,6 +50,16 @@ def protocol_report(results: Path) -> str:
     )
     outcomes = [f"{path.parent.name}:\n{training_outcomes(path.parent / 'policy' / 'episodes.csv')}" for path in paths]
     return "\n\n".join([table, *outcomes])
+
+
+def _archived_figures(run: Path) -> dict[str, Any]:
+    """An archived run's figures; runs from before the protocol recorded its torque thresholds get them from
+    their policy's config.json (None there: libfranka's example values)."""
+    figures = json.loads((run / FIGURES_NAME).read_text())
+    if "torque_thresholds" not in figures:
+        thresholds = json.loads((run / "policy" / "config.json").read_text())["config"]["torque_thresholds"]
+        figures["torque_thresholds"] = list(SafetyLimits.with_torque_thresholds(thresholds).torque_thresholds)
+    return figures
 
 
 def plot_training(results: Path, destination: Path) -> None:
@@ -171,6 +183,10 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             "torque noise and bias on F_t (Nm)",
             f"{figures.get('torque_noise_std', 'n/a')}, {figures.get('torque_bias', 'n/a')}",
         ],
+        [
+            "safety monitor's torque stop thresholds (Nm)",
+            ", ".join(f"{t:g}" for t in figures["torque_thresholds"]) if "torque_thresholds" in figures else "n/a",
+        ],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "final success rate (last 100 episodes, as the classifier pair called it)",
@@ -192,4 +208,8 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ]
         for row in figures["scenarios"]
     ]
+    nominal = next(row for row in figures["scenarios"] if row["scenario"] == "nominal")
+    rows.append(
+        ["Fig. 7 nominal: how the trials ended", endings_text(nominal["endings"]) if "endings" in nominal else "n/a"]
+    )
     return rows

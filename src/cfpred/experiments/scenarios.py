@@ -23,6 +23,7 @@ moved-slot episode that touches the slot before it succeeds (a probing insertion
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 from pathlib import Path
@@ -200,11 +201,12 @@ def _play_trial(
     rng: np.random.Generator,
     seed: int,
     trace: bool,
-) -> tuple[bool, bool | None, dict[str, np.ndarray]]:
+) -> tuple[bool, bool | None, str | None, dict[str, np.ndarray]]:
     """One seeded episode of ``scenario`` on ``env``, whose world ``hands`` change: whether it succeeded,
     whether the peg was inserted at its end by the simulator's ground truth (None where ``hands`` cannot
-    tell, or need not: see :meth:`_CellHands.inserted`), and (``trace``) its per-step joint torques,
-    end-effector position and hole position."""
+    tell, or need not: see :meth:`_CellHands.inserted`), what ended it on a robot's env (its ``ended_by``,
+    ``time limit`` when that was all; None on the simulator's env), and (``trace``) its per-step joint
+    torques, end-effector position and hole position."""
     records: list[dict[str, np.ndarray]] = []
 
     def on_step(step: Step) -> None:
@@ -219,8 +221,9 @@ def _play_trial(
         inserted = hands.inserted()
     finally:
         hands.end_trial()
+    ending = (episode.info["ended_by"] or "time limit") if "ended_by" in episode.info else None
     traces = {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
-    return episode.success, inserted, traces
+    return episode.success, inserted, ending, traces
 
 
 class PlayedScenario(NamedTuple):
@@ -230,6 +233,9 @@ class PlayedScenario(NamedTuple):
     """Whether each trial succeeded, as the run's env says (a robot run: its success detector's call)."""
     inserted: list[bool | None]
     """Whether the peg was inserted at each trial's end by the simulator's ground truth (None: not known)."""
+    endings: list[str | None]
+    """What ended each trial on a robot's env (``success``, ``torque stop, joint N``, ``workspace stop``,
+    ``reflex``, ``time limit``); None on the simulator's env."""
     traces: list[dict[str, np.ndarray]]
     """What :func:`_play_trial` records of each trial (empty arrays unless traced)."""
 
@@ -252,15 +258,16 @@ def play_scenario(
         ]
     finally:
         hands.end_scenario()
-    successes, inserted, traces = zip(*played)
-    return PlayedScenario(list(successes), list(inserted), list(traces))
+    successes, inserted, endings, traces = zip(*played)
+    return PlayedScenario(list(successes), list(inserted), list(endings), list(traces))
 
 
 def evaluate_scenarios(
     run_dir: Path, trials: int = TRIALS, seed: int = 0, sweep: tuple[float, ...] = SWEEP, plot: Path | None = None
 ) -> list[dict[str, Any]]:
-    """Every scenario's success rate over ``trials`` episodes of the run's policy, with its interval; writes
-    the Fig. 8 plot to ``plot`` when given.
+    """Every scenario's success rate over ``trials`` episodes of the run's policy, with its interval (and, on
+    the simulated workcell, the insertion rate by the ground truth; on a robot, how many trials each ending
+    had: ``endings``); writes the Fig. 8 plot to ``plot`` when given.
 
     Raises:
         FileNotFoundError: the run has not been trained to the end.
@@ -279,6 +286,8 @@ def evaluate_scenarios(
         known = [inserted for inserted in played.inserted if inserted is not None]
         if len(known) == trials:
             row["inserted_rate"] = float(np.mean(known))
+        if None not in played.endings:
+            row["endings"] = dict(sorted(collections.Counter(played.endings).items()))
         rows.append(row)
         if probing and plot is not None:
             plot_probing(played.successes, played.traces, plot)
@@ -286,11 +295,20 @@ def evaluate_scenarios(
     return rows
 
 
+def endings_text(endings: dict[str, int]) -> str:
+    """Trials per ending, most first: ``"9 success; 8 torque stop, joint 2; 3 time limit"``."""
+    return "; ".join(f"{count} {ending}" for ending, count in sorted(endings.items(), key=lambda item: -item[1]))
+
+
 def scenario_table(rows: list[dict[str, Any]]) -> str:
-    """The scenarios' rates as a Markdown table (with the ground truth's rate where it is known)."""
+    """The scenarios' rates as a Markdown table (with the ground truth's rate and the trials' endings where
+    they are known)."""
     truth = all("inserted_rate" in r for r in rows)
+    ends = all("endings" in r for r in rows)
+    headers = ["scenario", "trials", "success rate", "95 % interval"]
+    headers += [*(["inserted (ground truth)"] if truth else []), *(["ended by"] if ends else [])]
     return format_table(
-        ["scenario", "trials", "success rate", "95 % interval", *(["inserted (ground truth)"] if truth else [])],
+        headers,
         [
             [
                 r["scenario"],
@@ -298,6 +316,7 @@ def scenario_table(rows: list[dict[str, Any]]) -> str:
                 f"{r['success_rate']:.2f}",
                 f"[{r['ci_low']:.2f}, {r['ci_high']:.2f}]",
                 *([f"{r['inserted_rate']:.2f}"] if truth else []),
+                *([endings_text(r["endings"])] if ends else []),
             ]
             for r in rows
         ],
