@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -46,7 +47,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     table = protocol_table(figures)
     assert "robot hours to 84 % (the paper: 6.8)" in table and "not reached" in table
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
-    assert "| safety monitor's torque stop thresholds (Nm) | 20, 20, 18, 18, 16, 14, 12" in table
+    assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +20, 20, 18, 18, 16, 14, 12 ", table)
     assert "| Fig. 7 nominal: how the trials ended" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     results = tmp_path / "results"
