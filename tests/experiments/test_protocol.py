@@ -16,7 +16,7 @@ from cfpred.cli import cli
 from cfpred.data import DatasetError
 from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, run_protocol
 from cfpred.experiments.protocol_report import protocol_report, protocol_table
-from cfpred.robot.safety import SafetyLimits
+from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
 TINY = dataclasses.replace(PIPELINE_TINY, runs=6, policy_steps=200, policy_eval_interval=200)
@@ -43,11 +43,12 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert 0 <= figures["final_inserted_rate_100"] <= 1  # the simulator's ground truth beside the pair's calls
     assert all(0 <= row["inserted_rate"] <= 1 for row in figures["scenarios"])
     assert all(sum(row["endings"].values()) == row["trials"] for row in figures["scenarios"])
-    assert figures["torque_thresholds"] == list(SafetyLimits().torque_thresholds)
+    assert figures["torque_thresholds"] == [2.5 * t for t in DEFAULT_TORQUE_THRESHOLDS]  # offline and online
+    assert json.loads(dataset.metadata[ROBOT_KEY])["safety"]["torque_thresholds"] == figures["torque_thresholds"]
     table = protocol_table(figures)
     assert "robot hours to 84 % (the paper: 6.8)" in table and "not reached" in table
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
-    assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +20, 20, 18, 18, 16, 14, 12 ", table)
+    assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +50, 50, 45, 45, 40, 35, 30 ", table)
     assert "| Fig. 7 nominal: how the trials ended" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     results = tmp_path / "results"
@@ -73,6 +74,9 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
         DatasetError, match=r"collected with torque noise \{'bias': \[0.5\], 'std': 0.3\}, .* reads None"
     ):
         run_protocol(quiet)  # offline data from another torque estimate than the online stage's
+    example = dataclasses.replace(job, out=again, policy_seed=1, torque_thresholds=DEFAULT_TORQUE_THRESHOLDS)
+    with pytest.raises(DatasetError, match=r"collected with the torque stop at \[50.0, .* stops at \[20.0, "):
+        run_protocol(example)  # nor from another torque stop
 
     # The archived runs side by side, one column each; runs with other figures are refused.
     shutil.copytree(results / "noisy", results / "quiet")

@@ -21,8 +21,8 @@ from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
-from cfpred.experiments.protocol import ProtocolJob
-from cfpred.options import TORQUE_THRESHOLDS_HELP, torque_thresholds
+from cfpred.experiments.protocol import TORQUE_THRESHOLDS, ProtocolJob
+from cfpred.options import torque_thresholds
 from cfpred.rl.config import ALGORITHMS
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
@@ -296,7 +296,14 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
     show_default=True,
     help="Nm of constant bias on F_t (0: none).",
 )
-@click.option("--torque-thresholds", "thresholds_text", default=None, help=TORQUE_THRESHOLDS_HELP)
+@click.option(
+    "--torque-thresholds",
+    "thresholds_text",
+    default=",".join(f"{t:g}" for t in TORQUE_THRESHOLDS),
+    show_default=True,
+    help="The safety monitor's stop thresholds on the external joint torques, offline and online: 7 Nm values "
+    "(2.5 times libfranka's example thresholds, where PBVS keeps its insertions: `cfpred robot safety-study`).",
+)
 @click.option(
     "--results",
     type=DIRECTORY,
@@ -333,7 +340,7 @@ def protocol_command(
         trials=trials,
         torque_noise_std=torque_noise_std,
         torque_bias=torque_bias,
-        torque_thresholds=thresholds,
+        torque_thresholds=TORQUE_THRESHOLDS if thresholds is None else thresholds,
         results=results,
     )
     try:

@@ -33,6 +33,7 @@ from typing import Any
 
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
 from cfpred.files import atomic_path, directory_lock, write_json
+from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 
 GRASP_SCHEDULE = 0.84
 """The success rate at which the paper starts to randomise the grasp (Sec. V-B: "when the success rate
@@ -43,6 +44,11 @@ TORQUE_NOISE_STD = 0.3
 """Nm of white noise on F_t: cfpred's guess at a Franka's tau_ext_hat_filtered at rest (the paper gives none)."""
 TORQUE_BIAS = 0.5
 """Nm of constant bias on F_t: the same kind of guess (the estimate's model error in free motion)."""
+TORQUE_THRESHOLDS = tuple(2.5 * threshold for threshold in DEFAULT_TORQUE_THRESHOLDS)
+"""The safety monitor's stop thresholds on the workcell (Nm): 2.5 times libfranka's example values, where PBVS
+keeps all but one of the insertions that 3 times allows (`cfpred robot safety-study`, docs/real_robot.md).
+At the example values the no-noise protocol reached 0.46 and 0.50 in 100k steps, most episodes ending in a
+joint-2 torque stop; at these, 0.82 by 50k (results/protocol). The paper gives none."""
 CLASSIFIER_STEPS = 5_000
 """Training steps of each success classifier."""
 FIGURES_NAME = "protocol.json"
@@ -74,7 +80,7 @@ class ProtocolJob:
         trials: Trials per Fig. 7 scenario.
         torque_noise_std: Nm of noise on F_t.
         torque_bias: Nm of bias on F_t.
-        torque_thresholds: The safety monitor's stop thresholds (Nm, 7); None: libfranka's example values.
+        torque_thresholds: The safety monitor's stop thresholds (Nm, 7), offline and online.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`); None: nowhere.
     """
 
@@ -87,7 +93,7 @@ class ProtocolJob:
     trials: int = 20
     torque_noise_std: float = TORQUE_NOISE_STD
     torque_bias: float = TORQUE_BIAS
-    torque_thresholds: tuple[float, ...] | None = None
+    torque_thresholds: tuple[float, ...] = TORQUE_THRESHOLDS
     results: Path | None = None
 
 
@@ -153,12 +159,19 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
             f"{out / 'dataset'} was collected with the simulator's env (an older protocol's): remove it to collect "
             "it on the workcell"
         )
-    collected_with = json.loads(dataset.metadata.get(ROBOT_KEY, "{}")).get("torque_noise")
+    collected_on = json.loads(dataset.metadata.get(ROBOT_KEY, "{}"))
+    collected_with = collected_on.get("torque_noise")
     wanted = json.loads(json.dumps(dataclasses.asdict(noise))) if noise.enabled else None
     if collected_with != wanted:
         raise DatasetError(
             f"{out / 'dataset'} was collected with torque noise {collected_with}, this protocol's online stage "
             f"reads {wanted}: remove it to collect it again"
+        )
+    stopped_at = collected_on.get("safety", {}).get("torque_thresholds")
+    if stopped_at != list(safety.torque_thresholds):
+        raise DatasetError(
+            f"{out / 'dataset'} was collected with the torque stop at {stopped_at} Nm, this protocol's online stage "
+            f"stops at {list(safety.torque_thresholds)}: pass --torque-thresholds as collected, or remove it"
         )
     gvf_stage(out, dataset, profile, job.seed)
     classifiers = out / "classifiers"
