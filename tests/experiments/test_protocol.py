@@ -43,6 +43,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert 0 <= figures["final_inserted_rate_100"] <= 1  # the simulator's ground truth beside the pair's calls
     assert all(0 <= row["inserted_rate"] <= 1 for row in figures["scenarios"])
     assert all(sum(row["endings"].values()) == row["trials"] for row in figures["scenarios"])
+    assert all(isinstance(row["depths_mm_called_not_inserted"], list) for row in figures["scenarios"])
     assert figures["torque_thresholds"] == [2.5 * t for t in DEFAULT_TORQUE_THRESHOLDS]  # offline and online
     assert json.loads(dataset.metadata[ROBOT_KEY])["safety"]["torque_thresholds"] == figures["torque_thresholds"]
     table = protocol_table(figures)
@@ -50,6 +51,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
     assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +50, 50, 45, 45, 40, 35, 30 ", table)
     assert "| Fig. 7 nominal: how the trials ended" in table
+    assert "| Fig. 7: calls without an insertion, the peg's depth (mm; inserted from 20)" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     results = tmp_path / "results"
     assert run_protocol(dataclasses.replace(job, results=results / "noisy")) == figures  # a rerun: nothing redone

@@ -36,7 +36,7 @@ def test_a_moved_slot_moves_by_the_shift_at_the_perturbation_step(tiny_run: Path
     _, env, agent = load_finished_run(tiny_run)
     played = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
     assert played.inserted == [None, None]  # the simulator's env: its success is the ground truth
-    assert played.endings == [None, None]  # and it has no safety monitor
+    assert played.endings == [None, None] and played.depths == [None, None]  # and it has no safety monitor
     for trace in played.traces:
         hole = trace["hole"]
         moves = np.linalg.norm(np.diff(hole, axis=0), axis=1)

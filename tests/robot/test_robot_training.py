@@ -100,6 +100,7 @@ def test_a_simulated_robot_run_logs_the_ground_truth_beside_the_pairs_calls(
         rows = list(csv.DictReader(file))
     assert len(rows) == 40 and {(row["success"], row["inserted"]) for row in rows} == {("True", "False")}
     assert {row["ended_by"] for row in rows} == {"success"}
+    assert all(float(row["insertion_depth_mm"]) < 0 for row in rows)  # the peg's tip still above the hole
 
 
 def test_the_robot_env_reports_noisy_torques_and_no_privileged_figures(
@@ -163,6 +164,7 @@ def test_the_scenarios_move_the_workcells_slot_and_put_it_back(
     slot = workcell.layout.slot_position.copy()
     played = play_scenario(env, agent, Scenario("slot_moved", slot_shift=SLOT_SHIFT), 2, seed=0, trace=True)
     assert all(isinstance(inserted, bool) for inserted in played.inserted)  # the workcell's ground truth
+    assert all(isinstance(depth, float) for depth in played.depths)
     for success, ending in zip(played.successes, played.endings):
         assert (ending == "success") == success
         assert ending in ("success", "workspace stop", "reflex", "time limit") or ending.startswith("torque stop")

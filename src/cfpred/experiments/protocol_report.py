@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from cfpred.envs.constants import SUCCESS_DEPTH
 from cfpred.experiments.protocol import FIGURES_NAME, GRASP_SCHEDULE, PAPER_ROBOT_HOURS_TO_84
 from cfpred.experiments.scenarios import endings_text
 from cfpred.files import atomic_path
@@ -130,6 +131,7 @@ def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
     with open(episodes_csv) as file:
         episodes = list(csv.DictReader(file))
     by_ending = bool(episodes) and "ended_by" in episodes[0]
+    with_depth = bool(episodes) and "insertion_depth_mm" in episodes[0]
     rows = []
     for start in range(0, int(episodes[-1]["step"]) if episodes else 0, window):
         chunk = [e for e in episodes if start < int(e["step"]) <= start + window]
@@ -140,7 +142,7 @@ def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
             len(chunk),
             sum(called),
             sum(inserted),
-            sum(c and not i for c, i in zip(called, inserted)),
+            _false_calls(chunk, called, inserted, with_depth),
             sum(i and not c for c, i in zip(called, inserted)),
         ]
         if by_ending:
@@ -155,6 +157,13 @@ def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
     else:
         headers.append("ended early, not called")
     return format_table(headers, rows)
+
+
+def _false_calls(chunk: list[dict[str, str]], called: list[bool], inserted: list[bool], with_depth: bool) -> object:
+    """The episodes called successes without an insertion; with the median depth of their pegs where logged."""
+    depths = [float(e["insertion_depth_mm"]) for e, c, i in zip(chunk, called, inserted) if c and not i and with_depth]
+    count = sum(c and not i for c, i in zip(called, inserted))
+    return f"{count} (median {np.median(depths):.1f} mm deep)" if depths else count
 
 
 def _endings(endings: list[str]) -> list[object]:
@@ -208,6 +217,18 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ]
         for row in figures["scenarios"]
     ]
+    false_calls = [
+        f"{row['scenario']} {len(depths)}: {min(depths):.1f}-{max(depths):.1f}"
+        for row in figures["scenarios"]
+        if (depths := row.get("depths_mm_called_not_inserted"))
+    ]
+    known = all("depths_mm_called_not_inserted" in row for row in figures["scenarios"])
+    rows.append(
+        [
+            f"Fig. 7: calls without an insertion, the peg's depth (mm; inserted from {1000 * SUCCESS_DEPTH:g})",
+            ("; ".join(false_calls) or "none") if known else "n/a",
+        ]
+    )
     nominal = next(row for row in figures["scenarios"] if row["scenario"] == "nominal")
     rows.append(
         ["Fig. 7 nominal: how the trials ended", endings_text(nominal["endings"]) if "endings" in nominal else "n/a"]

@@ -114,7 +114,7 @@ class _SimulatorHands:
     def end_trial(self) -> None:
         """Nothing: the next reset lays the world out anew."""
 
-    def inserted(self) -> bool | None:
+    def ground_truth(self) -> tuple[bool, float] | None:
         """None: the simulator's env already reports its ground truth as the episode's success."""
         return None
 
@@ -161,11 +161,12 @@ class _CellHands:
             self.shift = _slot_shift(scenario, rng)
             self.cell.move_slot(self.shift)
 
-    def inserted(self) -> bool | None:
-        """Whether the peg is in the (moved) slot now, by the simulator's ground truth on the simulated
-        workcell; None on a cell that cannot tell (a real arm's success is its detector's call)."""
-        is_success = getattr(self.cell, "is_success", None)
-        return None if is_success is None else bool(is_success())
+    def ground_truth(self) -> tuple[bool, float] | None:
+        """Whether the peg is in the (moved) slot now and how deep (mm), by the simulator's ground truth on
+        the simulated workcell; None on a cell that cannot tell (a real arm's success is its detector's call)."""
+        if not hasattr(self.cell, "is_success"):
+            return None
+        return bool(self.cell.is_success()), round(1000 * self.cell.insertion_depth(), 1)
 
     def end_trial(self) -> None:
         """The slot back where the target was taught."""
@@ -201,12 +202,12 @@ def _play_trial(
     rng: np.random.Generator,
     seed: int,
     trace: bool,
-) -> tuple[bool, bool | None, str | None, dict[str, np.ndarray]]:
+) -> tuple[bool, tuple[bool, float] | None, str | None, dict[str, np.ndarray]]:
     """One seeded episode of ``scenario`` on ``env``, whose world ``hands`` change: whether it succeeded,
-    whether the peg was inserted at its end by the simulator's ground truth (None where ``hands`` cannot
-    tell, or need not: see :meth:`_CellHands.inserted`), what ended it on a robot's env (its ``ended_by``,
-    ``time limit`` when that was all; None on the simulator's env), and (``trace``) its per-step joint
-    torques, end-effector position and hole position."""
+    whether the peg was inserted at its end and how deep (mm) by the simulator's ground truth (None where
+    ``hands`` cannot tell, or need not: see :meth:`_CellHands.ground_truth`), what ended it on a robot's env
+    (its ``ended_by``, ``time limit`` when that was all; None on the simulator's env), and (``trace``) its
+    per-step joint torques, end-effector position and hole position."""
     records: list[dict[str, np.ndarray]] = []
 
     def on_step(step: Step) -> None:
@@ -218,12 +219,12 @@ def _play_trial(
     hands.start_trial(scenario, rng)
     try:
         episode = run_episode(env, policy, seed, on_step=on_step)
-        inserted = hands.inserted()
+        truth = hands.ground_truth()
     finally:
         hands.end_trial()
     ending = (episode.info["ended_by"] or "time limit") if "ended_by" in episode.info else None
     traces = {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
-    return episode.success, inserted, ending, traces
+    return episode.success, truth, ending, traces
 
 
 class PlayedScenario(NamedTuple):
@@ -233,6 +234,8 @@ class PlayedScenario(NamedTuple):
     """Whether each trial succeeded, as the run's env says (a robot run: its success detector's call)."""
     inserted: list[bool | None]
     """Whether the peg was inserted at each trial's end by the simulator's ground truth (None: not known)."""
+    depths: list[float | None]
+    """How deep the peg's tip was in the hole at each trial's end (mm), by the same ground truth."""
     endings: list[str | None]
     """What ended each trial on a robot's env (``success``, ``torque stop, joint N``, ``workspace stop``,
     ``reflex``, ``time limit``); None on the simulator's env."""
@@ -258,16 +261,19 @@ def play_scenario(
         ]
     finally:
         hands.end_scenario()
-    successes, inserted, endings, traces = zip(*played)
-    return PlayedScenario(list(successes), list(inserted), list(endings), list(traces))
+    successes, truths, endings, traces = zip(*played)
+    inserted = [None if truth is None else truth[0] for truth in truths]
+    depths = [None if truth is None else truth[1] for truth in truths]
+    return PlayedScenario(list(successes), inserted, depths, list(endings), list(traces))
 
 
 def evaluate_scenarios(
     run_dir: Path, trials: int = TRIALS, seed: int = 0, sweep: tuple[float, ...] = SWEEP, plot: Path | None = None
 ) -> list[dict[str, Any]]:
     """Every scenario's success rate over ``trials`` episodes of the run's policy, with its interval (and, on
-    the simulated workcell, the insertion rate by the ground truth; on a robot, how many trials each ending
-    had: ``endings``); writes the Fig. 8 plot to ``plot`` when given.
+    the simulated workcell, the insertion rate by the ground truth and how deep the peg was in the trials
+    called successes without an insertion; on a robot, how many trials each ending had: ``endings``); writes
+    the Fig. 8 plot to ``plot`` when given.
 
     Raises:
         FileNotFoundError: the run has not been trained to the end.
@@ -286,6 +292,11 @@ def evaluate_scenarios(
         known = [inserted for inserted in played.inserted if inserted is not None]
         if len(known) == trials:
             row["inserted_rate"] = float(np.mean(known))
+            row["depths_mm_called_not_inserted"] = sorted(
+                depth
+                for success, inserted, depth in zip(played.successes, played.inserted, played.depths)
+                if success and not inserted and depth is not None
+            )
         if None not in played.endings:
             row["endings"] = dict(sorted(collections.Counter(played.endings).items()))
         rows.append(row)

@@ -14,10 +14,11 @@ A run directory holds:
 
 A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and ``numpy_rng.pkl``, and the
 loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``). A run on the
-simulated workcell (``robot="simulated"``) also logs ``inserted`` per episode and ``final_inserted_rate_100``:
-the simulator's ground truth at the episode's end, beside the success its detector (the classifier pair)
-called, which is what the run learns from. Every robot run logs ``robot_seconds`` (the robot time so far)
-and ``ended_by`` (``success``, ``torque stop, joint N``, ``workspace stop``, ``reflex`` or ``time limit``).
+simulated workcell (``robot="simulated"``) also logs ``inserted`` and ``insertion_depth_mm`` per episode and
+``final_inserted_rate_100``: the simulator's ground truth at the episode's end, beside the success its
+detector (the classifier pair) called, which is what the run learns from. Every robot run logs
+``robot_seconds`` (the robot time so far) and ``ended_by`` (``success``, ``torque stop, joint N``,
+``workspace stop``, ``reflex`` or ``time limit``).
 A robot run evaluates on its one robot, so an evaluation that falls due mid-episode waits for that training
 episode to end (eval.csv's step says when it ran).
 
@@ -350,10 +351,15 @@ class PolicyTrainer:
         """The driver of a robot run's cell (it counts the robot's time)."""
         return self.env.get_wrapper_attr("workcell").driver
 
-    def _inserted(self) -> bool:
-        """Whether the simulated workcell's peg is inserted now, by the simulator's ground truth: what the
-        success detector (the classifier pair, on a robot run) should have said at the episode's end."""
-        return bool(self.env.get_wrapper_attr("workcell").is_success())
+    def _ground_truth(self) -> dict[str, Any]:
+        """Whether the simulated workcell's peg is inserted now, by the simulator's ground truth (what the
+        success detector, the classifier pair on a robot run, should have said at the episode's end), and
+        how deep its tip is in the hole (mm)."""
+        workcell = self.env.get_wrapper_attr("workcell")
+        return {
+            "inserted": bool(workcell.is_success()),
+            "insertion_depth_mm": round(1000 * workcell.insertion_depth(), 1),
+        }
 
     def _apply_grasp_schedule(self) -> None:
         """Sets the grasp of the coming episode: nominal until the schedule's success rate is first reached,
@@ -419,7 +425,7 @@ class PolicyTrainer:
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
                     **({"ended_by": episode.info.get("ended_by") or "time limit"} if config.robot is not None else {}),
-                    **({"inserted": self._inserted()} if config.robot == "simulated" else {}),
+                    **(self._ground_truth() if config.robot == "simulated" else {}),
                 }
             )
             self.agent.logger.record("rollout/success_rate_100", rate)

@@ -117,6 +117,10 @@ class SimulatedWorkcell:
         """Ground truth: the peg inserted to ``success_depth``, within the clearance and aligned."""
         return self.world.is_inserted(success_depth, SUCCESS_TILT)
 
+    def insertion_depth(self) -> float:
+        """Ground truth: how deep the peg's tip is in the hole (m; negative above its entrance)."""
+        return float(self.world.ground_truth()["insertion_depth"])
+
     def close(self) -> None:
         """Releases the renderers."""
         self.world.close()
