@@ -97,6 +97,12 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     torque_stops = int(cells["torque stop (by joint)"].split()[0])
     endings = [cells[name] for name in ("called success", "workspace stop", "reflex", "time limit")]
     assert sum(map(int, endings)) + torque_stops == episodes  # each episode ends one way
+    chosen = CliRunner().invoke(cli, ["experiment", "protocol-report", "--results", str(results), "--runs", "quiet"])
+    assert chosen.exit_code == 0 and chosen.output.splitlines()[0].split("|")[2].strip() == "quiet", chosen.output
+    with pytest.raises(
+        FileNotFoundError, match=r"no archived protocol run \['loud'\] .* there are \['noisy', 'quiet'\]"
+    ):
+        protocol_report(results, ["loud"])
     other = json.loads((results / "quiet" / "protocol.json").read_text())
     (results / "quiet" / "protocol.json").write_text(json.dumps({**other, "scenarios": other["scenarios"][:1]}))
     with pytest.raises(ValueError, match="quiet lists other figures than noisy"):

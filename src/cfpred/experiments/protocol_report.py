@@ -29,27 +29,44 @@ def protocol_table(figures: dict[str, Any]) -> str:
     return format_table(["figure", "value"], protocol_rows(figures))
 
 
-def protocol_report(results: Path) -> str:
-    """The archived protocol runs under ``results`` (each a directory with its ``protocol.json``) side by
-    side, one column each, in name order.
+def archived_runs(results: Path, names: list[str] | None = None) -> list[Path]:
+    """The archived protocol runs under ``results`` (each a directory with its ``protocol.json``), in name
+    order, or those of ``names``, in that order.
 
     Raises:
-        FileNotFoundError: no archived run under ``results``.
+        FileNotFoundError: no archived run under ``results``, or a name that is not one.
+    """
+    runs = sorted(path.parent for path in Path(results).glob(f"*/{FIGURES_NAME}"))
+    if not runs:
+        raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
+    if names is None:
+        return runs
+    by_name = {run.name: run for run in runs}
+    unknown = [name for name in names if name not in by_name]
+    if unknown:
+        raise FileNotFoundError(f"no archived protocol run {unknown} under {results}; there are {sorted(by_name)}")
+    return [by_name[name] for name in names]
+
+
+def protocol_report(results: Path, names: list[str] | None = None) -> str:
+    """The archived protocol runs under ``results`` (all, or those of ``names``: :func:`archived_runs`) side
+    by side, one column each, then how each run's training episodes ended.
+
+    Raises:
+        FileNotFoundError: no such archived run.
         ValueError: runs whose tables list other figures (other scenarios), which cannot share rows.
     """
-    paths = sorted(Path(results).glob(f"*/{FIGURES_NAME}"))
-    if not paths:
-        raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
-    columns = [protocol_rows(_archived_figures(path.parent)) for path in paths]
+    runs = archived_runs(results, names)
+    columns = [protocol_rows(_archived_figures(run)) for run in runs]
     labels = [row[0] for row in columns[0]]
-    for path, rows in zip(paths, columns):
+    for run, rows in zip(runs, columns):
         if [row[0] for row in rows] != labels:
-            raise ValueError(f"{path.parent.name} lists other figures than {paths[0].parent.name}: compare them apart")
-    names = [path.parent.name for path in paths]
+            raise ValueError(f"{run.name} lists other figures than {runs[0].name}: compare them apart")
     table = format_table(
-        ["figure", *names], [[label, *(rows[i][1] for rows in columns)] for i, label in enumerate(labels)]
+        ["figure", *(run.name for run in runs)],
+        [[label, *(rows[i][1] for rows in columns)] for i, label in enumerate(labels)],
     )
-    outcomes = [f"{path.parent.name}:\n{training_outcomes(path.parent / 'policy' / 'episodes.csv')}" for path in paths]
+    outcomes = [f"{run.name}:\n{training_outcomes(run / 'policy' / 'episodes.csv')}" for run in runs]
     return "\n\n".join([table, *outcomes])
 
 
@@ -63,22 +80,20 @@ def _archived_figures(run: Path) -> dict[str, Any]:
     return figures
 
 
-def plot_training(results: Path, destination: Path) -> None:
-    """Fig. 6 of the archived runs under ``results``: the success rate of the last 100 training episodes
-    (as the pair called it, solid; the simulator's insertions, dotted) against robot hours, the schedule's
-    84 % and each run's grasp switch marked.
+def plot_training(results: Path, destination: Path, names: list[str] | None = None) -> None:
+    """Fig. 6 of the archived runs under ``results`` (all, or those of ``names``): the success rate of the
+    last 100 training episodes (as the pair called it, solid; the simulator's insertions, dotted) against
+    robot hours, the schedule's 84 % and each run's grasp switch marked.
 
     Raises:
-        FileNotFoundError: no archived run under ``results``.
+        FileNotFoundError: no such archived run.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = sorted(path.parent for path in Path(results).glob(f"*/{FIGURES_NAME}"))
-    if not runs:
-        raise FileNotFoundError(f"no archived protocol run (DIR/{FIGURES_NAME}) under {results}")
+    runs = archived_runs(results, names)
     figure, axes = plt.subplots(figsize=(8, 4.5))
     for index, run in enumerate(runs):
         with open(run / "policy" / "episodes.csv") as file:
