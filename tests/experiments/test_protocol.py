@@ -51,7 +51,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
     assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +50, 50, 45, 45, 40, 35, 30 ", table)
     assert "| Fig. 7 nominal: how the trials ended" in table
-    assert "| Fig. 7: calls without an insertion, the peg's depth (mm; inserted from 20)" in table
+    assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     results = tmp_path / "results"
     assert run_protocol(dataclasses.replace(job, results=results / "noisy")) == figures  # a rerun: nothing redone

@@ -70,6 +70,15 @@ def protocol_report(results: Path, names: list[str] | None = None) -> str:
     return "\n\n".join([table, *outcomes])
 
 
+def _false_calls_text(scenarios: list[dict[str, Any]]) -> str:
+    """How many Fig. 7 trials the pair called without an insertion, and how deep their pegs were; ``n/a`` for
+    a run from before the depth was recorded."""
+    if not all("depths_mm_called_not_inserted" in row for row in scenarios):
+        return "n/a"
+    depths = [depth for row in scenarios for depth in row["depths_mm_called_not_inserted"]]
+    return f"{len(depths)} ({min(depths):.1f} to {max(depths):.1f} mm)" if depths else "0"
+
+
 def _archived_figures(run: Path) -> dict[str, Any]:
     """An archived run's figures; runs from before the protocol recorded its torque thresholds get them from
     their policy's config.json (None there: libfranka's example values)."""
@@ -232,17 +241,9 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ]
         for row in figures["scenarios"]
     ]
-    false_calls = [
-        f"{row['scenario']} {len(depths)}: {min(depths):.1f}-{max(depths):.1f}"
-        for row in figures["scenarios"]
-        if (depths := row.get("depths_mm_called_not_inserted"))
-    ]
-    known = all("depths_mm_called_not_inserted" in row for row in figures["scenarios"])
+    depth_label = f"the peg's depth; inserted from {1000 * SUCCESS_DEPTH:g} mm"
     rows.append(
-        [
-            f"Fig. 7: calls without an insertion, the peg's depth (mm; inserted from {1000 * SUCCESS_DEPTH:g})",
-            ("; ".join(false_calls) or "none") if known else "n/a",
-        ]
+        [f"Fig. 7, all scenarios: calls without an insertion ({depth_label})", _false_calls_text(figures["scenarios"])]
     )
     nominal = next(row for row in figures["scenarios"] if row["scenario"] == "nominal")
     rows.append(
