@@ -103,7 +103,7 @@ def plot_training(results: Path, destination: Path, names: list[str] | None = No
     import matplotlib.pyplot as plt
 
     runs = archived_runs(results, names)
-    figure, axes = plt.subplots(figsize=(8, 4.5))
+    figure, axes = plt.subplots(figsize=(10.5, 4.5))
     for index, run in enumerate(runs):
         with open(run / "policy" / "episodes.csv") as file:
             episodes = list(csv.DictReader(file))
@@ -122,7 +122,7 @@ def plot_training(results: Path, destination: Path, names: list[str] | None = No
         ylim=(0, 1),
         title="the protocol's training (solid: the pair's calls; dotted: the simulator's insertions)",
     )
-    axes.legend(fontsize=8)
+    axes.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1))  # beside the curves, not on them
     figure.tight_layout()
     destination.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(destination) as staged:
