@@ -425,6 +425,13 @@ def eval_gvf(
 @config_option("--torque-noise-std", PolicyTrainConfig, "torque_noise_std", float, "Nm of noise on tau_ext (--robot).")
 @config_option("--torque-bias", PolicyTrainConfig, "torque_bias", float, "Nm of bias on tau_ext (--robot).")
 @click.option("--torque-thresholds", default=None, help=f"{TORQUE_THRESHOLDS_HELP} (--robot)")
+@config_option(
+    "--success-frames",
+    PolicyTrainConfig,
+    "success_frames",
+    click.IntRange(min=1),
+    "Frames in a row on which the success classifiers must agree (--robot).",
+)
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(

@@ -150,6 +150,35 @@ def test_success_needs_both_classifiers(tmp_path: Path, workcell: SimulatedWorkc
     assert terminated and info["is_success"] and reward == 1.0
 
 
+class _Seen:
+    """A detector that sees success on the frames ``pattern`` says, in turn (the reset's frame first)."""
+
+    image_size = 84
+
+    def __init__(self, pattern: list[bool]) -> None:
+        self.pattern, self.calls = pattern, 0
+
+    def __call__(self, image: np.ndarray, reading: object) -> bool:
+        self.calls += 1
+        return self.pattern[(self.calls - 1) % len(self.pattern)]
+
+
+def test_success_frames_ask_the_detector_for_that_many_frames_in_a_row(workcell: SimulatedWorkcell) -> None:
+    """Three frames in a row: a detector that always sees success ends the episode at the second step (the
+    reset's frame is the first); one that sees it every other frame never does."""
+    env = PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), _Seen([True]), success_frames=3)
+    _, info = env.reset(seed=0)
+    ends = [env.step(np.zeros(7))[2] for _ in range(2)]
+    assert not info["is_success"] and ends == [False, True]
+    env = PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), _Seen([True, False]), success_frames=2)
+    env.reset(seed=0)
+    assert not any(env.step(np.zeros(7))[2] for _ in range(6))
+    env.reset(seed=1)  # a new episode counts from nothing
+    assert env.success_detector.calls == 8
+    with pytest.raises(ValueError, match="success_frames must be >= 1"):
+        PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), _Seen([True]), success_frames=0)
+
+
 def test_a_detector_of_another_image_size_is_refused(tmp_path: Path, workcell: SimulatedWorkcell) -> None:
     first, second = (constant_classifier(tmp_path / name, 1.0, seed, 64) for seed, name in enumerate("ab"))
     pair = ClassifierPair(first, second)

@@ -126,6 +126,13 @@ def test_privileged_rewards_and_missing_inputs_are_refused(robot_inputs: tuple[P
         PolicyTrainConfig(gvf=str(tiny_gvf_dir), robot="simulated")
     with pytest.raises(ValueError, match="robot"):
         PolicyTrainConfig(gvf=str(tiny_gvf_dir), torque_noise_std=1.0)
+    with pytest.raises(ValueError, match="success_frames counts the robot's"):
+        PolicyTrainConfig(gvf=str(tiny_gvf_dir), success_frames=3)
+    with pytest.raises(ValueError, match="success_frames must be a whole number >= 1"):
+        _config(tiny_gvf_dir, *robot_inputs, success_frames=0)
+    env = make_online_env(_config(tiny_gvf_dir, *robot_inputs, success_frames=4), load_gvf(tiny_gvf_dir))
+    assert env.unwrapped.success_frames == 4
+    env.close()
     target, classifiers = robot_inputs
     with pytest.raises(ValueError, match="no taught target"):
         make_online_env(_config(tiny_gvf_dir, target.parent / "missing.json", classifiers), load_gvf(tiny_gvf_dir))

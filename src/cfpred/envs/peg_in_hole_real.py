@@ -71,9 +71,10 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | start_distance_range | (0.05, 0.2) | distance of the start pose from the target (m) |
     | start_tilt_max | 0.2 | largest start tilt from the target's axis (rad) |
     | start_yaw_range | (-0.3, 0.3) | start yaw about the target's axis (rad) |
+    | success_frames | 1 | frames in a row on which the detector must see success before it counts |
 
     Raises:
-        ValueError: a detector that reads another image size, or bad ranges.
+        ValueError: a detector that reads another image size, bad ranges, or ``success_frames`` below 1.
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "render_fps": 30}  # noqa: RUF012
@@ -93,6 +94,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         start_distance_range: tuple[float, float] = (0.05, 0.2),
         start_tilt_max: float = 0.2,
         start_yaw_range: tuple[float, float] = (-0.3, 0.3),
+        success_frames: int = 1,
     ) -> None:
         if success_detector.image_size not in (None, image_size):
             raise ValueError(
@@ -107,7 +109,11 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 f"{start_distance_range} and {start_tilt_max}"
             )
         self.driver, self.camera, self.target = driver, camera, target
+        if success_frames < 1:
+            raise ValueError(f"success_frames must be >= 1, got {success_frames!r}")
         self.success_detector = success_detector
+        self.success_frames = success_frames
+        self._seen_success = 0  # frames in a row on which the detector saw success
         self.image_size = image_size
         self.velocity_scale = np.minimum(max_joint_velocity, JOINT_VELOCITY_LIMITS)
         self.success_reward = success_reward
@@ -142,6 +148,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.safety.reset()
         self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
         self._started, self._ended = True, False
+        self._seen_success = 0
         observation, success = self._observe(reading)
         return observation, self._info(reading, success, None, None)
 
@@ -194,7 +201,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "torques": reading.external_torques.astype(np.float32),
             "prev_action": self._prev_action.copy(),
         }
-        return observation, self.success_detector(image, reading)
+        self._seen_success = self._seen_success + 1 if self.success_detector(image, reading) else 0
+        return observation, self._seen_success >= self.success_frames
 
     def _info(self, reading: RobotReading, success: bool, stop: Violation | None, fault: str | None) -> dict[str, Any]:
         if success:

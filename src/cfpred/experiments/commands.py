@@ -305,6 +305,13 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
     "(2.5 times libfranka's example thresholds, where PBVS keeps its insertions: `cfpred robot safety-study`).",
 )
 @click.option(
+    "--success-frames",
+    type=click.IntRange(min=1),
+    default=_default_of(ProtocolJob, "success_frames"),
+    show_default=True,
+    help="Frames in a row on which the classifier pair must agree before an episode ends in success.",
+)
+@click.option(
     "--results",
     type=DIRECTORY,
     default=None,
@@ -320,6 +327,7 @@ def protocol_command(
     torque_noise_std: float,
     torque_bias: float,
     thresholds_text: str | None,
+    success_frames: int,
     results: Path | None,
 ) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
@@ -341,6 +349,7 @@ def protocol_command(
         torque_noise_std=torque_noise_std,
         torque_bias=torque_bias,
         torque_thresholds=TORQUE_THRESHOLDS if thresholds is None else thresholds,
+        success_frames=success_frames,
         results=results,
     )
     try:

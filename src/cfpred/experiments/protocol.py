@@ -81,6 +81,7 @@ class ProtocolJob:
         torque_noise_std: Nm of noise on F_t.
         torque_bias: Nm of bias on F_t.
         torque_thresholds: The safety monitor's stop thresholds (Nm, 7), offline and online.
+        success_frames: Frames in a row on which the classifier pair must agree (online).
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`); None: nowhere.
     """
 
@@ -94,6 +95,7 @@ class ProtocolJob:
     torque_noise_std: float = TORQUE_NOISE_STD
     torque_bias: float = TORQUE_BIAS
     torque_thresholds: tuple[float, ...] = TORQUE_THRESHOLDS
+    success_frames: int = 1
     results: Path | None = None
 
 
@@ -194,6 +196,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         torque_noise_std=job.torque_noise_std,
         torque_bias=job.torque_bias,
         torque_thresholds=job.torque_thresholds,
+        success_frames=job.success_frames,
         grasp_schedule=GRASP_SCHEDULE,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
@@ -213,6 +216,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "torque_noise_std": job.torque_noise_std,
         "torque_bias": job.torque_bias,
         "torque_thresholds": list(safety.torque_thresholds),
+        "success_frames": job.success_frames,
         "classifiers": classifier_figures,
         "scenarios": scenarios,
     }

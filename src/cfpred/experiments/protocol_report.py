@@ -80,12 +80,14 @@ def _false_calls_text(scenarios: list[dict[str, Any]]) -> str:
 
 
 def _archived_figures(run: Path) -> dict[str, Any]:
-    """An archived run's figures; runs from before the protocol recorded its torque thresholds get them from
-    their policy's config.json (None there: libfranka's example values)."""
+    """An archived run's figures; runs from before the protocol recorded its torque thresholds and success
+    frames get them from their policy's config.json (thresholds None there: libfranka's example values)."""
     figures = json.loads((run / FIGURES_NAME).read_text())
+    config = json.loads((run / "policy" / "config.json").read_text())["config"]
     if "torque_thresholds" not in figures:
-        thresholds = json.loads((run / "policy" / "config.json").read_text())["config"]["torque_thresholds"]
+        thresholds = config["torque_thresholds"]
         figures["torque_thresholds"] = list(SafetyLimits.with_torque_thresholds(thresholds).torque_thresholds)
+    figures.setdefault("success_frames", config.get("success_frames", 1))  # 1 before it was a setting
     return figures
 
 
@@ -220,6 +222,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             "safety monitor's torque stop thresholds (Nm)",
             ", ".join(f"{t:g}" for t in figures["torque_thresholds"]) if "torque_thresholds" in figures else "n/a",
         ],
+        ["frames in a row the pair must agree on", figures.get("success_frames", 1)],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "final success rate (last 100 episodes, as the classifier pair called it)",

@@ -92,6 +92,8 @@ class PolicyTrainConfig:
         torque_bias: Constant offset (Nm) of that estimate on every joint (the same).
         torque_thresholds: The safety monitor's stop thresholds (Nm, 7) on the robot's external torques
             (``robot`` only); None: :class:`~cfpred.robot.safety.SafetyLimits`'s.
+        success_frames: Frames in a row on which the success classifiers must agree before the episode ends
+            in success (``robot`` only): more than one lets the peg go on down while they wait.
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
@@ -137,6 +139,7 @@ class PolicyTrainConfig:
     torque_noise_std: float = 0.0
     torque_bias: float = 0.0
     torque_thresholds: tuple[float, ...] | None = None
+    success_frames: int = 1
     grasp_schedule: float | None = None
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
@@ -210,6 +213,10 @@ class PolicyTrainConfig:
                 "torque noise, bias and thresholds are the robot's (--robot); the simulator's torques are exact "
                 "and it has no safety monitor"
             )
+        elif self.success_frames != 1:
+            raise ValueError("success_frames counts the robot's success classifiers' calls (--robot)")
+        if isinstance(self.success_frames, bool) or not isinstance(self.success_frames, int) or self.success_frames < 1:
+            raise ValueError(f"success_frames must be a whole number >= 1, got {self.success_frames!r}")
         if self.torque_thresholds is not None:
             from cfpred.robot.safety import SafetyLimits  # its check, once: 7 positive finite Nm values
 

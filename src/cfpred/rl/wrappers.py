@@ -233,7 +233,15 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
         torque_thresholds=safety.torque_thresholds,
         seed=config.seed,
     )
-    env = PegInHoleRealEnv(cell.driver, cell.camera, target, detector, image_size=image_size, safety=safety)
+    env = PegInHoleRealEnv(
+        cell.driver,
+        cell.camera,
+        target,
+        detector,
+        image_size=image_size,
+        safety=safety,
+        success_frames=config.success_frames,
+    )
     return WorkcellEnv(env, cell)
 
 
