@@ -39,6 +39,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     config = json.loads((out / "policy" / "config.json").read_text())["config"]
     assert config["robot"] == "simulated" and config["grasp_schedule"] == 0.84 and config["torque_noise_std"] > 0
     assert figures["steps"] == 200 and figures["robot_hours"] > 0 and figures["robot_hours_to_84"] is None
+    assert figures["inserted_before_switch"] is None  # the grasp never changed
     assert {row["scenario"] for row in figures["scenarios"]} >= {"random_grasp", "peg_moved", "slot_moved"}
     assert 0 <= figures["final_inserted_rate_100"] <= 1  # the simulator's ground truth beside the pair's calls
     assert all(0 <= row["inserted_rate"] <= 1 for row in figures["scenarios"])
@@ -125,3 +126,18 @@ def test_the_insertion_curve_is_computed_as_the_trainer_computes_its_success_rat
         episodes = list(csv.DictReader(file))
     logged = np.array([float(e["success_rate_100"]) for e in episodes])
     np.testing.assert_array_equal(_last_window_rate([e["success"] == "True" for e in episodes]), logged)
+
+
+def test_the_insertion_rate_before_the_switch_is_over_the_100_episodes_before_it() -> None:
+    """On a committed run whose grasp changed at episode 873: its 100 episodes before, by the ground truth."""
+    import csv
+
+    from cfpred.experiments.protocol import inserted_before_switch
+
+    run = Path(__file__).parents[2] / "results/protocol/no_noise_thresholds_2.5x/policy/episodes.csv"
+    with open(run) as file:
+        episodes = list(csv.DictReader(file))
+    switch = [e["grasp_randomized"] for e in episodes].index("True")
+    assert switch == 872 and int(episodes[switch - 1]["step"]) == 49494
+    expected = sum(e["inserted"] == "True" for e in episodes[switch - 100 : switch]) / 100
+    assert inserted_before_switch(run) == expected == 0.67

@@ -25,6 +25,7 @@ archived runs side by side.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import shutil
@@ -97,6 +98,18 @@ class ProtocolJob:
     torque_thresholds: tuple[float, ...] = TORQUE_THRESHOLDS
     success_frames: int = 1
     results: Path | None = None
+
+
+def inserted_before_switch(episodes_csv: Path) -> float | None:
+    """The simulator's insertion rate over the 100 training episodes before the grasp began to change (what
+    the pair's 84 % was in truth); None when it never changed or the run has no ground truth."""
+    with open(episodes_csv) as file:
+        episodes = list(csv.DictReader(file))
+    switch = next((i for i, e in enumerate(episodes) if e.get("grasp_randomized") == "True"), None)
+    if switch is None or "inserted" not in episodes[0]:
+        return None
+    window = episodes[max(0, switch - 100) : switch]
+    return sum(e["inserted"] == "True" for e in window) / len(window)
 
 
 def run_protocol(job: ProtocolJob) -> dict[str, Any]:
@@ -211,6 +224,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "grasp_switch_step": summary["grasp_switch_step"],
         "final_success_rate_100": summary["final_success_rate_100"],
         "final_inserted_rate_100": summary.get("final_inserted_rate_100"),
+        "inserted_before_switch": inserted_before_switch(policy / "episodes.csv"),
         "steps": summary["steps"],
         "policy_seed": job.seed if job.policy_seed is None else job.policy_seed,
         "torque_noise_std": job.torque_noise_std,

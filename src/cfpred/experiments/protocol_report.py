@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from cfpred.envs.constants import SUCCESS_DEPTH
-from cfpred.experiments.protocol import FIGURES_NAME, GRASP_SCHEDULE, PAPER_ROBOT_HOURS_TO_84
+from cfpred.experiments.protocol import FIGURES_NAME, GRASP_SCHEDULE, PAPER_ROBOT_HOURS_TO_84, inserted_before_switch
 from cfpred.experiments.scenarios import endings_text
 from cfpred.files import atomic_path
 from cfpred.robot.safety import SafetyLimits
@@ -88,6 +88,8 @@ def _archived_figures(run: Path) -> dict[str, Any]:
         thresholds = config["torque_thresholds"]
         figures["torque_thresholds"] = list(SafetyLimits.with_torque_thresholds(thresholds).torque_thresholds)
     figures.setdefault("success_frames", config.get("success_frames", 1))  # 1 before it was a setting
+    if "inserted_before_switch" not in figures:
+        figures["inserted_before_switch"] = inserted_before_switch(run / "policy" / "episodes.csv")
     return figures
 
 
@@ -224,6 +226,10 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ],
         ["frames in a row the pair must agree on", figures.get("success_frames", 1)],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
+        [
+            "insertion rate over the 100 episodes before it (the simulator's ground truth)",
+            _two_decimals(figures.get("inserted_before_switch")),
+        ],
         [
             "final success rate (last 100 episodes, as the classifier pair called it)",
             f"{figures['final_success_rate_100']:.2f}",
