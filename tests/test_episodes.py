@@ -10,7 +10,7 @@ import numpy as np
 from cfpred.controllers import make_controller
 from cfpred.envs import MAX_EPISODE_STEPS
 from cfpred.envs.peg_in_hole import PegInHoleEnv
-from cfpred.episodes import Step, run_episode
+from cfpred.episodes import Episode, Step, run_episode
 
 
 def _policy(seed: int):
@@ -51,3 +51,12 @@ def test_success_is_the_last_steps_and_ends_the_episode() -> None:
     assert any(episode.success for episode in episodes)
     for episode in episodes:
         assert episode.ended and episode.success == (episode.steps < MAX_EPISODE_STEPS)
+
+
+def test_the_ending_is_the_robot_envs_word_or_the_time_limit_and_unknown_on_the_simulator() -> None:
+    env = gym.wrappers.TimeLimit(PegInHoleEnv(observe_image=False), MAX_EPISODE_STEPS)
+    assert run_episode(env, _policy(2), seed=4, max_steps=3).ending is None
+    robot_episode = Episode(steps=300, episode_return=0.0, ended=True, info={"ended_by": None})
+    assert robot_episode.ending == "time limit"
+    stopped = Episode(steps=12, episode_return=0.0, ended=True, info={"ended_by": "torque stop, joint 2"})
+    assert stopped.ending == "torque stop, joint 2"

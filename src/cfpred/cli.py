@@ -147,6 +147,8 @@ def train_gvf_command(
     """Learn counterfactual GVFs offline (Algorithm 1); resumes from OUT's checkpoint."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.gvf import GVFTrainConfig, train_gvf
+    from cfpred.gvf.learner import resampling_text
+    from cfpred.gvf.model import read_config as read_gvf_config
     from cfpred.threads import use_available_cores
 
     use_available_cores()
@@ -165,6 +167,9 @@ def train_gvf_command(
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error
     click.echo(f"model written to {out}")
+    resampling = read_gvf_config(out)["resampling"]
+    if resampling is not None:
+        click.echo(resampling_text(resampling))
 
 
 @cli.command("train-representation")

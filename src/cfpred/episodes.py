@@ -65,6 +65,15 @@ class Episode:
         """Whether the episode ended in success (``info["is_success"]`` of its last step)."""
         return self.ended and bool(self.info.get("is_success", False))
 
+    @property
+    def ending(self) -> str | None:
+        """What ended the episode on a robot's env: its last ``info["ended_by"]`` (``success``, ``torque stop,
+        joint N``, ``workspace stop``, ``reflex``), ``time limit`` when the env did not end it; None on envs
+        that do not say (the simulator's)."""
+        if "ended_by" not in self.info:
+            return None
+        return self.info["ended_by"] or "time limit"
+
 
 def run_episode(
     env: gym.Env,

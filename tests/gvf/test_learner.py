@@ -13,6 +13,8 @@ import torch
 from cfpred.data import load_dataset
 from cfpred.gvf import GVFLearner, GVFModelError, GVFQuestions, GVFTrainConfig, PreviousActionGaussianDemon, load
 from cfpred.gvf import learner as learner_module
+from cfpred.gvf.buffer import effective_sample_size
+from cfpred.gvf.learner import resampling_text
 from cfpred.gvf.questions import demon_from_config
 from cfpred.gvf.synthetic import LinearGaussianProblem
 
@@ -92,6 +94,24 @@ def test_discriminator_recovers_the_behaviour_density_ratio(synthetic_learners) 
     )
     assert np.corrcoef(estimated, exact)[0, 1] > 0.98
     assert np.median(np.abs(estimated - exact)) < 0.3
+
+
+def test_the_resampling_summary_measures_how_few_transitions_carry_rho(synthetic_learners) -> None:
+    """The summary's effective sample size is the exact density ratio's within 20 %; no correction, no summary."""
+    learner = synthetic_learners["ir"]
+    data = learner.data
+    states = data.states(data.obs_index)
+    dataset = PROBLEM.dataset(20_000, seed=0)
+    behaviour_log_prob = dataset.infos["behaviour_log_prob"][dataset.next_obs_index]
+    exact_log_rho = QUESTIONS.demon.log_prob(data.actions, states[2]).numpy() - behaviour_log_prob
+    exact = effective_sample_size(np.exp(exact_log_rho - exact_log_rho.max()))
+    summary = learner.resampling_summary()
+    assert summary is not None and abs(summary["effective_sample_size"] / exact - 1) < 0.2, (summary, exact)
+    assert 0.01 < summary["top_1_percent_mass"] < 1
+    assert summary["controllers"] == {"behaviour": {"transitions": 1.0, "rho_mass": pytest.approx(1.0)}}
+    assert json.loads((learner.out / "config.json").read_text())["resampling"] == summary
+    assert synthetic_learners["none"].resampling_summary() is None
+    assert "effective sample size" in resampling_text(summary)
 
 
 def test_resumed_training_equals_uninterrupted_training(tmp_path: Path, monkeypatch) -> None:

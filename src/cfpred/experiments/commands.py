@@ -174,7 +174,16 @@ def fig4_recheck_command(run: Path, steps: int, out: Path) -> None:
 @click.option(
     "--image-shift", type=click.IntRange(min=0), default=None, help="Replace the GVF training's random-shift pad."
 )
-def learning_command(out: Path, seeds: str, profile: str, algo: str | None, image_shift: int | None) -> None:
+@click.option(
+    "--handover-fraction",
+    type=click.FloatRange(0, 0.5),
+    default=None,
+    help="Replace the profile's offline mix: its 400 runs, this fraction of them PBVS handing over to random "
+    "(half stay PBVS alone), instead of the paper profile's 20k transitions per controller.",
+)
+def learning_command(
+    out: Path, seeds: str, profile: str, algo: str | None, image_shift: int | None, handover_fraction: float | None
+) -> None:
     """A profile's online stage for several seeds on one offline stage (seed 0): steps to 50 / 80 / 90 %.
 
     The dataset and GVF are built once in OUT/offline, then one online run per seed in OUT/seed_S/policy.
@@ -185,7 +194,7 @@ def learning_command(out: Path, seeds: str, profile: str, algo: str | None, imag
     from cfpred.threads import use_available_cores
 
     use_available_cores()
-    click.echo(report(run_learning_benchmark(out, seed_list(seeds), profile, algo, image_shift)))
+    click.echo(report(run_learning_benchmark(out, seed_list(seeds), profile, algo, image_shift, handover_fraction)))
 
 
 @experiment.command("sweep-table")

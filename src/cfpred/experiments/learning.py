@@ -31,11 +31,14 @@ def run_learning_benchmark(
     profile_name: str = "paper",
     algo: str | None = None,
     gvf_image_shift: int | None = None,
+    handover_fraction: float | None = None,
 ) -> list[dict[str, Any]]:
     """Runs (or resumes) every seed; returns one summary per seed.
 
-    ``algo`` replaces the profile's learner (``PolicyTrainConfig.algo``) and ``gvf_image_shift`` its GVF
-    training's augmentation (``PipelineProfile.gvf_image_shift``), to compare one on the profile.
+    ``algo`` replaces the profile's learner (``PolicyTrainConfig.algo``), ``gvf_image_shift`` its GVF
+    training's augmentation (``PipelineProfile.gvf_image_shift``) and ``handover_fraction`` its offline mix
+    (the profile's ``runs``, 400 as in the paper, that fraction of them PBVS handing over to the random
+    controller, instead of a transition budget), to compare one change on the profile.
     """
     import dataclasses
 
@@ -44,6 +47,8 @@ def run_learning_benchmark(
         profile = dataclasses.replace(profile, agent={**profile.agent, "algo": algo})
     if gvf_image_shift is not None:
         profile = dataclasses.replace(profile, gvf_image_shift=gvf_image_shift)
+    if handover_fraction is not None:
+        profile = dataclasses.replace(profile, transitions_per_controller=0, handover_fraction=handover_fraction)
     offline = Path(out) / "offline"
     dataset = dataset_stage(offline, profile, seed=0)
     gvf_stage(offline, dataset, profile, seed=0)

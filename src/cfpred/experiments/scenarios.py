@@ -222,9 +222,8 @@ def _play_trial(
         truth = hands.ground_truth()
     finally:
         hands.end_trial()
-    ending = (episode.info["ended_by"] or "time limit") if "ended_by" in episode.info else None
     traces = {key: np.array([r[key] for r in records]) for key in ("torques", "ee", "hole")}
-    return episode.success, truth, ending, traces
+    return episode.success, truth, episode.ending, traces
 
 
 class PlayedScenario(NamedTuple):

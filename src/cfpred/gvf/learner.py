@@ -125,6 +125,8 @@ class GVFLearner:
         self.out = Path(out)
         self.holdout = holdout_episodes(dataset, config.holdout_fraction)
         self.data = _Tensors(dataset, questions, self.holdout)
+        episode_of_each_transition = dataset.episode_index[~np.isin(dataset.episode_index, self.holdout)]
+        self.controllers = dataset.episode_controllers[episode_of_each_transition]
         self.dataset_info = {
             "path": dataset_path,
             "fingerprint": dataset_fingerprint(dataset),
@@ -185,6 +187,28 @@ class GVFLearner:
     def _priorities(self, log_rho: torch.Tensor) -> np.ndarray:
         # Clamp log rho to a float64-safe range around 0 (the self-normalisation removes any common offset).
         return np.exp(np.clip(log_rho.double().numpy(), -300.0, 300.0))
+
+    def resampling_summary(self) -> dict[str, Any] | None:
+        """How the correction's rho spreads over the training transitions (None without a correction): Kish's
+        effective sample size as a fraction of the transitions, each controller's share of the rho mass beside
+        its share of the transitions, and the share of the mass on the top 1 % of transitions. It says how few
+        transitions the resampling draws from, i.e. how much of the data looks like the demon's."""
+        if not self.correcting:
+            return None
+        priorities = self.tree.priorities
+        total = float(priorities.sum())
+        top = np.sort(priorities)[::-1][: max(1, len(priorities) // 100)]
+        return {
+            "effective_sample_size": effective_sample_size(priorities),
+            "top_1_percent_mass": float(top.sum()) / total,
+            "controllers": {
+                str(name): {
+                    "transitions": float(np.mean(self.controllers == name)),
+                    "rho_mass": float(priorities[self.controllers == name].sum()) / total,
+                }
+                for name in np.unique(self.controllers)
+            },
+        }
 
     @property
     def correcting(self) -> bool:
@@ -357,8 +381,22 @@ class GVFLearner:
             bar.update(1)
         bar.close()
         writer.close()
-        model_io.save(self.model, self.out, extra_config=self._run_config())
+        extra_config = {**self._run_config(), "resampling": self.resampling_summary()}
+        model_io.save(self.model, self.out, extra_config=extra_config)
         return self.model
+
+
+def resampling_text(summary: dict[str, Any]) -> str:
+    """One line of :meth:`GVFLearner.resampling_summary`: ``"resampling: effective sample size 2.1 % of the
+    transitions, the top 1 % carry 0.40 of rho; rho mass pbvs 0.98 (0.52 of the transitions), ..."``."""
+    shares = ", ".join(
+        f"{name} {share['rho_mass']:.2f} ({share['transitions']:.2f} of the transitions)"
+        for name, share in summary["controllers"].items()
+    )
+    return (
+        f"resampling: effective sample size {100 * summary['effective_sample_size']:.1f} % of the transitions, "
+        f"the top 1 % carry {summary['top_1_percent_mass']:.2f} of rho; rho mass {shares}"
+    )
 
 
 def train_gvf(

@@ -424,7 +424,7 @@ class PolicyTrainer:
                     "success_rate_100": rate,
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
-                    **({"ended_by": episode.info.get("ended_by") or "time limit"} if config.robot is not None else {}),
+                    **({"ended_by": episode.ending} if config.robot is not None else {}),
                     **(self._ground_truth() if config.robot == "simulated" else {}),
                 }
             )
