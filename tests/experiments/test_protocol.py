@@ -52,7 +52,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
     assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +50, 50, 45, 45, 40, 35, 30 ", table)
     assert "| Fig. 7 nominal: how the trials ended" in table
-    assert re.search(r"\| frames in a row the pair must agree on +\| +1 ", table) and figures["success_frames"] == 1
+    assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
     assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     results = tmp_path / "results"

@@ -50,6 +50,12 @@ TORQUE_THRESHOLDS = tuple(2.5 * threshold for threshold in DEFAULT_TORQUE_THRESH
 keeps all but one of the insertions that 3 times allows (`cfpred robot safety-study`, docs/real_robot.md).
 At the example values the no-noise protocol reached 0.46 and 0.50 in 100k steps, most episodes ending in a
 joint-2 torque stop; at these, 0.82 by 50k (results/protocol). The paper gives none."""
+SUCCESS_FRAMES = 5
+"""Frames in a row on which the classifier pair must agree before a training episode ends in success (5
+control periods at 30 Hz). The pair, trained on the taught grasp, calls pegs still 11 to 20 mm short once
+the grasp changes; with one frame the 84 % that changes the grasp was 0.59 to 0.72 insertions, with 5 it was
+0.84 to 0.85 on 4 of 4 online seeds, and the last 100 episodes inserted 0.53 to 0.67 against 0.33 to 0.39
+(results/protocol, docs/real_robot.md). The paper counts one frame."""
 CLASSIFIER_STEPS = 5_000
 """Training steps of each success classifier."""
 FIGURES_NAME = "protocol.json"
@@ -96,7 +102,7 @@ class ProtocolJob:
     torque_noise_std: float = TORQUE_NOISE_STD
     torque_bias: float = TORQUE_BIAS
     torque_thresholds: tuple[float, ...] = TORQUE_THRESHOLDS
-    success_frames: int = 1
+    success_frames: int = SUCCESS_FRAMES
     results: Path | None = None
 
 
