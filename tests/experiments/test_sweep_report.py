@@ -1,13 +1,18 @@
-"""The sweep and benchmark tables: read from summaries alone, ordered by median steps to 80 %."""
+"""The sweep and benchmark tables (read from summaries alone, ordered by median steps to 80 %), and the
+profile a benchmark compares one change on."""
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import json
 from pathlib import Path
 
 import pytest
 
-from cfpred.experiments.learning import report, sweep_report
+from cfpred.data import CollectionConfig
+from cfpred.experiments.learning import learning_profile, report, sweep_report
+from cfpred.experiments.pipeline import PROFILES
 
 
 def _summary(steps_to_80: int | None, final: float) -> dict:
@@ -41,3 +46,17 @@ def test_the_benchmark_report_counts_the_seeds_that_reach_the_threshold_in_time(
         {"seed": 2, **_summary(None, 0.1)},
     ]
     assert report(results).endswith("seeds reaching 90% within 100,000 steps: 1 of 3")
+
+
+def test_the_handover_mix_replaces_the_paper_profiles_transition_budget_and_nothing_else() -> None:
+    profile = learning_profile("paper", handover_fraction=0.25)
+    assert profile == dataclasses.replace(PROFILES["paper"], transitions_per_controller=0, handover_fraction=0.25)
+    config = CollectionConfig(
+        runs=profile.runs,
+        transitions_per_controller=profile.transitions_per_controller,
+        pbvs_fraction=profile.pbvs_fraction,
+        handover_fraction=profile.handover_fraction,
+    )
+    assert collections.Counter(config.controller_names()) == {"pbvs": 200, "pbvs_then_random": 100, "random": 100}
+    assert learning_profile("paper") == PROFILES["paper"]
+    assert learning_profile("paper", algo="sac").agent["algo"] == "sac"

@@ -16,6 +16,7 @@ from typing import Any
 
 from cfpred.experiments.pipeline import (
     PROFILES,
+    PipelineProfile,
     dataset_stage,
     gvf_stage,
     plot_success_curves,
@@ -23,6 +24,29 @@ from cfpred.experiments.pipeline import (
     read_csv_rows,
 )
 from cfpred.tables import format_table
+
+
+def learning_profile(
+    profile_name: str = "paper",
+    algo: str | None = None,
+    gvf_image_shift: int | None = None,
+    handover_fraction: float | None = None,
+) -> PipelineProfile:
+    """The named profile with one change to compare on it: ``algo`` replaces its learner
+    (``PolicyTrainConfig.algo``), ``gvf_image_shift`` its GVF training's augmentation
+    (``PipelineProfile.gvf_image_shift``) and ``handover_fraction`` its offline mix (the profile's ``runs``,
+    400 as in the paper, that fraction of them PBVS handing over to the random controller, instead of a
+    transition budget)."""
+    import dataclasses
+
+    profile = PROFILES[profile_name]
+    if algo is not None:
+        profile = dataclasses.replace(profile, agent={**profile.agent, "algo": algo})
+    if gvf_image_shift is not None:
+        profile = dataclasses.replace(profile, gvf_image_shift=gvf_image_shift)
+    if handover_fraction is not None:
+        profile = dataclasses.replace(profile, transitions_per_controller=0, handover_fraction=handover_fraction)
+    return profile
 
 
 def run_learning_benchmark(
@@ -33,22 +57,8 @@ def run_learning_benchmark(
     gvf_image_shift: int | None = None,
     handover_fraction: float | None = None,
 ) -> list[dict[str, Any]]:
-    """Runs (or resumes) every seed; returns one summary per seed.
-
-    ``algo`` replaces the profile's learner (``PolicyTrainConfig.algo``), ``gvf_image_shift`` its GVF
-    training's augmentation (``PipelineProfile.gvf_image_shift``) and ``handover_fraction`` its offline mix
-    (the profile's ``runs``, 400 as in the paper, that fraction of them PBVS handing over to the random
-    controller, instead of a transition budget), to compare one change on the profile.
-    """
-    import dataclasses
-
-    profile = PROFILES[profile_name]
-    if algo is not None:
-        profile = dataclasses.replace(profile, agent={**profile.agent, "algo": algo})
-    if gvf_image_shift is not None:
-        profile = dataclasses.replace(profile, gvf_image_shift=gvf_image_shift)
-    if handover_fraction is not None:
-        profile = dataclasses.replace(profile, transitions_per_controller=0, handover_fraction=handover_fraction)
+    """Runs (or resumes) every seed of :func:`learning_profile`; returns one summary per seed."""
+    profile = learning_profile(profile_name, algo, gvf_image_shift, handover_fraction)
     offline = Path(out) / "offline"
     dataset = dataset_stage(offline, profile, seed=0)
     gvf_stage(offline, dataset, profile, seed=0)
