@@ -14,7 +14,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet torch==2.13.0
 	# The JAX build and the Ray verified here (CPU); pyproject keeps ranges for users elsewhere.
 	$(BIN)/pip install --quiet jax==0.10.2 jaxlib==0.10.2 sbx-rl==0.28.0 ray==2.61.0
-	$(BIN)/pip install --quiet -e ".[test,lint]"
+	# franky-sim: the Franka driver's tests run against a libfranka-protocol server (tests/robot/franky_sim.py).
+	$(BIN)/pip install --quiet -e ".[test,lint,franky-sim]"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -27,6 +27,7 @@ from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 from cfpred.robot.cells import CAMERA_HELP
 from cfpred.robot.commands import robot, train_success_classifier
+from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.tables import json_line
 
 if TYPE_CHECKING:
@@ -474,6 +475,8 @@ def train_policy_command(
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:  # TargetError, RepresentationError too
         raise click.UsageError(str(error)) from error
+    except (ImportError, RobotFault, CameraFault) as error:  # the robot: the run resumes from its checkpoint
+        raise click.ClickException(str(error)) from error
     click.echo(
         f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
         f"{summary['steps']} steps; steps to 80 %: {summary['steps_to_80']}"
@@ -530,7 +533,7 @@ def evaluate_scenarios_command(
     use_available_cores()
     try:
         rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot)
-    except (FileNotFoundError, ValueError) as error:
+    except (FileNotFoundError, ValueError, ImportError, RobotFault, CameraFault) as error:
         raise click.ClickException(str(error)) from error
     click.echo(scenario_table(rows))
     if as_json:

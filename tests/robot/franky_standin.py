@@ -1,11 +1,19 @@
-"""A stand-in for ``franky`` at the Franka driver's one boundary: a robot that records every call and
-reports a fixed state."""
+"""A stand-in for ``franky`` at the Franka driver's one boundary, for what franky-sim does not model
+(libfranka's collision reflex, the user stop, a server of another version): a robot that records every call
+and reports a fixed state. Everything franky-sim can show is tested against it (``test_franka_sim.py``)."""
 
 from __future__ import annotations
 
+import enum
 import types
 
 import numpy as np
+
+from cfpred.sim.kinematics import PandaKinematics
+
+
+STANDIN_JOINTS = (0.0, 0.0, 0.0, -2.2, 0.0, 2.2, 0.785)
+"""Where the stand-in's arm stands: the end-effector at (0.53, 0, 0.28) m, inside the workspace box."""
 
 
 class _ControlException(Exception):
@@ -20,27 +28,54 @@ class _CommandException(Exception):
     pass
 
 
+class _RealtimeException(Exception):
+    pass
+
+
+class _IncompatibleVersionException(Exception):
+    pass
+
+
+class _RealtimeConfig(enum.Enum):
+    Enforce = 0
+    Ignore = 1
+
+
 class _Motion:
-    def __init__(self, target, duration=None, relative_dynamics_factor=1.0):
-        self.target, self.duration = np.asarray(target), duration
+    def __init__(self, target=None, duration=None, relative_dynamics_factor=1.0):
+        self.target, self.duration = (None if target is None else np.asarray(target)), duration
         self.relative_dynamics_factor = relative_dynamics_factor
 
 
+class _StopMotion(_Motion):
+    pass
+
+
 class StandInRobot:
-    """What the driver uses of ``franky.Robot``: it records every call."""
+    """What the driver uses of ``franky.Robot``: it records every call.
 
-    refuse_connection = False
+    Class attributes set by a test (``monkeypatch.setattr``) make the next robot refuse the connection
+    (``refuse_connection``: an exception class to raise) or report its end-effector elsewhere (``ee_offset``, m).
+    """
 
-    def __init__(self, host: str) -> None:
-        if self.refuse_connection:
-            raise _NetworkException("Connection timeout")
-        self.host, self.moves, self.recoveries, self.stops = host, [], 0, 0
+    refuse_connection: type[Exception] | None = None
+    ee_offset = 0.0
+
+    def __init__(self, host: str, realtime_config: _RealtimeConfig = _RealtimeConfig.Enforce) -> None:
+        if self.refuse_connection is not None:
+            raise self.refuse_connection("libfranka: Connection timeout")
+        self.host, self.realtime_config = host, realtime_config
+        self.moves: list[tuple[_Motion, bool]] = []
+        self.recoveries = 0
         self.fail_next_poll = False
+        self.user_stop = False
         self.collision_behavior = None
-        pose = np.eye(4)
-        pose[:3, 3] = [0.5, 0.0, 0.3]
+        self.load = None
+        joints = np.array(STANDIN_JOINTS)
+        pose = PandaKinematics().ee_transform(joints)
+        pose[0, 3] += self.ee_offset
         self.state = types.SimpleNamespace(
-            q=list(np.linspace(-0.3, 0.3, 7)),
+            q=list(joints),
             dq=np.full((7, 1), 0.01),
             tau_ext_hat_filtered=np.arange(7.0).reshape(7, 1),
             O_T_EE=types.SimpleNamespace(matrix=pose),
@@ -49,7 +84,12 @@ class StandInRobot:
     def set_collision_behavior(self, torques, forces) -> None:
         self.collision_behavior = (torques, forces)
 
+    def set_load(self, mass, centre_of_mass, inertia) -> None:
+        self.load = (mass, centre_of_mass, inertia)
+
     def move(self, motion, asynchronous: bool = False) -> None:
+        if self.user_stop:
+            raise _ControlException("libfranka: Move command aborted: User stop pressed!")
         self.moves.append((motion, asynchronous))
 
     def poll_motion(self) -> bool:
@@ -59,11 +99,10 @@ class StandInRobot:
         return True
 
     def recover_from_errors(self) -> bool:
+        if self.user_stop:  # libfranka: the automatic recovery is rejected while the user stop is pressed
+            raise _CommandException("libfranka: command rejected: User stop pressed!")
         self.recoveries += 1
         return True
-
-    def stop(self) -> None:
-        self.stops += 1
 
 
 def standin_franky() -> types.SimpleNamespace:
@@ -72,8 +111,12 @@ def standin_franky() -> types.SimpleNamespace:
         Robot=StandInRobot,
         JointVelocityMotion=_Motion,
         JointMotion=_Motion,
+        JointVelocityStopMotion=_StopMotion,
         Duration=lambda milliseconds: milliseconds,
+        RealtimeConfig=_RealtimeConfig,
         ControlException=_ControlException,
         NetworkException=_NetworkException,
         CommandException=_CommandException,
+        RealtimeException=_RealtimeException,
+        IncompatibleVersionException=_IncompatibleVersionException,
     )

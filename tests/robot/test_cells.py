@@ -37,7 +37,7 @@ class _BlankCamera:
 def franka_boundaries(monkeypatch: pytest.MonkeyPatch) -> None:
     """``franky`` and the wrist camera replaced by stand-ins; everything between is cfpred's code."""
     monkeypatch.setattr(franka, "import_franky", standin_franky)
-    monkeypatch.setattr(cells, "open_camera", lambda spec, size: _BlankCamera(size))
+    monkeypatch.setattr(cells, "open_camera", lambda spec, size, driver: _BlankCamera(size))
 
 
 def test_a_franka_cell_asks_the_operator_for_each_grasp_and_counts_robot_time(franka_boundaries: None) -> None:
@@ -74,9 +74,9 @@ def test_bad_cells_are_refused_before_any_hardware_is_touched() -> None:
     with pytest.raises(ValueError, match="simulated workcell only"):
         open_cell("franka", host=HOST, torque_noise=TorqueNoise(std=0.5))
     with pytest.raises(ValueError, match="unknown camera"):
-        open_camera("webcam", 84)
+        open_camera("webcam", 84, None)
     with pytest.raises(ValueError, match="opencv:INDEX"):
-        open_camera("opencv:front", 84)
+        open_camera("opencv:front", 84, None)
 
 
 def test_train_policy_and_the_scenarios_run_on_the_franka_through_the_real_robot_env(

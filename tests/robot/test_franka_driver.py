@@ -1,5 +1,6 @@
 """The Franka driver's own logic against a stand-in for franky at that one boundary: unit conversions, rate
-keeping, errors and recovery. The hardware test runs only when ``CFPRED_ROBOT_IP`` names a robot."""
+keeping, and the errors franky-sim does not model (a reflex, the user stop, a server of another version,
+Desk's end-effector setting). The hardware test runs only when ``CFPRED_ROBOT_IP`` names a robot."""
 
 from __future__ import annotations
 
@@ -9,9 +10,9 @@ import numpy as np
 import pytest
 
 from cfpred.robot.driver import RobotFault
-from cfpred.robot.franka import HOLD_MARGIN, RESET_DYNAMICS, FrankaPanda
+from cfpred.robot.franka import HOLD_MARGIN, REALTIME_VARIABLE, RESET_DYNAMICS, FrankaPanda, Payload
 from cfpred.sim.world import CONTROL_DT
-from tests.robot.franky_standin import StandInRobot, standin_franky
+from tests.robot.franky_standin import STANDIN_JOINTS, StandInRobot, standin_franky
 
 
 class _Clock:
@@ -26,20 +27,23 @@ class _Clock:
         self.now += seconds
 
 
-def _driver(clock: _Clock | None = None) -> tuple[FrankaPanda, StandInRobot, _Clock]:
+def _driver(clock: _Clock | None = None, tare_torques: bool = True) -> tuple[FrankaPanda, StandInRobot, _Clock]:
     clock = clock or _Clock()
-    driver = FrankaPanda("172.16.0.2", franky_module=standin_franky(), clock=clock, sleep=clock.sleep)
+    driver = FrankaPanda(
+        "172.16.0.2", tare_torques=tare_torques, franky_module=standin_franky(), clock=clock, sleep=clock.sleep
+    )
     return driver, driver._robot, clock
 
 
 def test_a_reading_converts_franky_state_to_arrays() -> None:
     driver, robot, _ = _driver()
     reading = driver.read()
-    np.testing.assert_allclose(reading.joints, np.linspace(-0.3, 0.3, 7))
+    np.testing.assert_allclose(reading.joints, STANDIN_JOINTS)
     assert reading.joint_velocities.shape == reading.external_torques.shape == (7,)
     np.testing.assert_array_equal(reading.external_torques, np.arange(7.0))
-    np.testing.assert_array_equal(reading.ee_pose[:3, 3], [0.5, 0.0, 0.3])
+    np.testing.assert_array_equal(reading.ee_pose, robot.state.O_T_EE.matrix)
     assert robot.collision_behavior is not None
+    assert robot.load == (Payload().mass, list(Payload().centre_of_mass), list(Payload().inertia))
 
 
 def test_commands_are_held_past_one_period_and_the_rate_is_kept() -> None:
@@ -84,9 +88,57 @@ def test_a_reset_move_is_a_slow_joint_motion() -> None:
 
 
 def test_a_robot_that_does_not_answer_is_a_clear_fault(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(StandInRobot, "refuse_connection", True)
-    with pytest.raises(RobotFault, match="172.16.0.2"):
+    monkeypatch.setattr(StandInRobot, "refuse_connection", standin_franky().NetworkException)
+    with pytest.raises(RobotFault, match="172.16.0.2.*FCI activated in Desk"):
         _driver()
+
+
+def test_a_server_of_another_version_says_which_wheel_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(StandInRobot, "refuse_connection", standin_franky().IncompatibleVersionException)
+    with pytest.raises(RobotFault, match="server version.*a Panda needs franky's wheel"):
+        _driver()
+
+
+def test_the_real_time_kernel_is_enforced_unless_the_variable_opts_out(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(REALTIME_VARIABLE, raising=False)
+    _, robot, _ = _driver()
+    assert robot.realtime_config.name == "Enforce"
+    monkeypatch.setenv(REALTIME_VARIABLE, "ignore")
+    _, robot, _ = _driver()
+    assert robot.realtime_config.name == "Ignore"
+
+
+def test_an_end_effector_other_than_the_hand_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(StandInRobot, "ee_offset", 0.02)
+    with pytest.raises(RobotFault, match="20 mm from the Franka Hand's TCP: set the end effector"):
+        _driver()
+
+
+def test_under_the_user_stop_recovery_says_no_instead_of_raising() -> None:
+    driver, robot, _ = _driver()
+    robot.user_stop = True
+    assert driver.recover() is False
+    with pytest.raises(RobotFault, match="User stop"):
+        driver.stop()
+    driver.close()  # and closing a stopped robot is quiet
+    driver.close()
+
+
+def test_stops_and_resets_decelerate_the_velocity_motion_first() -> None:
+    driver, robot, _ = _driver()
+    driver.command_joint_velocities(np.zeros(7))
+    driver.move_to_joints(np.zeros(7))
+    kinds = [type(motion).__name__ for motion, _ in robot.moves]
+    assert kinds == ["_Motion", "_StopMotion", "_Motion"]
+    assert robot.moves[1][1] is False  # the stop motion is waited for
+
+
+def test_a_joint_move_tares_the_torque_estimate() -> None:
+    driver, robot, _ = _driver()
+    driver.move_to_joints(np.zeros(7))
+    np.testing.assert_array_equal(driver.read().external_torques, np.zeros(7))
+    robot.state.tau_ext_hat_filtered = np.full((7, 1), 10.0)
+    np.testing.assert_allclose(driver.read().external_torques, 10.0 - np.arange(7.0))
 
 
 @pytest.mark.skipif("CFPRED_ROBOT_IP" not in os.environ, reason="needs a Franka: set CFPRED_ROBOT_IP")

@@ -107,6 +107,34 @@ def test_a_reflex_is_a_fault_and_the_next_episode_starts_after_recovery() -> Non
     cell.close()
 
 
+class _UserStopPanda(SimulatedPanda):
+    """The simulated arm with its user stop pressed after a reflex: recovery fails, and it cannot move."""
+
+    def recover(self) -> bool:
+        return False if self._faulted else super().recover()
+
+    def stop(self):
+        if self._faulted:
+            raise RobotFault("the robot could not stop under control: User stop pressed!")
+        return super().stop()
+
+
+def test_under_the_user_stop_an_episode_ends_and_reset_says_what_to_check() -> None:
+    # Franka's recover_from_errors raised CommandException under the user stop, and step() crashed (issue 26).
+    cell = SimulatedWorkcell(seed=0)
+    cell.driver = _UserStopPanda(cell.world, reflex_torques=np.full(7, 5.0))
+    env = _env(cell)
+    observation, _ = env.reset(seed=1)
+    for _ in range(100):
+        observation, _, _, truncated, info = env.step(_move_ee(env, observation, np.array([0, 0, -0.5, 0, 0, 0])))
+        if truncated:
+            break
+    assert truncated and info["ended_by"] == "reflex"
+    with pytest.raises(RobotFault, match="user stop"):
+        env.reset()
+    cell.close()
+
+
 def test_a_faulted_simulated_robot_refuses_commands_until_recovered(workcell: SimulatedWorkcell) -> None:
     driver = SimulatedPanda(workcell.world, reflex_torques=np.zeros(7))
     workcell.world.place_arm(workcell.world.arm.ready_pose)

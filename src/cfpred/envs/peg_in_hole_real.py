@@ -163,14 +163,15 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._prev_action = clipped.astype(np.float32)
         fault: str | None = None
         stop: Violation | None = None
+        movable = True
         try:
             reading = self.driver.command_joint_velocities(command)
             stop = self.safety.violation(reading)
         except RobotFault as error:
             fault = str(error)
-            self.driver.recover()
+            movable = self.driver.recover()  # False under the user stop: reset() then says so
             reading = self.driver.read()
-        if stop is not None or fault is not None:
+        if (stop is not None or fault is not None) and movable:
             reading = self._retract(self.driver.stop())
         observation, success = self._observe(reading)
         truncated = stop is not None or fault is not None

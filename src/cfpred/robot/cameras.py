@@ -11,6 +11,11 @@ from typing import Any
 
 import numpy as np
 
+from cfpred.robot.driver import CameraFault
+
+FRAME_TIMEOUT_MS = 200
+"""How long a RealSense frame may take (ms, six frames at 30 frames/s) before the stream is restarted once."""
+
 
 def square_rgb(frame: np.ndarray, size: int) -> np.ndarray:
     """The centre square of an (H, W, 3) uint8 RGB frame, resized to (size, size, 3) by area averaging.
@@ -51,22 +56,24 @@ class OpenCVCamera:
         self._cv2: Any = cv2
         self._capture = cv2.VideoCapture(index)
         if not self._capture.isOpened():
-            raise RuntimeError(f"no camera opens at index {index} (/dev/video{index})")
+            raise CameraFault(f"no camera opens at index {index} (/dev/video{index})")
+        # One frame of buffer: read() then returns the newest frame, not one queued while the arm moved.
+        self._capture.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         self.size = size
 
     def frame(self) -> np.ndarray:
         """The newest frame.
 
         Raises:
-            RuntimeError: the camera delivered nothing.
+            CameraFault: the camera delivered nothing.
         """
         ok, bgr = self._capture.read()
         if not ok:
-            raise RuntimeError("the camera delivered no frame")
+            raise CameraFault("the camera delivered no frame")
         return square_rgb(self._cv2.cvtColor(bgr, self._cv2.COLOR_BGR2RGB), self.size)
 
     def close(self) -> None:
-        """Releases the device."""
+        """Releases the device (again: nothing)."""
         self._capture.release()
 
 
@@ -86,19 +93,40 @@ class RealSenseCamera:
             import pyrealsense2 as rs
         except ImportError as error:
             raise ImportError("the RealSense camera needs pyrealsense2: pip install 'cfpred[robot]'") from error
-        config = rs.config()
+        self._config = rs.config()
         if serial is not None:
-            config.enable_device(serial)
-        config.enable_stream(rs.stream.color, 640, 480, rs.format.rgb8, 30)
+            self._config.enable_device(serial)
+        self._config.enable_stream(rs.stream.color, 640, 480, rs.format.rgb8, 30)
         self._pipeline: Any = rs.pipeline()
-        self._pipeline.start(config)
+        try:
+            self._pipeline.start(self._config)
+        except RuntimeError as error:
+            raise CameraFault(f"the RealSense camera does not start: {error} (is it plugged in, on USB 3?)") from error
+        self._running = True
         self.size = size
 
     def frame(self) -> np.ndarray:
-        """The newest colour frame."""
-        frames = self._pipeline.wait_for_frames()
+        """The newest colour frame; a stream that delivers none within :data:`FRAME_TIMEOUT_MS` is restarted
+        once.
+
+        Raises:
+            CameraFault: no frame after the restart either.
+        """
+        try:
+            frames = self._pipeline.wait_for_frames(FRAME_TIMEOUT_MS)
+        except RuntimeError:
+            self._pipeline.stop()
+            self._pipeline.start(self._config)
+            try:
+                frames = self._pipeline.wait_for_frames(FRAME_TIMEOUT_MS)
+            except RuntimeError as error:
+                raise CameraFault(
+                    f"the RealSense camera delivered no frame in {FRAME_TIMEOUT_MS} ms: {error}"
+                ) from error
         return square_rgb(np.asanyarray(frames.get_color_frame().get_data()), self.size)
 
     def close(self) -> None:
-        """Stops the stream."""
-        self._pipeline.stop()
+        """Stops the stream, once (librealsense raises when a stopped pipeline is stopped again)."""
+        if self._running:
+            self._running = False
+            self._pipeline.stop()

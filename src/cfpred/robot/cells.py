@@ -26,7 +26,10 @@ if TYPE_CHECKING:  # the simulated robot imports MuJoCo; the command line reads 
 
 CELLS = ("simulated", "franka")
 """The ``--robot`` choices."""
-CAMERA_HELP = "realsense, realsense:SERIAL or opencv:INDEX (a UVC camera at /dev/videoINDEX)"
+CAMERA_HELP = (
+    "realsense, realsense:SERIAL, opencv:INDEX (a UVC camera at /dev/videoINDEX) or workcell (cfpred's simulated "
+    "workcell rendered at the arm's joints: the dry run on franky-sim)"
+)
 """What ``--camera`` accepts (the Franka's wrist camera)."""
 
 
@@ -142,21 +145,27 @@ class FrankaCell:
         self.grasp = grasp
 
     def close(self) -> None:
-        """Stops the arm and releases the camera."""
+        """Stops the arm and releases the camera (both may have been closed already, by the env)."""
         self.driver.close()
         self.camera.close()
 
 
-def open_camera(spec: str, image_size: int) -> Camera:
-    """The wrist camera named by ``spec`` (:data:`CAMERA_HELP`), delivering ``image_size`` square frames.
+def open_camera(spec: str, image_size: int, driver: RobotDriver) -> Camera:
+    """The wrist camera named by ``spec`` (:data:`CAMERA_HELP`) on the arm ``driver`` drives, delivering
+    ``image_size`` square frames.
 
     Raises:
         ValueError: an unknown camera name or a bad index.
         ImportError: the camera's library (the ``robot`` extra) is not installed.
+        CameraFault: the camera does not open.
     """
     from cfpred.robot.cameras import OpenCVCamera, RealSenseCamera
 
     kind, _, detail = spec.partition(":")
+    if kind == "workcell" and not detail:
+        from cfpred.robot.workcell import MirroredCamera
+
+        return MirroredCamera(driver, image_size)
     if kind == "realsense":
         return RealSenseCamera(image_size, serial=detail or None)
     if kind == "opencv":
@@ -186,6 +195,7 @@ def open_cell(
             its own), or an unknown camera.
         ImportError: the ``robot`` extra is not installed (Franka only).
         RobotFault: no Franka takes commands at ``host``.
+        CameraFault: the wrist camera does not open.
     """
     if robot == "simulated":
         from cfpred.robot.simulated import TorqueNoise
@@ -202,10 +212,10 @@ def open_cell(
     from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 
     thresholds = DEFAULT_TORQUE_THRESHOLDS if torque_thresholds is None else torque_thresholds
-    lens = open_camera(camera, image_size)
+    driver = FrankaPanda(host, collision_torques=tuple(REFLEX_FACTOR * t for t in thresholds))
     try:
-        driver = FrankaPanda(host, collision_torques=tuple(REFLEX_FACTOR * t for t in thresholds))
+        lens = open_camera(camera, image_size, driver)
     except BaseException:
-        lens.close()
+        driver.close()
         raise
     return FrankaCell(driver, lens)

@@ -22,7 +22,7 @@ from cfpred.options import (
 )
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.robot.cells import CAMERA_HELP, CELLS
-from cfpred.robot.driver import RobotFault
+from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.safety_study import SCALES
 from cfpred.robot.target import TargetError, TaughtTarget
 
@@ -47,25 +47,38 @@ def robot() -> None:
 @click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True)
 @click.option("--host", envvar="CFPRED_ROBOT_IP", help="The Franka's FCI address (default: $CFPRED_ROBOT_IP).")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="The simulated workcell's.")
+@click.option(
+    "--joints",
+    "joints_text",
+    default=None,
+    help="The Franka: move slowly to these 7 joint angles (rad, comma-separated) and record the pose there, "
+    "without hand-guiding (a target taught before; the dry run on franky-sim).",
+)
 @click.option("--force", is_flag=True, help="Replace an existing target file.")
-def teach(out: Path, robot_name: RobotName, host: str | None, seed: int, force: bool) -> None:
+def teach(out: Path, robot_name: RobotName, host: str | None, seed: int, joints_text: str | None, force: bool) -> None:
     """Record the taught target: the end-effector pose with the peg aligned at the hole entrance."""
     if out.exists() and not force:
         raise click.ClickException(f"{out} exists: pass --force to replace the taught target")
+    if joints_text is not None and robot_name != "franka":
+        raise click.UsageError("--joints moves a Franka: it goes with --robot franka")
     if robot_name == "franka":
         if not host:
             raise click.UsageError("--robot franka needs --host (or $CFPRED_ROBOT_IP)")
+        joints = None if joints_text is None else _joint_angles(joints_text)
         from cfpred.robot.franka import FrankaPanda
 
         try:
             driver = FrankaPanda(host)
+            try:
+                if joints is None:
+                    click.prompt(_GUIDE_PROMPT, default="", show_default=False, prompt_suffix=" ")
+                    reading = driver.read()
+                else:
+                    reading = driver.move_to_joints(joints)
+            finally:
+                driver.close()
         except (ImportError, RobotFault) as error:
             raise click.ClickException(str(error)) from error
-        try:
-            click.prompt(_GUIDE_PROMPT, default="", show_default=False, prompt_suffix=" ")
-            reading = driver.read()
-        finally:
-            driver.close()
         target = TaughtTarget(reading.ee_pose, reading.joints, robot="franka")
     else:
         from cfpred.robot.workcell import SimulatedWorkcell
@@ -76,6 +89,17 @@ def teach(out: Path, robot_name: RobotName, host: str | None, seed: int, force: 
     target.save(out)
     position = np.round(target.pose[:3, 3], 4).tolist()
     click.echo(f"taught target at {position} m (base frame) on the {robot_name} robot, written to {out}")
+
+
+def _joint_angles(text: str) -> np.ndarray:
+    """Seven finite joint angles from ``--joints``; a clear error otherwise."""
+    try:
+        joints = np.array([float(value) for value in text.split(",")])
+    except ValueError as error:
+        raise click.BadParameter(f"--joints must be 7 comma-separated angles (rad), got {text!r}") from error
+    if joints.shape != (7,) or not np.all(np.isfinite(joints)):
+        raise click.BadParameter(f"--joints must be 7 finite angles (rad), got {text!r}")
+    return joints
 
 
 @robot.command("collect")
@@ -119,11 +143,11 @@ def collect(
         cell = open_cell(
             robot_name, config.image_size, host=host, camera=camera, torque_thresholds=safety.torque_thresholds
         )
-    except (TargetError, ValueError, ImportError, RobotFault) as error:
+    except (TargetError, ValueError, ImportError, RobotFault, CameraFault) as error:
         raise click.ClickException(str(error)) from error
     try:
         collect_on_robot(out, config, cell, target, safety)
-    except (FileExistsError, ValueError, RobotFault) as error:
+    except (FileExistsError, ValueError, RobotFault, CameraFault) as error:
         raise click.ClickException(str(error)) from error
     finally:
         cell.close()

@@ -34,6 +34,10 @@ class RobotFault(RuntimeError):
     """The robot stopped on its own (a reflex, a lost connection); :meth:`RobotDriver.recover` may clear it."""
 
 
+class CameraFault(RuntimeError):
+    """The camera does not open or delivers no frame."""
+
+
 class RobotDriver(Protocol):
     """A 7-joint arm commanded in joint velocities, one control period at a time."""
 
@@ -71,7 +75,7 @@ class RobotDriver(Protocol):
         ...
 
     def close(self) -> None:
-        """Stops the arm and releases the connection."""
+        """Stops the arm and releases the connection; closing again does nothing."""
         ...
 
 
@@ -83,5 +87,5 @@ class Camera(Protocol):
         ...
 
     def close(self) -> None:
-        """Releases the device."""
+        """Releases the device; closing again does nothing."""
         ...

@@ -22,7 +22,7 @@ from cfpred.envs.constants import (
     SUCCESS_DEPTH,
     SUCCESS_TILT,
 )
-from cfpred.robot.driver import RobotReading
+from cfpred.robot.driver import RobotDriver, RobotReading
 from cfpred.robot.simulated import SimulatedCamera, SimulatedPanda, TorqueNoise
 from cfpred.robot.target import TaughtTarget
 from cfpred.sim.kinematics import solve_ik
@@ -124,3 +124,34 @@ class SimulatedWorkcell:
     def close(self) -> None:
         """Releases the renderers."""
         self.world.close()
+
+
+class MirroredCamera:
+    """A wrist camera for an arm that has none: cfpred's simulated workcell (the slot at the centre, the
+    nominal grasp) rendered with its arm at the joints ``driver`` reads.
+
+    For the dry run on franky-sim, whose arm has no camera and no slot: the task and the classifiers see the
+    scene they would see on the workcell, at the pose franky-sim's physics reached. Nothing in the image
+    touches the arm: a peg that franky-sim drives into the slot's place is drawn inside it.
+
+    Args:
+        driver: The arm whose joints place the rendered arm.
+        image_size: Side of the frames.
+    """
+
+    def __init__(self, driver: RobotDriver, image_size: int = IMAGE_SIZE) -> None:
+        self._driver = driver
+        self.workcell: SimulatedWorkcell | None = SimulatedWorkcell(image_size)
+
+    def frame(self) -> np.ndarray:
+        """The wrist camera's view at the arm's current joints."""
+        if self.workcell is None:
+            raise RuntimeError("the mirrored camera is closed")
+        self.workcell.world.place_arm(self._driver.read().joints)
+        return self.workcell.camera.frame()
+
+    def close(self) -> None:
+        """Releases the renderers (again: nothing)."""
+        if self.workcell is not None:
+            self.workcell.close()
+            self.workcell = None
