@@ -476,7 +476,12 @@ def train_policy_command(
     except (GVFModelError, FileExistsError, ValueError) as error:  # TargetError, RepresentationError too
         raise click.UsageError(str(error)) from error
     except (ImportError, RobotFault, CameraFault) as error:  # the robot: the run resumes from its checkpoint
-        raise click.ClickException(str(error)) from error
+        raise click.ClickException(f"{error}; --resume continues the run from its last checkpoint") from error
+    except KeyboardInterrupt as error:  # the operator's abort key (Ctrl+C): the robot is at rest by now
+        raise click.ClickException(
+            f"aborted: the run stopped{' and the arm is at rest' if options['robot'] else ''}; --resume continues it "
+            "from its last checkpoint (the episode under way is played again)"
+        ) from error
     click.echo(
         f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
         f"{summary['steps']} steps; steps to 80 %: {summary['steps_to_80']}"

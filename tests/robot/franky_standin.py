@@ -11,7 +11,6 @@ import numpy as np
 
 from cfpred.sim.kinematics import PandaKinematics
 
-
 STANDIN_JOINTS = (0.0, 0.0, 0.0, -2.2, 0.0, 2.2, 0.785)
 """Where the stand-in's arm stands: the end-effector at (0.53, 0, 0.28) m, inside the workspace box."""
 

@@ -58,6 +58,7 @@ def test_commands_are_held_past_one_period_and_the_rate_is_kept() -> None:
     assert asynchronous and motion.duration == round(HOLD_MARGIN * CONTROL_DT * 1000)
     np.testing.assert_allclose(motion.target, 0.9)
     assert driver.overruns == 0
+    assert driver.periods == 9 and driver.periods / driver.period_seconds == pytest.approx(30, rel=0.02)
 
 
 def test_a_late_period_is_counted_and_the_schedule_restarts() -> None:

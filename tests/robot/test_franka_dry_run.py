@@ -1,7 +1,7 @@
 """The real-robot workflow as a dry run on franky-sim with the Franka driver (docs/real_robot.md, "Before the
-first run on an arm"): teach at given joints, collect, train the classifier pair and the GVF, train the
-policy on the arm, and the Fig. 7 table, with the operator's prompts answered by the test. The wrist camera
-is cfpred's workcell rendered at franky-sim's joints (``--camera workcell``)."""
+first run on an arm"): teach at given joints, collect, train the GVF (and the classifier pair, on the
+workcell), train the policy on the arm, and the Fig. 7 table, with the operator's prompts answered by the
+test. The wrist camera is cfpred's workcell rendered at franky-sim's joints (``--camera workcell``)."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from click.testing import CliRunner, Result
 
 from cfpred.cli import cli
 from cfpred.robot.franka import REALTIME_VARIABLE
+from cfpred.robot.franky_sim import FrankySim, running_server
 from cfpred.robot.workcell import SimulatedWorkcell
-from tests.robot.franky_sim import FrankySim, running_server
 
 pytest.importorskip("franky")
 
@@ -57,9 +57,13 @@ def test_teach_collect_train_and_evaluate_on_franky_sim(
 
     collected = _run("robot", "collect", *arm, *camera, "--target", "target.json", "--out", "data", "--runs", "4")
     assert "pbvs: 2 episodes" in collected.output and "random: 2 episodes" in collected.output
-
-    _run("train-success-classifier", "--dataset", "data", "--out", "cls", "--steps", "20")
     _run("train-gvf", "--dataset", "data", "--out", "gvf", "--steps", "20")
+
+    # The pair learns on the workcell, whose scene the mirrored camera renders: on franky-sim PBVS can stall at
+    # the hole's entrance (its seventh joint lags), so 4 runs there may hold no success to learn from.
+    _run("robot", "teach", "--out", "workcell_target.json")
+    _run("robot", "collect", "--target", "workcell_target.json", "--out", "workcell_data", "--runs", "6")
+    _run("train-success-classifier", "--dataset", "workcell_data", "--out", "cls", "--steps", "20")
     training = (
         *("train-policy", "--gvf", "gvf", *arm, *camera, "--target", "target.json", "--success-classifiers", "cls"),
         *("--steps", "200", "--learning-starts", "100", "--grasp-schedule", "0.84", "--out", "run"),

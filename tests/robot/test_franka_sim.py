@@ -12,9 +12,9 @@ import pytest
 
 from cfpred.robot.driver import RobotFault
 from cfpred.robot.franka import EE_POSE_TOLERANCE, REALTIME_VARIABLE, FrankaPanda
+from cfpred.robot.franky_sim import FrankySim, running_server
 from cfpred.sim.kinematics import PandaKinematics
 from cfpred.sim.world import CONTROL_DT
-from tests.robot.franky_sim import FrankySim, running_server
 
 franky = pytest.importorskip("franky")
 

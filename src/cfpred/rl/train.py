@@ -18,7 +18,8 @@ simulated workcell (``robot="simulated"``) also logs ``inserted`` and ``insertio
 ``final_inserted_rate_100``: the simulator's ground truth at the episode's end, beside the success its
 detector (the classifier pair) called, which is what the run learns from. Every robot run logs
 ``robot_seconds`` (the robot time so far) and ``ended_by`` (``success``, ``torque stop, joint N``,
-``workspace stop``, ``reflex`` or ``time limit``).
+``workspace stop``, ``reflex`` or ``time limit``); a run on the Franka also its control loop's ``overruns``
+(periods that ended late) and ``loop_hz`` in the episode.
 A robot run evaluates on its one robot, so an evaluation that falls due mid-episode waits for that training
 episode to end (eval.csv's step says when it ran).
 
@@ -170,6 +171,7 @@ class PolicyTrainer:
         # One robot: a robot run evaluates on its training env (a simulator run on a twin, for its own seeds),
         # so its evaluations wait for the training episode to end (see _run_episode).
         self.eval_env = self.env if config.robot is not None else make_online_env(config, self.gvf)
+        self._loop_counts: tuple[int, float, int] = (0, 0.0, 0)  # the Franka's periods, seconds, overruns so far
         space = self.env.action_space
         if not (isinstance(space, spaces.Box) and np.all(space.low == -1) and np.all(space.high == 1)):
             raise ValueError(f"the policy's action space must be Box(-1, 1), got {space}")
@@ -341,6 +343,15 @@ class PolicyTrainer:
         self.evaluations.append(evaluation)
         self.agent.logger.record("eval/success_rate", evaluation["success_rate"])
 
+    def _control_loop(self) -> dict[str, Any]:
+        """The Franka's control loop over the episode that just ended: its periods that ended late
+        (``overruns``) and its rate (``loop_hz``: periods per second, from one command to the next)."""
+        driver = self._driver()
+        counts = (driver.periods, driver.period_seconds, driver.overruns)
+        periods, seconds, overruns = (now - before for now, before in zip(counts, self._loop_counts, strict=True))
+        self._loop_counts = counts
+        return {"overruns": int(overruns), "loop_hz": round(periods / seconds, 2) if seconds > 0 else None}
+
     @property
     def grasp_randomized(self) -> bool:
         """Whether this episode's grasp is drawn from the env's ranges (``config.grasp_schedule``)."""
@@ -425,6 +436,7 @@ class PolicyTrainer:
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
                     **({"ended_by": episode.ending} if config.robot is not None else {}),
+                    **(self._control_loop() if config.robot == "franka" else {}),
                     **(self._ground_truth() if config.robot == "simulated" else {}),
                 }
             )
@@ -440,8 +452,12 @@ class PolicyTrainer:
             self.close()
 
     def close(self) -> None:
-        """Stops the learner (a child process in parallel mode) and gives this process its cores back."""
+        """Stops the learner (a child process in parallel mode), brings a robot to rest and releases it (an
+        abort with Ctrl+C too: the run resumes from its last checkpoint), and gives this process its cores
+        back."""
         self.learner.close()
+        if self.config.robot is not None:
+            self.env.close()
         if os.sched_getaffinity(0) != self.affinity:
             os.sched_setaffinity(0, self.affinity)
             use_available_cores()

@@ -102,6 +102,22 @@ def realtime_config(franky: Any) -> Any:
     return franky.RealtimeConfig.Ignore if value == "ignore" else franky.RealtimeConfig.Enforce
 
 
+def demote_realtime_threads() -> None:
+    """Puts every thread of this process that runs under a real-time policy back under the normal one.
+
+    libfranka raises its threads (the caller's at connection, the control loop's) to SCHED_FIFO 99 whenever
+    the process may, also under ``RealtimeConfig.Ignore``; without a real-time kernel, its busy wait for
+    the next robot state then starves whatever shares the core (franky-sim's server, seen here: clients
+    spinning at 90 % of a core while the server, on the same core, got about 5 %).
+    """
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            if os.sched_getscheduler(int(tid)) in (os.SCHED_FIFO, os.SCHED_RR):
+                os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+        except (ProcessLookupError, PermissionError):
+            continue  # the thread ended meanwhile
+
+
 def _connection_error(franky: Any, host: str, error: Exception) -> RobotFault:
     """A one-line :class:`RobotFault` that says what to check for each of franky's connection errors."""
     if isinstance(error, franky.RealtimeException):
@@ -159,8 +175,11 @@ class FrankaPanda:
             franky.RealtimeException,
             franky.IncompatibleVersionException,
         )
+        config = realtime_config(franky)
+        self._realtime = config == franky.RealtimeConfig.Enforce
         try:
-            self._robot = franky.Robot(host, realtime_config=realtime_config(franky))
+            self._robot = franky.Robot(host, realtime_config=config)
+            self._keep_priority()
             self._robot.set_collision_behavior(list(collision_torques), list(COLLISION_FORCES))
             self._robot.set_load(payload.mass, list(payload.centre_of_mass), list(payload.inertia))
         except connection_errors as error:
@@ -172,6 +191,11 @@ class FrankaPanda:
         self._closed = False
         self.overruns = 0
         """Periods that ended late (the policy or the camera took longer than a period)."""
+        self.periods = 0
+        """Control periods from one velocity command to the next (a move or a stop ends a run of them)."""
+        self.period_seconds = 0.0
+        """Their total length (s): ``periods`` over it is the control loop's rate."""
+        self._last_command: float | None = None
         self.elapsed = 0.0
         """Robot time spent so far (s): the clock's time inside commands, moves and stops, as the simulated
         driver counts it (a resumed run sets it to where its log stopped)."""
@@ -187,6 +211,12 @@ class FrankaPanda:
                 f"the Franka at {host} reports its end-effector {1000 * error:.0f} mm from the Franka Hand's TCP: "
                 "set the end effector to 'Franka Hand' in Desk (cfpred's reset and targets assume it)"
             )
+
+    def _keep_priority(self) -> None:
+        """Without a real-time kernel (``CFPRED_FRANKA_REALTIME=ignore``), keeps libfranka's threads at the
+        normal priority (:func:`demote_realtime_threads`); with one, leaves them real-time."""
+        if not self._realtime:
+            demote_realtime_threads()
 
     @property
     def control_period(self) -> float:
@@ -216,9 +246,14 @@ class FrankaPanda:
         franky = self._franky
         hold = franky.Duration(round(HOLD_MARGIN * CONTROL_DT * 1000))
         start = self._clock()
+        if self._last_command is not None:
+            self.periods += 1
+            self.period_seconds += start - self._last_command
+        self._last_command = start
         try:
             motion = franky.JointVelocityMotion(np.asarray(velocities, dtype=np.float64), hold)
             self._robot.move(motion, asynchronous=True)
+            self._keep_priority()
             self._keep_period()
             self._robot.poll_motion()  # raises what went wrong in libfranka's loop meanwhile
         except (franky.ControlException, franky.NetworkException) as error:
@@ -265,7 +300,8 @@ class FrankaPanda:
         """Decelerates a running velocity motion with franky's stop motion and waits for its loop to end, so
         that the next motion may be of another type (franky's own ``stop()`` leaves an exception behind)."""
         self._robot.move(self._franky.JointVelocityStopMotion(), asynchronous=False)
-        self._next_tick = None
+        self._keep_priority()
+        self._next_tick = self._last_command = None
 
     def stop(self) -> RobotReading:
         """Brings the arm to rest within Franka's limits and leaves it ready for any motion.

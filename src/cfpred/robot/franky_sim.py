@@ -1,5 +1,6 @@
-"""franky-sim as the Franka driver's test partner: a libfranka-protocol server with MuJoCo physics on a
-loopback address, started in its own process and stopped by its process id.
+"""franky-sim (``pip install 'cfpred[franky-sim]'``), a libfranka-protocol server with MuJoCo physics, as
+the Franka driver's partner in tests, the dry run and the fault suite: on a loopback address, started in its
+own process and stopped by its process id.
 
 Each server binds the robot and gripper ports of one 127.x.y.z address; :func:`start_server` takes the
 first address of this process's block that no other server holds, so that two pytest-xdist workers never
@@ -25,6 +26,16 @@ STOP_TIMEOUT = 10.0
 """Seconds a server may take to end after SIGINT before it is killed."""
 ROBOT_PORT = 1337
 """libfranka's command port (franky-sim binds it on its address)."""
+_LAUNCHER = """
+import ctypes, os, runpy, signal, sys
+ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG (linux/prctl.h): die with the starting process
+if os.getppid() == 1:
+    sys.exit("the process that started franky-sim has ended")
+sys.argv[0] = "franky-sim"
+runpy.run_module("franky_sim.run_server", run_name="__main__", alter_sys=True)
+"""
+"""Runs franky-sim's command line in a process that gets SIGKILL when the process that started it dies, so
+that a killed test or suite leaves no server behind."""
 
 
 @dataclasses.dataclass
@@ -78,30 +89,42 @@ def _await_address(process: subprocess.Popen[str], log: Path, timeout: float) ->
     return None
 
 
-def start_server(log_dir: Path, attempts: int = 3) -> FrankySim:
-    """Starts ``franky-sim -s mujoco`` on a free loopback address of this process's block, its output in
-    ``log_dir`` (a file, not a pipe, which a server that nobody reads would fill and block on).
+def _float_over_all_cores(pid: int) -> None:
+    """Lets the server run on any core, not only the caller's (a child inherits its parent's affinity).
+
+    A robot's controller is another computer; here it shares the machine, and libfranka's real-time busy
+    wait for the next state, on the client's core, would starve a server confined there.
+    """
+    with contextlib.suppress(OSError):
+        os.sched_setaffinity(pid, range(os.cpu_count() or 1))
+
+
+def start_server(log_dir: Path, attempts: int = 3, host: str | None = None) -> FrankySim:
+    """Starts ``franky-sim -s mujoco`` on ``host``, or on a free loopback address of this process's block,
+    its output in ``log_dir`` (a file, not a pipe, which a server that nobody reads would fill and block on).
 
     Raises:
         RuntimeError: no server came up in ``attempts`` tries of :data:`START_TIMEOUT` each.
     """
-    hosts = (host for host in _addresses() if _is_free(host))
+    hosts = iter([host] * attempts) if host is not None else (free for free in _addresses() if _is_free(free))
     for _ in range(attempts):
         host = next(hosts)
         log = log_dir / f"franky-sim-{host}.log"
         with log.open("w") as output:
             process = subprocess.Popen(
-                [sys.executable, "-m", "franky_sim.run_server", "-s", "mujoco", "--hostname", host],
+                [sys.executable, "-c", _LAUNCHER, "-s", "mujoco", "--hostname", host],
                 stdout=output,
                 stderr=subprocess.STDOUT,
                 text=True,
                 start_new_session=True,  # its own process group, so that stop() ends it and nothing else
                 env={**os.environ, "PYTHONUNBUFFERED": "1"},
             )
+        _float_over_all_cores(process.pid)
         server = FrankySim(host, process)
         if _await_address(process, log, START_TIMEOUT) == host:
             return server
         server.stop()
+        time.sleep(1.0)  # an address a killed server held may take a moment to be free
     raise RuntimeError(f"franky-sim did not start in {attempts} tries")
 
 
