@@ -477,11 +477,7 @@ def train_policy_command(
         raise click.UsageError(str(error)) from error
     except (ImportError, RobotFault, CameraFault) as error:  # the robot: the run resumes from its checkpoint
         raise click.ClickException(f"{error}; --resume continues the run from its last checkpoint") from error
-    except KeyboardInterrupt as error:  # the operator's abort key (Ctrl+C): the robot is at rest by now
-        raise click.ClickException(
-            f"aborted: the run stopped{' and the arm is at rest' if options['robot'] else ''}; --resume continues it "
-            "from its last checkpoint (the episode under way is played again)"
-        ) from error
+
     click.echo(
         f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
         f"{summary['steps']} steps; steps to 80 %: {summary['steps_to_80']}"

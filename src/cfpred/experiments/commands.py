@@ -17,7 +17,6 @@ import click
 
 from cfpred.experiments.faults import run_faults
 from cfpred.experiments.fig4 import PanelJob
-from cfpred.experiments.franka_faults import run_franka_faults
 from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
@@ -257,32 +256,6 @@ def faults_command(work: Path, kills: int, damages: int, seed: int) -> None:
 
     use_available_cores()
     click.echo(report(run_faults(work, kills, damages, seed)))
-
-
-@experiment.command("franka-faults")
-@click.option(
-    "--work", type=DIRECTORY, default=Path("runs/franka_faults"), show_default=True, help="Emptied, then used."
-)
-@click.option(
-    "--trials",
-    type=click.IntRange(min=1),
-    default=_default_of(run_franka_faults, "trials"),
-    show_default=True,
-    help="Cycling through the faults.",
-)
-@click.option("--seed", type=click.IntRange(min=0), default=_default_of(run_franka_faults, "seed"), show_default=True)
-@click.option("--json", "json_file", type=click.Path(dir_okay=False, path_type=Path), help="Also write the rows.")
-def franka_faults_command(work: Path, trials: int, seed: int, json_file: Path | None) -> None:
-    """Faults in robot jobs on franky-sim with the Franka driver (an abort, the server killed mid-episode or
-    while collecting): does each end in a one-line error, and does the job resume to its whole budget?
-    Needs ``pip install 'cfpred[franky-sim]'`` (``make test`` installs it)."""
-    from cfpred.experiments.franka_faults import report
-    from cfpred.files import write_json
-
-    rows = run_franka_faults(work, trials, seed)
-    click.echo(report(rows))
-    if json_file is not None:
-        write_json(json_file, {"trials": trials, "seed": seed, "rows": rows})
 
 
 @experiment.command("gvf-seeds")

@@ -452,12 +452,8 @@ class PolicyTrainer:
             self.close()
 
     def close(self) -> None:
-        """Stops the learner (a child process in parallel mode), brings a robot to rest and releases it (an
-        abort with Ctrl+C too: the run resumes from its last checkpoint), and gives this process its cores
-        back."""
+        """Stops the learner (a child process in parallel mode) and gives this process its cores back."""
         self.learner.close()
-        if self.config.robot is not None:
-            self.env.close()
         if os.sched_getaffinity(0) != self.affinity:
             os.sched_setaffinity(0, self.affinity)
             use_available_cores()
