@@ -49,6 +49,17 @@ def _move_ee(env: PegInHoleRealEnv, observation: dict, twist: np.ndarray) -> np.
     return np.clip(np.linalg.pinv(jacobian) @ twist, -1, 1)
 
 
+def _push_down_until_truncated(env: PegInHoleRealEnv) -> tuple[bool, dict]:
+    """Drives the end-effector down at 0.5 m/s from seed 1's start until the episode truncates (100 steps at
+    most); whether it did, and the last info."""
+    observation, _ = env.reset(seed=1)
+    for _ in range(100):
+        observation, _, _, truncated, info = env.step(_move_ee(env, observation, np.array([0, 0, -0.5, 0, 0, 0])))
+        if truncated:
+            break
+    return truncated, info
+
+
 def test_the_cumulant_from_the_taught_target_is_the_simulators_relative_pose(workcell: SimulatedWorkcell) -> None:
     """Equal within the teaching's precision (the simulated hand-guiding stops within 0.1 mm and 1 mrad)."""
     env = _env(workcell)
@@ -96,11 +107,7 @@ def test_a_reflex_is_a_fault_and_the_next_episode_starts_after_recovery() -> Non
     cell = SimulatedWorkcell(seed=0)
     cell.driver = SimulatedPanda(cell.world, reflex_torques=np.full(7, 5.0))  # a reflex below cfpred's thresholds
     env = _env(cell)
-    observation, _ = env.reset(seed=1)
-    for _ in range(100):
-        observation, _, _, truncated, info = env.step(_move_ee(env, observation, np.array([0, 0, -0.5, 0, 0, 0])))
-        if truncated:
-            break
+    truncated, info = _push_down_until_truncated(env)
     assert truncated and "reflex" in info["robot_fault"] and info["ended_by"] == "reflex"
     _, info = env.reset()
     assert info["robot_fault"] is None and info["ended_by"] is None
@@ -124,11 +131,7 @@ def test_under_the_user_stop_an_episode_ends_and_reset_says_what_to_check() -> N
     cell = SimulatedWorkcell(seed=0)
     cell.driver = _UserStopPanda(cell.world, reflex_torques=np.full(7, 5.0))
     env = _env(cell)
-    observation, _ = env.reset(seed=1)
-    for _ in range(100):
-        observation, _, _, truncated, info = env.step(_move_ee(env, observation, np.array([0, 0, -0.5, 0, 0, 0])))
-        if truncated:
-            break
+    truncated, info = _push_down_until_truncated(env)
     assert truncated and info["ended_by"] == "reflex"
     with pytest.raises(RobotFault, match="user stop"):
         env.reset()

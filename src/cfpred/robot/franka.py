@@ -31,6 +31,7 @@ import numpy as np
 from cfpred.robot.driver import RobotFault, RobotReading
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.sim.kinematics import PandaKinematics
+from cfpred.sim.scene import SceneConfig
 from cfpred.sim.world import CONTROL_DT
 
 HOLD_MARGIN = 2.0
@@ -56,8 +57,8 @@ does."""
 class Payload:
     """What the arm carries beyond the Franka Hand that Desk knows of (libfranka's ``setLoad``).
 
-    The default is the simulated scene's peg (:class:`cfpred.sim.scene.SceneConfig`'s 50 g) held at the
-    fingertips (the hand's TCP, 0.1034 m from the flange); on an arm, weigh the peg and the camera mount.
+    The default is the simulated scene's peg (:class:`cfpred.sim.scene.SceneConfig`'s ``peg_mass``) held at
+    the fingertips (the hand's TCP, 0.1034 m from the flange); on an arm, weigh the peg and the camera mount.
 
     Attributes:
         mass: kg.
@@ -65,7 +66,7 @@ class Payload:
         inertia: About the centre of mass, column-major 3x3 (kg m^2).
     """
 
-    mass: float = 0.05
+    mass: float = SceneConfig.peg_mass
     centre_of_mass: tuple[float, float, float] = (0.0, 0.0, 0.1034)
     inertia: tuple[float, ...] = (1e-5, 0.0, 0.0, 0.0, 1e-5, 0.0, 0.0, 0.0, 1e-5)
 
@@ -199,7 +200,11 @@ class FrankaPanda:
         self.elapsed = 0.0
         """Robot time spent so far (s): the clock's time inside commands, moves and stops, as the simulated
         driver counts it (a resumed run sets it to where its log stopped)."""
-        self._check_end_effector(host)
+        try:
+            self._check_end_effector(host)
+        except RobotFault:
+            self.close()  # a refused robot is released, not left connected until garbage collection
+            raise
 
     def _check_end_effector(self, host: str) -> None:
         """Refuses a robot whose ``O_T_EE`` is not cfpred's TCP (Desk's end-effector setting)."""
