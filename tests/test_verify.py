@@ -55,7 +55,7 @@ def test_a_run_verifies_and_a_damaged_checkpoint_is_neither_verified_nor_resumed
     run = tmp_path / "run"
     train_policy(config, run, progress=False)
     result = _verify(run)
-    assert result.exit_code == 0 and "policy matches" in result.output and "checkpoint at step 200" in result.output
+    assert result.exit_code == 0 and "(finished)" in result.output and "policy, summary and checkpoint" in result.output
     _flip_a_byte_in_the_middle(run / "checkpoint" / "replay_buffer.pkl")
     result = _verify(run)
     assert result.exit_code == 1 and "replay_buffer.pkl does not match the digest" in result.output

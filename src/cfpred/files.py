@@ -58,6 +58,33 @@ def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
         writer.writerows(rows)
 
 
+SEAL_MARK = b"\ncfpred-sha256:"
+"""What separates a sealed file's bytes from their digest (:func:`write_sealed`)."""
+
+
+def write_sealed(path: Path, data: bytes) -> None:
+    """Writes ``data`` followed by its SHA-256 digest to ``path`` whole: one file that checks itself, for
+    a file rewritten in place (a checkpoint), where a digest kept in a second file could not be updated in
+    the same step."""
+    write_bytes(path, data + SEAL_MARK + hashlib.sha256(data).hexdigest().encode())
+
+
+def read_sealed(path: Path, error: type[Exception]) -> bytes:
+    """The bytes :func:`write_sealed` wrote to ``path``, checked against their digest.
+
+    Raises:
+        error: the file lacks its digest or does not match it (damaged, edited or of an older cfpred).
+    """
+    sealed = Path(path).read_bytes()
+    data, mark, digest = sealed.rpartition(SEAL_MARK)
+    if not mark or hashlib.sha256(data).hexdigest().encode() != digest:
+        raise error(
+            f"{path} does not match the digest sealed into it when it was written: the file is damaged, edited "
+            "or of an older cfpred; remove it to start again"
+        )
+    return data
+
+
 def read_versioned_json(path: Path, format_version: int, error: type[Exception]) -> dict[str, Any]:
     """The JSON object in ``path``, checked to be of ``format_version``.
 
@@ -67,7 +94,7 @@ def read_versioned_json(path: Path, format_version: int, error: type[Exception])
     """
     try:
         value = json.loads(Path(path).read_text())
-    except json.JSONDecodeError as problem:
+    except (json.JSONDecodeError, UnicodeDecodeError) as problem:
         raise error(f"{path} is not valid JSON: {problem}") from problem
     found = value.get("format_version") if isinstance(value, dict) else None
     if found != format_version:
@@ -103,8 +130,9 @@ class DirectoryLockedError(RuntimeError):
 
 
 def _lock_file(directory: Path) -> Path:
-    """The lock of ``directory``: a sibling, so that it exists before the directory does and outlives a rename."""
-    directory = Path(directory).absolute()
+    """The lock of ``directory``: a sibling, so that it exists before the directory does and outlives a rename.
+    Named after the resolved path, so that a symlink or another spelling of the directory meets the same lock."""
+    directory = Path(directory).resolve()
     return directory.with_name(f".{directory.name}.lock")
 
 

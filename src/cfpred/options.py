@@ -50,7 +50,7 @@ _COLLECTION_OPTIONS = (
         click.IntRange(min=0),
         "Collect PBVS and random runs until each has this many transitions (the paper: 20000), not --runs.",
     ),
-    config_option("--seed", CollectionConfig, "seed", int),
+    config_option("--seed", CollectionConfig, "seed", click.IntRange(min=0), "Episode i uses seed + i."),
     config_option("--image-size", CollectionConfig, "image_size", click.IntRange(16, 256)),
 )
 

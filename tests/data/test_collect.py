@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
-from cfpred.data import collection as collect_module
 from cfpred.data.dataset import DIGESTS_KEY, episode_digest
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.sim.scene import SceneConfig
+from tests.data.interrupt import interrupt_collection_at
+from tests.manifests import reseal
 
 
 def test_dataset_holds_every_documented_field(tiny_dataset_dir: Path) -> None:
@@ -68,22 +69,13 @@ def test_interrupted_collection_resumes_to_the_same_dataset(tmp_path: Path, monk
     config = CollectionConfig(runs=3, seed=5, max_steps=10)
     reference = collect(tmp_path / "reference", config, progress=False)
 
-    original = collect_module.run_collection_episode
-    calls = {"count": 0}
-
-    def interrupted(*args, **kwargs):
-        calls["count"] += 1
-        if calls["count"] == 3:
-            raise KeyboardInterrupt
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(collect_module, "run_collection_episode", interrupted)
     out = tmp_path / "resumed"
-    with pytest.raises(KeyboardInterrupt):
-        collect(out, config, progress=False)
+    with monkeypatch.context() as patch:
+        interrupt_collection_at(patch, 3)
+        with pytest.raises(KeyboardInterrupt):
+            collect(out, config, progress=False)
     assert not out.exists()  # nothing half-written at the destination
     assert len(list((tmp_path / "resumed.partial" / "shards").glob("*.npz"))) == 2
-    monkeypatch.setattr(collect_module, "run_collection_episode", original)
     collect(out, config, progress=False)
     assert not (tmp_path / "resumed.partial").exists()
     first, second = load_dataset(reference), load_dataset(out)
@@ -124,7 +116,7 @@ def test_loading_a_truncated_file_says_so(tmp_path: Path, tiny_dataset_dir: Path
     shutil.copytree(tiny_dataset_dir, broken)
     data_file = broken / "data" / "main_data.hdf5"
     data_file.write_bytes(data_file.read_bytes()[: data_file.stat().st_size // 3])
-    with pytest.raises(DatasetError, match="truncated or corrupt"):
+    with pytest.raises(DatasetError, match="main_data.hdf5 does not match the digest"):
         load_dataset(broken)
 
 
@@ -205,6 +197,9 @@ def test_a_dataset_of_another_env_version_or_format_is_refused(
     metadata = json.loads(metadata_file.read_text())
     metadata[key] = value
     metadata_file.write_text(json.dumps(metadata))
+    with pytest.raises(DatasetError, match="metadata.json does not match the digest"):
+        load_dataset(old)
+    reseal(old)  # as a cfpred of that env or format would have written it
     with pytest.raises(DatasetError, match=message):
         load_dataset(old)
 
@@ -220,19 +215,10 @@ def test_a_transition_budget_gives_each_controller_exactly_its_samples(tmp_path:
     assert dataset.truncated.sum() >= 3 and dataset.num_episodes >= 5
 
     # Interrupted after two episodes, the collection resumes to the very same dataset.
-    original = collect_module.run_collection_episode
-    calls = []
-
-    def interrupted(*args, **kwargs):
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        calls.append(1)
-        return original(*args, **kwargs)
-
-    monkeypatch.setattr(collect_module, "run_collection_episode", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        collect(tmp_path / "resumed", config, progress=False)
-    monkeypatch.setattr(collect_module, "run_collection_episode", original)
+    with monkeypatch.context() as patch:
+        interrupt_collection_at(patch, 3)
+        with pytest.raises(KeyboardInterrupt):
+            collect(tmp_path / "resumed", config, progress=False)
     resumed = load_dataset(collect(tmp_path / "resumed", config, progress=False))
     assert np.array_equal(resumed.actions, dataset.actions)
     assert list(resumed.episode_controllers) == list(dataset.episode_controllers)
@@ -252,6 +238,7 @@ def test_an_edited_episode_count_and_non_finite_values_are_refused(tmp_path: Pat
     metadata = json.loads(metadata_file.read_text())
     metadata["total_episodes"] = 3
     metadata_file.write_text(json.dumps(metadata))
+    reseal(edited)  # the manifest refuses any edit; this is the check behind it
     with pytest.raises(DatasetError, match="metadata count 3 episodes .* its data file holds 4"):
         load_dataset(edited)
 
@@ -261,6 +248,7 @@ def test_an_edited_episode_count_and_non_finite_values_are_refused(tmp_path: Pat
     shutil.copytree(tiny_dataset_dir, poisoned)
     with h5py.File(poisoned / "data" / "main_data.hdf5", "r+") as file:
         file["episode_1"]["infos"]["relative_pose"][3, 0] = np.nan
+    reseal(poisoned)
     with pytest.raises(DatasetError, match=r"episodes \[1\] do not match the digests recorded at collection"):
         load_dataset(poisoned)
     # As if the NaN had come from the simulator at collection time: the digests agree, the values do not pass.
@@ -268,6 +256,7 @@ def test_an_edited_episode_count_and_non_finite_values_are_refused(tmp_path: Pat
     metadata = json.loads(metadata_file.read_text())
     metadata[DIGESTS_KEY] = [episode_digest(e) for e in minari.MinariDataset(poisoned / "data").iterate_episodes()]
     metadata_file.write_text(json.dumps(metadata))
+    reseal(poisoned)
     with pytest.raises(DatasetError, match=r"episode 1: infos/relative_pose contains non-finite values"):
         load_dataset(poisoned)
 
@@ -292,5 +281,8 @@ def test_bytes_overwritten_inside_an_array_are_detected(tmp_path: Path, tiny_dat
     position = offset + size // 2
     data[position : position + 8] = bytes(255 - b for b in data[position : position + 8])
     data_file.write_bytes(bytes(data))
+    with pytest.raises(DatasetError, match="main_data.hdf5 does not match the digest"):
+        load_dataset(damaged)
+    reseal(damaged)  # the episodes' own digests, behind the manifest's
     with pytest.raises(DatasetError, match=r"episodes \[2\] do not match the digests|could not be read"):
         load_dataset(damaged)

@@ -16,6 +16,7 @@ from cfpred.experiments.aggregate import bootstrap_interval, overview_report, pa
 from cfpred.experiments.fig4 import PanelJob, PanelRunsFailedError, check_ray_address, recheck_run, run_panel
 from cfpred.experiments.panels import PANELS, Arm, Claim, Panel, chosen_arms
 from cfpred.seeding import stream_rng
+from tests.manifests import as_killed_mid_run
 
 
 @pytest.fixture
@@ -85,6 +86,7 @@ def test_a_tiny_panel_runs_on_ray_resumes_and_never_redoes_a_finished_run(offlin
     finished = json.loads((run / "summary.json").read_text())
     for name in ("summary.json", "policy.msgpack"):
         (run / name).unlink()
+    as_killed_mid_run(run)
     (results / "panel_D/oracle_force/seed_1/summary.json").unlink()
     run_panel(PanelJob(**{**job.__dict__, "seeds": (0, 1)}))
     resumed = json.loads((run / "summary.json").read_text())
@@ -114,6 +116,7 @@ def test_a_tiny_panel_runs_on_ray_resumes_and_never_redoes_a_finished_run(offlin
     broken = out / "panel_D/oracle_no_force/seed_2"
     shutil.copytree(out / "panel_D/oracle_force/seed_0", broken)
     (broken / "summary.json").unlink()
+    as_killed_mid_run(broken)
     with pytest.raises(PanelRunsFailedError, match="oracle_no_force seed 2: ValueError: .*another configuration"):
         run_panel(PanelJob(**{**job.__dict__, "seeds": (2,)}))
     assert (results / "panel_D/oracle_force/seed_2/summary.json").is_file()

@@ -44,5 +44,5 @@ def test_replay_reports_each_episode_for_every_gvf(tiny_gvf_dir: Path, tmp_path:
 
 
 def test_replay_needs_a_finished_run(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match="policy.msgpack"):
+    with pytest.raises(FileNotFoundError, match="not a finished run"):
         replay_policy(tmp_path)

@@ -12,6 +12,7 @@ import pytest
 
 from cfpred.rl import train as train_module
 from cfpred.rl.train import PolicyTrainConfig, steps_to, train_policy
+from tests.manifests import as_killed_mid_run, reseal
 from tests.rl.interrupt import interrupt_training_at
 
 
@@ -40,7 +41,9 @@ def test_tiny_run_writes_the_documented_run_directory(tiny_gvf_dir: Path, tmp_pa
         "checkpoint/learner.msgpack",
         "checkpoint/replay_buffer.pkl",
         "checkpoint/state.json",
+        "checkpoint/manifest.json",
         "policy.msgpack",
+        "manifest.json",
         "summary.json",
     ):
         assert (run / name).exists(), name
@@ -92,6 +95,7 @@ def test_a_run_killed_after_its_summary_resumes_to_the_same_bytes(tiny_gvf_dir: 
     finished = train_policy(_config(tiny_gvf_dir, steps=200), run, progress=False)
     policy = (run / "policy.msgpack").read_bytes()
     (run / "summary.json").unlink()
+    as_killed_mid_run(run)  # the kill came before the finished manifest
     resumed = train_policy(_config(tiny_gvf_dir, steps=200), run, resume=True, progress=False)
     assert (run / "policy.msgpack").read_bytes() == policy
     assert resumed["policy_sha256"] == finished["policy_sha256"]
@@ -100,6 +104,7 @@ def test_a_run_killed_after_its_summary_resumes_to_the_same_bytes(tiny_gvf_dir: 
 def test_a_kill_between_the_checkpoint_swaps_keeps_the_old_checkpoint(tiny_gvf_dir: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     train_policy(_config(tiny_gvf_dir, steps=200), run, progress=False)
+    as_killed_mid_run(run)
     (run / "checkpoint").rename(run / "checkpoint.old")  # as a kill after the first rename leaves it
     trainer = train_module.PolicyTrainer(_config(tiny_gvf_dir, steps=200), run)
     assert trainer.try_resume() and trainer.steps == 200
@@ -193,11 +198,12 @@ def test_resume_takes_another_spelling_of_the_inputs_and_says_when_there_is_no_c
     assert train_policy(relative, tmp_path / "run", resume=True, progress=False)["steps"] == first["steps"]
     with pytest.raises(ValueError, match=r"differs in \['lam'\]"):
         train_policy(_config(tiny_gvf_dir, steps=100, lam=0.5), tmp_path / "run", resume=True, progress=False)
-    import shutil
-
-    shutil.rmtree(tmp_path / "run" / "checkpoint")
-    train_policy(relative, tmp_path / "run", resume=True, progress=False)
-    assert "has no checkpoint to resume from: starting at step 0" in capsys.readouterr().err
+    with monkeypatch.context() as patch:
+        interrupt_training_at(patch, 50)  # before the first checkpoint
+        with pytest.raises(KeyboardInterrupt):
+            train_policy(relative, tmp_path / "early", progress=False)
+    assert train_policy(relative, tmp_path / "early", resume=True, progress=False)["steps"] == first["steps"]
+    assert "has no checkpoint to resume from yet: starting at step 0" in capsys.readouterr().err
 
 
 def test_the_grasp_stays_nominal_until_the_schedules_success_rate(tmp_path: Path) -> None:
@@ -234,6 +240,7 @@ def test_a_run_from_before_a_new_setting_resumes(tiny_gvf_dir: Path, tmp_path: P
     saved = json.loads(path.read_text())
     del saved["config"]["grasp_schedule"]
     path.write_text(json.dumps(saved))
+    reseal(tmp_path / "run")  # as the cfpred of before the setting wrote it
     assert train_policy(_config(tiny_gvf_dir, steps=100), tmp_path / "run", resume=True, progress=False)["steps"] == 100
 
 

@@ -14,6 +14,7 @@ from cfpred.cli import cli
 from cfpred.data import CollectionConfig, collect, load_dataset
 from cfpred.robot.classifiers import _by_episode, error_rates, figures_table, train_success_classifiers
 from cfpred.robot.success import ClassifierPair
+from tests.manifests import reseal
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +86,7 @@ def test_a_rerun_measures_again_without_training_again(success_dataset: Path, tm
         saved = json.loads((tmp_path / "pair" / name / "config.json").read_text())
         del saved["training"]["positive_fraction"]
         (tmp_path / "pair" / name / "config.json").write_text(json.dumps(saved))
+        reseal(tmp_path / "pair" / name)
     assert train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False) == first
 
 

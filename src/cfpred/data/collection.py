@@ -30,6 +30,8 @@ import json
 import os
 import shutil
 import subprocess
+import sys
+import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -41,12 +43,20 @@ from cfpred.controllers.base import Controller
 from cfpred.controllers.factory import make_controller
 from cfpred.controllers.settings import ControllerName
 from cfpred.data.config import CollectionConfig
-from cfpred.data.dataset import DATASET_FORMAT_VERSION, DIGESTS_KEY, ROBOT_KEY, ROBOT_STOP_KEYS, episode_digest
+from cfpred.data.dataset import (
+    DATASET_FILES,
+    DATASET_FORMAT_VERSION,
+    DIGESTS_KEY,
+    ROBOT_KEY,
+    ROBOT_STOP_KEYS,
+    episode_digest,
+)
 from cfpred.envs import PEG_IN_HOLE_ID
 from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, run_episode
 from cfpred.files import atomic_path, directory_lock
+from cfpred.manifest import claim_output, write_manifest
 from cfpred.seeding import stream_seed
 
 if TYPE_CHECKING:
@@ -168,6 +178,37 @@ def _write_shard(path: Path, episode: dict[str, np.ndarray]) -> None:
         np.savez(file, allow_pickle=False, **episode)
 
 
+def _read_shard(path: Path) -> dict[str, np.ndarray] | None:
+    """Every array of the shard at ``path``, or None when there is none or it is damaged (then it is removed,
+    with a line on stderr naming it: episodes are seeded by their index, so collecting it again gives the
+    same episode)."""
+    if not path.exists():
+        return None
+    try:
+        with np.load(path) as shard:
+            return {key: shard[key] for key in shard.files}  # reading every array checks its CRC
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as problem:
+        print(f"{path} is damaged ({type(problem).__name__}: {problem}): collecting its episode again", file=sys.stderr)
+        path.unlink()
+        return None
+
+
+def check_fits_in_memory(config: CollectionConfig) -> None:
+    """Refuses a collection whose dataset could not be loaded on this machine, before any episode runs.
+
+    Raises:
+        ValueError: its upper bound of bytes (:meth:`CollectionConfig.max_bytes`) is over the physical memory.
+    """
+    memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    needed = config.max_bytes()
+    if needed > memory:
+        option = "--transitions-per-controller" if config.by_transitions else "--runs"
+        raise ValueError(
+            f"{option} asks for up to {config.max_transitions():,} transitions, about {needed / 2**30:,.1f} GiB "
+            f"once loaded, more than this machine's {memory / 2**30:.1f} GiB: choose a smaller {option}"
+        )
+
+
 def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[tuple[int, ControllerName, int]]:
     """(episode index, its controller, its step limit) of every episode to collect, in order.
 
@@ -185,8 +226,10 @@ def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[tuple[int,
         draw = np.random.default_rng(stream_seed(config.seed, COLLECTION_ORDER, index))
         name = open_names[int(draw.integers(len(open_names)))]
         yield index, name, min(config.max_steps, left[name])
-        with np.load(_shard_path(shards, index)) as shard:
-            left[name] -= len(shard["actions"])
+        shard = _read_shard(_shard_path(shards, index))
+        if shard is None:
+            raise RuntimeError(f"episode {index}'s shard was not written before the next episode was planned")
+        left[name] -= len(shard["actions"])
         index += 1
 
 
@@ -214,8 +257,9 @@ def _assemble(
         jpeg_encoding=False,
     )
     for index in range(len(names)):
-        with np.load(_shard_path(shards, index)) as shard:
-            episode = {key: shard[key] for key in shard.files}
+        episode = _read_shard(_shard_path(shards, index))
+        if episode is None:  # damaged since it was checked: the next run collects it again
+            raise RuntimeError(f"{_shard_path(shards, index)} was damaged while the dataset was assembled: run again")
         buffer = EpisodeBuffer(
             id=index,
             seed=config.seed + index,
@@ -244,6 +288,7 @@ def _assemble(
     # Digests of the arrays as they read back from the file, so that loading can tell a damaged file.
     written = minari.MinariDataset(destination / "data")
     storage.update_metadata({DIGESTS_KEY: [episode_digest(episode) for episode in written.iterate_episodes()]})
+    write_manifest(destination, "dataset", [f"data/{name}" for name in DATASET_FILES])
 
 
 def _holds_collection(out: Path, config: CollectionConfig, source: EpisodeSource) -> bool:
@@ -339,6 +384,8 @@ def _collect(out: Path, config: CollectionConfig, progress: bool, source: Episod
     from tqdm import tqdm
 
     partial = out.with_name(out.name + ".partial")
+    claim_output(out, "dataset")
+    check_fits_in_memory(config)
     if out.exists():
         if not _holds_collection(out, config, source):
             raise FileExistsError(f"{out} already exists; choose another --out or remove it")
@@ -363,7 +410,7 @@ def _collect(out: Path, config: CollectionConfig, progress: bool, source: Episod
     with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
         for index, name, max_steps in _episode_plan(config, shards):
             names.append(name)
-            if not _shard_path(shards, index).exists():
+            if _read_shard(_shard_path(shards, index)) is None:
                 controller = make_controller(name, config.controller_settings())
                 episode = run_collection_episode(source, controller, config.seed + index, max_steps)
                 _write_shard(_shard_path(shards, index), episode)

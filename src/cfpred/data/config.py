@@ -95,6 +95,16 @@ class CollectionConfig:
         """Whether the collection runs to a transition budget per controller (else to ``runs`` episodes)."""
         return self.transitions_per_controller > 0
 
+    def max_transitions(self) -> int:
+        """An upper bound of the transitions this collection writes (every run at its step limit)."""
+        return 2 * self.transitions_per_controller if self.by_transitions else self.runs * self.max_steps
+
+    def max_bytes(self) -> int:
+        """An upper bound of the bytes the collected dataset holds in memory once loaded: its images (one
+        more observation than transitions per episode, hence the factor 2 at worst) and a kilobyte per
+        transition for the rest (joints, torques, actions, infos, simulator states)."""
+        return self.max_transitions() * 2 * (3 * self.image_size**2 + 1024)
+
     def controller_names(self) -> list[ControllerName]:
         """Which controller drives each of the ``runs`` episodes, in a seeded random order (without a budget)."""
         pbvs_runs = round(self.runs * self.pbvs_fraction)

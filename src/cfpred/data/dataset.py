@@ -11,11 +11,14 @@ from typing import Any
 import numpy as np
 
 from cfpred.envs.constants import PEG_IN_HOLE_ID, PEG_IN_HOLE_REAL_ID
+from cfpred.manifest import ManifestError, check_manifest
 
 DATASET_FORMAT_VERSION = 2
 """The layout of a cfpred dataset's arrays and metadata; loading refuses any other. (``cfpred_version``, the
 code that collected it, is recorded for people; what decides compatibility is this and the env id.)
 Version 2 added the episodes' digests."""
+DATASET_FILES = ("main_data.hdf5", "metadata.json")
+"""The files of a dataset's ``data`` directory (Minari's), each in the dataset's manifest."""
 DIGESTS_KEY = "cfpred_episode_digests"
 """The metadata entry with each episode's SHA-256 digest (:func:`episode_digest`), checked on every load."""
 ROBOT_KEY = "cfpred_robot"
@@ -197,6 +200,10 @@ def load_dataset(path: Path | str) -> OfflineDataset:
             else ""
         )
         raise DatasetError(f"{path} is not a cfpred dataset: expected data/main_data.hdf5 and data/metadata.json{hint}")
+    try:
+        check_manifest(path, "dataset", required=[f"data/{name}" for name in DATASET_FILES])
+    except ManifestError as problem:
+        raise DatasetError(f"{problem}: collect it again") from problem
     import minari  # a dependency of cfpred, imported here so that the command line stays light
 
     try:

@@ -22,6 +22,7 @@ from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
 from cfpred.experiments.protocol import TORQUE_THRESHOLDS, ProtocolJob
+from cfpred.gvf.config import EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES
 from cfpred.options import torque_thresholds
 from cfpred.rl.config import ALGORITHMS
 
@@ -248,12 +249,24 @@ def policy_replay_command(run_dir: Path, episodes: int, seed: int, other_gvfs: t
 @click.option("--kills", type=click.IntRange(min=0), default=_default_of(run_faults, "kills"), show_default=True)
 @click.option("--damages", type=click.IntRange(min=0), default=_default_of(run_faults, "damages"), show_default=True)
 @click.option("--seed", type=click.IntRange(min=0), default=_default_of(run_faults, "seed"), show_default=True)
-def faults_command(work: Path, kills: int, damages: int, seed: int) -> None:
-    """Kill each long job with SIGKILL at random moments and resume it; damage datasets and models at random
-    bytes; print what resumed identically and what was detected (the last line: the figures as JSON)."""
+@click.option(
+    "--from",
+    "saved",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Print the tables of a saved run's figures (its last line, as committed under results/faults) instead.",
+)
+def faults_command(work: Path, kills: int, damages: int, seed: int, saved: Path | None) -> None:
+    """Kill each long job with SIGKILL at random moments and resume it; damage and edit every kind of
+    directory's files; print what resumed identically and what was detected (the last line: the figures as
+    JSON)."""
+    import json
+
     from cfpred.experiments.faults import report
     from cfpred.threads import use_available_cores
 
+    if saved is not None:
+        click.echo(report(json.loads(saved.read_text())))
+        return
     use_available_cores()
     click.echo(report(run_faults(work, kills, damages, seed)))
 
@@ -395,3 +408,44 @@ def protocol_report_command(results: Path, names_text: str | None, plot: Path | 
             plot_training(results, plot, names)
     except (FileNotFoundError, ValueError) as error:
         raise click.UsageError(str(error)) from error
+
+
+@experiment.command("psi-diagnosis")
+@click.option("--model", "model_dir", type=_EXISTING_DIR, help="A GVF model (with --dataset).")
+@click.option("--dataset", "dataset_dir", type=_EXISTING_DIR, help="The dataset the model learned from.")
+@click.option(
+    "--from",
+    "saved",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Print the table of a saved report (--json's last line, as committed under results/) instead.",
+)
+@click.option("--states", type=click.IntRange(min=2), default=EVAL_STATES, show_default=True, help="States per set.")
+@click.option("--rollouts", type=click.IntRange(min=1), default=EVAL_ROLLOUTS, show_default=True)
+@click.option("--horizon", type=click.IntRange(min=1), default=EVAL_HORIZON, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
+def psi_diagnosis_command(
+    model_dir: Path | None,
+    dataset_dir: Path | None,
+    saved: Path | None,
+    states: int,
+    rollouts: int,
+    horizon: int,
+    seed: int,
+    as_json: bool,
+) -> None:
+    """Where a GVF's error lies: R^2 per gamma on held-out states and on each controller's training states,
+    and the share of the error on states whose previous action lies outside the random controller's box."""
+    import json
+
+    from cfpred.experiments.psi_diagnosis import diagnose, diagnosis_table
+
+    if saved is not None:
+        report = json.loads(saved.read_text())
+    elif model_dir is not None and dataset_dir is not None:
+        report = diagnose(model_dir, dataset_dir, states, rollouts, horizon, seed)
+    else:
+        raise click.UsageError("give --model and --dataset, or --from a saved report")
+    click.echo(diagnosis_table(report))
+    if as_json:
+        click.echo(json.dumps(report))

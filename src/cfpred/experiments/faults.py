@@ -6,10 +6,10 @@ delay (uniform over the uninterrupted run's duration), and run again (``--resume
 finishes. A trial counts as *identical* when the result equals the uninterrupted one: the same dataset
 arrays, the same model weights, the same policy and episodes.
 
-*Damage.* Copies of a dataset and of a GVF model get one random byte inverted each (at a uniform offset of
-the data file or of ``model.pt``) and are loaded. A damaged copy is *detected* when loading refuses it,
-*harmless* when it loads to exactly the original (the byte lay where no array is, e.g. unused space),
-and *silently accepted* when it loads to something else: the number that must be 0.
+*Damage and edits.* Copies of each kind of finished directory get one random byte inverted in one of its
+protected files, or a hand edit (:mod:`cfpred.experiments.damage`), and are read back as a later stage
+reads them: *detected*, *harmless* (read back as the original) or *silently accepted*, the number that
+must be 0.
 
 Every random draw (delays, offsets) comes from the seed. ``cfpred experiment faults`` prints the table.
 """
@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from cfpred.experiments.damage import same
 from cfpred.seeding import stream_rng
 from cfpred.tables import format_table
 
@@ -136,18 +137,6 @@ def _run(command: list[str]) -> None:
     subprocess.run(command, check=True, capture_output=True)
 
 
-def _same(a: list[Any], b: list[Any]) -> bool:
-    if len(a) != len(b):
-        return False
-    for x, y in zip(a, b):
-        if isinstance(x, np.ndarray):
-            if not (isinstance(y, np.ndarray) and x.shape == y.shape and np.array_equal(x, y, equal_nan=True)):
-                return False
-        elif x != y:
-            return False
-    return True
-
-
 def kill_trials(job: Job, work: Path, inputs: dict[str, Path], trials: int, seed: int) -> dict[str, Any]:
     """``trials`` kill-and-resume trials of ``job`` in ``work``; returns its table row's figures."""
     reference = work / f"{job.name}-uninterrupted"
@@ -170,76 +159,62 @@ def kill_trials(job: Job, work: Path, inputs: dict[str, Path], trials: int, seed
             except subprocess.CalledProcessError:
                 continue
         resumed += 1
-        identical += _same(job.result(out), expected)
+        identical += same(job.result(out), expected)
         shutil.rmtree(out, ignore_errors=True)
     return {"job": job.name, "trials": trials, "resumed": resumed, "identical": identical, "seconds": duration}
-
-
-def damage_trials(
-    kind: str, original: Path, target: Path, loader: Callable[[Path], Any], work: Path, trials: int, seed: int
-) -> dict[str, Any]:
-    """``trials`` copies of ``original`` with one random byte of ``target`` (relative to it) inverted, loaded."""
-    from cfpred.data import DatasetError
-    from cfpred.gvf import GVFModelError
-
-    expected = loader(original)
-    size = (original / target).stat().st_size
-    rng = stream_rng(seed, f"damage-{kind}")
-    detected = harmless = silent = 0
-    for trial in range(trials):
-        copy = work / f"{kind}-damaged-{trial}"
-        shutil.copytree(original, copy)
-        data = bytearray((copy / target).read_bytes())
-        offset = int(rng.integers(size))
-        data[offset] ^= 0xFF
-        (copy / target).write_bytes(bytes(data))
-        try:
-            loaded = loader(copy)
-        except (DatasetError, GVFModelError):
-            detected += 1
-        else:
-            if _same(loaded, expected):
-                harmless += 1
-            else:
-                silent += 1
-        shutil.rmtree(copy)
-    return {"kind": kind, "trials": trials, "detected": detected, "harmless": harmless, "silently accepted": silent}
 
 
 def run_faults(
     work: Path, kills: int = 20, damages: int = 50, seed: int = 0, jobs: tuple[str, ...] = tuple(JOBS)
 ) -> dict[str, list[dict[str, Any]]]:
-    """The kill trials of ``jobs`` and the dataset's and the model's damage trials, in ``work`` (emptied
-    first). ``collect`` and ``train-gvf`` always run, uninterrupted at least: the others read their outputs.
+    """The kill trials of ``jobs``, then ``damages`` one-byte damages of each kind of directory and every hand
+    edit of :data:`cfpred.experiments.damage.EDITS`, in ``work`` (emptied first). Every job runs
+    uninterrupted at least: the damages need its output.
 
     Raises:
         ValueError: an unknown job.
     """
+    from cfpred.experiments import damage
+
     unknown = sorted(set(jobs) - set(JOBS))
     if unknown:
         raise ValueError(f"unknown jobs {unknown}; choose from {', '.join(JOBS)}")
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     inputs = {"dataset": work / "collect-uninterrupted", "gvf": work / "train-gvf-uninterrupted"}
-    needed = ("collect", "train-gvf")
-    order = (*needed, *(name for name in JOBS if name in jobs and name not in needed))
-    killed = [kill_trials(JOBS[name], work, inputs, kills if name in jobs else 0, seed) for name in order]
-    killed = [row for row in killed if row["job"] in jobs]
-    damaged = [
-        damage_trials("dataset", inputs["dataset"], Path("data/main_data.hdf5"), _dataset_result, work, damages, seed),
-        damage_trials("GVF model", inputs["gvf"], Path("model.pt"), _gvf_result, work, damages, seed),
-    ]
-    return {"kills": killed, "damage": damaged}
+    killed = [kill_trials(job, work, inputs, kills if name in jobs else 0, seed) for name, job in JOBS.items()]
+    outputs = {
+        "dataset": (inputs["dataset"], damage.read_dataset),
+        "GVF model": (inputs["gvf"], damage.read_gvf),
+        "policy run": (work / "train-policy-uninterrupted", damage.read_run),
+        "pipeline": (work / "pipeline-uninterrupted", damage.read_pipeline),
+    }
+    damaged = [damage.damage_trials(kind, path, read, work, damages, seed) for kind, (path, read) in outputs.items()]
+    damaged.append(
+        damage.damage_trials(
+            "GVF checkpoint (resumed)", inputs["gvf"], damage.resume_gvf, work, damages, seed, [Path("checkpoint.pt")]
+        )
+    )
+    edited = [damage.edit_trials(kind, path, read, work) for kind, (path, read) in outputs.items()]
+    return {"kills": [row for row in killed if row["job"] in jobs], "damage": damaged, "edits": edited}
 
 
 def report(figures: dict[str, list[dict[str, Any]]]) -> str:
-    """The two tables."""
+    """The three tables, then the figures as one JSON line."""
     kills = format_table(
         ["job", "kill -9 trials", "resumed to the end", "identical to uninterrupted", "uninterrupted (s)"],
         [[r["job"], r["trials"], r["resumed"], r["identical"], round(r["seconds"], 1)] for r in figures["kills"]],
     )
+    outcomes = ["detected", "harmless (reads the original)", "silently accepted"]
     damage = format_table(
-        ["damaged", "one-byte damages", "detected", "harmless (loads the original)", "silently accepted"],
-        [[r["kind"], r["trials"], r["detected"], r["harmless"], r["silently accepted"]] for r in figures["damage"]],
+        ["damaged", "protected files", "one-byte damages", *outcomes],
+        [
+            [r["kind"], r["files"], r["trials"], r["detected"], r["harmless"], r["silently accepted"]]
+            for r in figures["damage"]
+        ],
     )
-    return f"{kills}\n\n{damage}\n{json.dumps(figures)}"
+    edits = format_table(
+        ["edited", "hand edits", *outcomes],
+        [[r["kind"], r["trials"], r["detected"], r["harmless"], r["silently accepted"]] for r in figures["edits"]],
+    )
+    return f"{kills}\n\n{damage}\n\n{edits}\n{json.dumps(figures)}"

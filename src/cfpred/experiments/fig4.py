@@ -229,12 +229,14 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
     panel is run again)."""
     import ray
 
+    from cfpred.rl.train import finished_summary
+
     pending, failures = {}, []
     for (arm, seed), config in configs.items():
         run_dir, archived = out / arm / f"seed_{seed}", results / arm / f"seed_{seed}"
         if (archived / "summary.json").is_file():
             continue
-        if (run_dir / "summary.json").is_file():  # finished, but stopped before its files were archived
+        if finished_summary(run_dir) is not None:  # finished, but stopped before its files were archived
             _archive(run_dir, archived)
         elif (twin := finished_twin(results.parent, config, archived)) is not None:
             _archive(twin, archived)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from cfpred.files import directory_lock, write_json
+from cfpred.manifest import check_manifest, claim_output, read_manifest, write_manifest
 from cfpred.seeding import stream_seed
 
 if TYPE_CHECKING:
@@ -74,6 +75,8 @@ class PipelineProfile:
 ONLINE_AGENT: dict[str, Any] = {"algo": "crossq", "train_freq": 4, "gradient_steps": 8}
 
 DEFAULT_PROFILE: ProfileName = "quick"
+EVALUATION_FILE = "report/gvf_evaluation.json"
+"""The pipeline's GVF evaluation, reused by a rerun when its manifest vouches for it."""
 """What ``make demo`` and ``cfpred pipeline`` run when no profile is named."""
 
 PROFILES: dict[str, PipelineProfile] = {
@@ -204,12 +207,37 @@ def profile_policy_config(
 
 def policy_stage(path: Path, gvf_dir: Path, dataset_dir: Path, profile: PipelineProfile, seed: int) -> dict[str, Any]:
     """The summary of the SAC run in ``path``, training (or resuming) it first if it is not complete."""
-    from cfpred.rl.train import train_policy
+    from cfpred.rl.train import finished_summary, train_policy
 
-    if (path / "summary.json").is_file():
-        return json.loads((path / "summary.json").read_text())
+    summary = finished_summary(path)
+    if summary is not None:
+        return summary
     config = profile_policy_config(profile, gvf_dir, dataset_dir, seed)
-    return train_policy(config, path, resume=(path / "config.json").exists())
+    return train_policy(config, path, resume=path.is_dir() and read_manifest(path) is not None)
+
+
+ALGORITHM_NAMES = {"sac": "SAC", "crossq": "CrossQ", "tqc": "TQC"}
+"""How the learners are written in titles."""
+
+
+def run_title(config: dict[str, Any]) -> str:
+    """``"CrossQ on [psi, F] with the auxiliary reward"``: a run's learner, state and reward, from its config."""
+    state = f"[{config['state']}, F]" if config["include_force"] else f"[{config['state']}]"
+    return f"{ALGORITHM_NAMES[config['algo']]} on {state} with the {config['reward']} reward"
+
+
+def psi_check(per_gamma: list[dict[str, Any]]) -> str:
+    """One line of the GVF's held-out R^2 per gamma, with a warning where psi is worse than a constant
+    (R^2 below 0): such a GVF's predictions carry no information at that horizon, and the online stage
+    learns more slowly on such offline stages (docs/online_learning.md, psi across offline stages)."""
+    scores = ", ".join(f"{entry['r2']:.2f} at gamma {entry['gamma']:g}" for entry in per_gamma)
+    poor = [f"{entry['gamma']:g}" for entry in per_gamma if entry["r2"] < 0]
+    if not poor:
+        return f"psi on held-out states: R^2 {scores}"
+    return (
+        f"psi on held-out states: R^2 {scores}. Warning: worse than a constant at gamma {', '.join(poor)}; "
+        "the online stage may learn slowly on this offline stage"
+    )
 
 
 def read_csv_rows(path: Path) -> list[dict[str, str]]:
@@ -292,6 +320,7 @@ def run_pipeline(out: Path, profile: ProfileName | PipelineProfile = DEFAULT_PRO
         profile = PROFILES[profile]
     out = Path(out)
     with directory_lock(out):
+        claim_output(out, "pipeline")
         return _run_stages(out, profile_name, profile, seed)
 
 
@@ -300,6 +329,9 @@ def _run_stages(out: Path, profile_name: str, profile: PipelineProfile, seed: in
     from cfpred.gvf.evaluation import evaluate_models
 
     out.mkdir(parents=True, exist_ok=True)
+    manifest = check_manifest(out, "pipeline", finished=None) if read_manifest(out) else None
+    if manifest is not None and manifest["finished"]:  # the report is written again: a kill must leave no false digest
+        write_manifest(out, "pipeline", [name for name in manifest["files"] if name == EVALUATION_FILE], finished=False)
     report = out / "report"
     report.mkdir(exist_ok=True)
     durations: dict[str, float] = {}
@@ -307,21 +339,22 @@ def _run_stages(out: Path, profile_name: str, profile: PipelineProfile, seed: in
         dataset = dataset_stage(out, profile, seed)
     with _stage("train-gvf", durations):
         gvf_stage(out, dataset, profile, seed)
-    with _stage("train-policy", durations):
-        policy = policy_stage(out / "policy", out / "gvf", out / "dataset", profile, seed)
-    with _stage("evaluate", durations):
-        evaluation_file = report / "gvf_evaluation.json"
-        if evaluation_file.is_file():
+    with _stage("evaluate-gvf", durations):  # before the online stage, so that a poor GVF shows before it runs
+        evaluation_file = out / EVALUATION_FILE
+        if manifest is not None and EVALUATION_FILE in manifest["files"]:  # its digest checked above
             gvf_evaluation = json.loads(evaluation_file.read_text())
         else:
             gvf_evaluation = evaluate_models(
                 [out / "gvf"], dataset, profile.eval_states, profile.eval_rollouts, profile.eval_horizon, seed
             )
             write_json(evaluation_file, gvf_evaluation)
+            write_manifest(out, "pipeline", [EVALUATION_FILE], finished=False)
+        print(psi_check(gvf_evaluation["models"][0]["per_gamma"]), flush=True)
+    with _stage("train-policy", durations):
+        policy = policy_stage(out / "policy", out / "gvf", out / "dataset", profile, seed)
     with _stage("report", durations):
-        plot_success_curves(
-            {"training": out / "policy"}, report / "success_rate.png", "SAC on [psi, F] with the auxiliary reward"
-        )
+        run_config = json.loads((out / "policy" / "config.json").read_text())["config"]  # checked with the run
+        plot_success_curves({"training": out / "policy"}, report / "success_rate.png", run_title(run_config))
         rollout_success = _record_rollout(out, report / "rollout.gif", seed)
     summary = {
         "profile": profile_name,
@@ -338,4 +371,6 @@ def _run_stages(out: Path, profile_name: str, profile: PipelineProfile, seed: in
         "stage_seconds": durations,
     }
     write_json(report / "summary.json", summary)
+    report_files = [f"report/{path.name}" for path in sorted(report.iterdir()) if path.is_file()]
+    write_manifest(out, "pipeline", report_files, finished=True)
     return summary

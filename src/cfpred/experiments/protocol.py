@@ -147,7 +147,8 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     from cfpred.data.dataset import ROBOT_KEY
     from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
     from cfpred.experiments.scenarios import evaluate_scenarios
-    from cfpred.rl.train import train_policy
+    from cfpred.manifest import read_manifest
+    from cfpred.rl.train import finished_summary, train_policy
     from cfpred.robot.classifiers import FIGURES_FILE, train_success_classifiers
     from cfpred.robot.safety import SafetyLimits
     from cfpred.robot.simulated import TorqueNoise
@@ -219,10 +220,9 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         grasp_schedule=GRASP_SCHEDULE,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
-    if (policy / "summary.json").is_file():
-        summary = json.loads((policy / "summary.json").read_text())
-    else:
-        summary = train_policy(config, policy, resume=(policy / "config.json").exists())
+    summary = finished_summary(policy)
+    if summary is None:
+        summary = train_policy(config, policy, resume=policy.is_dir() and read_manifest(policy) is not None)
     scenarios = evaluate_scenarios(policy, job.trials, job.seed)
     figures = {
         "robot_hours_to_84": summary["robot_hours_to_84"],

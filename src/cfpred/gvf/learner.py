@@ -32,6 +32,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import hashlib
+import io
 import json
 import math
 from pathlib import Path
@@ -42,7 +43,7 @@ import torch
 import torch.nn.functional as F
 
 from cfpred.data.dataset import OfflineDataset
-from cfpred.files import atomic_path, directory_lock
+from cfpred.files import directory_lock, read_sealed, write_sealed
 from cfpred.gvf import model as model_io
 from cfpred.gvf.augmentation import random_shift
 from cfpred.gvf.buffer import SumTree, effective_sample_size
@@ -50,6 +51,7 @@ from cfpred.gvf.config import GVFTrainConfig
 from cfpred.gvf.model import GVFModel
 from cfpred.gvf.network import BehaviourDiscriminator, NetworkConfig
 from cfpred.gvf.questions import GVFQuestions
+from cfpred.manifest import claim_output
 
 CHECKPOINT_FILE = "checkpoint.pt"
 
@@ -125,10 +127,15 @@ class GVFLearner:
         self.out = Path(out)
         self.holdout = holdout_episodes(dataset, config.holdout_fraction)
         self.data = _Tensors(dataset, questions, self.holdout)
+        if config.batch_size > self.data.size:
+            raise ValueError(
+                f"--batch-size {config.batch_size} is more than the {self.data.size} training transitions of the "
+                f"dataset (its {len(self.holdout)} held-out episodes left out): choose at most {self.data.size}"
+            )
         episode_of_each_transition = dataset.episode_index[~np.isin(dataset.episode_index, self.holdout)]
         self.controllers = dataset.episode_controllers[episode_of_each_transition]
         self.dataset_info = {
-            "path": dataset_path,
+            "path": None if dataset_path is None else str(Path(dataset_path).resolve()),
             "fingerprint": dataset_fingerprint(dataset),
             "transitions": dataset.num_transitions,
             "episodes": dataset.num_episodes,
@@ -312,16 +319,18 @@ class GVFLearner:
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
         }
-        with atomic_path(self.out / CHECKPOINT_FILE) as temporary:
-            torch.save(state, temporary)
+        buffer = io.BytesIO()
+        torch.save(state, buffer)
+        write_sealed(self.out / CHECKPOINT_FILE, buffer.getvalue())
 
     def try_resume(self) -> bool:
         """Loads the checkpoint in ``out`` if there is one; refuses one made with another config or dataset."""
         path = self.out / CHECKPOINT_FILE
         if not path.is_file():
             return False
+        data = read_sealed(path, ValueError)
         try:
-            state = torch.load(path, map_location="cpu", weights_only=False)
+            state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
         except Exception as error:  # torch, zipfile and pickle raise many types for a damaged file
             raise ValueError(
                 f"checkpoint {path} is corrupt ({type(error).__name__}: {error}); remove it to start again"
@@ -413,4 +422,5 @@ def train_gvf(
         DirectoryLockedError: another process is writing ``out``.
     """
     with directory_lock(out):
+        claim_output(Path(out), "gvf")
         return GVFLearner(dataset, out, config, questions, dataset_path).train(progress=progress)

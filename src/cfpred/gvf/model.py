@@ -12,6 +12,7 @@ from torch import nn
 from cfpred.files import atomic_path, check_digest, read_versioned_json, sha256_of, write_json
 from cfpred.gvf.network import GVFNetwork, NetworkConfig
 from cfpred.gvf.questions import GVFQuestions
+from cfpred.manifest import ManifestError, check_manifest, write_manifest
 
 MODEL_FORMAT_VERSION = 2  # 2: the weights' digest in config.json
 WEIGHTS_FILE = "model.pt"
@@ -158,13 +159,22 @@ def save(model: GVFModel, directory: Path, extra_config: dict[str, Any] | None =
         torch.save(model.state_dict(), weights)
     digest = {"weights_sha256": sha256_of(directory / WEIGHTS_FILE)}
     write_json(directory / CONFIG_FILE, {**model.to_config(), **(extra_config or {}), **digest})
+    write_manifest(directory, "gvf", [WEIGHTS_FILE, CONFIG_FILE])
 
 
 def read_config(directory: Path) -> dict[str, Any]:
-    """The JSON config of a model directory."""
+    """The JSON config of a finished model directory, checked with its weights against the manifest.
+
+    Raises:
+        GVFModelError: not a finished GVF model, or its config or weights were damaged or edited.
+    """
     path = Path(directory) / CONFIG_FILE
     if not path.is_file():
         raise GVFModelError(f"{directory} is not a GVF model directory: {CONFIG_FILE} is missing")
+    try:
+        check_manifest(directory, "gvf", required=(WEIGHTS_FILE, CONFIG_FILE))
+    except ManifestError as problem:
+        raise GVFModelError(str(problem)) from problem
     return read_versioned_json(path, MODEL_FORMAT_VERSION, GVFModelError)
 
 
@@ -175,13 +185,13 @@ def load(directory: Path | str) -> GVFModel:
         GVFModelError: files are missing or do not match each other.
     """
     directory = Path(directory)
-    config = read_config(directory)
     weights = directory / WEIGHTS_FILE
-    if not weights.is_file():
+    if (directory / CONFIG_FILE).is_file() and not weights.is_file():
         raise GVFModelError(
             f"{directory} has no {WEIGHTS_FILE}: training has not finished (resume it with "
             "`cfpred train-gvf` and the same arguments)"
         )
+    config = read_config(directory)
     check_digest(weights, config.get("weights_sha256"), GVFModelError)
     try:
         model = GVFModel.from_config(config)

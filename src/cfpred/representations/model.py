@@ -16,6 +16,7 @@ from torch import nn
 
 from cfpred.files import atomic_path, check_digest, read_versioned_json, sha256_of, write_json
 from cfpred.gvf.network import ImageEncoder
+from cfpred.manifest import ManifestError, check_manifest, write_manifest
 from cfpred.representations.config import KINDS, RepresentationKind
 
 FORMAT_VERSION = 2  # 2: the weights' digest in config.json
@@ -103,6 +104,7 @@ def save(model: RepresentationNet, directory: Path, extra_config: dict[str, Any]
             "weights_sha256": sha256_of(directory / WEIGHTS_FILE),
         },
     )
+    write_manifest(directory, "representation", [WEIGHTS_FILE, CONFIG_FILE])
 
 
 def load(directory: Path | str, kind: RepresentationKind | None = None) -> tuple[RepresentationNet, dict[str, Any]]:
@@ -118,6 +120,10 @@ def load(directory: Path | str, kind: RepresentationKind | None = None) -> tuple
             f"{directory} is not a finished representation model (needs {CONFIG_FILE} and {WEIGHTS_FILE}); "
             "train one with `cfpred train-representation`"
         )
+    try:
+        check_manifest(directory, "representation", required=(WEIGHTS_FILE, CONFIG_FILE))
+    except ManifestError as problem:
+        raise RepresentationError(str(problem)) from problem
     config = read_versioned_json(path, FORMAT_VERSION, RepresentationError)
     network = RepresentationNetConfig(**config["network"])
     if kind is not None and network.kind != kind:

@@ -11,6 +11,7 @@ every ``checkpoint_interval`` steps and a rerun resumes exactly.
 from __future__ import annotations
 
 import dataclasses
+import io
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +20,9 @@ import torch
 from torch import nn
 
 from cfpred.data import OfflineDataset
-from cfpred.files import atomic_path, directory_lock
+from cfpred.files import directory_lock, read_sealed, write_sealed
 from cfpred.gvf.learner import TrainingDivergedError, dataset_fingerprint, holdout_episodes
+from cfpred.manifest import claim_output
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.representations.model import RepresentationNet, RepresentationNetConfig, save
 
@@ -89,6 +91,7 @@ def _train(
     if "image" not in dataset.observations:
         raise ValueError("the dataset has no images (collected with observe_image=False)")
     out = Path(out)
+    claim_output(out, "representation")
     out.mkdir(parents=True, exist_ok=True)
     images = dataset.observations["image"]
     held_out = holdout_episodes(dataset, config.holdout_fraction)
@@ -112,14 +115,15 @@ def _train(
     generator = torch.Generator().manual_seed(config.seed)
     run_config = {
         "training": dataclasses.asdict(config),
-        "dataset": dataset_path,
+        "dataset": str(Path(dataset_path).resolve()) if dataset_path else "",
         "dataset_fingerprint": dataset_fingerprint(dataset),
     }
     step = 0
     checkpoint = out / CHECKPOINT_FILE
     if checkpoint.is_file():
+        data = read_sealed(checkpoint, ValueError)
         try:
-            state = torch.load(checkpoint, weights_only=False)
+            state = torch.load(io.BytesIO(data), weights_only=False)
         except Exception as error:  # torch, zipfile and pickle raise many types for a damaged file
             raise ValueError(
                 f"checkpoint {checkpoint} is corrupt ({type(error).__name__}: {error}); remove it"
@@ -166,8 +170,9 @@ def _train(
                     "generator": generator.get_state(),
                     "step": step,
                 }
-                with atomic_path(checkpoint) as staged:
-                    torch.save(state, staged)
+                buffer = io.BytesIO()
+                torch.save(state, buffer)
+                write_sealed(checkpoint, buffer.getvalue())
     model.eval()
     figures = _held_out_figures(model, images[test_rows], targets[test_rows], train_mean)
     save(model, out, {**run_config, "held_out": figures})

@@ -201,24 +201,44 @@ def replay_buffer(agent: Agent) -> ReplayBuffer:
     return agent.replay_buffer
 
 
+def _buffer_state(buffer: Any) -> dict[str, Any]:
+    """What a replay buffer holds: its arrays (by attribute name), position and fill flag, and the shapes
+    that a restoring agent must share. Not the buffer object, whose pickle carries its spaces and their
+    generators, so that equal buffers give equal bytes."""
+    arrays = {name: value for name, value in sorted(vars(buffer).items()) if isinstance(value, np.ndarray)}
+    return {
+        "obs_shape": tuple(buffer.obs_shape),
+        "action_dim": int(buffer.action_dim),
+        "pos": int(buffer.pos),
+        "full": bool(buffer.full),
+        "arrays": arrays,
+    }
+
+
 def save_replay_buffer(agent: Agent, path: Path) -> None:
-    """Pickles the replay buffer (its arrays, position and fill flag)."""
+    """Pickles the replay buffer's arrays, position and fill flag (:func:`_buffer_state`)."""
     with open(path, "wb") as file:
-        pickle.dump(replay_buffer(agent), file, protocol=pickle.HIGHEST_PROTOCOL)
+        pickle.dump(_buffer_state(replay_buffer(agent)), file, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def load_replay_buffer(agent: Agent, path: Path) -> None:
-    """Restores a replay buffer written by :func:`save_replay_buffer`.
+    """Restores a replay buffer written by :func:`save_replay_buffer` into the agent's own.
 
     Raises:
-        ValueError: the buffer's observation or action shape is not the agent's.
+        ValueError: the buffer's observation or action shape, or its arrays, are not the agent's.
     """
     with open(path, "rb") as file:
-        buffer = pickle.load(file)
+        state = pickle.load(file)
     current = replay_buffer(agent)
-    if buffer.obs_shape != current.obs_shape or buffer.action_dim != current.action_dim:
+    if state["obs_shape"] != tuple(current.obs_shape) or state["action_dim"] != current.action_dim:
         raise ValueError(
-            f"{path} holds a replay buffer of observations {buffer.obs_shape} and {buffer.action_dim}-D "
+            f"{path} holds a replay buffer of observations {state['obs_shape']} and {state['action_dim']}-D "
             f"actions; the agent has {current.obs_shape} and {current.action_dim}"
         )
-    agent.replay_buffer = buffer
+    expected = _buffer_state(current)["arrays"]
+    found = state["arrays"]
+    if set(found) != set(expected) or any(found[k].shape != expected[k].shape for k in expected):
+        raise ValueError(f"{path} holds a replay buffer of another size or layout than the agent's")
+    for name, array in found.items():
+        setattr(current, name, array)
+    current.pos, current.full = state["pos"], state["full"]

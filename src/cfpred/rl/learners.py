@@ -134,7 +134,7 @@ def _learner_process(
     from stable_baselines3.common.logger import configure
 
     agent = build_agent(config.algo, SpacesEnv(*spaces), config.agent_kwargs())
-    agent.set_logger(configure(tensorboard, ["tensorboard"]))
+    logging = False  # the logger makes its directory: not before the first update, once the run directory is made
     while True:
         command, argument = connection.recv()
         if command == "add":
@@ -144,6 +144,9 @@ def _learner_process(
             step, transitions = argument
             for transition in transitions:
                 add_transition(agent, transition)
+            if not logging:
+                agent.set_logger(configure(tensorboard, ["tensorboard"]))
+                logging = True
             train_agent(agent, config, step)
             if step % (100 * config.train_freq) == 0:
                 agent.logger.dump(step)

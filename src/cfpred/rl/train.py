@@ -11,9 +11,11 @@ A run directory holds:
 | tensorboard/ | the agent's losses plus rollout/success_rate_100 and eval/success_rate |
 | checkpoint/ | what ``--resume`` continues from (below) |
 | policy.msgpack, summary.json | the final actor and the figures (``final_success_rate_100``, ``steps_to_80`` ...) |
+| manifest.json | the run's kind and its files' digests (:mod:`cfpred.manifest`): the config's, then all once finished |
 
-A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and ``numpy_rng.pkl``, and the
-loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``). A run on the
+A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and ``numpy_rng.pkl``, the
+loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``), the logs as of its
+step, and its own ``manifest.json``, written last: a checkpoint without one is incomplete. A run on the
 simulated workcell (``robot="simulated"``) also logs ``inserted`` and ``insertion_depth_mm`` per episode and
 ``final_inserted_rate_100``: the simulator's ground truth at the episode's end, beside the success its
 detector (the classifier pair) called, which is what the run learns from. Every robot run logs
@@ -34,7 +36,6 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import hashlib
 import json
 import os
 import shutil
@@ -47,9 +48,11 @@ import numpy as np
 
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, deterministic, run_episode
-from cfpred.files import check_digest, directory_lock, sha256_of, write_bytes, write_csv, write_json
+from cfpred.files import directory_lock, sha256_of, write_bytes, write_csv, write_json
 from cfpred.gvf.learner import TrainingDivergedError
 from cfpred.gvf.model import load as load_gvf
+from cfpred.gvf.model import read_config as read_gvf_config
+from cfpred.manifest import MANIFEST_FILE, ManifestError, check_manifest, claim_output, read_manifest, write_manifest
 from cfpred.rl.agents import actor_bytes, build_agent, explore, replay_buffer, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.learners import LocalLearner, RemoteLearner
@@ -69,10 +72,6 @@ GRASPS = "grasps"
 the workcell's re-grasps of a robot run."""
 ROBOT_TIME_RATE = 0.84
 """The success rate whose robot time a robot run reports: the paper's 84 %, reached after 6.8 h on the robot."""
-
-
-def _file_hash(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
 _PATH_FIELDS = ("gvf", "prior_data", "state_model")
@@ -104,10 +103,10 @@ def input_provenance(config: PolicyTrainConfig) -> dict[str, Any]:
     hash, so that a resumed (or reused) run refuses a retrained GVF or representation."""
     provenance: dict[str, Any] = {}
     if config.gvf_dir:
-        provenance["gvf_model_hash"] = _file_hash(config.gvf_dir / "model.pt")
-        provenance["gvf_config"] = json.loads((config.gvf_dir / "config.json").read_text())["questions"]
+        provenance["gvf_config"] = read_gvf_config(config.gvf_dir)["questions"]  # checked against its manifest
+        provenance["gvf_model_hash"] = sha256_of(config.gvf_dir / "model.pt")[:16]
     if config.state_model:
-        provenance["state_model_hash"] = _file_hash(Path(config.state_model) / "model.pt")
+        provenance["state_model_hash"] = sha256_of(Path(config.state_model) / "model.pt")[:16]
     return provenance
 
 
@@ -180,6 +179,7 @@ class PolicyTrainer:
             **input_provenance(config),
             "observation_size": vector_size(self.env.observation_space),
         }
+        check_buffer_fits(config.buffer_size, self.run_config["observation_size"], vector_size(space))
         self.affinity = os.sched_getaffinity(0)
         learner_core = self._claim_cores()
         self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
@@ -250,7 +250,6 @@ class PolicyTrainer:
         write_json(
             staging / "state.json",
             {
-                "digests": {path.name: sha256_of(path) for path in sorted(staging.iterdir())},
                 "steps": self.steps,
                 "wall_seconds": self.wall_seconds,
                 "episodes": self.episodes,
@@ -258,29 +257,40 @@ class PolicyTrainer:
                 "warmup_rng": self.warmup_rng.bit_generator.state,
             },
         )
+        write_logs(staging, self.episodes, self.evaluations)
+        write_manifest(staging, "checkpoint", [path.name for path in staging.iterdir()])
         if self.checkpoint_dir.exists():
             shutil.rmtree(old, ignore_errors=True)
             os.replace(self.checkpoint_dir, old)
         os.replace(staging, self.checkpoint_dir)
+        write_logs(self.run_dir, self.episodes, self.evaluations)
         shutil.rmtree(old, ignore_errors=True)
-        self._write_logs()
-
-    def _write_logs(self) -> None:
-        write_csv(self.run_dir / "episodes.csv", self.episodes)
-        write_csv(self.run_dir / "eval.csv", self.evaluations)
 
     def _complete_checkpoint(self) -> Path | None:
-        """The newest complete checkpoint directory (``checkpoint``, else a ``checkpoint.old`` left by a kill)."""
-        for directory in (self.checkpoint_dir, self.run_dir / "checkpoint.old"):
-            if (directory / "state.json").is_file():
-                return directory
-        return None
+        """The newest complete checkpoint directory (``checkpoint``, else a ``checkpoint.old`` left by a kill):
+        one with its manifest, which is written last."""
+        return complete_checkpoint(self.run_dir)
+
+    def _start(self) -> None:
+        """Creates the run directory with its ``config.json`` and an unfinished manifest in one step (staged in
+        a sibling and renamed), so that a run directory always says what it is, even after a kill."""
+        if read_manifest(self.run_dir) is not None:
+            raise FileExistsError(f"{self.run_dir} already holds a run; pass --resume to continue it")
+        if self.run_dir.is_dir() and any(self.run_dir.iterdir()):
+            raise FileExistsError(
+                f"{self.run_dir} holds files that are not a policy run: choose another --out (or empty it)"
+            )
+        staging = self.run_dir.with_name(f".{self.run_dir.name}.new")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        write_json(staging / "config.json", self.run_config)
+        write_manifest(staging, "run", ["config.json"], finished=False)
+        os.replace(staging, self.run_dir)
 
     def try_resume(self) -> bool:
-        """Continues from the newest complete checkpoint if there is one; refuses one of another configuration."""
-        directory = self._complete_checkpoint()
-        if directory is None:
-            return False
+        """Continues from the newest complete checkpoint if there is one; refuses one of another configuration,
+        or a run whose files do not match its manifest."""
+        manifest = check_manifest(self.run_dir, "run", finished=None)
         saved = _meaning(json.loads((self.run_dir / "config.json").read_text()))
         wanted = _meaning(json.loads(json.dumps(self.run_config)))
         if saved != wanted:
@@ -289,8 +299,12 @@ class PolicyTrainer:
                 f"{self.run_dir} holds a run of another configuration (it differs in {differing or 'its inputs'}); "
                 "use another --out"
             )
-        state = json.loads((directory / "state.json").read_text())
-        check_checkpoint(directory, state)
+        directory = self._complete_checkpoint()
+        if directory is None:
+            return False
+        state = check_checkpoint(directory)
+        if manifest["finished"]:  # its files are written again: say so first, so that a kill leaves no false digest
+            write_manifest(self.run_dir, "run", ["config.json"], finished=False)
         self.learner.load(directory)
         if self.vice is not None:
             self.vice.load(directory)
@@ -463,13 +477,11 @@ class PolicyTrainer:
         from stable_baselines3.common.logger import configure
         from tqdm import tqdm
 
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        if (self.run_dir / "config.json").exists() and not resume:
-            raise FileExistsError(f"{self.run_dir} already holds a run; pass --resume to continue it")
-        if not (resume and self.try_resume()):
-            if resume:
-                print(f"{self.run_dir} has no checkpoint to resume from: starting at step 0", file=sys.stderr)
-            write_json(self.run_dir / "config.json", self.run_config)
+        if not resume:
+            self._start()
+            self._prefill()
+        elif not self.try_resume():
+            print(f"{self.run_dir} has no checkpoint to resume from yet: starting at step 0", file=sys.stderr)
             self._prefill()
         started = time.perf_counter() - self.wall_seconds
         self.agent.set_logger(configure(str(self.run_dir / "tensorboard"), ["tensorboard"]))
@@ -493,6 +505,8 @@ class PolicyTrainer:
         write_bytes(self.run_dir / "policy.msgpack", actor_bytes(self.agent))
         summary = {**self.summary(), "policy_sha256": sha256_of(self.run_dir / "policy.msgpack")}
         write_json(self.run_dir / "summary.json", summary)
+        logs = [name for name in LOG_FILES if (self.run_dir / name).is_file()]
+        write_manifest(self.run_dir, "run", [*FINISHED_RUN_FILES, *logs], finished=True)
         return summary
 
     def summary(self) -> dict[str, Any]:
@@ -537,34 +551,103 @@ class PolicyTrainer:
         }
 
 
-def check_checkpoint(directory: Path, state: dict[str, Any]) -> None:
-    """Checks every file of a checkpoint against the digests its ``state.json`` recorded.
+def check_buffer_fits(buffer_size: int, observation_size: int, action_size: int) -> None:
+    """Refuses a replay buffer larger than this machine's memory, before it is allocated (float32
+    observations and next observations, actions, reward, done and timeout flags per transition).
 
     Raises:
-        ValueError: a file is missing, damaged or was replaced, or no digests were recorded.
+        ValueError: it would not fit; the message names the option and the largest size that would.
     """
-    digests = state.get("digests")
-    if not isinstance(digests, dict) or not digests:
-        raise ValueError(f"{directory}/state.json records no digests of its files: not a checkpoint of this cfpred")
-    for name, digest in digests.items():
-        if not (directory / name).is_file():
-            raise ValueError(f"{directory} lacks {name}, which its state.json lists: the checkpoint is incomplete")
-        check_digest(directory / name, digest, ValueError)
+    per_transition = 4 * (2 * observation_size + action_size + 3)
+    memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if buffer_size * per_transition > memory:
+        raise ValueError(
+            f"--buffer-size {buffer_size:,} needs {buffer_size * per_transition / 2**30:,.1f} GiB, more than this "
+            f"machine's {memory / 2**30:.1f} GiB: choose at most {memory // per_transition:,}"
+        )
+
+
+FINISHED_RUN_FILES = ("config.json", "policy.msgpack", "summary.json", f"checkpoint/{MANIFEST_FILE}")
+"""The files a finished run's manifest lists, besides the logs its checkpoint holds (:data:`LOG_FILES`, none
+before the first episode ends)."""
+LOG_FILES = ("episodes.csv", "eval.csv")
+"""The run's logs, written from the episode and evaluation rows at every checkpoint (and into it)."""
+
+
+def write_logs(directory: Path, episodes: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> None:
+    """``episodes.csv`` and ``eval.csv`` of the rows into ``directory`` (none for no rows)."""
+    write_csv(directory / "episodes.csv", episodes)
+    write_csv(directory / "eval.csv", evaluations)
+
+
+def complete_checkpoint(run_dir: Path) -> Path | None:
+    """A run's newest complete checkpoint directory: ``checkpoint``, else a ``checkpoint.old`` that a kill
+    left while the next one was moved in; complete means it has its manifest, which is written last."""
+    for directory in (run_dir / "checkpoint", run_dir / "checkpoint.old"):
+        if (directory / MANIFEST_FILE).is_file():
+            return directory
+    return None
+
+
+def check_checkpoint(directory: Path) -> dict[str, Any]:
+    """Checks every file of a checkpoint against its manifest; returns its ``state.json``.
+
+    Raises:
+        ManifestError: a file is missing, damaged or was edited, or the checkpoint has no manifest.
+    """
+    check_manifest(directory, "checkpoint", required=("state.json", "actor.msgpack"))
+    return json.loads((directory / "state.json").read_text())
+
+
+def check_unfinished_logs(run_dir: Path) -> None:
+    """Checks that an unfinished run's logs are the ones its newest checkpoint (or the one before, which a
+    kill between the two writes leaves) wrote: ``--resume`` rewrites them from the checkpoint.
+
+    Raises:
+        ManifestError: a log matches neither checkpoint.
+    """
+    checkpoints = [d for d in (run_dir / "checkpoint", run_dir / "checkpoint.old") if (d / MANIFEST_FILE).is_file()]
+    for name in LOG_FILES:
+        found = sha256_of(run_dir / name) if (run_dir / name).is_file() else None
+        recorded = [read_manifest(d)["files"].get(name) for d in checkpoints]  # type: ignore[index]
+        if checkpoints and found not in recorded:
+            raise ManifestError(
+                f"{run_dir / name} is not the log its checkpoint wrote: it was damaged or edited "
+                "(`cfpred train-policy --resume` writes it again from the checkpoint)"
+            )
 
 
 def check_finished_run(run_dir: Path) -> None:
-    """Checks that a run was trained to the end and that its policy is the one its summary recorded.
+    """Checks that a run was trained to the end and that its files (config, logs, policy, summary and
+    checkpoint) are the ones it wrote.
 
     Raises:
-        FileNotFoundError: the run has no ``policy.msgpack`` or ``summary.json`` (it has not been trained to the end).
-        ValueError: ``policy.msgpack`` does not match the digest in ``summary.json``.
+        FileNotFoundError: the run has not been trained to the end.
+        ManifestError: a file does not match the run's manifest.
     """
-    for name in ("policy.msgpack", "summary.json"):
-        if not (run_dir / name).is_file():
-            raise FileNotFoundError(f"{run_dir} has no {name}: train it to the end with `cfpred train-policy` first")
-    check_digest(
-        run_dir / "policy.msgpack", json.loads((run_dir / "summary.json").read_text()).get("policy_sha256"), ValueError
-    )
+    manifest = read_manifest(run_dir)
+    if manifest is None or not manifest["finished"]:
+        raise FileNotFoundError(
+            f"{run_dir} is not a finished run: train it to the end with `cfpred train-policy` first"
+        )
+    checkpoint = read_manifest(run_dir / "checkpoint")
+    logs = [name for name in LOG_FILES if checkpoint is not None and name in checkpoint["files"]]
+    check_manifest(run_dir, "run", required=[*FINISHED_RUN_FILES, *logs])
+    check_checkpoint(run_dir / "checkpoint")
+
+
+def finished_summary(run_dir: Path) -> dict[str, Any] | None:
+    """The summary of the finished run in ``run_dir``, checked against its manifest; None when the run is
+    not finished (or not started).
+
+    Raises:
+        ManifestError: the run is finished but a file does not match its manifest.
+    """
+    manifest = read_manifest(run_dir) if Path(run_dir).is_dir() else None
+    if manifest is None or not manifest["finished"]:
+        return None
+    check_finished_run(Path(run_dir))
+    return json.loads((Path(run_dir) / "summary.json").read_text())
 
 
 def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, Agent]:
@@ -579,7 +662,7 @@ def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConf
 
     run_dir = Path(run_dir)
     check_finished_run(run_dir)
-    config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
+    config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])  # checked above
     env = make_online_env(config, load_gvf(config.gvf_dir) if config.gvf_dir else None, **env_kwargs)
     agent = build_agent(config.algo, env, {**config.agent_kwargs(), "buffer_size": 1})
     set_actor(agent, (run_dir / "policy.msgpack").read_bytes(), noise_key=True)
@@ -595,4 +678,21 @@ def train_policy(
         DirectoryLockedError: another process is training in ``run_dir`` (checked before anything is built).
     """
     with directory_lock(run_dir):
+        claim_output(Path(run_dir), "run")
+        if resume:
+            check_resumable(Path(run_dir))
         return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)
+
+
+def check_resumable(run_dir: Path) -> None:
+    """Refuses ``--resume`` on a directory that holds no policy run to continue.
+
+    Raises:
+        FileNotFoundError: ``run_dir`` does not exist, or holds no run (no manifest).
+    """
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"--resume {run_dir}: the directory does not exist; leave out --resume to start a run")
+    if read_manifest(run_dir) is None:
+        raise FileNotFoundError(
+            f"--resume {run_dir}: it holds no policy run (no {MANIFEST_FILE}); leave out --resume to start one there"
+        )
