@@ -12,13 +12,14 @@ from cfpred.controllers.settings import CONTROLLER_NAMES
 from cfpred.experiments.commands import DIRECTORY, experiment
 from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
-from cfpred.gvf.config import CORRECTIONS, EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES, Correction, GVFTrainConfig
+from cfpred.gvf.config import CORRECTIONS, Correction, GVFTrainConfig
 from cfpred.options import (
     TORQUE_THRESHOLDS_HELP,
     collection_config,
     collection_options,
     config_default,
     config_option,
+    monte_carlo_options,
     torque_thresholds,
 )
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
@@ -222,10 +223,7 @@ def train_representation_command(kind: RepresentationKind, dataset_dir: Path, ou
     multiple=True,
     help="Other models (e.g. trained with --correction none) scored on the same targets.",
 )
-@click.option("--states", type=click.IntRange(min=2), default=EVAL_STATES, show_default=True)
-@click.option("--rollouts", type=click.IntRange(min=1), default=EVAL_ROLLOUTS, show_default=True)
-@click.option("--horizon", type=click.IntRange(min=1), default=EVAL_HORIZON, show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@monte_carlo_options
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
 def eval_gvf(
     model_dir: Path,

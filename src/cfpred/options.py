@@ -77,6 +77,22 @@ def collection_config(context: click.Context, randomize_slot: bool, **values: An
         raise click.UsageError(str(error)) from error
 
 
+def monte_carlo_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """Adds the Monte-Carlo evaluation's ``--states``, ``--rollouts``, ``--horizon`` and ``--seed`` (their
+    defaults from :mod:`cfpred.gvf.config`), shared by ``eval-gvf`` and ``experiment psi-diagnosis``."""
+    from cfpred.gvf.config import EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES
+
+    options = (
+        click.option("--states", type=click.IntRange(min=2), default=EVAL_STATES, show_default=True),
+        click.option("--rollouts", type=click.IntRange(min=1), default=EVAL_ROLLOUTS, show_default=True),
+        click.option("--horizon", type=click.IntRange(min=1), default=EVAL_HORIZON, show_default=True),
+        click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True),
+    )
+    for option in reversed(options):
+        command = option(command)
+    return command
+
+
 def torque_thresholds(text: str | None) -> tuple[float, ...] | None:
     """``--torque-thresholds``: 7 comma-separated Nm values, or None when the option is not given.
 

@@ -22,8 +22,7 @@ from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
 from cfpred.experiments.protocol import TORQUE_THRESHOLDS, ProtocolJob
-from cfpred.gvf.config import EVAL_HORIZON, EVAL_ROLLOUTS, EVAL_STATES
-from cfpred.options import torque_thresholds
+from cfpred.options import monte_carlo_options, torque_thresholds
 from cfpred.rl.config import ALGORITHMS
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
@@ -419,10 +418,7 @@ def protocol_report_command(results: Path, names_text: str | None, plot: Path | 
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
     help="Print the table of a saved report (--json's last line, as committed under results/) instead.",
 )
-@click.option("--states", type=click.IntRange(min=2), default=EVAL_STATES, show_default=True, help="States per set.")
-@click.option("--rollouts", type=click.IntRange(min=1), default=EVAL_ROLLOUTS, show_default=True)
-@click.option("--horizon", type=click.IntRange(min=1), default=EVAL_HORIZON, show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@monte_carlo_options
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the figures.")
 def psi_diagnosis_command(
     model_dir: Path | None,

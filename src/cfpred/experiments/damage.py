@@ -118,10 +118,6 @@ def read_pipeline(directory: Path) -> list[Any]:
     return [(directory / "report" / name).read_bytes() for name in ("summary.json", "gvf_evaluation.json")]
 
 
-def _count(outcome: str, counts: dict[str, int]) -> None:
-    counts[outcome] += 1
-
-
 def _outcome(copy: Path, read: Reader, expected: Any) -> str:
     """``detected``, ``harmless`` or ``silently accepted`` (see the module docstring)."""
     try:
@@ -149,7 +145,7 @@ def damage_trials(
         data[offset] ^= 0xFF
         target.write_bytes(bytes(data))
         outcome = _outcome(copy, read, expected)
-        _count(outcome, counts)
+        counts[outcome] += 1
         if outcome == "silently accepted":
             silent.append(f"{target.relative_to(copy)} at byte {offset}")
         shutil.rmtree(copy)
@@ -296,7 +292,7 @@ def edit_trials(kind: str, original: Path, read: Reader, work: Path) -> dict[str
         copy = _copy(original, work / f"{kind}-edited-{index}")
         edit(copy)
         outcome = _outcome(copy, read, expected)
-        _count(outcome, counts)
+        counts[outcome] += 1
         if outcome == "silently accepted":
             silent.append(what)
         shutil.rmtree(copy)
