@@ -14,18 +14,21 @@ from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
 from cfpred.gvf.config import CORRECTIONS, Correction, GVFTrainConfig
 from cfpred.options import (
+    PSI_GAMMAS_HELP,
     TORQUE_THRESHOLDS_HELP,
     collection_config,
     collection_options,
     config_default,
     config_option,
     monte_carlo_options,
+    psi_gammas,
     torque_thresholds,
 )
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
+from cfpred.robot.abort import RunAborted
 from cfpred.robot.cells import CAMERA_HELP
 from cfpred.robot.commands import robot, train_success_classifier
 from cfpred.robot.driver import CameraFault, RobotFault
@@ -356,6 +359,7 @@ def eval_gvf(
     show_default=True,
     help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.",
 )
+@click.option("--psi-gammas", default=None, help=PSI_GAMMAS_HELP)
 @click.option("--layer-norm", is_flag=True, help="Layer normalisation in the critics.")
 @config_option("--train-freq", PolicyTrainConfig, "train_freq", click.IntRange(min=1), "Env steps between updates.")
 @config_option(
@@ -436,6 +440,13 @@ def eval_gvf(
     click.IntRange(min=1),
     "Frames in a row on which the success classifiers must agree (--robot).",
 )
+@click.option(
+    "--review-success",
+    is_flag=True,
+    help="Ask the operator to confirm or overrule each success the classifiers call, the arm held; the answers "
+    "and images go to OUT/operator_labels for train-success-classifier --operator-labels (--robot; on the "
+    "simulated workcell the simulator answers).",
+)
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(
@@ -458,6 +469,7 @@ def train_policy_command(
     if options["robot"] != "franka" and from_environment is click.core.ParameterSource.ENVIRONMENT:
         options["robot_host"] = None  # $CFPRED_ROBOT_IP names the Franka; it does not concern other runs
     options["torque_thresholds"] = torque_thresholds(options["torque_thresholds"])
+    options["psi_gammas"] = psi_gammas(options["psi_gammas"])
     try:
         hidden_sizes = tuple(int(h) for h in hidden.split(",") if h.strip())
     except ValueError as error:
@@ -473,7 +485,7 @@ def train_policy_command(
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:  # TargetError, RepresentationError too
         raise click.UsageError(str(error)) from error
-    except (ImportError, RobotFault, CameraFault) as error:  # the robot: the run resumes from its checkpoint
+    except (ImportError, RobotFault, CameraFault, RunAborted) as error:  # the robot: it resumes from its checkpoint
         raise click.ClickException(f"{error}; --resume continues the run from its last checkpoint") from error
 
     click.echo(
@@ -532,7 +544,7 @@ def evaluate_scenarios_command(
     use_available_cores()
     try:
         rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot)
-    except (FileNotFoundError, ValueError, ImportError, RobotFault, CameraFault) as error:
+    except (FileNotFoundError, ValueError, ImportError, RobotFault, CameraFault, RunAborted) as error:
         raise click.ClickException(str(error)) from error
     click.echo(scenario_table(rows))
     if as_json:

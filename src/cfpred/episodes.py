@@ -68,11 +68,17 @@ class Episode:
     @property
     def ending(self) -> str | None:
         """What ended the episode on a robot's env: its last ``info["ended_by"]`` (``success``, ``torque stop,
-        joint N``, ``workspace stop``, ``reflex``), ``time limit`` when the env did not end it; None on envs
-        that do not say (the simulator's)."""
+        joint N``, ``workspace stop``, ``reflex``, ``overruled``), ``time limit`` when the env did not end it;
+        None on envs that do not say (the simulator's)."""
         if "ended_by" not in self.info:
             return None
         return self.info["ended_by"] or "time limit"
+
+    @property
+    def review(self) -> str | None:
+        """The reviewer's answer to a success call that ended the episode on a robot's env (``confirmed``,
+        ``overruled``), else None."""
+        return self.info.get("review")
 
 
 def run_episode(

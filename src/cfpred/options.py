@@ -111,6 +111,30 @@ def torque_thresholds(text: str | None) -> tuple[float, ...] | None:
         ) from None
 
 
+def psi_gammas(text: str | None) -> tuple[float, ...] | None:
+    """``--psi-gammas``: comma-separated discounts of the GVF whose predictions the psi state keeps, or None
+    (all of them) when the option is not given.
+
+    Raises:
+        click.BadParameter: not a list of numbers.
+    """
+    if text is None:
+        return None
+    try:
+        return tuple(float(value) for value in text.split(","))
+    except ValueError:
+        raise click.BadParameter(
+            f"--psi-gammas takes comma-separated discounts, as in 0,0.5,0.9; got {text!r}"
+        ) from None
+
+
+PSI_GAMMAS_HELP = (
+    "Keep only these discounts' predictions in the psi state, comma-separated (e.g. 0,0.5,0.9; default: all "
+    "of the GVF's); the auxiliary reward still reads all of psi."
+)
+"""The help of every ``--psi-gammas``."""
+
+
 TORQUE_THRESHOLDS_HELP = (
     "The safety monitor's stop thresholds on the external joint torques: 7 Nm values (default: libfranka's "
     "example thresholds, 20,20,18,18,16,14,12; `cfpred robot safety-study` measures what they cost PBVS)."

@@ -60,3 +60,9 @@ def test_the_handover_mix_replaces_the_paper_profiles_transition_budget_and_noth
     assert collections.Counter(config.controller_names()) == {"pbvs": 200, "pbvs_then_random": 100, "random": 100}
     assert learning_profile("paper") == PROFILES["paper"]
     assert learning_profile("paper", algo="sac").agent["algo"] == "sac"
+
+
+def test_the_horizon_ablation_changes_the_policys_psi_and_its_steps_only() -> None:
+    profile = learning_profile("paper", psi_gammas=(0.0, 0.5), policy_steps=50_000)
+    paper = PROFILES["paper"]
+    assert profile == dataclasses.replace(paper, agent={**paper.agent, "psi_gammas": (0.0, 0.5)}, policy_steps=50_000)

@@ -69,3 +69,33 @@ def test_the_true_pose_state_scales_the_pose_to_order_one() -> None:
     pose = np.array([0.1, -0.05, 0.2, 0.3, 0.0, -0.15])
     np.testing.assert_allclose(state.features({}, {"relative_pose": pose}), [1, -0.5, 2, 1, 0, -0.5], rtol=1e-6)
     assert state.features({}, {"relative_pose": np.stack([pose, pose])}).shape == (2, 6)
+
+
+def test_the_psi_state_keeps_the_chosen_horizons_in_the_gvfs_order_and_refuses_others() -> None:
+    from cfpred.gvf.model import GVFModel
+    from cfpred.gvf.network import NetworkConfig
+    from cfpred.gvf.questions import GVFQuestions
+
+    questions = GVFQuestions()  # gammas 0, 0.5, 0.9, 0.95; 6 cumulant components each, gamma-major
+    model = GVFModel(questions, NetworkConfig(image_size=None, joint_dim=7, action_dim=7, num_outputs=24))
+    model.output_scale.copy_(model.output_scale.new_tensor(np.arange(1, 25)))
+    psi = np.arange(1, 25, dtype=np.float32) * 2  # every prediction is twice its output scale
+
+    full = build_state(PolicyTrainConfig(gvf="g"), model)
+    assert full.size == 24 and np.allclose(full.features({}, {"psi": psi}), 2)
+    kept = build_state(PolicyTrainConfig(gvf="g", psi_gammas=(0.95, 0.0)), model)
+    assert kept.size == 12
+    batch = np.stack([psi, psi + 24])
+    features = kept.features({}, {"psi": batch})
+    assert features.shape == (2, 12)
+    assert np.allclose(features[0], 2)
+    assert np.allclose(features[1], (np.r_[1:7, 19:25] * 2 + 24) / np.r_[1:7, 19:25])  # gamma 0's, then 0.95's
+
+    with pytest.raises(ValueError, match=r"psi_gammas \[0.99\] are not discounts of the GVF; its discounts: "):
+        build_state(PolicyTrainConfig(gvf="g", psi_gammas=(0.5, 0.99)), model)
+    with pytest.raises(ValueError, match="distinct discounts in"):
+        PolicyTrainConfig(gvf="g", psi_gammas=(0.5, 0.5))
+    with pytest.raises(ValueError, match="distinct discounts in"):
+        PolicyTrainConfig(gvf="g", psi_gammas=())
+    with pytest.raises(ValueError, match="not of state 'true_pose'"):
+        PolicyTrainConfig(state="true_pose", reward="terminal", psi_gammas=(0.0,))

@@ -130,3 +130,22 @@ def test_train_policy_and_the_scenarios_run_on_the_franka_through_the_real_robot
     assert sum("re-grasp the peg" in prompt for prompt in prompts) == 2  # the trial's grasp, then mid-episode
     assert prompts[-1].startswith("put the peg back in the taught grasp")
     env.close()
+
+
+def test_the_franka_cells_review_asks_the_operator_and_reads_yes_no_or_asks_again(
+    franka_boundaries: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    questions: list[str] = []
+    driver = open_cell("franka", host=HOST).driver
+    cell = FrankaCell(driver, _BlankCamera(84), ask_yes_no=lambda q: questions.append(q) or False)
+    assert cell.review_success(np.zeros((84, 84, 3), np.uint8)) is False
+    assert questions == ["the success classifiers call this a success: is the peg inserted?"]
+    answers = iter(["maybe", "N"])
+    monkeypatch.setattr("builtins.input", lambda prompt: next(answers))
+    assert cells.ask_operator_yes_no("inserted?") is False  # "maybe" asked again
+    monkeypatch.setattr("builtins.input", lambda prompt: "")
+    assert cells.ask_operator_yes_no("inserted?") is True  # Enter is yes
+    workcell = SimulatedWorkcell(seed=0)
+    assert workcell.review_success(np.zeros((84, 84, 3), np.uint8)) is workcell.is_success() is False
+    workcell.close()
+    cell.close()

@@ -4,12 +4,14 @@ the user stop: those stay with the stand-in (``test_franka_driver.py``)."""
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cfpred.robot.abort import AT_REST, AbortKey, RunAborted, arm_speed, check_abort
 from cfpred.robot.driver import RobotFault
 from cfpred.robot.franka import EE_POSE_TOLERANCE, REALTIME_VARIABLE, FrankaPanda
 from cfpred.robot.franky_sim import FrankySim, running_server
@@ -94,6 +96,18 @@ def test_a_stop_leaves_the_arm_at_rest_and_ready_for_a_joint_move(driver: Franka
     lifted = driver.move_to_joints(HOME)
     np.testing.assert_allclose(lifted.joints, HOME, atol=0.02)
     _velocity_steps(driver, -VELOCITIES / 2, 3)  # and velocity commands after the joint move
+
+
+def test_the_abort_key_brings_the_arm_to_rest_and_leaves_it_ready_for_a_joint_move(
+    driver: FrankaPanda, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _velocity_steps(driver, VELOCITIES, 10)
+    with AbortKey():
+        signal.raise_signal(signal.SIGINT)  # the operator's Ctrl+C mid-motion
+        with pytest.raises(RunAborted, match="the arm is at rest"):
+            check_abort(driver)
+    assert arm_speed(driver) < AT_REST
+    np.testing.assert_allclose(driver.move_to_joints(HOME).joints, HOME, atol=0.02)
 
 
 def test_a_reset_move_while_a_velocity_command_still_runs(driver: FrankaPanda) -> None:

@@ -13,6 +13,7 @@ from cfpred.cli import cli
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
 from cfpred.representations.model import RepresentationError
 from cfpred.robot.driver import RobotFault
+from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.simulated import SimulatedPanda, TorqueNoise
 from cfpred.robot.success import ClassifierPair
 from cfpred.robot.target import TaughtTarget
@@ -101,6 +102,24 @@ def test_pushing_into_the_slot_stops_the_arm_lifts_it_and_truncates(workcell: Si
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(7))
     env.reset()
+
+
+def test_a_command_towards_a_wall_of_the_workspace_box_is_clipped_before_it_is_sent(
+    workcell: SimulatedWorkcell,
+) -> None:
+    # The box's floor 3 cm under seed 1's start, clear of the slot: pushing down meets the floor, not the slot.
+    env = _env(workcell)
+    observation, _ = env.reset(seed=1)
+    floor = workcell.driver.read().ee_pose[2, 3] - 0.03
+    limits = SafetyLimits(workspace_low=(0.25, -0.4, floor))
+    env = _env(workcell, safety=limits)
+    observation, _ = env.reset(seed=1)
+    heights = []
+    for _ in range(30):
+        observation, _, _, truncated, info = env.step(_move_ee(env, observation, np.array([0.1, 0, -0.5, 0, 0, 0])))
+        assert not truncated, info["ended_by"]  # no workspace stop: the command never carried it through
+        heights.append(workcell.driver.read().ee_pose[2, 3])
+    assert min(heights) > floor - 0.002 and heights[-1] < floor + 0.005  # it went down to the floor and stayed
 
 
 def test_a_reflex_is_a_fault_and_the_next_episode_starts_after_recovery() -> None:
@@ -245,6 +264,8 @@ def test_the_docstring_tables_match_the_env(workcell: SimulatedWorkcell) -> None
         actual = parameters[name].default
         if default == "":
             assert actual is inspect.Parameter.empty, name
+        elif actual is None:
+            assert default == "None", name
         elif isinstance(actual, (int, float, tuple)):
             assert eval(default) == actual, name
         else:

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from cfpred.robot.driver import RobotReading
-from cfpred.robot.safety import JOINT_ACCELERATION_LIMITS, SafetyLimits, SafetyMonitor
+from cfpred.robot.safety import (
+    JOINT_ACCELERATION_LIMITS,
+    WALL_APPROACH_PERIODS,
+    WALL_MARGIN,
+    SafetyLimits,
+    SafetyMonitor,
+)
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
 
 PERIOD = 1 / 30
@@ -36,6 +42,29 @@ def test_small_commands_pass_unchanged() -> None:
     monitor = SafetyMonitor(SafetyLimits(), PERIOD)
     small = np.array([0.1, -0.1, 0.05, 0.0, 0.2, -0.2, 0.1])
     np.testing.assert_array_equal(monitor.limit(small), small)
+
+
+def test_commands_that_would_cross_a_wall_of_the_box_lose_that_motion_and_keep_the_rest() -> None:
+    from cfpred.sim.kinematics import PandaKinematics
+
+    kinematics = PandaKinematics()
+    joints = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    pose, jacobian = kinematics.ee_transform_and_jacobian(joints)
+    position, linear = pose[:3, 3], jacobian[:3]
+    # A box whose floor is 5 mm below the end-effector; the command drives it down at 30 cm/s and along x.
+    limits = SafetyLimits(workspace_low=(0.0, -0.5, position[2] - 0.005), workspace_high=(1.0, 0.5, 1.0))
+    monitor = SafetyMonitor(limits, PERIOD)
+    wanted = np.linalg.pinv(linear) @ np.array([0.03, 0.0, -0.3])
+    kept = monitor.keep_inside(wanted, position, linear)
+    velocity = linear @ kept
+    expected = -(0.005 - WALL_MARGIN) / (WALL_APPROACH_PERIODS * PERIOD)
+    assert velocity[2] == pytest.approx(expected, rel=0.01)  # it slows down as it nears the floor
+    assert velocity[0] == pytest.approx(0.03, rel=0.01) and abs(velocity[1]) < 1e-3  # the rest kept
+    beyond = position - np.array([0.0, 0.0, 0.01])  # already 5 mm under the floor: no motion further down
+    assert (linear @ monitor.keep_inside(wanted, beyond, linear))[2] >= -1e-6
+    inside = np.linalg.pinv(linear) @ np.array([0.0, 0.0, 0.05])  # upwards, away from the floor: unchanged
+    np.testing.assert_array_equal(monitor.keep_inside(inside, position, linear), inside)
+    np.testing.assert_array_equal(monitor.limit(inside * 0 + 0.01), np.full(7, 0.01))  # without a pose: no box
 
 
 def test_a_torque_over_its_threshold_or_a_pose_out_of_the_box_stops_the_arm() -> None:

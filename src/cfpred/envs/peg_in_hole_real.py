@@ -10,6 +10,7 @@ interfaces (:mod:`cfpred.robot.simulated`), which is how it is tested here.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -17,6 +18,7 @@ import numpy as np
 
 from cfpred.envs.constants import IMAGE_SIZE
 from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
+from cfpred.robot.abort import check_abort
 from cfpred.robot.driver import Camera, RobotDriver, RobotFault, RobotReading
 from cfpred.robot.safety import SafetyLimits, SafetyMonitor, Violation
 from cfpred.robot.success import SuccessDetector
@@ -24,7 +26,7 @@ from cfpred.robot.target import TaughtTarget
 from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
 
-INFO_KEYS = ("relative_pose", "is_success", "safety_stop", "robot_fault", "ended_by", "reward_success")
+INFO_KEYS = ("relative_pose", "is_success", "safety_stop", "robot_fault", "ended_by", "reward_success", "review")
 """What the env's ``info`` holds (the class docstring's table)."""
 
 
@@ -43,8 +45,11 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | is_success | whether the success detector sees the peg inserted (:mod:`cfpred.robot.success`) |
     | safety_stop | why the safety monitor stopped the arm this step (the episode is truncated), or None |
     | robot_fault | the driver's fault this step (a reflex; the episode is truncated), or None |
-    | ended_by | what ended the episode this step (success, torque stop, joint N, workspace stop, reflex), or None |
+    | ended_by | what ended the episode (success, torque stop, joint N, workspace stop, reflex, overruled) |
     | reward_success | the success term of the reward |
+    | review | the reviewer's answer to the detector's success call this step (confirmed, overruled), or None |
+
+    On a step with a review, ``info["review_image"]`` is also the image the reviewer was shown.
 
     ## Starting state
     A peg start pose ``start_distance_range`` from the taught target, above it, tilted up to
@@ -54,7 +59,9 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     ## Episode end
     ``terminated`` on detected success; ``truncated`` on a safety stop or a robot fault (after the arm
-    has stopped and lifted), and by the time limit of the caller's ``TimeLimit`` wrapper.
+    has stopped and lifted), and by the time limit of the caller's ``TimeLimit`` wrapper. With a
+    ``success_review``, each success the detector calls is first put to the reviewer with the arm held:
+    confirmed, it ends the episode as success; overruled, as a failure (``truncated``, no success reward).
 
     ## Arguments
 
@@ -72,6 +79,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | start_tilt_max | 0.2 | largest start tilt from the target's axis (rad) |
     | start_yaw_range | (-0.3, 0.3) | start yaw about the target's axis (rad) |
     | success_frames | 1 | frames in a row on which the detector must see success before it counts |
+    | success_review | None | asked, with the image, whether the peg is in truth inserted when the detector says so |
 
     Raises:
         ValueError: a detector that reads another image size, bad ranges, or ``success_frames`` below 1.
@@ -95,6 +103,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         start_tilt_max: float = 0.2,
         start_yaw_range: tuple[float, float] = (-0.3, 0.3),
         success_frames: int = 1,
+        success_review: Callable[[np.ndarray], bool] | None = None,
     ) -> None:
         if success_detector.image_size not in (None, image_size):
             raise ValueError(
@@ -113,6 +122,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise ValueError(f"success_frames must be >= 1, got {success_frames!r}")
         self.success_detector = success_detector
         self.success_frames = success_frames
+        self.success_review = success_review
         self._seen_success = 0  # frames in a row on which the detector saw success
         self.image_size = image_size
         self.velocity_scale = np.minimum(max_joint_velocity, JOINT_VELOCITY_LIMITS)
@@ -138,8 +148,10 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         Raises:
             RobotFault: the robot cannot recover from a fault.
             RuntimeError: no start pose within the limits in ``_MAX_RESET_DRAWS`` draws.
+            RunAborted: the operator pressed Ctrl+C (:mod:`cfpred.robot.abort`); the arm is at rest.
         """
         super().reset(seed=seed)
+        check_abort(self.driver)
         if not self.driver.recover():
             raise RobotFault("the robot did not recover from its error: check it (user stop, Desk) and reset again")
         reading = self._retract(self.driver.stop())
@@ -153,13 +165,20 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return observation, self._info(reading, success, None, None)
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        """Sends one safety-limited joint-velocity command for one control period."""
+        """Sends one safety-limited joint-velocity command for one control period.
+
+        Raises:
+            RunAborted: the operator pressed Ctrl+C (:mod:`cfpred.robot.abort`); the arm is at rest.
+        """
         if not self._started:
             raise RuntimeError("call reset() before step()")
         if self._ended:
             raise RuntimeError("the episode ended: call reset() before step()")
+        check_abort(self.driver)
         clipped = clipped_action(action)
-        command = self.safety.limit(clipped * self.velocity_scale)
+        now = self.driver.read()
+        _, jacobian = self.kinematics.ee_transform_and_jacobian(now.joints)
+        command = self.safety.limit(clipped * self.velocity_scale, now.ee_pose[:3, 3], jacobian[:3])
         self._prev_action = clipped.astype(np.float32)
         fault: str | None = None
         stop: Violation | None = None
@@ -174,10 +193,16 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         if (stop is not None or fault is not None) and movable:
             reading = self._retract(self.driver.stop())
         observation, success = self._observe(reading)
-        truncated = stop is not None or fault is not None
+        review: str | None = None
+        if success and self.success_review is not None:
+            reading = self.driver.stop()  # held while the reviewer looks
+            success = bool(self.success_review(observation["image"]))
+            review = "confirmed" if success else "overruled"
+        truncated = stop is not None or fault is not None or review == "overruled"
         self._ended = success or truncated
         reward = self.success_reward if success else 0.0
-        return observation, reward, success, truncated, self._info(reading, success, stop, fault)
+        info = self._info(reading, success, stop, fault, review, observation["image"])
+        return observation, reward, success, truncated, info
 
     def hold(self) -> RobotReading:
         """Stops the arm mid-episode (while someone changes the world, Fig. 7's tests) so that the next
@@ -205,21 +230,35 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._seen_success = self._seen_success + 1 if self.success_detector(image, reading) else 0
         return observation, self._seen_success >= self.success_frames
 
-    def _info(self, reading: RobotReading, success: bool, stop: Violation | None, fault: str | None) -> dict[str, Any]:
+    def _info(
+        self,
+        reading: RobotReading,
+        success: bool,
+        stop: Violation | None,
+        fault: str | None,
+        review: str | None = None,
+        image: np.ndarray | None = None,
+    ) -> dict[str, Any]:
         if success:
             ended_by: str | None = "success"
         elif stop is not None:
             ended_by = stop.ending
+        elif fault is not None:
+            ended_by = "reflex"
         else:
-            ended_by = None if fault is None else "reflex"
-        return {
+            ended_by = "overruled" if review == "overruled" else None
+        info: dict[str, Any] = {
             "relative_pose": self.target.relative_to(reading.ee_pose),
             "is_success": success,
             "safety_stop": None if stop is None else stop.message,
             "robot_fault": fault,
             "ended_by": ended_by,
             "reward_success": self.success_reward if success else 0.0,
+            "review": review,
         }
+        if review is not None:
+            info["review_image"] = image
+        return info
 
     def _retract(self, reading: RobotReading) -> RobotReading:
         """Lifts the end-effector straight up by the retract height (skipped when IK finds no way)."""

@@ -17,12 +17,13 @@ import click
 
 from cfpred.experiments.faults import run_faults
 from cfpred.experiments.fig4 import PanelJob
+from cfpred.experiments.franka_faults import run_franka_faults
 from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
 from cfpred.experiments.protocol import TORQUE_THRESHOLDS, ProtocolJob
-from cfpred.options import monte_carlo_options, torque_thresholds
+from cfpred.options import PSI_GAMMAS_HELP, monte_carlo_options, psi_gammas, torque_thresholds
 from cfpred.rl.config import ALGORITHMS
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
@@ -181,8 +182,17 @@ def fig4_recheck_command(run: Path, steps: int, out: Path) -> None:
     help="Replace the profile's offline mix: its 400 runs, this fraction of them PBVS handing over to random "
     "(half stay PBVS alone), instead of the paper profile's 20k transitions per controller.",
 )
+@click.option("--psi-gammas", "psi_gammas_text", default=None, help=PSI_GAMMAS_HELP)
+@click.option("--steps", type=click.IntRange(min=1), default=None, help="Replace the profile's online steps per run.")
 def learning_command(
-    out: Path, seeds: str, profile: str, algo: str | None, image_shift: int | None, handover_fraction: float | None
+    out: Path,
+    seeds: str,
+    profile: str,
+    algo: str | None,
+    image_shift: int | None,
+    handover_fraction: float | None,
+    psi_gammas_text: str | None,
+    steps: int | None,
 ) -> None:
     """A profile's online stage for several seeds on one offline stage (seed 0): steps to 50 / 80 / 90 %.
 
@@ -194,7 +204,14 @@ def learning_command(
     from cfpred.threads import use_available_cores
 
     use_available_cores()
-    click.echo(report(run_learning_benchmark(out, seed_list(seeds), profile, algo, image_shift, handover_fraction)))
+    gammas = psi_gammas(psi_gammas_text)
+    try:
+        summaries = run_learning_benchmark(
+            out, seed_list(seeds), profile, algo, image_shift, handover_fraction, gammas, steps
+        )
+    except ValueError as error:
+        raise click.UsageError(str(error)) from error
+    click.echo(report(summaries))
 
 
 @experiment.command("sweep-table")
@@ -268,6 +285,43 @@ def faults_command(work: Path, kills: int, damages: int, seed: int, saved: Path 
         return
     use_available_cores()
     click.echo(report(run_faults(work, kills, damages, seed)))
+
+
+@experiment.command("franka-faults")
+@click.option(
+    "--work", type=DIRECTORY, default=Path("runs/franka_faults"), show_default=True, help="Emptied, then used."
+)
+@click.option(
+    "--trials",
+    type=click.IntRange(min=1),
+    default=_default_of(run_franka_faults, "trials"),
+    show_default=True,
+    help="Cycling through the faults.",
+)
+@click.option("--seed", type=click.IntRange(min=0), default=_default_of(run_franka_faults, "seed"), show_default=True)
+@click.option("--json", "json_file", type=click.Path(dir_okay=False, path_type=Path), help="Also write the rows.")
+@click.option(
+    "--from",
+    "saved",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Print the table of a --json file (as committed under results/faults) instead.",
+)
+def franka_faults_command(work: Path, trials: int, seed: int, json_file: Path | None, saved: Path | None) -> None:
+    """Faults in robot jobs on franky-sim with the Franka driver (the abort key, the server killed mid-episode
+    or while collecting): does each end in a one-line error, and does the job resume to its whole budget?
+    Needs ``pip install 'cfpred[franky-sim]'`` (``make test`` installs it)."""
+    import json
+
+    from cfpred.experiments.franka_faults import report
+    from cfpred.files import write_json
+
+    if saved is not None:
+        click.echo(report(json.loads(saved.read_text())["rows"]))
+        return
+    rows = run_franka_faults(work, trials, seed)
+    click.echo(report(rows))
+    if json_file is not None:
+        write_json(json_file, {"trials": trials, "seed": seed, "rows": rows})
 
 
 @experiment.command("gvf-seeds")

@@ -31,12 +31,16 @@ def learning_profile(
     algo: str | None = None,
     gvf_image_shift: int | None = None,
     handover_fraction: float | None = None,
+    psi_gammas: tuple[float, ...] | None = None,
+    policy_steps: int | None = None,
 ) -> PipelineProfile:
     """The named profile with one change to compare on it: ``algo`` replaces its learner
     (``PolicyTrainConfig.algo``), ``gvf_image_shift`` its GVF training's augmentation
-    (``PipelineProfile.gvf_image_shift``) and ``handover_fraction`` its offline mix (the profile's ``runs``,
+    (``PipelineProfile.gvf_image_shift``), ``handover_fraction`` its offline mix (the profile's ``runs``,
     400 as in the paper, that fraction of them PBVS handing over to the random controller, instead of a
-    transition budget)."""
+    transition budget), ``psi_gammas`` the horizons of psi in the policy's state
+    (``PolicyTrainConfig.psi_gammas``; the offline stage is unchanged) and ``policy_steps`` the online
+    steps per run."""
     import dataclasses
 
     profile = PROFILES[profile_name]
@@ -46,6 +50,10 @@ def learning_profile(
         profile = dataclasses.replace(profile, gvf_image_shift=gvf_image_shift)
     if handover_fraction is not None:
         profile = dataclasses.replace(profile, transitions_per_controller=0, handover_fraction=handover_fraction)
+    if psi_gammas is not None:
+        profile = dataclasses.replace(profile, agent={**profile.agent, "psi_gammas": psi_gammas})
+    if policy_steps is not None:
+        profile = dataclasses.replace(profile, policy_steps=policy_steps)
     return profile
 
 
@@ -56,9 +64,11 @@ def run_learning_benchmark(
     algo: str | None = None,
     gvf_image_shift: int | None = None,
     handover_fraction: float | None = None,
+    psi_gammas: tuple[float, ...] | None = None,
+    policy_steps: int | None = None,
 ) -> list[dict[str, Any]]:
     """Runs (or resumes) every seed of :func:`learning_profile`; returns one summary per seed."""
-    profile = learning_profile(profile_name, algo, gvf_image_shift, handover_fraction)
+    profile = learning_profile(profile_name, algo, gvf_image_shift, handover_fraction, psi_gammas, policy_steps)
     offline = Path(out) / "offline"
     dataset = dataset_stage(offline, profile, seed=0)
     gvf_stage(offline, dataset, profile, seed=0)

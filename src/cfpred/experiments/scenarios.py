@@ -24,6 +24,7 @@ moved-slot episode that touches the slot before it succeeds (a probing insertion
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import math
 from pathlib import Path
@@ -33,6 +34,7 @@ import numpy as np
 
 from cfpred.envs.constants import GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
 from cfpred.episodes import Step, deterministic, run_episode
+from cfpred.robot.abort import AbortKey
 from cfpred.seeding import stream_rng, stream_seed
 from cfpred.tables import format_table
 
@@ -280,7 +282,18 @@ def evaluate_scenarios(
     """
     from cfpred.rl.train import load_finished_run
 
-    _, env, agent = load_finished_run(Path(run_dir))
+    config, env, agent = load_finished_run(Path(run_dir))
+    try:
+        with AbortKey() if config.robot is not None else contextlib.nullcontext():  # Ctrl+C: the arm at rest
+            return _scenario_rows(env, agent, trials, seed, sweep, plot)
+    finally:
+        env.close()
+
+
+def _scenario_rows(
+    env: Any, agent: Any, trials: int, seed: int, sweep: tuple[float, ...], plot: Path | None
+) -> list[dict[str, Any]]:
+    """:func:`evaluate_scenarios`'s rows, on the run's env."""
     rows = []
     for scenario in scenarios(sweep):
         probing = plot is not None and scenario.name == "slot_moved"
@@ -301,7 +314,6 @@ def evaluate_scenarios(
         rows.append(row)
         if probing and plot is not None:
             plot_probing(played.successes, played.traces, plot)
-    env.close()
     return rows
 
 

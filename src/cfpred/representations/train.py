@@ -69,21 +69,47 @@ def _held_out_figures(
 
 
 def train_representation(
-    dataset: OfflineDataset, out: Path, config: RepresentationTrainConfig, dataset_path: str = "", progress: bool = True
+    dataset: OfflineDataset,
+    out: Path,
+    config: RepresentationTrainConfig,
+    dataset_path: str = "",
+    progress: bool = True,
+    extra_labels: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """Trains (or resumes) a representation into ``out`` and returns its held-out figures.
+
+    Args:
+        extra_labels: A classifier's further training images and their success labels, beside the dataset's
+            training episodes (the operator's labels, :mod:`cfpred.robot.labels`); never held out.
 
     Raises:
         DirectoryLockedError: another process is writing ``out``.
         ValueError: the dataset has no image, or (classifier) no success or no failure image to learn from,
-            or ``out`` holds a checkpoint of another configuration.
+            ``out`` holds a checkpoint of another configuration, or extra labels for a pose regressor or of
+            another image size.
     """
     with directory_lock(out):
-        return _train(dataset, Path(out), config, dataset_path, progress)
+        return _train(dataset, Path(out), config, dataset_path, progress, extra_labels)
+
+
+def labels_digest(labels: tuple[np.ndarray, np.ndarray]) -> dict[str, Any]:
+    """How many extra labels a model learned from and the SHA-256 of their images and answers, which a model's
+    config records so that another set of labels is another model."""
+    import hashlib
+
+    images, answers = labels
+    digest = hashlib.sha256(np.ascontiguousarray(images).tobytes())
+    digest.update(np.ascontiguousarray(answers).tobytes())
+    return {"count": len(answers), "success": int(np.sum(answers)), "sha256": digest.hexdigest()}
 
 
 def _train(
-    dataset: OfflineDataset, out: Path, config: RepresentationTrainConfig, dataset_path: str, progress: bool
+    dataset: OfflineDataset,
+    out: Path,
+    config: RepresentationTrainConfig,
+    dataset_path: str,
+    progress: bool,
+    extra_labels: tuple[np.ndarray, np.ndarray] | None,
 ) -> dict[str, Any]:
     """:func:`train_representation` under its lock."""
     from tqdm import tqdm
@@ -97,8 +123,18 @@ def _train(
     held_out = holdout_episodes(dataset, config.holdout_fraction)
     train_rows = _rows(dataset, np.setdiff1d(np.arange(dataset.num_episodes), held_out))
     test_rows = held_out_rows(dataset, config.holdout_fraction)
+    if extra_labels is not None:
+        if config.kind != "classifier":
+            raise ValueError("extra labels are success labels: they train a classifier, not a pose regressor")
+        extra_images, extra_answers = extra_labels
+        if extra_images.shape[1:] != images.shape[1:]:
+            raise ValueError(f"the extra labels' images are {extra_images.shape[1:]}, the dataset's {images.shape[1:]}")
+        train_rows = np.concatenate([train_rows, len(images) + np.arange(len(extra_answers))])
+        images = np.concatenate([images, extra_images])
     if config.kind == "classifier":
         targets = dataset.infos["is_success"].astype(np.float32)[:, None]
+        if extra_labels is not None:
+            targets = np.concatenate([targets, extra_labels[1].astype(np.float32)[:, None]])
         positives, negatives = train_rows[targets[train_rows, 0] > 0.5], train_rows[targets[train_rows, 0] < 0.5]
         if len(positives) == 0 or len(negatives) == 0:
             raise ValueError(
@@ -117,6 +153,7 @@ def _train(
         "training": dataclasses.asdict(config),
         "dataset": str(Path(dataset_path).resolve()) if dataset_path else "",
         "dataset_fingerprint": dataset_fingerprint(dataset),
+        **({"operator_labels": labels_digest(extra_labels)} if extra_labels is not None else {}),
     }
     step = 0
     checkpoint = out / CHECKPOINT_FILE

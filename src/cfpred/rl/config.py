@@ -94,9 +94,17 @@ class PolicyTrainConfig:
             (``robot`` only); None: :class:`~cfpred.robot.safety.SafetyLimits`'s.
         success_frames: Frames in a row on which the success classifiers must agree before the episode ends
             in success (``robot`` only): more than one lets the peg go on down while they wait.
+        review_success: Put each success the classifier pair calls to the cell's reviewer with the arm held
+            (``robot`` only): the operator on the Franka, the simulator's ground truth on the simulated
+            workcell. An overruled call ends the episode as a failure; every answer is kept with its image
+            in ``RUN/operator_labels`` for the pair's next training (:mod:`cfpred.robot.labels`).
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
+        psi_gammas: The discounts whose predictions the ``psi`` state keeps (each one of the GVF's gammas);
+            None keeps all of them. Dropping a horizon from the state (not from the auxiliary reward, which
+            reads all of psi) is the ablation that says which predictions the policy learns from
+            (docs/online_learning.md, *which horizons the policy uses*).
         env_kwargs: Extra arguments of the peg-in-hole env.
     """
 
@@ -140,7 +148,9 @@ class PolicyTrainConfig:
     torque_bias: float = 0.0
     torque_thresholds: tuple[float, ...] | None = None
     success_frames: int = 1
+    review_success: bool = False
     grasp_schedule: float | None = None
+    psi_gammas: tuple[float, ...] | None = None
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -215,6 +225,8 @@ class PolicyTrainConfig:
             )
         elif self.success_frames != 1:
             raise ValueError("success_frames counts the robot's success classifiers' calls (--robot)")
+        elif self.review_success:
+            raise ValueError("review_success reviews the robot's success classifiers' calls (--robot)")
         if isinstance(self.success_frames, bool) or not isinstance(self.success_frames, int) or self.success_frames < 1:
             raise ValueError(f"success_frames must be a whole number >= 1, got {self.success_frames!r}")
         if self.torque_thresholds is not None:
@@ -226,6 +238,15 @@ class PolicyTrainConfig:
             raise ValueError("--host names a Franka: it goes with --robot franka")
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")
+        if self.psi_gammas is not None:
+            if self.state != "psi":
+                raise ValueError(f"psi_gammas chooses horizons of the psi state, not of state {self.state!r}")
+            gammas = tuple(float(g) for g in self.psi_gammas)
+            if not gammas or len(set(gammas)) != len(gammas) or not all(0 <= g < 1 for g in gammas):
+                raise ValueError(
+                    f"psi_gammas must be distinct discounts in [0, 1), at least one; got {self.psi_gammas}"
+                )
+            object.__setattr__(self, "psi_gammas", gammas)
         if any(int(h) < 1 for h in self.hidden_sizes):
             raise ValueError(f"hidden sizes must be >= 1, got {self.hidden_sizes}")
         object.__setattr__(self, "hidden_sizes", tuple(int(h) for h in self.hidden_sizes))

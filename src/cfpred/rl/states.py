@@ -8,7 +8,7 @@ makes that the policy's observation. The same method maps a whole dataset in one
 
 | name | features | needs |
 |------|----------|-------|
-| ``psi`` | the GVF's counterfactual predictions psi_t / their output scale (24-D) | the GVF, images |
+| ``psi`` | the GVF's counterfactual predictions psi_t / their output scale (24-D; 6 per kept gamma) | the GVF, images |
 | ``true_pose`` | the simulator's relative pose / (0.1 m, 0.3 rad) (6-D) | nothing: the upper bound, no image |
 | ``classifier_features`` | a success classifier's second-to-last layer (24-D) | its model (``state_model``) |
 | ``pose_features`` | a pose regressor's second-to-last layer (24-D) | its model (``state_model``) |
@@ -75,38 +75,53 @@ class StateProvider(abc.ABC):
 
 
 class PsiState(StateProvider):
-    """psi_t divided by the GVF's output scale (the paper's counterfactual predictions, of order one).
+    """psi_t divided by the GVF's output scale (the paper's counterfactual predictions, of order one), at
+    every horizon of the GVF or at those chosen (the horizon ablation).
 
     Args:
         model: The frozen GVF whose predictions ``info["psi"]`` holds.
+        gammas: The discounts whose predictions are kept, each one of the GVF's; None keeps all.
+
+    Raises:
+        ValueError: a discount of ``gammas`` is not one of the GVF's.
     """
 
     needs_psi = True
     needs_image = True
     info_keys = ("psi",)
 
-    def __init__(self, model: GVFModel) -> None:
-        self.scale = model.output_scale.numpy().astype(np.float32)
+    def __init__(self, model: GVFModel, gammas: tuple[float, ...] | None = None) -> None:
+        output_gammas = model.questions.output_gammas()
+        if gammas is None:
+            self.keep = np.arange(len(output_gammas))
+        else:
+            missing = [g for g in gammas if not np.any(np.isclose(model.questions.gammas, g))]
+            if missing:
+                raise ValueError(
+                    f"psi_gammas {missing} are not discounts of the GVF; its discounts: {list(model.questions.gammas)}"
+                )
+            self.keep = np.flatnonzero([np.any(np.isclose(gammas, g)) for g in output_gammas])
+        self.scale = model.output_scale.numpy().astype(np.float32)[self.keep]
 
     @classmethod
     def build(cls, config: PolicyTrainConfig, gvf: GVFModel | None) -> PsiState:
-        """psi of the run's GVF.
+        """psi of the run's GVF, at the run's ``psi_gammas``.
 
         Raises:
-            ValueError: the run has no GVF.
+            ValueError: the run has no GVF, or asks for a discount the GVF does not predict at.
         """
         if gvf is None:
             raise ValueError("state 'psi' needs a GVF model (--gvf)")
-        return cls(gvf)
+        return cls(gvf, config.psi_gammas)
 
     @property
     def size(self) -> int:
-        """The GVF's number of predictions."""
+        """The number of predictions kept."""
         return len(self.scale)
 
     def features(self, observation: Mapping[str, np.ndarray], info: Mapping[str, np.ndarray]) -> np.ndarray:
-        """psi / scale."""
-        return np.asarray(info["psi"], np.float32) / self.scale
+        """psi / scale at the kept horizons."""
+        return np.asarray(info["psi"], np.float32)[..., self.keep] / self.scale
 
 
 class TruePoseState(StateProvider):

@@ -56,6 +56,8 @@ from cfpred.manifest import MANIFEST_FILE, ManifestError, check_manifest, claim_
 from cfpred.rl.agents import actor_bytes, build_agent, explore, replay_buffer, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.learners import LocalLearner, RemoteLearner
+from cfpred.robot.abort import AbortKey
+from cfpred.robot.labels import record_label
 from cfpred.seeding import stream_rng, stream_seed
 from cfpred.threads import use_available_cores
 
@@ -415,6 +417,10 @@ class PolicyTrainer:
                 (step.observation, step.next_observation, step.action, step.reward, step.terminated, step.truncated)
             )
             self.steps += 1
+            if "review_image" in step.info:  # the reviewer answered the pair's success call
+                record_label(
+                    self.run_dir, len(self.episodes), step.info["review_image"], step.info["review"] == "confirmed"
+                )
             self._update()
             if self.vice is not None:
                 loss = self.vice.after_step(self.steps, replay_buffer(self.agent))
@@ -450,6 +456,7 @@ class PolicyTrainer:
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
                     **({"ended_by": episode.ending} if config.robot is not None else {}),
+                    **({"review": episode.review or ""} if config.review_success else {}),
                     **(self._control_loop() if config.robot == "franka" else {}),
                     **(self._ground_truth() if config.robot == "simulated" else {}),
                 }
@@ -459,15 +466,26 @@ class PolicyTrainer:
             bar.set_postfix(success_100=f"{rate:.2f}")
 
     def train(self, resume: bool = False, progress: bool = True) -> dict[str, Any]:
-        """Trains to ``config.steps`` (continuing a checkpoint with ``resume``); returns the summary."""
+        """Trains to ``config.steps`` (continuing a checkpoint with ``resume``); returns the summary.
+
+        On a robot, Ctrl+C is the abort key (:class:`~cfpred.robot.abort.AbortKey`): the arm is brought to
+        rest after the step under way and :class:`~cfpred.robot.abort.RunAborted` raised; ``--resume``
+        continues from the last checkpoint.
+        """
         try:
-            return self._train(resume, progress)
+            if self.config.robot is None:
+                return self._train(resume, progress)
+            with AbortKey():
+                return self._train(resume, progress)
         finally:
             self.close()
 
     def close(self) -> None:
-        """Stops the learner (a child process in parallel mode) and gives this process its cores back."""
+        """Stops the learner (a child process in parallel mode), releases a robot's cell (the arm at rest,
+        the camera closed) and gives this process its cores back."""
         self.learner.close()
+        if self.config.robot is not None:
+            self.env.close()
         if os.sched_getaffinity(0) != self.affinity:
             os.sched_setaffinity(0, self.affinity)
             use_available_cores()

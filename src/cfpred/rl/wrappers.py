@@ -241,6 +241,7 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
         image_size=image_size,
         safety=safety,
         success_frames=config.success_frames,
+        success_review=cell.review_success if config.review_success else None,
     )
     return WorkcellEnv(env, cell)
 

@@ -68,6 +68,11 @@ class RobotCell(Protocol):
         zeros put it back."""
         ...
 
+    def review_success(self, image: np.ndarray) -> bool:
+        """Whether the peg is in truth inserted, asked with the arm held when the success detector says it is
+        (``train-policy --review-success``); ``image`` is what the detector judged."""
+        ...
+
     def close(self) -> None:
         """Stops the arm and releases the camera."""
         ...
@@ -97,6 +102,16 @@ def ask_operator(message: str) -> None:
     input(f"{message}; then press Enter ")
 
 
+def ask_operator_yes_no(question: str) -> bool:
+    """Shows ``question`` and reads the operator's answer: Enter or y is yes, n is no (asked again otherwise)."""
+    while True:
+        answer = input(f"{question} [Y/n] ").strip().lower()
+        if answer in ("", "y", "yes"):
+            return True
+        if answer in ("n", "no"):
+            return False
+
+
 class FrankaCell:
     """The Franka, its wrist camera, and the operator who changes the grasp when asked.
 
@@ -104,10 +119,17 @@ class FrankaCell:
         driver: The arm (:class:`~cfpred.robot.franka.FrankaPanda`).
         camera: The wrist camera.
         ask: Shows an instruction and returns once the operator has carried it out (:func:`ask_operator`).
+        ask_yes_no: Asks the operator a question and returns the answer (:func:`ask_operator_yes_no`).
     """
 
-    def __init__(self, driver: TimedDriver, camera: Camera, ask: Callable[[str], None] = ask_operator) -> None:
-        self.driver, self.camera, self._ask = driver, camera, ask
+    def __init__(
+        self,
+        driver: TimedDriver,
+        camera: Camera,
+        ask: Callable[[str], None] = ask_operator,
+        ask_yes_no: Callable[[str], bool] = ask_operator_yes_no,
+    ) -> None:
+        self.driver, self.camera, self._ask, self._ask_yes_no = driver, camera, ask, ask_yes_no
         self.grasp = NOMINAL_GRASP
         self.slot_shift = np.zeros(2)
 
@@ -138,6 +160,10 @@ class FrankaCell:
             else "put the slot back where the target was taught"
         )
         self.slot_shift = shift
+
+    def review_success(self, image: np.ndarray) -> bool:
+        """The operator's answer: is the peg inserted? (The arm is held; the operator looks at the slot.)"""
+        return self._ask_yes_no("the success classifiers call this a success: is the peg inserted?")
 
     def _set(self, grasp: Grasp) -> None:
         self.driver.stop()

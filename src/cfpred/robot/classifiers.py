@@ -24,7 +24,7 @@ from cfpred.files import write_json
 from cfpred.gvf.learner import dataset_fingerprint
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.representations.model import RepresentationError, load
-from cfpred.representations.train import held_out_rows, train_representation
+from cfpred.representations.train import held_out_rows, labels_digest, train_representation
 from cfpred.robot.success import DECISION_THRESHOLD, ClassifierPair
 from cfpred.tables import format_table, rate_text
 
@@ -48,8 +48,14 @@ def error_rates(says_success: np.ndarray, is_success: np.ndarray) -> dict[str, f
     }
 
 
-def _finished(directory: Path, config: RepresentationTrainConfig, dataset: OfflineDataset) -> bool:
-    """Whether ``directory`` holds a classifier trained to ``config`` on ``dataset`` (a rerun does not redo it).
+def _finished(
+    directory: Path,
+    config: RepresentationTrainConfig,
+    dataset: OfflineDataset,
+    operator_labels: tuple[np.ndarray, np.ndarray] | None,
+) -> bool:
+    """Whether ``directory`` holds a classifier trained to ``config`` on ``dataset`` and ``operator_labels``
+    (a rerun does not redo it).
 
     A saved config that lacks a setting added since it was written had that setting's default."""
     try:
@@ -57,7 +63,12 @@ def _finished(directory: Path, config: RepresentationTrainConfig, dataset: Offli
         trained_with = RepresentationTrainConfig(**saved.get("training", {}))
     except (RepresentationError, TypeError, ValueError):  # no model, or a config this code cannot read
         return False
-    return trained_with == config and saved.get("dataset_fingerprint") == dataset_fingerprint(dataset)
+    labels = None if operator_labels is None else labels_digest(operator_labels)
+    return (
+        trained_with == config
+        and saved.get("dataset_fingerprint") == dataset_fingerprint(dataset)
+        and saved.get("operator_labels") == labels
+    )
 
 
 def _insertion_depths(dataset: OfflineDataset, rows: np.ndarray) -> np.ndarray:
@@ -120,10 +131,13 @@ def train_success_classifiers(
     dataset_path: str = "",
     progress: bool = True,
     positive_fraction: float = RepresentationTrainConfig.positive_fraction,
+    operator_labels: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, Any]:
     """Trains (or resumes) both classifiers into ``out/first`` and ``out/second``, measures them and the
     pair on the held-out images, and writes the figures to ``out/pair.json``. ``positive_fraction`` is each
-    minibatch's share of success images (:class:`~cfpred.representations.config.RepresentationTrainConfig`).
+    minibatch's share of success images (:class:`~cfpred.representations.config.RepresentationTrainConfig`);
+    ``operator_labels`` (images, answers: :func:`cfpred.robot.labels.load_labels`) join both classifiers'
+    training images (the held-out figures stay the dataset's).
 
     Raises:
         ValueError: equal seeds, or what :func:`~cfpred.representations.train.train_representation` refuses.
@@ -136,8 +150,8 @@ def train_success_classifiers(
         for seed in seeds
     ]
     for name, config in zip(CLASSIFIER_DIRS, configs):
-        if not _finished(out / name, config, dataset):
-            train_representation(dataset, out / name, config, dataset_path, progress)
+        if not _finished(out / name, config, dataset, operator_labels):
+            train_representation(dataset, out / name, config, dataset_path, progress, operator_labels)
     pair = ClassifierPair(out / CLASSIFIER_DIRS[0], out / CLASSIFIER_DIRS[1])
     rows = held_out_rows(dataset, configs[0].holdout_fraction)
     images, truth = dataset.observations["image"], dataset.infos["is_success"].astype(bool)
@@ -161,6 +175,7 @@ def train_success_classifiers(
         "seeds": list(seeds),
         "steps": steps,
         "positive_fraction": positive_fraction,
+        **({"operator_labels": labels_digest(operator_labels)} if operator_labels is not None else {}),
     }
     if "sim_state" in dataset.infos:  # a robot's dataset cannot tell how deep a false positive's peg was
         figures["pair_false_positives_by_depth"] = _by_depth(pair_says, labels, _insertion_depths(dataset, rows))
@@ -201,6 +216,9 @@ def figures_table(figures: dict[str, Any]) -> str:
     if "pair_by_threshold" in figures:  # as above
         tables.append(_threshold_table(figures["pair_by_threshold"]))
     held_out = f"held out: {figures['held_out_images']} images, {figures['held_out_success_images']} of them success"
+    if "operator_labels" in figures:
+        labels = figures["operator_labels"]
+        held_out += f"; trained also on {labels['count']} operator labels ({labels['success']} of them success)"
     return "\n\n".join([*tables, held_out])
 
 

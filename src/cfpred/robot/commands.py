@@ -21,6 +21,7 @@ from cfpred.options import (
     torque_thresholds,
 )
 from cfpred.representations.config import RepresentationTrainConfig
+from cfpred.robot.abort import AbortKey, RunAborted
 from cfpred.robot.cells import CAMERA_HELP, CELLS
 from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.safety_study import SCALES
@@ -146,7 +147,10 @@ def collect(
     except (TargetError, ValueError, ImportError, RobotFault, CameraFault) as error:
         raise click.ClickException(str(error)) from error
     try:
-        collect_on_robot(out, config, cell, target, safety)
+        with AbortKey():  # Ctrl+C: the arm at rest, the episodes collected so far kept
+            collect_on_robot(out, config, cell, target, safety)
+    except RunAborted as error:
+        raise click.ClickException(f"{error}; the same command continues the collection") from error
     except (FileExistsError, ValueError, RobotFault, CameraFault) as error:
         raise click.ClickException(str(error)) from error
     finally:
@@ -211,10 +215,20 @@ def safety_study(scales: str, episodes: int, seed: int, json_file: Path | None) 
     click.FloatRange(0, 1, min_open=True, max_open=True),
     "Share of success images in each minibatch.",
 )
-def train_success_classifier(dataset_dir: Path, out: Path, steps: int, seeds: str, positive_fraction: float) -> None:
+@click.option(
+    "--operator-labels",
+    "label_runs",
+    multiple=True,
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    help="A robot run trained with --review-success: its operator's labels join the training images (repeatable).",
+)
+def train_success_classifier(
+    dataset_dir: Path, out: Path, steps: int, seeds: str, positive_fraction: float, label_runs: tuple[Path, ...]
+) -> None:
     """Train the two success classifiers of the real robot's reward; print their held-out error rates."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.robot.classifiers import figures_table, train_success_classifiers
+    from cfpred.robot.labels import load_labels
     from cfpred.threads import use_available_cores
 
     try:
@@ -223,15 +237,19 @@ def train_success_classifier(dataset_dir: Path, out: Path, steps: int, seeds: st
         raise click.BadParameter(f"--seeds must be two integers, as in 0,1; got {seeds!r}") from error
     use_available_cores()
     try:
+        dataset = load_dataset(dataset_dir)
+        side = dataset.observations["image"].shape[1] if "image" in dataset.observations else 0
+        labels = load_labels(label_runs, side) if label_runs else None
         figures = train_success_classifiers(
-            load_dataset(dataset_dir),
+            dataset,
             out,
             steps,
             (first, second),
             str(dataset_dir),
             positive_fraction=positive_fraction,
+            operator_labels=labels,
         )
-    except (DatasetError, ValueError) as error:
+    except (DatasetError, ValueError) as error:  # LabelError too
         raise click.UsageError(str(error)) from error
     click.echo(figures_table(figures))
     click.echo(f"classifiers written to {out / 'first'} and {out / 'second'}")

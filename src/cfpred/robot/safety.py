@@ -1,10 +1,10 @@
 """Safety between a policy and a real arm: command limits, a workspace box and a contact-torque stop.
 
-:class:`SafetyMonitor` shapes every joint-velocity command before it reaches the driver (velocity and
-acceleration limits) and judges every reading after it (the end-effector inside the workspace box, the
-external torques under their thresholds). The real-robot env stops and retracts on a violation and ends the
-episode; the same code runs on the simulated driver, so that the protocol in simulation meets the limits a
-real arm would.
+:class:`SafetyMonitor` shapes every joint-velocity command before it reaches the driver (velocity limits,
+no motion across a wall of the workspace box, the acceleration limit) and judges every reading after it
+(the end-effector inside the workspace box, the external torques under their thresholds). The real-robot
+env stops and retracts on a violation and ends the episode; the same code runs on the simulated driver, so
+that the protocol in simulation meets the limits a real arm would.
 """
 
 from __future__ import annotations
@@ -16,12 +16,19 @@ from typing import NamedTuple
 import numpy as np
 
 from cfpred.robot.driver import RobotReading
+from cfpred.sim.kinematics import damped_pinv
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
 
 # Franka Control Interface specification ("Robot and interface specifications"): joint acceleration limits.
 JOINT_ACCELERATION_LIMITS = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
 # libfranka's examples (examples_common.cpp, setDefaultBehavior): upper collision torque thresholds (Nm).
 DEFAULT_TORQUE_THRESHOLDS = (20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0)
+WALL_APPROACH_PERIODS = 3.0
+"""The end-effector may move towards a wall of the workspace box at most its distance to it over this many
+control periods: one would reach the wall at full speed, with no room to brake."""
+WALL_MARGIN = 0.002
+"""m: the clipped commands stop the end-effector this far inside the box, so that the joints' tracking
+error (a fraction of a millimetre on the simulated workcell) does not carry it through a wall."""
 
 
 def _vector(name: str, value: tuple[float, ...] | np.ndarray, upper: np.ndarray | None = None) -> np.ndarray:
@@ -111,19 +118,49 @@ class SafetyMonitor:
         self._max_change = np.asarray(limits.max_joint_acceleration) * control_period
         self._thresholds = np.asarray(limits.torque_thresholds)
         self._low, self._high = np.asarray(limits.workspace_low), np.asarray(limits.workspace_high)
+        self._period = control_period
         self._last_command = np.zeros(7)
 
     def reset(self) -> None:
         """Forgets the last command: the arm is at rest."""
         self._last_command = np.zeros(7)
 
-    def limit(self, velocities: np.ndarray) -> np.ndarray:
-        """The command to send for ``velocities`` (rad/s): clipped to the velocity limits, then moved at
-        most one period's acceleration away from the last command sent."""
+    def limit(
+        self,
+        velocities: np.ndarray,
+        position: np.ndarray | None = None,
+        linear_jacobian: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The command to send for ``velocities`` (rad/s): clipped to the velocity limits; with the
+        end-effector's ``position`` (m, base frame) and ``linear_jacobian`` (3 x 7) at the current joints, its
+        motion across a wall of the workspace box taken out (:meth:`keep_inside`); then moved at most one
+        period's acceleration away from the last command sent."""
         wanted = np.clip(velocities, -self._max_velocity, self._max_velocity)
+        if position is not None and linear_jacobian is not None:
+            wanted = self.keep_inside(wanted, np.asarray(position, float), np.asarray(linear_jacobian, float))
         change = np.clip(wanted - self._last_command, -self._max_change, self._max_change)
         self._last_command = self._last_command + change
         return self._last_command.copy()
+
+    def keep_inside(self, velocities: np.ndarray, position: np.ndarray, linear_jacobian: np.ndarray) -> np.ndarray:
+        """``velocities`` less the joint motion that would carry the end-effector towards a wall of the
+        workspace box faster than it can stop before it (as SERL clips its commands to its box before sending
+        them).
+
+        The end-effector's velocity towards each wall is capped at its distance to :data:`WALL_MARGIN` inside
+        the wall over :data:`WALL_APPROACH_PERIODS` control periods (so it slows as it nears the wall and
+        stops short of it; beyond that only motion back inwards is left), and the excess is removed through the damped
+        pseudo-inverse of the linear Jacobian, so that the motion along the other axes is kept. The box check
+        of :meth:`violation` stays, for what the joints' dynamics and the acceleration limit leave.
+        """
+        cartesian = linear_jacobian @ velocities
+        horizon = WALL_APPROACH_PERIODS * self._period
+        highest = (self._high - WALL_MARGIN - position) / horizon
+        lowest = (self._low + WALL_MARGIN - position) / horizon
+        excess = cartesian - np.clip(cartesian, np.minimum(lowest, 0.0), np.maximum(highest, 0.0))
+        if not np.any(excess):
+            return velocities
+        return velocities - damped_pinv(linear_jacobian, 1e-3) @ excess
 
     def violation(self, reading: RobotReading) -> Violation | None:
         """Why ``reading`` must stop the arm, or None when it is within the limits."""

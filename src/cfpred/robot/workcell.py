@@ -117,6 +117,11 @@ class SimulatedWorkcell:
         """Ground truth: the peg inserted to ``success_depth``, within the clearance and aligned."""
         return self.world.is_inserted(success_depth, SUCCESS_TILT)
 
+    def review_success(self, image: np.ndarray) -> bool:
+        """The simulated operator's answer to a success call: the simulator's ground truth
+        (:meth:`is_success`), an operator who never errs."""
+        return self.is_success()
+
     def insertion_depth(self) -> float:
         """Ground truth: how deep the peg's tip is in the hole (m; negative above its entrance)."""
         return float(self.world.ground_truth()["insertion_depth"])
