@@ -447,6 +447,13 @@ def eval_gvf(
     "and images go to OUT/operator_labels for train-success-classifier --operator-labels (--robot; on the "
     "simulated workcell the simulator answers).",
 )
+@config_option(
+    "--video-every",
+    PolicyTrainConfig,
+    "video_every",
+    click.IntRange(min=0),
+    "Write every N-th training episode's eye-in-hand frames to OUT/videos/episode_N.gif; 0: none.",
+)
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
 def train_policy_command(
@@ -487,6 +494,11 @@ def train_policy_command(
         raise click.UsageError(str(error)) from error
     except (ImportError, RobotFault, CameraFault, RunAborted) as error:  # the robot: it resumes from its checkpoint
         raise click.ClickException(f"{error}; --resume continues the run from its last checkpoint") from error
+    except KeyboardInterrupt as error:  # Ctrl+C twice on a robot, or once on the simulator
+        stopped = "; libfranka stops the arm as the connection closes" if options["robot"] == "franka" else ""
+        raise click.ClickException(
+            f"interrupted (Ctrl+C){stopped}; --resume continues the run from its last checkpoint"
+        ) from error
 
     click.echo(
         f"final success rate (last 100 episodes) {summary['final_success_rate_100']:.2f} after "
@@ -546,6 +558,8 @@ def evaluate_scenarios_command(
         rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot)
     except (FileNotFoundError, ValueError, ImportError, RobotFault, CameraFault, RunAborted) as error:
         raise click.ClickException(str(error)) from error
+    except KeyboardInterrupt as error:  # Ctrl+C twice on a robot, or once on the simulator
+        raise click.ClickException("interrupted (Ctrl+C): no table; run the command again") from error
     click.echo(scenario_table(rows))
     if as_json:
         click.echo(json_line(rows))

@@ -37,7 +37,15 @@ def eager_pair(tmp_path_factory) -> tuple[Path, Path]:
 def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_each_answer_is_kept(
     eager_pair: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
 ) -> None:
-    config = _config(tiny_gvf_dir, *eager_pair, steps=30, learning_starts=10, review_success=True, grasp_schedule=None)
+    config = _config(
+        tiny_gvf_dir,
+        *eager_pair,
+        steps=30,
+        learning_starts=10,
+        review_success=True,
+        grasp_schedule=None,
+        video_every=10,
+    )
     summary = train_policy(config, tmp_path / "run", progress=False)
     with open(tmp_path / "run" / "episodes.csv") as file:
         rows = list(csv.DictReader(file))
@@ -46,6 +54,12 @@ def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_ea
     assert {(row["ended_by"], row["review"], row["success"]) for row in rows} == {("overruled", "overruled", "False")}
     images, inserted = load_labels([tmp_path / "run"], image_size=84)
     assert images.shape == (30, 84, 84, 3) and not inserted.any()
+    videos = sorted(path.name for path in (tmp_path / "run" / "videos").iterdir())
+    assert videos == ["episode_000000.gif", "episode_000010.gif", "episode_000020.gif"]
+    import imageio.v2 as imageio
+
+    frames = imageio.mimread(tmp_path / "run" / "videos" / "episode_000010.gif")
+    assert len(frames) == 2 and frames[0].shape[:2] == (84, 84)  # the reset's frame and the one step's
     without = _config(tiny_gvf_dir, *eager_pair, steps=5, learning_starts=10, grasp_schedule=None)
     train_policy(without, tmp_path / "unreviewed", progress=False)
     with open(tmp_path / "unreviewed" / "episodes.csv") as file:
@@ -53,6 +67,8 @@ def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_ea
     assert not (tmp_path / "unreviewed" / LABELS_DIR).exists()
     with pytest.raises(ValueError, match="reviews the robot's success classifiers' calls"):
         type(config)(gvf=str(tiny_gvf_dir), review_success=True)
+    with pytest.raises(ValueError, match="renders no images: no video to write"):
+        type(config)(state="true_pose", reward="oracle", video_every=5)
 
 
 def test_the_operators_labels_join_the_pairs_training_and_name_its_models(

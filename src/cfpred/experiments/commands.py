@@ -18,6 +18,7 @@ import click
 from cfpred.experiments.faults import run_faults
 from cfpred.experiments.fig4 import PanelJob
 from cfpred.experiments.franka_faults import run_franka_faults
+from cfpred.experiments.horizons import probe_horizons
 from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
@@ -322,6 +323,49 @@ def franka_faults_command(work: Path, trials: int, seed: int, json_file: Path | 
     click.echo(report(rows))
     if json_file is not None:
         write_json(json_file, {"trials": trials, "seed": seed, "rows": rows})
+
+
+@experiment.command("horizon-probe")
+@click.argument("runs", nargs=-1, type=_EXISTING_DIR)
+@click.option(
+    "--episodes",
+    type=click.IntRange(min=1),
+    default=_default_of(probe_horizons, "episodes"),
+    show_default=True,
+    help="Seeded episodes per condition (the same seeds for each).",
+)
+@click.option("--seed", type=click.IntRange(min=0), default=_default_of(probe_horizons, "seed"), show_default=True)
+@click.option("--json", "json_file", type=click.Path(dir_okay=False, path_type=Path), help="Also write the figures.")
+@click.option(
+    "--from",
+    "saved",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Print the table of a --json file (as committed under results/) instead.",
+)
+def horizon_probe_command(
+    runs: tuple[Path, ...], episodes: int, seed: int, json_file: Path | None, saved: Path | None
+) -> None:
+    """Which horizons finished psi policies read: each run's deterministic success with each discount's six
+    predictions held at their mean over the states the policy met, episode for episode against nothing held."""
+    import json
+
+    from cfpred.experiments.horizons import report
+    from cfpred.files import write_json
+    from cfpred.threads import use_available_cores
+
+    if saved is not None:
+        click.echo(report(json.loads(saved.read_text())["probes"]))
+        return
+    if not runs:
+        raise click.UsageError("name one or more finished psi runs, or --from a saved report")
+    use_available_cores()
+    try:
+        probes = [probe_horizons(run, episodes, seed) for run in runs]
+    except (FileNotFoundError, ValueError) as error:
+        raise click.ClickException(str(error)) from error
+    click.echo(report(probes))
+    if json_file is not None:
+        write_json(json_file, {"probes": probes})
 
 
 @experiment.command("gvf-seeds")

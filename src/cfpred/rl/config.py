@@ -101,6 +101,8 @@ class PolicyTrainConfig:
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
+        video_every: Write every N-th training episode's eye-in-hand frames as ``RUN/videos/episode_N.gif``
+            (the operator's record of what the arm did, N counted from 0); 0 writes none.
         psi_gammas: The discounts whose predictions the ``psi`` state keeps (each one of the GVF's gammas);
             None keeps all of them. Dropping a horizon from the state (not from the auxiliary reward, which
             reads all of psi) is the ablation that says which predictions the policy learns from
@@ -151,6 +153,7 @@ class PolicyTrainConfig:
     review_success: bool = False
     grasp_schedule: float | None = None
     psi_gammas: tuple[float, ...] | None = None
+    video_every: int = 0
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -238,6 +241,10 @@ class PolicyTrainConfig:
             raise ValueError("--host names a Franka: it goes with --robot franka")
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")
+        if self.video_every < 0:
+            raise ValueError(f"video_every must be >= 0 (0 writes no video), got {self.video_every}")
+        if self.video_every and not (STATES[self.state].needs_image or self.needs_gvf or self.robot is not None):
+            raise ValueError(f"state {self.state!r} with reward {self.reward!r} renders no images: no video to write")
         if self.psi_gammas is not None:
             if self.state != "psi":
                 raise ValueError(f"psi_gammas chooses horizons of the psi state, not of state {self.state!r}")

@@ -102,6 +102,8 @@ class PsiState(StateProvider):
                 )
             self.keep = np.flatnonzero([np.any(np.isclose(gammas, g)) for g in output_gammas])
         self.scale = model.output_scale.numpy().astype(np.float32)[self.keep]
+        self.gammas = output_gammas[self.keep]
+        """The discount of each feature."""
 
     @classmethod
     def build(cls, config: PolicyTrainConfig, gvf: GVFModel | None) -> PsiState:

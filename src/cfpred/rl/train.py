@@ -35,6 +35,7 @@ as one that was never interrupted (``tests/rl/test_train.py``).
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import json
 import os
@@ -60,6 +61,7 @@ from cfpred.robot.abort import AbortKey
 from cfpred.robot.labels import record_label
 from cfpred.seeding import stream_rng, stream_seed
 from cfpred.threads import use_available_cores
+from cfpred.video import write_video
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -410,6 +412,12 @@ class PolicyTrainer:
         config = self.config
         self._apply_grasp_schedule()
         evaluation_due = False
+        index = len(self.episodes)
+        frames: list[np.ndarray] | None = [] if config.video_every and index % config.video_every == 0 else None
+
+        def record_frame(*_: Any) -> None:
+            if frames is not None:
+                frames.append(self.env.get_wrapper_attr("last_observation")["image"])
 
         def learn(step: Step) -> None:
             nonlocal evaluation_due
@@ -417,6 +425,7 @@ class PolicyTrainer:
                 (step.observation, step.next_observation, step.action, step.reward, step.terminated, step.truncated)
             )
             self.steps += 1
+            record_frame()
             if "review_image" in step.info:  # the reviewer answered the pair's success call
                 record_label(
                     self.run_dir, len(self.episodes), step.info["review_image"], step.info["review"] == "confirmed"
@@ -437,9 +446,12 @@ class PolicyTrainer:
             self.env,
             lambda observation, _: self._act(observation),
             stream_seed(config.seed, TRAIN_EPISODES, len(self.episodes)),
+            on_reset=record_frame,
             on_step=learn,
             max_steps=config.steps - self.steps,
         )
+        if frames:
+            write_video(self.run_dir / VIDEOS_DIR / f"episode_{index:06d}.gif", frames)
         if evaluation_due:
             self._evaluate()
         if episode.ended:
@@ -466,17 +478,9 @@ class PolicyTrainer:
             bar.set_postfix(success_100=f"{rate:.2f}")
 
     def train(self, resume: bool = False, progress: bool = True) -> dict[str, Any]:
-        """Trains to ``config.steps`` (continuing a checkpoint with ``resume``); returns the summary.
-
-        On a robot, Ctrl+C is the abort key (:class:`~cfpred.robot.abort.AbortKey`): the arm is brought to
-        rest after the step under way and :class:`~cfpred.robot.abort.RunAborted` raised; ``--resume``
-        continues from the last checkpoint.
-        """
+        """Trains to ``config.steps`` (continuing a checkpoint with ``resume``); returns the summary."""
         try:
-            if self.config.robot is None:
-                return self._train(resume, progress)
-            with AbortKey():
-                return self._train(resume, progress)
+            return self._train(resume, progress)
         finally:
             self.close()
 
@@ -588,6 +592,8 @@ def check_buffer_fits(buffer_size: int, observation_size: int, action_size: int)
 FINISHED_RUN_FILES = ("config.json", "policy.msgpack", "summary.json", f"checkpoint/{MANIFEST_FILE}")
 """The files a finished run's manifest lists, besides the logs its checkpoint holds (:data:`LOG_FILES`, none
 before the first episode ends)."""
+VIDEOS_DIR = "videos"
+"""The run's episode videos (``--video-every``), one GIF per recorded training episode."""
 LOG_FILES = ("episodes.csv", "eval.csv")
 """The run's logs, written from the episode and evaluation rows at every checkpoint (and into it)."""
 
@@ -692,14 +698,20 @@ def train_policy(
 ) -> dict[str, Any]:
     """Trains (or resumes) a policy run; returns its summary.
 
+    On a robot, Ctrl+C is the abort key from the start (:class:`~cfpred.robot.abort.AbortKey`): the arm is
+    brought to rest at the next step or reset and :class:`~cfpred.robot.abort.RunAborted` raised; ``--resume``
+    continues from the last checkpoint.
+
     Raises:
         DirectoryLockedError: another process is training in ``run_dir`` (checked before anything is built).
+        RunAborted: the operator pressed Ctrl+C on a robot run.
     """
     with directory_lock(run_dir):
         claim_output(Path(run_dir), "run")
         if resume:
             check_resumable(Path(run_dir))
-        return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)
+        with AbortKey() if config.robot is not None else contextlib.nullcontext():
+            return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)
 
 
 def check_resumable(run_dir: Path) -> None:

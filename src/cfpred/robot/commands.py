@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import click
 import numpy as np
 
+from cfpred.data.config import CollectionConfig
 from cfpred.data.dataset import ROBOT_STOP_KEYS
 from cfpred.options import (
     TORQUE_THRESHOLDS_HELP,
@@ -131,36 +132,53 @@ def collect(
     """Collect the offline PBVS and random runs on the robot (resumable): the slot where the target was taught,
     success labels from the arm's pose, every step under the safety monitor."""
     from cfpred.data import DatasetError, load_dataset
-    from cfpred.data.collection import collect_on_robot
-    from cfpred.robot.cells import open_cell
-    from cfpred.robot.safety import SafetyLimits
 
     config = collection_config(context, randomize_slot=False, **values)
     thresholds = torque_thresholds(thresholds_text)
     try:
-        safety = SafetyLimits.with_torque_thresholds(thresholds)
-        target = TaughtTarget.load(target_file).require_robot(robot_name)
-        host = host if robot_name == "franka" else None
-        cell = open_cell(
-            robot_name, config.image_size, host=host, camera=camera, torque_thresholds=safety.torque_thresholds
-        )
-    except (TargetError, ValueError, ImportError, RobotFault, CameraFault) as error:
-        raise click.ClickException(str(error)) from error
-    try:
-        with AbortKey():  # Ctrl+C: the arm at rest, the episodes collected so far kept
-            collect_on_robot(out, config, cell, target, safety)
+        with AbortKey():  # Ctrl+C from here on: the arm at rest, the episodes collected so far kept
+            _collect_in_cell(out, config, robot_name, host, camera, target_file, thresholds)
     except RunAborted as error:
         raise click.ClickException(f"{error}; the same command continues the collection") from error
-    except (FileExistsError, ValueError, RobotFault, CameraFault) as error:
+    except KeyboardInterrupt as error:  # Ctrl+C twice
+        raise click.ClickException("interrupted (Ctrl+C); the same command continues the collection") from error
+    except (TargetError, FileExistsError, ValueError, ImportError, RobotFault, CameraFault) as error:
         raise click.ClickException(str(error)) from error
-    finally:
-        cell.close()
     try:
         dataset = load_dataset(out)
     except DatasetError as error:
         raise click.ClickException(str(error)) from error
     click.echo(describe_collection(dataset, config.max_steps))
     click.echo(f"dataset written to {out}")
+
+
+def _collect_in_cell(
+    out: Path,
+    config: CollectionConfig,
+    robot_name: RobotName,
+    host: str | None,
+    camera: str,
+    target_file: Path,
+    thresholds: tuple[float, ...] | None,
+) -> None:
+    """``robot collect``'s collection: the cell opened, the runs collected through it, the cell closed."""
+    from cfpred.data.collection import collect_on_robot
+    from cfpred.robot.cells import open_cell
+    from cfpred.robot.safety import SafetyLimits
+
+    safety = SafetyLimits.with_torque_thresholds(thresholds)
+    target = TaughtTarget.load(target_file).require_robot(robot_name)
+    cell = open_cell(
+        robot_name,
+        config.image_size,
+        host=host if robot_name == "franka" else None,
+        camera=camera,
+        torque_thresholds=safety.torque_thresholds,
+    )
+    try:
+        collect_on_robot(out, config, cell, target, safety)
+    finally:
+        cell.close()
 
 
 def describe_collection(dataset: OfflineDataset, max_steps: int) -> str:
