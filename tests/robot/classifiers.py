@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 
 from cfpred.representations.model import RepresentationNet, RepresentationNetConfig, save
+from cfpred.robot.workcell import SimulatedWorkcell
 
 
 def constant_classifier(directory: Path, bias: float, seed: int, image_size: int = 84) -> Path:
@@ -20,3 +21,14 @@ def constant_classifier(directory: Path, bias: float, seed: int, image_size: int
         model.head.bias.fill_(bias)
     save(model, directory, {})
     return directory
+
+
+def taught_target_and_pair(root: Path, bias: float) -> tuple[Path, Path]:
+    """A target taught on the simulated workcell (``root/target.json``) and a pair of classifiers of the
+    same constant answer (``root/classifiers``): success on every image (``bias`` > 0) or on none."""
+    workcell = SimulatedWorkcell(seed=0)
+    workcell.teach().save(root / "target.json")
+    workcell.close()
+    for index, name in enumerate(("first", "second")):
+        constant_classifier(root / "classifiers" / name, bias=bias, seed=index)
+    return root / "target.json", root / "classifiers"

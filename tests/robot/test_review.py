@@ -16,8 +16,7 @@ from cfpred.data import load_dataset
 from cfpred.rl.train import train_policy
 from cfpred.robot.classifiers import train_success_classifiers
 from cfpred.robot.labels import LABELS_DIR, LabelError, load_labels, record_label
-from cfpred.robot.workcell import SimulatedWorkcell
-from tests.robot.classifiers import constant_classifier
+from tests.robot.classifiers import taught_target_and_pair
 from tests.robot.test_classifiers import success_dataset  # noqa: F401 (the module's fixture)
 from tests.robot.test_robot_training import _config
 
@@ -25,13 +24,7 @@ from tests.robot.test_robot_training import _config
 @pytest.fixture(scope="module")
 def eager_pair(tmp_path_factory) -> tuple[Path, Path]:
     """A taught target on the simulated workcell, and a pair of classifiers that call success on every image."""
-    root = tmp_path_factory.mktemp("review")
-    workcell = SimulatedWorkcell(seed=0)
-    workcell.teach().save(root / "target.json")
-    workcell.close()
-    for index, name in enumerate(("first", "second")):
-        constant_classifier(root / "classifiers" / name, bias=5.0, seed=index)
-    return root / "target.json", root / "classifiers"
+    return taught_target_and_pair(tmp_path_factory.mktemp("review"), bias=5.0)
 
 
 def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_each_answer_is_kept(

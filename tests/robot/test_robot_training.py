@@ -15,21 +15,14 @@ from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
 from cfpred.rl.wrappers import make_online_env
 from cfpred.robot.safety import SafetyLimits
-from cfpred.robot.workcell import SimulatedWorkcell
 from tests.rl.interrupt import interrupt_training_at
-from tests.robot.classifiers import constant_classifier
+from tests.robot.classifiers import constant_classifier, taught_target_and_pair
 
 
 @pytest.fixture(scope="module")
 def robot_inputs(tmp_path_factory) -> tuple[Path, Path]:
     """A taught target on the simulated workcell, and a pair of classifiers that never see success."""
-    root = tmp_path_factory.mktemp("robot")
-    workcell = SimulatedWorkcell(seed=0)
-    workcell.teach().save(root / "target.json")
-    workcell.close()
-    for index, name in enumerate(("first", "second")):
-        constant_classifier(root / "classifiers" / name, bias=-5.0, seed=index)
-    return root / "target.json", root / "classifiers"
+    return taught_target_and_pair(tmp_path_factory.mktemp("robot"), bias=-5.0)
 
 
 def _config(gvf: Path, target: Path, classifiers: Path, **overrides) -> PolicyTrainConfig:

@@ -288,6 +288,20 @@ def faults_command(work: Path, kills: int, damages: int, seed: int, saved: Path 
     click.echo(report(run_faults(work, kills, damages, seed)))
 
 
+def _saved_figures_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """``--json FILE`` (also write the figures, to commit under results/) and ``--from FILE`` (print the table
+    of such a file instead of measuring): the options ``json_file`` and ``saved``."""
+    command = click.option(
+        "--from",
+        "saved",
+        type=click.Path(exists=True, dir_okay=False, path_type=Path),
+        help="Print the table of a --json file (as committed under results/) instead.",
+    )(command)
+    return click.option(
+        "--json", "json_file", type=click.Path(dir_okay=False, path_type=Path), help="Also write the figures."
+    )(command)
+
+
 @experiment.command("franka-faults")
 @click.option(
     "--work", type=DIRECTORY, default=Path("runs/franka_faults"), show_default=True, help="Emptied, then used."
@@ -300,13 +314,7 @@ def faults_command(work: Path, kills: int, damages: int, seed: int, saved: Path 
     help="Cycling through the faults.",
 )
 @click.option("--seed", type=click.IntRange(min=0), default=_default_of(run_franka_faults, "seed"), show_default=True)
-@click.option("--json", "json_file", type=click.Path(dir_okay=False, path_type=Path), help="Also write the rows.")
-@click.option(
-    "--from",
-    "saved",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    help="Print the table of a --json file (as committed under results/faults) instead.",
-)
+@_saved_figures_options
 def franka_faults_command(work: Path, trials: int, seed: int, json_file: Path | None, saved: Path | None) -> None:
     """Faults in robot jobs on franky-sim with the Franka driver (the abort key, the server killed mid-episode
     or while collecting): does each end in a one-line error, and does the job resume to its whole budget?
@@ -335,13 +343,7 @@ def franka_faults_command(work: Path, trials: int, seed: int, json_file: Path | 
     help="Seeded episodes per condition (the same seeds for each).",
 )
 @click.option("--seed", type=click.IntRange(min=0), default=_default_of(probe_horizons, "seed"), show_default=True)
-@click.option("--json", "json_file", type=click.Path(dir_okay=False, path_type=Path), help="Also write the figures.")
-@click.option(
-    "--from",
-    "saved",
-    type=click.Path(exists=True, dir_okay=False, path_type=Path),
-    help="Print the table of a --json file (as committed under results/) instead.",
-)
+@_saved_figures_options
 def horizon_probe_command(
     runs: tuple[Path, ...], episodes: int, seed: int, json_file: Path | None, saved: Path | None
 ) -> None:
