@@ -162,4 +162,9 @@ def test_a_server_that_dies_mid_episode_is_a_fault_and_close_still_returns(
         with pytest.raises(RobotFault):
             _velocity_steps(robot, VELOCITIES / 2, 60)  # libfranka notices within its timeout
         assert not robot.recover()
+        # libfranka's TCP layer then raised RuntimeError("Net Exception"), a traceback in 3 of 12 server kills
+        # of the fault suite, from the stop, the reading and the move of the reset that followed.
+        for call in (robot.stop, robot.read, lambda: robot.move_to_joints(HOME)):
+            with pytest.raises(RobotFault):
+                call()
         robot.close()

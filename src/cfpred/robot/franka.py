@@ -15,6 +15,10 @@ Two rules of franky shape the driver (both seen against franky-sim, ``tests/robo
   motion to rest with ``JointVelocityStopMotion`` and waits for its loop to end (:meth:`FrankaPanda.stop`).
 * ``recover_from_errors`` raises ``CommandException`` while the user stop is engaged: the driver reports
   that as "cannot move" (False), the env as a message to the operator.
+* Once the robot's connection is gone, reading the state, stopping and moving raise ``RuntimeError("Net
+  Exception")`` (libfranka's TCP layer, Poco, throws ``Poco::Net::NetException``, which franky does not
+  map): the driver reports it as :class:`~cfpred.robot.driver.RobotFault` with the rest of the lost
+  connections (messages that begin with :data:`LOST_CONNECTION`).
 """
 
 from __future__ import annotations
@@ -48,6 +52,8 @@ EE_POSE_TOLERANCE = 0.005
 """How far (m) the robot's ``O_T_EE`` may lie from cfpred's Panda-with-Hand kinematics at the same joints."""
 TARE_READINGS = 10
 """Readings averaged at rest to tare the torque estimate."""
+LOST_CONNECTION = "the connection to the robot is lost"
+"""How a :class:`RobotFault` of a dropped connection begins."""
 REALTIME_VARIABLE = "CFPRED_FRANKA_REALTIME"
 """Environment variable: ``ignore`` connects without a real-time kernel (a dry run on franky-sim), nothing else
 does."""
@@ -229,8 +235,15 @@ class FrankaPanda:
         return CONTROL_DT
 
     def read(self) -> RobotReading:
-        """The robot's state: q, dq, tau_ext_hat_filtered (less the tare) and O_T_EE."""
-        state = self._robot.state
+        """The robot's state: q, dq, tau_ext_hat_filtered (less the tare) and O_T_EE.
+
+        Raises:
+            RobotFault: the connection to the robot is lost.
+        """
+        try:
+            state = self._robot.state
+        except RuntimeError as error:  # franky's NetworkException is one too; a dropped TCP link is a bare one
+            raise RobotFault(f"{LOST_CONNECTION}: {error}") from error
         return RobotReading(
             joints=np.asarray(state.q, dtype=np.float64).reshape(7),
             joint_velocities=np.asarray(state.dq, dtype=np.float64).reshape(7),
@@ -264,6 +277,9 @@ class FrankaPanda:
         except (franky.ControlException, franky.NetworkException) as error:
             self._next_tick = None
             raise RobotFault(f"the robot stopped: {error}") from error
+        except RuntimeError as error:  # the TCP link dropped (the module docstring)
+            self._next_tick = None
+            raise RobotFault(f"{LOST_CONNECTION}: {error}") from error
         finally:
             self.elapsed += self._clock() - start
         return self.read()
@@ -293,6 +309,8 @@ class FrankaPanda:
             self._robot.move(franky.JointMotion(target, relative_dynamics_factor=RESET_DYNAMICS))
         except (franky.ControlException, franky.NetworkException) as error:
             raise RobotFault(f"the reset move stopped: {error}") from error
+        except RuntimeError as error:  # the TCP link dropped (the module docstring)
+            raise RobotFault(f"{LOST_CONNECTION}: {error}") from error
         finally:
             self._next_tick = None
             self.elapsed += self._clock() - start
@@ -320,6 +338,8 @@ class FrankaPanda:
             self._halt()
         except (franky.ControlException, franky.NetworkException) as error:
             raise RobotFault(f"the robot could not stop under control: {error}") from error
+        except RuntimeError as error:  # the TCP link dropped (the module docstring)
+            raise RobotFault(f"{LOST_CONNECTION}: {error}") from error
         finally:
             self.elapsed += self._clock() - start
         return self.read()
@@ -342,7 +362,7 @@ class FrankaPanda:
         franky = self._franky
         try:
             self._halt()
-        except (franky.ControlException, franky.NetworkException, franky.CommandException):
+        except (franky.ControlException, franky.NetworkException, franky.CommandException, RuntimeError):
             pass  # the robot is already at rest: libfranka's reflex or its lost connection stopped it
         finally:
             del self._robot  # libfranka disconnects when its robot is destroyed: a robot serves one client
