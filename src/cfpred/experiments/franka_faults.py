@@ -251,5 +251,8 @@ def report(rows: list[dict[str, Any]]) -> str:
         if chosen:
             clear = sum(r["ended_clearly"] for r in chosen)
             resumed = sum(r["resumed"] for r in chosen)
-            counts.append(f"{kind}: {clear} of {len(chosen)} ended clearly, {resumed} of {len(chosen)} resumed")
+            line = f"{kind}: {clear} of {len(chosen)} ended clearly, {resumed} of {len(chosen)} resumed"
+            if "arm_at_rest" in chosen[0]:
+                line += f", {sum(r['arm_at_rest'] for r in chosen)} of {len(chosen)} left the arm at rest"
+            counts.append(line)
     return table + "\n" + "\n".join(counts)
