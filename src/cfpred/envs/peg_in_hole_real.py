@@ -159,6 +159,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         reading = self.driver.move_to_joints(start)
         self.safety.reset()
         self._prev_action = np.zeros(ARM_DOF, dtype=np.float32)
+        self._reading = reading
         self._started, self._ended = True, False
         self._seen_success = 0
         observation, success = self._observe(reading)
@@ -176,9 +177,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             raise RuntimeError("the episode ended: call reset() before step()")
         check_abort(self.driver)
         clipped = clipped_action(action)
-        now = self.driver.read()
-        _, jacobian = self.kinematics.ee_transform_and_jacobian(now.joints)
-        command = self.safety.limit(clipped * self.velocity_scale, now.ee_pose[:3, 3], jacobian[:3])
+        _, jacobian = self.kinematics.ee_transform_and_jacobian(self._reading.joints)  # the last step's reading
+        command = self.safety.limit(clipped * self.velocity_scale, self._reading.ee_pose[:3, 3], jacobian[:3])
         self._prev_action = clipped.astype(np.float32)
         fault: str | None = None
         stop: Violation | None = None
@@ -201,6 +201,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         truncated = stop is not None or fault is not None or review == "overruled"
         self._ended = success or truncated
         reward = self.success_reward if success else 0.0
+        self._reading = reading
         info = self._info(reading, success, stop, fault, review, observation["image"])
         return observation, reward, success, truncated, info
 
@@ -208,7 +209,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """Stops the arm mid-episode (while someone changes the world, Fig. 7's tests) so that the next
         command starts from rest under the acceleration limit."""
         self.safety.reset()
-        return self.driver.stop()
+        self._reading = self.driver.stop()
+        return self._reading
 
     def close(self) -> None:
         """Stops the arm and releases the camera."""
