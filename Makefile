@@ -7,15 +7,13 @@ export MUJOCO_GL ?= egl
 
 .PHONY: demo test lint bench install clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	# The CPU build of PyTorch that lies on this machine's disk; a looser pin pulls a multi-GB CUDA build.
-	$(BIN)/pip install --quiet torch==2.13.0
-	# The JAX build and the Ray verified here (CPU); pyproject keeps ranges for users elsewhere.
-	$(BIN)/pip install --quiet jax==0.10.2 jaxlib==0.10.2 sbx-rl==0.28.0 ray==2.61.0
+	# The pinned versions verified here (constraints.txt): torch first, as the CPU build on this disk.
+	$(BIN)/pip install --quiet -c constraints.txt torch
 	# franky-sim: the Franka driver's tests run against a libfranka-protocol server (tests/robot/franky_sim.py).
-	$(BIN)/pip install --quiet -e ".[test,lint,franky-sim]"
+	$(BIN)/pip install --quiet -c constraints.txt -e ".[test,lint,franky-sim]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -39,6 +37,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/gvf_speed.py
 	$(BIN)/python benchmarks/online_speed.py
 	$(BIN)/python benchmarks/pixel_speed.py
+	$(BIN)/python benchmarks/core_sharing.py
+	$(BIN)/python benchmarks/learner_placement.py
 
 clean:
 	rm -rf $(VENV) demo .pytest_cache

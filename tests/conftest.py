@@ -6,6 +6,7 @@ import atexit
 import os
 import shutil
 import tempfile
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -92,4 +93,15 @@ def tiny_gvf_dir(tiny_dataset_dir, tmp_path_factory):
         holdout_fraction=0.25,
     )
     train_gvf(load_dataset(tiny_dataset_dir), out, config, progress=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def success_dataset(tmp_path_factory) -> Path:
+    """Three PBVS runs long enough to insert: success images and failure images (collected once per worker)."""
+    from cfpred.data import CollectionConfig, collect, load_dataset
+
+    out = tmp_path_factory.mktemp("data") / "pbvs"
+    collect(out, CollectionConfig(runs=3, pbvs_fraction=1.0, max_steps=100, seed=0), progress=False)
+    assert load_dataset(out).infos["is_success"].any()
     return out

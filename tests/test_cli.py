@@ -7,6 +7,7 @@ import shutil
 from pathlib import Path
 
 import imageio.v2 as imageio
+import pytest
 from click.testing import CliRunner
 
 from cfpred.cli import cli
@@ -144,3 +145,50 @@ def test_a_fixed_slot_dataset_makes_fixed_slot_policy_runs(tmp_path: Path) -> No
         env.reset(seed=seed)
         positions.add(tuple(env.layout.slot_position))
     assert len(positions) == 1
+
+
+def test_the_log_level_follows_verbose_and_quiet(capsys: pytest.CaptureFixture[str]) -> None:
+    import logging
+
+    from cfpred.cli import configure_logging
+    from cfpred.progress import Progress
+
+    log = logging.getLogger("cfpred.experiments.test")
+    for level, shown in ((logging.INFO, True), (logging.WARNING, False)):
+        configure_logging(level)
+        progress = Progress(log, 2, "trials")
+        progress.step("first trial")
+        progress.step("second trial")
+        err = capsys.readouterr().err
+        assert ("first trial (1 of 2 trials; about" in err) is shown and (
+            "second trial (2 of 2 trials)\n" in err
+        ) is shown
+    configure_logging(logging.INFO)
+    assert CliRunner().invoke(cli, ["-v", "-q", "--help"]).exit_code == 0  # --help ends before the callback
+    result = CliRunner().invoke(cli, ["-v", "-q", "verify", "."])
+    assert result.exit_code == 2 and "at most one of -v/--verbose and -q/--quiet" in result.output
+
+
+def test_an_option_of_a_config_field_says_what_its_docstring_says() -> None:
+    from cfpred.cli.options import field_help
+    from cfpred.data.config import CollectionConfig
+    from cfpred.rl.config import PolicyTrainConfig
+
+    # the first sentence, Sphinx markup read as plain text
+    assert field_help(PolicyTrainConfig, "lam") == "lambda of the auxiliary reward exp(-lambda ||psi||)."
+    assert field_help(CollectionConfig, "seed").startswith("Master seed: episode i resets the env with seed + i")
+    assert "STATES" in field_help(PolicyTrainConfig, "state") and ":data:" not in field_help(PolicyTrainConfig, "state")
+    with pytest.raises(KeyError, match="does not explain 'colour'"):
+        field_help(PolicyTrainConfig, "colour")
+
+
+def test_a_list_option_says_what_it_takes(tmp_path: Path) -> None:
+    base = ["train-policy", "--state", "true_pose", "--reward", "oracle", "--out", str(tmp_path / "run")]
+    for option, value, message in (
+        ("--hidden", "64,x", "comma-separated layer sizes"),
+        ("--psi-gammas", "0,half", "comma-separated discounts"),
+        ("--torque-thresholds", "40,40", "7 positive Nm values"),
+    ):
+        result = CliRunner().invoke(cli, [*base, option, value])
+        assert result.exit_code == 2 and message in result.output, (option, result.output)
+    assert not (tmp_path / "run").exists()

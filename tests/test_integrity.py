@@ -22,23 +22,14 @@ from cfpred.gvf import GVFModelError, GVFTrainConfig, load, train_gvf
 from cfpred.gvf.model import read_config
 from cfpred.manifest import ManifestError
 from cfpred.rl.train import PolicyTrainConfig, train_policy
+from tests.configs import small_run
 from tests.data.interrupt import interrupt_collection_at
 from tests.manifests import as_killed_mid_run
 from tests.rl.interrupt import interrupt_training_at
 
 
 def _run_config(gvf: Path, **overrides) -> PolicyTrainConfig:
-    values = {
-        "gvf": str(gvf),
-        "steps": 200,
-        "learning_starts": 100,
-        "batch_size": 32,
-        "eval_interval": 200,
-        "eval_episodes": 1,
-        "checkpoint_interval": 100,
-        "buffer_size": 1000,
-    }
-    return PolicyTrainConfig(**{**values, **overrides})
+    return small_run(gvf=str(gvf), **overrides)
 
 
 def _invoke(*arguments: str):

@@ -1,10 +1,15 @@
-"""Torch and XLA threads follow the process's CPU affinity."""
+"""Torch and XLA threads follow the process's CPU affinity and the cores other work leaves idle."""
 
 import os
+import subprocess
+import sys
+import time
 
+import pytest
 import torch
 
-from cfpred.threads import use_available_cores, xla_flags
+from cfpred import threads
+from cfpred.threads import idle_cores, thread_count, use_available_cores, xla_flags
 
 
 def test_threads_follow_the_affinity_mask() -> None:
@@ -12,8 +17,6 @@ def test_threads_follow_the_affinity_mask() -> None:
     try:
         os.sched_setaffinity(0, {min(affinity)})
         assert use_available_cores() == 1 and torch.get_num_threads() == 1
-        os.sched_setaffinity(0, affinity)
-        assert use_available_cores() == len(affinity) == torch.get_num_threads()
     finally:
         os.sched_setaffinity(0, affinity)
         torch.set_num_threads(before)
@@ -63,3 +66,33 @@ def test_processes_claim_distinct_cores_and_a_surplus_one_runs_unpinned(tmp_path
     for core, affinity in lines:
         if core != "None":
             assert affinity.strip() == f"[{core}]"
+
+
+def test_a_thread_per_core_that_other_work_leaves_idle(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Four cores in the mask, core 1 busy 90 % of the sample and core 3 busy 40 %: three threads."""
+    samples = iter([{core: (0, 0) for core in range(4)}, {0: (10, 100), 1: (90, 100), 2: (0, 100), 3: (40, 100)}])
+    monkeypatch.setattr(threads, "_core_times", lambda: next(samples))
+    monkeypatch.setattr(threads.os, "sched_getaffinity", lambda _: {0, 1, 2, 3})
+    monkeypatch.setattr(threads.time, "sleep", lambda _: None)
+    monkeypatch.delenv(threads.THREADS_VARIABLE, raising=False)
+    assert thread_count() == 3
+
+
+def test_a_spinning_process_makes_its_core_busy() -> None:
+    core = min(os.sched_getaffinity(0))
+    spinner = subprocess.Popen(["taskset", "-c", str(core), sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)  # under way
+        assert idle_cores({core}, seconds=0.5) == set()
+    finally:
+        spinner.kill()
+        spinner.wait()
+
+
+def test_the_variable_sets_the_count_and_a_bad_one_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(threads.THREADS_VARIABLE, "3")
+    assert thread_count() == 3
+    for bad in ("0", "two", "-1"):
+        monkeypatch.setenv(threads.THREADS_VARIABLE, bad)
+        with pytest.raises(ValueError, match="CFPRED_THREADS"):
+            thread_count()

@@ -10,7 +10,8 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.gvf import GVFModelError, load
-from cfpred.rl.train import PolicyTrainConfig, train_policy
+from cfpred.rl.train import train_policy
+from tests.configs import small_run
 
 
 def _flip_a_byte_in_the_middle(path: Path) -> None:
@@ -42,16 +43,7 @@ def test_a_dataset_and_a_model_verify_and_a_damaged_copy_does_not(
 def test_a_run_verifies_and_a_damaged_checkpoint_is_neither_verified_nor_resumed(
     tiny_gvf_dir: Path, tmp_path: Path
 ) -> None:
-    config = PolicyTrainConfig(
-        gvf=str(tiny_gvf_dir),
-        steps=200,
-        learning_starts=100,
-        batch_size=32,
-        eval_interval=200,
-        eval_episodes=1,
-        checkpoint_interval=100,
-        buffer_size=1000,
-    )
+    config = small_run(gvf=str(tiny_gvf_dir))
     run = tmp_path / "run"
     train_policy(config, run, progress=False)
     result = _verify(run)

@@ -1,9 +1,10 @@
-"""CPU threads of torch and XLA matched to the cores this process may run on."""
+"""CPU threads of torch and XLA matched to the cores this process may run on and other work leaves idle."""
 
 from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 from typing import IO
 
@@ -19,15 +20,76 @@ def xla_flags(threads: int) -> str:
     return "--xla_cpu_multi_thread_eigen=false" if threads == 1 else ""
 
 
+THREADS_VARIABLE = "CFPRED_THREADS"
+"""The environment variable that sets the thread count outright (a positive integer), over
+:func:`idle_cores`' choice: for a machine whose other work starts later, or to measure."""
+BUSY_SHARE = 0.5
+"""A core is busy when other work used more than this share of it over the sample."""
+SAMPLE_SECONDS = 0.2
+"""How long :func:`idle_cores` watches the cores."""
+
+
+def _core_times() -> dict[int, tuple[int, int]]:
+    """Each core's (busy, total) clock ticks since boot, from ``/proc/stat``; empty where there is none."""
+    try:
+        lines = Path("/proc/stat").read_text().splitlines()
+    except OSError:
+        return {}
+    times = {}
+    for line in lines:
+        name, *fields = line.split()
+        if name.startswith("cpu") and name != "cpu":
+            ticks = [int(value) for value in fields[:8]]  # user nice system idle iowait irq softirq steal
+            times[int(name[3:])] = (sum(ticks) - ticks[3] - ticks[4], sum(ticks))
+    return times
+
+
+def idle_cores(cores: set[int], seconds: float = SAMPLE_SECONDS) -> set[int]:
+    """The cores of ``cores`` that other work leaves idle: busy at most :data:`BUSY_SHARE` of ``seconds``
+    (this process sleeps meanwhile, so only the others count). All of them where the system does not say
+    (no ``/proc/stat``)."""
+    before = _core_times()
+    if not before:
+        return set(cores)
+    time.sleep(seconds)
+    after = _core_times()
+    idle = set()
+    for core in cores:
+        if core in before and core in after:
+            busy, total = (now - then for now, then in zip(after[core], before[core]))
+            if total <= 0 or busy / total <= BUSY_SHARE:
+                idle.add(core)
+    return idle
+
+
+def thread_count() -> int:
+    """The threads for torch and XLA: :data:`THREADS_VARIABLE` when set, else the idle cores of this
+    process's affinity mask (at least one).
+
+    One thread per idle core, not per core: beside a busy process, two threads on two cores wait for each
+    other at every parallel region and run 6 to 10 times slower than one (``cfpred bench cores``).
+
+    Raises:
+        ValueError: :data:`THREADS_VARIABLE` is set to something other than a positive integer.
+    """
+    given = os.environ.get(THREADS_VARIABLE)
+    if given is not None:
+        if not given.isdigit() or int(given) < 1:
+            raise ValueError(f"{THREADS_VARIABLE}={given!r}: give a positive number of threads, or unset it")
+        return int(given)
+    cores = set(os.sched_getaffinity(0))
+    return max(1, len(idle_cores(cores))) if len(cores) > 1 else 1
+
+
 def use_available_cores() -> int:
-    """Sets torch's intra-op threads, and XLA's if JAX is not imported yet, to the cores in this process's
-    affinity mask; returns their number.
+    """Sets torch's intra-op threads, and XLA's if JAX is not imported yet, to :func:`thread_count`;
+    returns it.
 
     Torch and XLA default to every core of the machine, so a process pinned with ``taskset -c 0`` would run
     two threads on one core, each waiting for the other. XLA reads its flags once, when JAX first starts a
     CPU client: this must run before that, as the ``cfpred`` command does before any subcommand imports JAX.
     """
-    threads = max(1, len(os.sched_getaffinity(0)))
+    threads = thread_count()
     torch.set_num_threads(threads)
     if "jax" not in sys.modules:
         inherited = [flag for flag in os.environ.get("XLA_FLAGS", "").split() if "multi_thread_eigen" not in flag]

@@ -72,7 +72,7 @@ def verify_path(path: Path) -> str:
 
 def _verify_run(path: Path) -> str:
     """:func:`verify_path` of a policy run: finished (every file) or not (config, checkpoint, logs)."""
-    from cfpred.rl.train import check_checkpoint, check_finished_run, check_unfinished_logs, complete_checkpoint
+    from cfpred.rl.run_dir import check_checkpoint, check_finished_run, check_unfinished_logs, complete_checkpoint
 
     manifest = check_manifest(path, "run", finished=None)
     if manifest["finished"]:

@@ -3,7 +3,6 @@ finished runs, and aggregation that refuses runs of a mismatched config."""
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import shutil
@@ -15,6 +14,7 @@ import pytest
 from cfpred.experiments.aggregate import bootstrap_interval, overview_report, panel_report, success_curve
 from cfpred.experiments.fig4 import PanelJob, PanelRunsFailedError, check_ray_address, recheck_run, run_panel
 from cfpred.experiments.panels import PANELS, Arm, Claim, Panel, chosen_arms
+from cfpred.rl.run_dir import EpisodeRow, write_logs
 from cfpred.seeding import stream_rng
 from tests.manifests import as_killed_mid_run
 
@@ -127,7 +127,7 @@ def test_a_run_is_described_by_its_settings_and_input_contents_not_by_path_spell
     offline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from cfpred.rl.config import PolicyTrainConfig
-    from cfpred.rl.train import describes_run, input_provenance, run_identity
+    from cfpred.rl.run_dir import describes_run, input_provenance, run_identity
 
     config = PolicyTrainConfig(gvf=str(offline / "gvf"), steps=100, seed=3)
     stored = {"config": json.loads(json.dumps(dataclasses.asdict(config))), **input_provenance(config)}
@@ -147,11 +147,9 @@ def _fake_run(root: Path, arm: Arm, seed: int, successes: list[bool], steps: int
     window, rows = [], []
     for i, success in enumerate(successes):
         window = [*window, success][-100:]
-        rows.append({"step": 10 * (i + 1), "episode": i + 1, "success": success, "success_rate_100": np.mean(window)})
-    with open(run / "episodes.csv", "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+        row = {"step": 10 * (i + 1), "episode": i + 1, "success": success, "return": 0.0, "length": 10}
+        rows.append({**row, "success_rate_100": np.mean(window)})
+    write_logs(run, rows, [])
     full = {"steps": steps, "seed": seed, "gvf": f"/machine/{seed}", "lam": 0.3, **arm.overrides, **config}
     (run / "config.json").write_text(json.dumps({"config": full}))
     summary = {"final_success_rate_100": float(np.mean(successes[-100:])), "steps_to_50": None, "steps_to_80": None}
@@ -244,7 +242,7 @@ def test_aggregation_refuses_runs_of_a_mismatched_config(tmp_path: Path) -> None
 
 
 def test_curves_and_intervals() -> None:
-    episodes = [{"step": "10", "success_rate_100": "0.5"}, {"step": "30", "success_rate_100": "1.0"}]
+    episodes = [EpisodeRow(10, 1, False, 0.0, 10, 0.5), EpisodeRow(30, 2, True, 0.0, 20, 1.0)]
     np.testing.assert_array_equal(success_curve(episodes, np.array([0, 10, 20, 30, 40])), [0, 0.5, 0.5, 1, 1])
     mean, low, high = bootstrap_interval(np.array([0.2, 0.4, 0.6]), stream_rng(0, "test"))
     assert mean == pytest.approx(0.4) and 0.2 <= low < mean < high <= 0.6
@@ -253,7 +251,7 @@ def test_curves_and_intervals() -> None:
 def test_seeds_are_a_count_or_a_list_and_one_seed_is_a_list_of_one() -> None:
     import click
 
-    from cfpred.experiments.commands import seed_list
+    from cfpred.cli.experiment import seed_list
 
     assert seed_list("3") == (0, 1, 2) and seed_list("0,4") == (0, 4) and seed_list("2,") == (2,)
     for bad in ("x", "-1,2", "0", ","):

@@ -11,15 +11,15 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.experiments.horizons import probe_horizons, report
-from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
+from tests.configs import small_run
 
 
 @pytest.fixture(scope="module")
 def psi_run(tiny_gvf_dir: Path, tmp_path_factory) -> Path:
     """A finished 150-step run on [psi, F] of the tiny GVF."""
     out = tmp_path_factory.mktemp("run") / "psi"
-    config = PolicyTrainConfig(gvf=str(tiny_gvf_dir), steps=150, learning_starts=100, batch_size=32, eval_episodes=1)
+    config = small_run(gvf=str(tiny_gvf_dir), steps=150)
     train_policy(config, out, progress=False)
     return out
 
@@ -69,7 +69,7 @@ def test_each_discount_is_held_on_the_same_episodes_and_the_table_counts_the_los
 
 def test_a_run_on_another_state_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "true_pose"
-    config = PolicyTrainConfig(state="true_pose", reward="oracle", steps=120, learning_starts=100, batch_size=32)
+    config = small_run(state="true_pose", reward="oracle", steps=120)
     train_policy(config, out, progress=False)
     with pytest.raises(ValueError, match="the horizon probe reads a psi policy's"):
         probe_horizons(out, episodes=1)

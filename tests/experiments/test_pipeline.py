@@ -8,20 +8,21 @@ from pathlib import Path
 import imageio.v2 as imageio
 import pytest
 
+from cfpred.data import CollectionConfig
 from cfpred.experiments.pipeline import PROFILES, PipelineProfile, run_pipeline
+from cfpred.gvf import GVFTrainConfig
 
 TINY = PipelineProfile(
-    runs=4,
-    gvf_steps=20,
-    policy_steps=300,
+    collection=CollectionConfig(runs=4),
+    gvf=GVFTrainConfig(steps=20),
+    policy={"steps": 300, "eval_interval": 300, "train_freq": 2, "gradient_steps": 4, "learning_starts": 100,
+            "batch_size": 32},
     eval_states=3,
     eval_rollouts=2,
     eval_horizon=5,
-    policy_eval_interval=300,
-    agent={"train_freq": 2, "gradient_steps": 4, "learning_starts": 100, "batch_size": 32},
     prior_data=True,
     parallel=False,
-)
+)  # fmt: skip
 
 
 def test_pipeline_writes_the_report_and_resumes(tmp_path: Path, monkeypatch) -> None:
@@ -54,7 +55,7 @@ def test_a_fixed_slot_profile_fixes_the_slot_offline_and_online(tmp_path: Path) 
 
     from cfpred.data import load_dataset
 
-    run_pipeline(tmp_path, replace(TINY, randomize_slot=False), seed=0)
+    run_pipeline(tmp_path, replace(TINY, collection=replace(TINY.collection, randomize_slot=False)), seed=0)
     assert load_dataset(tmp_path / "dataset").env_kwargs["randomize_slot"] is False
     config = json.loads((tmp_path / "policy" / "config.json").read_text())["config"]
     assert config["env_kwargs"] == {"randomize_slot": False}
@@ -75,16 +76,21 @@ def test_a_dataset_collected_otherwise_is_refused_before_any_training(
 
 def test_profiles_are_sized_as_documented() -> None:
     # the paper's data: 20k PBVS and 20k random transitions
-    assert PROFILES["paper"].transitions_per_controller == 20_000 and PROFILES["paper"].policy_steps == 100_000
-    assert PROFILES["quick"].policy_steps == 80_000 and PROFILES["quick"].transitions_per_controller == 0
-    for (
-        profile
-    ) in PROFILES.values():  # the learner chosen over seeds: CrossQ, 2 gradient steps per env step, prior data
-        assert profile.agent == {"algo": "crossq", "train_freq": 4, "gradient_steps": 8}
+    paper, quick = PROFILES["paper"], PROFILES["quick"]
+    assert paper.collection.transitions_per_controller == 20_000 and paper.policy["steps"] == 100_000
+    assert quick.policy["steps"] == 80_000 and quick.collection.transitions_per_controller == 0
+    for profile in PROFILES.values():  # the learner chosen over seeds: CrossQ, 2 gradient steps per env step
+        assert profile.policy == {
+            "steps": profile.policy["steps"],
+            "algo": "crossq",
+            "train_freq": 4,
+            "gradient_steps": 8,
+        }
         assert profile.prior_data and profile.parallel
-    assert PROFILES["paper"].handover_fraction == 0.0  # the paper's data: PBVS runs and random runs
-    assert PROFILES["quick"].runs == 400 and PROFILES["quick"].handover_fraction == 0.25
-    assert PROFILES["paper"].randomize_slot and PROFILES["quick"].randomize_slot
+    assert paper.collection.handover_fraction == 0.0  # the paper's data: PBVS runs and random runs
+    assert quick.collection.runs == 400 and quick.collection.handover_fraction == 0.25
+    assert paper.collection.randomize_slot and quick.collection.randomize_slot
+    assert (paper.gvf.steps, quick.gvf.steps) == (10_000, 5_000)
     with pytest.raises(ValueError, match="quick"):
         run_pipeline(Path("unused"), "huge")  # type: ignore[arg-type]
 

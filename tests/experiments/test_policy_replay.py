@@ -9,21 +9,15 @@ import numpy as np
 import pytest
 
 from cfpred.experiments.policy_replay import replay_policy, report
-from cfpred.rl.train import PolicyTrainConfig, train_policy
+from cfpred.rl.train import train_policy
+from tests.configs import small_run
 
 
 def test_replay_reports_each_episode_for_every_gvf(tiny_gvf_dir: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     train_policy(
-        PolicyTrainConfig(
-            gvf=str(tiny_gvf_dir),
-            steps=150,
-            learning_starts=100,
-            batch_size=16,
-            eval_interval=150,
-            eval_episodes=1,
-            checkpoint_interval=150,
-            buffer_size=500,
+        small_run(
+            gvf=str(tiny_gvf_dir), steps=150, batch_size=16, eval_interval=150, checkpoint_interval=150, buffer_size=500
         ),
         run,
         progress=False,

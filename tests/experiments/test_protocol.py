@@ -13,13 +13,17 @@ import pytest
 from click.testing import CliRunner
 
 from cfpred.cli import cli
-from cfpred.data import DatasetError
+from cfpred.data import CollectionConfig, DatasetError
 from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, run_protocol
 from cfpred.experiments.protocol_report import protocol_report, protocol_table
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
-TINY = dataclasses.replace(PIPELINE_TINY, runs=6, policy_steps=200, policy_eval_interval=200)
+TINY = dataclasses.replace(
+    PIPELINE_TINY,
+    collection=CollectionConfig(runs=6),
+    policy={**PIPELINE_TINY.policy, "steps": 200, "eval_interval": 200},
+)
 """The pipeline test's sizes, with runs enough for success images in the classifiers' training episodes."""
 
 
@@ -116,28 +120,24 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
 def test_the_insertion_curve_is_computed_as_the_trainer_computes_its_success_rate() -> None:
     """Fig. 6's dotted line (the simulator's insertions) and its solid one (the trainer's logged rate) are the
     same statistic: on a committed run, the helper gives the logged success rate back exactly."""
-    import csv
-
     import numpy as np
 
     from cfpred.experiments.protocol_report import _last_window_rate
+    from cfpred.rl.run_dir import read_episodes
 
-    with open(Path(__file__).parents[2] / "results/protocol/no_noise/policy/episodes.csv") as file:
-        episodes = list(csv.DictReader(file))
-    logged = np.array([float(e["success_rate_100"]) for e in episodes])
-    np.testing.assert_array_equal(_last_window_rate([e["success"] == "True" for e in episodes]), logged)
+    episodes = read_episodes(Path(__file__).parents[2] / "results/protocol/no_noise/policy")
+    logged = np.array([e.success_rate_100 for e in episodes])
+    np.testing.assert_array_equal(_last_window_rate([e.success for e in episodes]), logged)
 
 
 def test_the_insertion_rate_before_the_switch_is_over_the_100_episodes_before_it() -> None:
     """On a committed run whose grasp changed at episode 873: its 100 episodes before, by the ground truth."""
-    import csv
-
     from cfpred.experiments.protocol import inserted_before_switch
+    from cfpred.rl.run_dir import read_episodes
 
-    run = Path(__file__).parents[2] / "results/protocol/no_noise_thresholds_2.5x/policy/episodes.csv"
-    with open(run) as file:
-        episodes = list(csv.DictReader(file))
-    switch = [e["grasp_randomized"] for e in episodes].index("True")
-    assert switch == 872 and int(episodes[switch - 1]["step"]) == 49494
-    expected = sum(e["inserted"] == "True" for e in episodes[switch - 100 : switch]) / 100
+    run = Path(__file__).parents[2] / "results/protocol/no_noise_thresholds_2.5x/policy"
+    episodes = read_episodes(run)
+    switch = [e.grasp_randomized for e in episodes].index(True)
+    assert switch == 872 and episodes[switch - 1].step == 49494
+    expected = sum(bool(e.inserted) for e in episodes[switch - 100 : switch]) / 100
     assert inserted_before_switch(run) == expected == 0.67

@@ -10,17 +10,15 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.experiments.scenarios import PERTURB_STEP, SLOT_SHIFT, Scenario, play_scenario, wilson_interval
-from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import load_finished_run, train_policy
+from tests.configs import small_run
 
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory) -> Path:
     """A finished 200-step run on the true pose (no GVF needed)."""
     out = tmp_path_factory.mktemp("run") / "true_pose"
-    config = PolicyTrainConfig(
-        state="true_pose", reward="oracle", steps=200, learning_starts=100, batch_size=32, eval_episodes=1
-    )
+    config = small_run(state="true_pose", reward="oracle")
     train_policy(config, out, progress=False)
     return out
 

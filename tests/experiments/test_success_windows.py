@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from cfpred.experiments.learning import insertions_per_window, read_episodes, window_report
+from cfpred.experiments.learning import insertions_per_window, window_report
+from cfpred.rl.run_dir import read_episodes
 
 
 def _write_run(run_dir: Path, ends_and_successes: list[tuple[int, bool]]) -> Path:
@@ -43,6 +44,6 @@ def test_an_episode_counts_in_the_window_of_its_last_step(tmp_path: Path) -> Non
 
 def test_bad_input_is_named(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="episodes.csv"):
-        read_episodes(tmp_path)
+        window_report([tmp_path])
     with pytest.raises(ValueError, match="window"):
         insertions_per_window([], window=0)

@@ -50,19 +50,18 @@ def test_the_benchmark_report_counts_the_seeds_that_reach_the_threshold_in_time(
 
 def test_the_handover_mix_replaces_the_paper_profiles_transition_budget_and_nothing_else() -> None:
     profile = learning_profile("paper", handover_fraction=0.25)
-    assert profile == dataclasses.replace(PROFILES["paper"], transitions_per_controller=0, handover_fraction=0.25)
-    config = CollectionConfig(
-        runs=profile.runs,
-        transitions_per_controller=profile.transitions_per_controller,
-        pbvs_fraction=profile.pbvs_fraction,
-        handover_fraction=profile.handover_fraction,
-    )
-    assert collections.Counter(config.controller_names()) == {"pbvs": 200, "pbvs_then_random": 100, "random": 100}
+    paper = PROFILES["paper"]
+    assert profile == dataclasses.replace(paper, collection=CollectionConfig(handover_fraction=0.25))
+    assert collections.Counter(profile.collection.controller_names()) == {
+        "pbvs": 200,
+        "pbvs_then_random": 100,
+        "random": 100,
+    }
     assert learning_profile("paper") == PROFILES["paper"]
-    assert learning_profile("paper", algo="sac").agent["algo"] == "sac"
+    assert learning_profile("paper", algo="sac").policy["algo"] == "sac"
 
 
 def test_the_horizon_ablation_changes_the_policys_psi_and_its_steps_only() -> None:
     profile = learning_profile("paper", psi_gammas=(0.0, 0.5), policy_steps=50_000)
     paper = PROFILES["paper"]
-    assert profile == dataclasses.replace(paper, agent={**paper.agent, "psi_gammas": (0.0, 0.5)}, policy_steps=50_000)
+    assert profile == dataclasses.replace(paper, policy={**paper.policy, "psi_gammas": (0.0, 0.5), "steps": 50_000})

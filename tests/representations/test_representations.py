@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from cfpred.data import CollectionConfig, collect, load_dataset
+from cfpred.data import load_dataset
 from cfpred.gvf import load as load_gvf
 from cfpred.representations import train as train_module
 from cfpred.representations.config import RepresentationTrainConfig
@@ -17,15 +17,6 @@ from cfpred.representations.model import RepresentationError, RepresentationNet,
 from cfpred.representations.train import describe, train_representation
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.wrappers import make_online_env
-
-
-@pytest.fixture(scope="module")
-def success_dataset(tmp_path_factory) -> Path:
-    """Three PBVS runs long enough to insert: success images and failure images."""
-    out = tmp_path_factory.mktemp("data") / "pbvs"
-    collect(out, CollectionConfig(runs=3, pbvs_fraction=1.0, max_steps=100, seed=0), progress=False)
-    assert load_dataset(out).infos["is_success"].any()
-    return out
 
 
 @pytest.fixture(scope="module")

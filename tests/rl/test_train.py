@@ -11,23 +11,16 @@ import numpy as np
 import pytest
 
 from cfpred.rl import train as train_module
-from cfpred.rl.train import PolicyTrainConfig, steps_to, train_policy
+from cfpred.rl.run_dir import steps_to
+from cfpred.rl.train import PolicyTrainConfig, train_policy
+from tests.configs import small_run
 from tests.manifests import as_killed_mid_run, reseal
 from tests.rl.interrupt import interrupt_training_at
 
 
 def _config(gvf: Path | None, **overrides) -> PolicyTrainConfig:
-    values = {
-        "gvf": None if gvf is None else str(gvf),
-        "steps": 400,
-        "learning_starts": 100,
-        "batch_size": 32,
-        "eval_interval": 200,
-        "eval_episodes": 1,
-        "checkpoint_interval": 200,
-        "buffer_size": 1000,
-    }
-    return PolicyTrainConfig(**{**values, **overrides})
+    gvf_dir = None if gvf is None else str(gvf)
+    return small_run(gvf=gvf_dir, **{"steps": 400, "checkpoint_interval": 200, **overrides})
 
 
 def test_tiny_run_writes_the_documented_run_directory(tiny_gvf_dir: Path, tmp_path: Path) -> None:
@@ -139,17 +132,22 @@ def test_steps_to_threshold_needs_a_full_window() -> None:
     assert steps_to(0.5, episodes[:90]) is None
 
 
-def test_the_cli_takes_its_defaults_from_the_config() -> None:
-    """The config is the one place a default is written; the command line reads it from there."""
-    from cfpred.cli import train_policy_command
+def test_the_cli_takes_its_defaults_and_help_from_the_config() -> None:
+    """The config is the one place a default or a setting's meaning is written; the command line reads both."""
+    import dataclasses
 
-    defaults = PolicyTrainConfig(gvf="")
-    cli = {param.name: param.default for param in train_policy_command.params}
-    for name in ("state", "reward", "steps", "lam", "success_reward", "alpha_offset", "action_scale", "algo"):
-        assert cli[name] == getattr(defaults, name), name
-    assert cli["target_entropy"] is defaults.target_entropy is None
-    assert cli["gvf_dir"] is None and defaults.state == "psi" and defaults.reward == "auxiliary"
-    assert tuple(int(h) for h in cli["hidden"].split(",")) == defaults.hidden_sizes
+    from cfpred.cli import train_policy_command
+    from cfpred.cli.options import config_default, field_help
+
+    fields = {field.name for field in dataclasses.fields(PolicyTrainConfig)}
+    options = [param for param in train_policy_command.params if param.name in fields]
+    assert len(options) >= 38
+    for option in options:
+        assert option.default == config_default(PolicyTrainConfig, option.name), option.name
+        assert option.help == field_help(PolicyTrainConfig, option.name), option.name  # type: ignore[attr-defined]
+    assert field_help(PolicyTrainConfig, "gvf") == (
+        "Directory of the frozen GVF model; needed when the state or the reward reads psi."
+    )
 
 
 def test_a_true_pose_run_with_the_oracle_reward_needs_no_gvf(tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ from stable_baselines3.common.buffers import ReplayBuffer
 
 from cfpred.rl.train import PolicyTrainConfig, train_policy
 from cfpred.rl.vice import VICE_MAX_LOGIT, OnlineVice, SuccessClassifier
+from tests.configs import small_run
 from tests.rl.interrupt import interrupt_training_at
 
 
@@ -78,15 +79,12 @@ def _config(gvf: Path, prior: Path, **overrides) -> PolicyTrainConfig:
         "reward": "vice",
         "prior_data": str(prior),
         "steps": 400,
-        "learning_starts": 100,
-        "batch_size": 32,
         "eval_interval": 400,
-        "eval_episodes": 1,
         "checkpoint_interval": 200,
         "buffer_size": 2000,
         "vice_interval": 100,
     }
-    return PolicyTrainConfig(**{**values, **overrides})
+    return small_run(**{**values, **overrides})
 
 
 def test_a_vice_run_learns_its_reward_and_resumes_to_the_uninterrupted_run(

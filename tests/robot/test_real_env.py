@@ -12,10 +12,10 @@ from click.testing import CliRunner
 from cfpred.cli import cli
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
 from cfpred.representations.model import RepresentationError
+from cfpred.representations.success_classifiers import ClassifierPair
 from cfpred.robot.driver import RobotFault
 from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.simulated import SimulatedPanda, TorqueNoise
-from cfpred.robot.success import ClassifierPair
 from cfpred.robot.target import TaughtTarget
 from cfpred.robot.workcell import SimulatedWorkcell
 from tests.robot.classifiers import constant_classifier

@@ -13,11 +13,10 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.data import load_dataset
+from cfpred.representations.success_classifiers import train_success_classifiers
 from cfpred.rl.train import train_policy
-from cfpred.robot.classifiers import train_success_classifiers
 from cfpred.robot.labels import LABELS_DIR, LabelError, load_labels, record_label
 from tests.robot.classifiers import taught_target_and_pair
-from tests.robot.test_classifiers import success_dataset  # noqa: F401 (the module's fixture)
 from tests.robot.test_robot_training import _config
 
 
@@ -65,7 +64,7 @@ def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_ea
 
 
 def test_the_operators_labels_join_the_pairs_training_and_name_its_models(
-    success_dataset: Path,  # noqa: F811
+    success_dataset: Path,
     tmp_path: Path,
 ) -> None:
     dataset = load_dataset(success_dataset)

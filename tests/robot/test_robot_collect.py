@@ -17,12 +17,12 @@ from cfpred.controllers.settings import ControllerSettings
 from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
 from cfpred.data.collection import collect_on_robot
 from cfpred.data.dataset import ROBOT_KEY
-from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.robot.success import KinematicSuccess
 from cfpred.robot.target import TargetError, TaughtTarget
 from cfpred.robot.workcell import SimulatedWorkcell
+from cfpred.task import PEG_IN_HOLE_REAL_ID
 
 CONFIG = CollectionConfig(runs=4, seed=0, max_steps=60, randomize_slot=False)
 
@@ -129,7 +129,7 @@ def test_the_gvf_the_classifier_pair_and_a_robot_run_learn_from_a_robot_dataset(
     robot_dataset: tuple[Path, TaughtTarget], tmp_path: Path
 ) -> None:
     from cfpred.gvf import GVFTrainConfig, train_gvf
-    from cfpred.robot.classifiers import figures_table, train_success_classifiers
+    from cfpred.representations.success_classifiers import figures_table, train_success_classifiers
 
     dataset = load_dataset(robot_dataset[0])
     config = GVFTrainConfig(steps=10, batch_size=16, discriminator_warmup_steps=5, rho_refresh_interval=5)

@@ -15,6 +15,7 @@ from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
 from cfpred.rl.wrappers import make_online_env
 from cfpred.robot.safety import SafetyLimits
+from tests.configs import small_run
 from tests.rl.interrupt import interrupt_training_at
 from tests.robot.classifiers import constant_classifier, taught_target_and_pair
 
@@ -32,15 +33,10 @@ def _config(gvf: Path, target: Path, classifiers: Path, **overrides) -> PolicyTr
         "target": str(target),
         "success_classifiers": str(classifiers),
         "steps": 300,
-        "learning_starts": 100,
-        "batch_size": 32,
         "eval_interval": 300,
-        "eval_episodes": 1,
-        "checkpoint_interval": 100,
-        "buffer_size": 1000,
         "grasp_schedule": 0.84,
     }
-    return PolicyTrainConfig(**{**values, **overrides})
+    return small_run(**{**values, **overrides})
 
 
 def test_a_robot_run_trains_and_resumes_bit_for_bit(

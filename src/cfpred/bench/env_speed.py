@@ -14,9 +14,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from cfpred.envs.constants import PEG_IN_HOLE_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.tables import format_table
+from cfpred.task import PEG_IN_HOLE_ID
 
 RENDER_SIZES = (84, 128, 256)
 

@@ -87,9 +87,10 @@ def _env_alone(gvf_dir: Path, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def trainer_steps_per_second(config: PolicyTrainConfig, steps: int) -> float:
+def trainer_steps_per_second(config: PolicyTrainConfig, steps: int, update_seconds: list[float] | None = None) -> float:
     """Env steps/s of ``PolicyTrainer``'s own episodes for ``config``, timed over ``steps`` steps after
-    ``config.learning_starts`` and 200 compiling steps (in a scratch run directory)."""
+    ``config.learning_starts`` and 200 compiling steps (in a scratch run directory); with ``update_seconds``,
+    also how long each of the timed steps' calls to the learner's ``update`` kept the loop (appended)."""
     import collections
 
     from stable_baselines3.common.logger import configure
@@ -104,6 +105,15 @@ def trainer_steps_per_second(config: PolicyTrainConfig, steps: int) -> float:
         bar = tqdm(disable=True)
         while trainer.steps < config.learning_starts + 200:
             trainer._run_episode(window, bar)
+        if update_seconds is not None:
+            update = trainer.learner.update
+
+            def timed(step: int) -> None:
+                start = time.perf_counter()
+                update(step)
+                update_seconds.append(time.perf_counter() - start)
+
+            trainer.learner.update = timed  # type: ignore[method-assign]
         first, start = trainer.steps, time.perf_counter()
         while trainer.steps < first + steps:
             trainer._run_episode(window, bar)

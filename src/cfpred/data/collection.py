@@ -27,10 +27,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import os
 import shutil
 import subprocess
-import sys
 import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -52,12 +52,14 @@ from cfpred.data.dataset import (
     episode_digest,
 )
 from cfpred.envs import PEG_IN_HOLE_ID
-from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, run_episode
 from cfpred.files import atomic_path, directory_lock
 from cfpred.manifest import claim_output, write_manifest
 from cfpred.seeding import stream_seed
+from cfpred.task import PEG_IN_HOLE_REAL_ID
+
+logger = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -188,7 +190,7 @@ def _read_shard(path: Path) -> dict[str, np.ndarray] | None:
         with np.load(path) as shard:
             return {key: shard[key] for key in shard.files}  # reading every array checks its CRC
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as problem:
-        print(f"{path} is damaged ({type(problem).__name__}: {problem}): collecting its episode again", file=sys.stderr)
+        logger.warning("%s is damaged (%s: %s): collecting its episode again", path, type(problem).__name__, problem)
         path.unlink()
         return None
 
@@ -236,7 +238,14 @@ def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[tuple[int,
 def _assemble(
     shards: Path, destination: Path, config: CollectionConfig, source: EpisodeSource, names: list[ControllerName]
 ) -> None:
-    """Writes the shards of the episodes ``names`` drove into one Minari dataset at ``destination``."""
+    """Writes the shards of the episodes ``names`` drove into one Minari dataset at ``destination``.
+
+    The one place that calls Minari below its public API (``MinariStorage.new``, ``EpisodeBuffer`` and the
+    storage's ``update_*`` methods), because the public ``minari.create_dataset_from_buffers`` writes only
+    under ``MINARI_DATASETS_PATH`` and takes every episode in memory at once (a 40k-transition image dataset
+    is about 1 GB), where this writes into the run's own directory one shard at a time.
+    ``tests/data/test_minari_contract.py`` fails when Minari changes these calls.
+    """
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_storage import MinariStorage
 

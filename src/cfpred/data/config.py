@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 
 from cfpred.controllers.settings import ControllerName, ControllerSettings
-from cfpred.envs.constants import IMAGE_SIZE, MAX_EPISODE_STEPS
 from cfpred.sim.scene import SceneConfig
+from cfpred.task import IMAGE_SIZE, MAX_EPISODE_STEPS
 
 
 @dataclasses.dataclass(frozen=True)

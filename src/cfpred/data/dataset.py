@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.envs.constants import PEG_IN_HOLE_ID, PEG_IN_HOLE_REAL_ID
 from cfpred.manifest import ManifestError, check_manifest
+from cfpred.task import PEG_IN_HOLE_ID, PEG_IN_HOLE_REAL_ID
 
 DATASET_FORMAT_VERSION = 2
 """The layout of a cfpred dataset's arrays and metadata; loading refuses any other. (``cfpred_version``, the

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from cfpred.envs.constants import MAX_EPISODE_STEPS, PEG_IN_HOLE_ID
 from cfpred.envs.peg_in_hole import PegInHoleEnv
+from cfpred.task import MAX_EPISODE_STEPS, PEG_IN_HOLE_ID
 
 ENV_IDS: tuple[str, ...] = (PEG_IN_HOLE_ID,)
 """Every registered environment id; tests parametrise over this."""

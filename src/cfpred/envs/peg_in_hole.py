@@ -9,7 +9,13 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from cfpred.envs.constants import (
+from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
+from cfpred.sim import transforms
+from cfpred.sim.kinematics import ARM_DOF, site_transform, solve_ik
+from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
+from cfpred.sim.scene import SceneConfig
+from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
+from cfpred.task import (
     GRASP_OFFSET_RANGE,
     GRASP_TILT_RANGE,
     IMAGE_SIZE,
@@ -19,12 +25,6 @@ from cfpred.envs.constants import (
     SUCCESS_DEPTH,
     SUCCESS_TILT,
 )
-from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
-from cfpred.sim import transforms
-from cfpred.sim.kinematics import ARM_DOF, site_transform, solve_ik
-from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
-from cfpred.sim.scene import SceneConfig
-from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
 
 MAX_IMAGE_SIZE = 256
 """Largest image side: the paper's 3 x 256 x 256 input."""
@@ -102,7 +102,7 @@ class PegInHoleEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     ## Version History
 
-    The id's version (``cfpred.envs.constants.PEG_IN_HOLE_ID``) changes with the dynamics; data, GVFs and
+    The id's version (``cfpred.task.PEG_IN_HOLE_ID``) changes with the dynamics; data, GVFs and
     policies of one version do not carry over to the next.
 
     | id | since | change |

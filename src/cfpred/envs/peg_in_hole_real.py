@@ -16,7 +16,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from cfpred.envs.constants import IMAGE_SIZE
 from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
 from cfpred.robot.abort import check_abort
 from cfpred.robot.driver import Camera, RobotDriver, RobotFault, RobotReading
@@ -25,6 +24,7 @@ from cfpred.robot.success import SuccessDetector
 from cfpred.robot.target import TaughtTarget
 from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
+from cfpred.task import IMAGE_SIZE
 
 INFO_KEYS = ("relative_pose", "is_success", "safety_stop", "robot_fault", "ended_by", "reward_success", "review")
 """What the env's ``info`` holds (the class docstring's table)."""

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from cfpred.experiments.panels import MATCH_MARGIN, MIN_VERDICT_SEEDS, Arm, Panel
-from cfpred.experiments.pipeline import read_csv_rows
+from cfpred.rl.run_dir import EpisodeRow, read_episodes
 from cfpred.seeding import stream_rng
 from cfpred.tables import format_table
 
@@ -35,7 +35,7 @@ class ArmRuns:
     arm: Arm
     seeds: tuple[int, ...]
     budget: int
-    episodes: tuple[list[dict[str, str]], ...]
+    episodes: tuple[list[EpisodeRow], ...]
     summaries: tuple[dict[str, Any], ...]
 
     def grid(self, horizon: int | None = None) -> np.ndarray:
@@ -47,11 +47,11 @@ class ArmRuns:
         return np.stack([success_curve(episodes, self.grid(horizon)) for episodes in self.episodes])
 
 
-def success_curve(episodes: list[dict[str, str]], grid: np.ndarray) -> np.ndarray:
+def success_curve(episodes: list[EpisodeRow], grid: np.ndarray) -> np.ndarray:
     """The last-100 success rate at each step of ``grid``: the value logged at the last episode ending at or
     before it, 0 before the first."""
-    steps = np.array([int(e["step"]) for e in episodes])
-    rates = np.array([0.0] + [float(e["success_rate_100"]) for e in episodes])
+    steps = np.array([e.step for e in episodes])
+    rates = np.array([0.0] + [e.success_rate_100 for e in episodes])
     return rates[np.searchsorted(steps, grid, side="right")]
 
 
@@ -105,7 +105,7 @@ def load_arm(root: Path, arm: Arm, steps: int) -> ArmRuns | None:
                 raise ValueError(f"{run} differs from the arm's other seeds in {differing}: refusing to average them")
         reference = shared if reference is None else {**shared, **reference}
         seeds.append(int(config["seed"]))
-        episodes.append(read_csv_rows(run / "episodes.csv"))
+        episodes.append(read_episodes(run))
         summaries.append(json.loads(summary_file.read_text()))
     return ArmRuns(arm, tuple(seeds), budget, tuple(episodes), tuple(summaries))
 

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from cfpred.manifest import MANIFEST_FILE, read_manifest
+from cfpred.rl.run_dir import CONFIG_FILE, EPISODES_FILE, EVAL_FILE, POLICY_FILE, SUMMARY_FILE
 from cfpred.seeding import stream_rng
 
 Reader = Callable[[Path], Any]
@@ -103,10 +104,10 @@ def resume_gvf(directory: Path) -> list[Any]:
 def read_run(directory: Path) -> list[Any]:
     """A finished policy run as a report and ``policy-replay`` read it: checked to be finished and intact,
     then its files' contents."""
-    from cfpred.rl.train import check_finished_run
+    from cfpred.rl.run_dir import check_finished_run
 
     check_finished_run(directory)
-    names = ("config.json", "summary.json", "episodes.csv", "eval.csv", "policy.msgpack")
+    names = (CONFIG_FILE, SUMMARY_FILE, EPISODES_FILE, EVAL_FILE, POLICY_FILE)
     return [(directory / name).read_bytes() for name in names if (directory / name).is_file()]
 
 
@@ -239,22 +240,22 @@ EDITS: dict[str, list[tuple[str, Callable[[Path], None]]]] = {
         ("manifest removed", lambda d: (d / MANIFEST_FILE).unlink()),
     ],
     "policy run": [
-        ("config: lam", lambda d: _edit_json(d / "config.json", _set(("config", "lam"), lambda v: v * 2))),
-        ("config: seed", lambda d: _edit_json(d / "config.json", _set(("config", "seed"), lambda v: v + 1))),
-        ("config: GVF hash", lambda d: _edit_json(d / "config.json", _set(("gvf_model_hash",), "0" * 16))),
+        ("config: lam", lambda d: _edit_json(d / CONFIG_FILE, _set(("config", "lam"), lambda v: v * 2))),
+        ("config: seed", lambda d: _edit_json(d / CONFIG_FILE, _set(("config", "seed"), lambda v: v + 1))),
+        ("config: GVF hash", lambda d: _edit_json(d / CONFIG_FILE, _set(("gvf_model_hash",), "0" * 16))),
         (
             "summary: final success rate",
-            lambda d: _edit_json(d / "summary.json", _set(("final_success_rate_100",), 1.0)),
+            lambda d: _edit_json(d / SUMMARY_FILE, _set(("final_success_rate_100",), 1.0)),
         ),
-        ("summary: steps to 80 %", lambda d: _edit_json(d / "summary.json", _set(("steps_to_80",), 100))),
-        ("episodes.csv truncated", lambda d: _edit_csv(d / "episodes.csv", lambda rows: rows[:-1])),
+        ("summary: steps to 80 %", lambda d: _edit_json(d / SUMMARY_FILE, _set(("steps_to_80",), 100))),
+        ("episodes.csv truncated", lambda d: _edit_csv(d / EPISODES_FILE, lambda rows: rows[:-1])),
         (
             "episodes.csv: a return",
-            lambda d: _edit_csv(d / "episodes.csv", lambda rows: [{**rows[0], "return": "99.0"}, *rows[1:]]),
+            lambda d: _edit_csv(d / EPISODES_FILE, lambda rows: [{**rows[0], "return": "99.0"}, *rows[1:]]),
         ),
         (
             "eval.csv: a success rate",
-            lambda d: _edit_csv(d / "eval.csv", lambda rows: [{**rows[0], "success_rate": "1.0"}, *rows[1:]]),
+            lambda d: _edit_csv(d / EVAL_FILE, lambda rows: [{**rows[0], "success_rate": "1.0"}, *rows[1:]]),
         ),
         (
             "checkpoint state: steps",
@@ -267,7 +268,7 @@ EDITS: dict[str, list[tuple[str, Callable[[Path], None]]]] = {
         ("checkpoint manifest removed", lambda d: (d / "checkpoint" / MANIFEST_FILE).unlink()),
         ("manifest: kind", lambda d: _edit_json(d / MANIFEST_FILE, _set(("kind",), "pipeline"))),
         ("manifest: finished", lambda d: _edit_json(d / MANIFEST_FILE, _set(("finished",), False))),
-        ("episodes.csv: a row duplicated", lambda d: _edit_csv(d / "episodes.csv", lambda rows: [rows[0], *rows])),
+        ("episodes.csv: a row duplicated", lambda d: _edit_csv(d / EPISODES_FILE, lambda rows: [rows[0], *rows])),
     ],
     "pipeline": [
         ("summary: profile", lambda d: _edit_json(d / "report/summary.json", _set(("profile",), "paper"))),

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from cfpred.experiments.damage import same
+from cfpred.rl.run_dir import EPISODES_FILE, POLICY_FILE
 from cfpred.seeding import stream_rng
 from cfpred.tables import format_table
 
@@ -65,7 +66,7 @@ def _gvf_result(out: Path) -> list[np.ndarray]:
 
 
 def _policy_result(out: Path) -> list[Any]:
-    return [(out / "policy.msgpack").read_bytes(), (out / "episodes.csv").read_text()]
+    return [(out / POLICY_FILE).read_bytes(), (out / EPISODES_FILE).read_text()]
 
 
 def _pipeline_result(out: Path) -> list[Any]:
@@ -73,10 +74,11 @@ def _pipeline_result(out: Path) -> list[Any]:
 
 
 _TINY_PROFILE = (
+    "from cfpred.data import CollectionConfig; from cfpred.gvf import GVFTrainConfig; "
     "from cfpred.experiments.pipeline import PipelineProfile, run_pipeline; import sys; "
-    "run_pipeline(sys.argv[1], PipelineProfile(runs=4, gvf_steps=30, policy_steps=300, eval_states=2, "
-    "eval_rollouts=1, eval_horizon=5, policy_eval_interval=300, agent={'learning_starts': 100, "
-    "'batch_size': 32, 'buffer_size': 2000}, prior_data=True, parallel=False), 0)"
+    "run_pipeline(sys.argv[1], PipelineProfile(collection=CollectionConfig(runs=4), gvf=GVFTrainConfig(steps=30), "
+    "policy={'steps': 300, 'eval_interval': 300, 'learning_starts': 100, 'batch_size': 32, 'buffer_size': 2000}, "
+    "eval_states=2, eval_rollouts=1, eval_horizon=5, prior_data=True, parallel=False), 0)"
 )
 
 JOBS: dict[str, Job] = {

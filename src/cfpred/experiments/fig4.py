@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import shutil
 import socket
 from pathlib import Path
@@ -29,8 +30,12 @@ from cfpred.experiments.aggregate import panel_report
 from cfpred.experiments.panels import PANEL_STEPS, Arm, chosen_arms, panel_named
 from cfpred.experiments.pipeline import PROFILES, dataset_stage, gvf_stage, profile_policy_config
 from cfpred.files import atomic_path, directory_lock
+from cfpred.progress import Progress
+from cfpred.rl.run_dir import CONFIG_FILE, EPISODES_FILE, EVAL_FILE, SUMMARY_FILE
 
-ARCHIVED_FILES = ("config.json", "episodes.csv", "eval.csv", "summary.json")
+logger = logging.getLogger(__name__)
+
+ARCHIVED_FILES = (CONFIG_FILE, EPISODES_FILE, EVAL_FILE, SUMMARY_FILE)
 """What of a finished run is kept under ``RESULTS``: no replay buffer, checkpoint or model."""
 WAIT_SECONDS = 1.0
 """How long the job waits for a run to finish before it looks at its signals again (Ctrl-C, kill -INT)."""
@@ -76,7 +81,7 @@ def _train_run(config_fields: dict[str, Any], run_dir: str) -> dict[str, Any]:
 
     path = Path(run_dir)
     config = PolicyTrainConfig(**config_fields)
-    return train_policy(config, path, resume=(path / "config.json").exists(), progress=False)
+    return train_policy(config, path, resume=(path / CONFIG_FILE).exists(), progress=False)
 
 
 def _archive(run_dir: Path, destination: Path) -> None:
@@ -108,12 +113,12 @@ def finished_twin(results: Path, config: Any, archived: Path) -> Path | None:
     Panels share arms (D's runs with force are B's oracle and auxiliary runs on [psi, F]); training is
     deterministic in its seed, so such a run's files are the ones a rerun would write, at no cost.
     """
-    from cfpred.rl.train import describes_run, run_identity
+    from cfpred.rl.run_dir import describes_run, run_identity
 
     identity = run_identity(config)
     for config_file in sorted(results.glob("panel_*/*/seed_*/config.json")):
         run = config_file.parent
-        finished = run.resolve() != archived.resolve() and (run / "summary.json").is_file()
+        finished = run.resolve() != archived.resolve() and (run / SUMMARY_FILE).is_file()
         if finished and describes_run(json.loads(config_file.read_text()), identity):
             return run
     return None
@@ -165,16 +170,18 @@ def representation_dir(arm: Arm, dataset_dir: Path) -> Path | None:
         from cfpred.representations.config import RepresentationTrainConfig
         from cfpred.representations.train import describe, train_representation
 
-        print(f"training the {kind} representation into {directory}", flush=True)
+        logger.info("training the %s representation into %s", kind, directory)
         figures = train_representation(
             load_dataset(dataset_dir), directory, RepresentationTrainConfig(kind=kind), str(dataset_dir)
         )
-        print(describe(figures), flush=True)
+        logger.info("%s", describe(figures))
     return directory
 
 
 def run_configs(job: PanelJob, arms: tuple[Arm, ...], gvf_dir: Path, dataset_dir: Path) -> dict[tuple[str, int], Any]:
     """Every run's ``PolicyTrainConfig`` by (arm, seed): validated, so that a bad one stops the job first."""
+    from cfpred.rl.config import PolicyTrainConfig
+
     profile = PROFILES[job.profile]
     models = {arm.name: representation_dir(arm, dataset_dir) for arm in arms}
     return {
@@ -186,7 +193,7 @@ def run_configs(job: PanelJob, arms: tuple[Arm, ...], gvf_dir: Path, dataset_dir
             steps=arm.budget(job.steps),
             parallel=False,
             checkpoint_interval=min(5_000, job.steps),
-            eval_interval=min(profile.policy_eval_interval, job.steps),
+            eval_interval=min(profile.policy.get("eval_interval", PolicyTrainConfig.eval_interval), job.steps),
             state_model=None if models[arm.name] is None else str(models[arm.name]),
             **arm.overrides,
         )
@@ -229,21 +236,22 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
     panel is run again)."""
     import ray
 
-    from cfpred.rl.train import finished_summary
+    from cfpred.rl.run_dir import finished_summary
 
     pending, failures = {}, []
     for (arm, seed), config in configs.items():
         run_dir, archived = out / arm / f"seed_{seed}", results / arm / f"seed_{seed}"
-        if (archived / "summary.json").is_file():
+        if (archived / SUMMARY_FILE).is_file():
             continue
         if finished_summary(run_dir) is not None:  # finished, but stopped before its files were archived
             _archive(run_dir, archived)
         elif (twin := finished_twin(results.parent, config, archived)) is not None:
             _archive(twin, archived)
-            print(f"{arm} seed {seed}: the run of {twin.relative_to(results.parent)}, taken from there", flush=True)
+            logger.info("%s seed %s: the run of %s, taken from there", arm, seed, twin.relative_to(results.parent))
         else:
             pending[(arm, seed)] = (dataclasses.asdict(config), str(run_dir))
-    print(f"panel {job.panel}: {len(configs) - len(pending)} of {len(configs)} runs finished", flush=True)
+    logger.info("panel %s: %d of %d runs finished", job.panel, len(configs) - len(pending), len(configs))
+    progress = Progress(logger, len(configs), "runs", already=len(configs) - len(pending))
     if pending:
         ray.init(address=job.address, num_cpus=job.num_cpus, include_dashboard=False, log_to_driver=False)
         try:
@@ -260,14 +268,10 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
                 except ray.exceptions.RayTaskError as error:  # one run's failure must not stop the others
                     cause = str(error.cause) if error.cause is not None else str(error).splitlines()[-1]
                     failures.append(f"{arm} seed {seed}: {type(error.cause).__name__}: {cause}")
-                    print(f"{failures[-1]} (the other runs go on)", flush=True)
+                    progress.step(f"{failures[-1]} (the other runs go on)")
                     continue
                 _archive(out / arm / f"seed_{seed}", results / arm / f"seed_{seed}")
-                print(
-                    f"{arm} seed {seed}: final rate {summary['final_success_rate_100']:.2f}; "
-                    f"{len(configs) - len(futures)} of {len(configs)} runs done",
-                    flush=True,
-                )
+                progress.step(f"{arm} seed {seed}: final rate {summary['final_success_rate_100']:.2f}")
         finally:
             ray.shutdown()
     return failures
@@ -285,16 +289,16 @@ def recheck_run(archived: Path, steps: int, out: Path) -> dict[str, Any]:
         ValueError: ``archived`` is not a finished run's archive, or ``steps`` is beyond its budget.
         FileExistsError: ``out`` already holds a run.
     """
-    from cfpred.experiments.pipeline import read_csv_rows
     from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.run_dir import read_episodes
     from cfpred.rl.train import train_policy
 
-    if not (archived / "summary.json").is_file() or not (archived / "config.json").is_file():
+    if not (archived / SUMMARY_FILE).is_file() or not (archived / CONFIG_FILE).is_file():
         raise ValueError(f"{archived} is not a finished run's archive (config.json and summary.json)")
-    config = PolicyTrainConfig(**json.loads((archived / "config.json").read_text())["config"])
+    config = PolicyTrainConfig(**json.loads((archived / CONFIG_FILE).read_text())["config"])
     if not 1 <= steps <= config.steps:
         raise ValueError(f"steps must be in [1, {config.steps}] (the run's budget), got {steps}")
     train_policy(dataclasses.replace(config, steps=steps), out, progress=False)
-    rerun, original = read_csv_rows(out / "episodes.csv"), read_csv_rows(archived / "episodes.csv")
+    rerun, original = read_episodes(out), read_episodes(archived)
     first = next((i for i, row in enumerate(rerun) if i >= len(original) or row != original[i]), None)
     return {"episodes": len(rerun), "identical": first is None, "first_difference": first}

@@ -24,8 +24,8 @@ Every delay comes from the seed. ``cfpred experiment franka-faults`` prints the 
 
 from __future__ import annotations
 
-import csv
 import dataclasses
+import logging
 import os
 import signal
 import subprocess
@@ -33,8 +33,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from cfpred.progress import Progress
 from cfpred.seeding import stream_rng
 from cfpred.tables import format_table
+
+logger = logging.getLogger(__name__)
 
 FAULTS = ("abort", "server killed", "abort while collecting", "server killed while collecting")
 """The kinds of fault, in the order trials cycle through them."""
@@ -160,8 +163,9 @@ def _complete(suite: Suite, kind: str, name: str) -> bool:
         from cfpred.data import load_dataset
 
         return len(set(load_dataset(run).episode_index.tolist())) == COLLECT_RUNS
-    with open(run / "episodes.csv") as file:
-        steps = [int(row["step"]) for row in csv.DictReader(file)]
+    from cfpred.rl.run_dir import read_episodes
+
+    steps = [row.step for row in read_episodes(run)]
     verified = _cfpred(["verify", name], suite.work).returncode == 0
     return verified and steps[-1] == POLICY_STEPS and steps == sorted(set(steps))
 
@@ -212,15 +216,14 @@ def run_franka_faults(work: Path, trials: int = 24, seed: int = 0) -> list[dict[
     rng = stream_rng(seed, "franka-fault-delays")
     suite = prepare(work)
     rows = []
+    progress = Progress(logger, trials, "trials")
     try:
         for index in range(trials):
             kind = FAULTS[index % len(FAULTS)]
             low, high = DELAY_RANGE["collect" if "collecting" in kind else "train-policy"]
             rows.append(run_trial(suite, index, kind, float(rng.uniform(low, high))))
-            print(
-                f"trial {index + 1}/{trials} ({kind}): ended clearly {rows[-1]['ended_clearly']}, "
-                f"resumed {rows[-1]['resumed']}",
-                flush=True,
+            progress.step(
+                f"trial {index + 1} ({kind}): ended clearly {rows[-1]['ended_clearly']}, resumed {rows[-1]['resumed']}"
             )
     finally:
         suite.server.stop()

@@ -10,6 +10,7 @@ evaluation and the wall time. :func:`sweep_report` tabulates a sweep of configur
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -21,8 +22,10 @@ from cfpred.experiments.pipeline import (
     gvf_stage,
     plot_success_curves,
     policy_stage,
-    read_csv_rows,
+    profile_policy_config,
+    run_title,
 )
+from cfpred.rl.run_dir import EPISODES_FILE, EpisodeRow, read_episodes
 from cfpred.tables import format_table
 
 
@@ -36,25 +39,23 @@ def learning_profile(
 ) -> PipelineProfile:
     """The named profile with one change to compare on it: ``algo`` replaces its learner
     (``PolicyTrainConfig.algo``), ``gvf_image_shift`` its GVF training's augmentation
-    (``PipelineProfile.gvf_image_shift``), ``handover_fraction`` its offline mix (the profile's ``runs``,
+    (``GVFTrainConfig.image_shift``), ``handover_fraction`` its offline mix (the profile's ``runs``,
     400 as in the paper, that fraction of them PBVS handing over to the random controller, instead of a
     transition budget), ``psi_gammas`` the horizons of psi in the policy's state
     (``PolicyTrainConfig.psi_gammas``; the offline stage is unchanged) and ``policy_steps`` the online
     steps per run."""
-    import dataclasses
-
     profile = PROFILES[profile_name]
-    if algo is not None:
-        profile = dataclasses.replace(profile, agent={**profile.agent, "algo": algo})
-    if gvf_image_shift is not None:
-        profile = dataclasses.replace(profile, gvf_image_shift=gvf_image_shift)
+    policy = {
+        **profile.policy,
+        **({} if algo is None else {"algo": algo}),
+        **({} if psi_gammas is None else {"psi_gammas": psi_gammas}),
+        **({} if policy_steps is None else {"steps": policy_steps}),
+    }
+    gvf = profile.gvf if gvf_image_shift is None else dataclasses.replace(profile.gvf, image_shift=gvf_image_shift)
+    collection = profile.collection
     if handover_fraction is not None:
-        profile = dataclasses.replace(profile, transitions_per_controller=0, handover_fraction=handover_fraction)
-    if psi_gammas is not None:
-        profile = dataclasses.replace(profile, agent={**profile.agent, "psi_gammas": psi_gammas})
-    if policy_steps is not None:
-        profile = dataclasses.replace(profile, policy_steps=policy_steps)
-    return profile
+        collection = dataclasses.replace(collection, transitions_per_controller=0, handover_fraction=handover_fraction)
+    return dataclasses.replace(profile, collection=collection, gvf=gvf, policy=policy)
 
 
 def run_learning_benchmark(
@@ -79,10 +80,11 @@ def run_learning_benchmark(
         }
         for seed in seeds
     ]
+    first_config = profile_policy_config(profile, offline / "gvf", offline / "dataset", seed=0)
     plot_success_curves(
         {f"seed {seed}": Path(out) / f"seed_{seed}" / "policy" for seed in seeds},
         Path(out) / "success_rate.png",
-        f"{(algo or profile.agent.get('algo', 'sac')).upper()} on [psi, F], {profile_name} profile",
+        f"{run_title(dataclasses.asdict(first_config))}, {profile_name} profile",
     )
     return results
 
@@ -151,19 +153,7 @@ def sweep_report(root: Path) -> str:
     return format_table(["config", "seed", *RUN_COLUMNS], rows)
 
 
-def read_episodes(run_dir: Path) -> list[dict[str, str]]:
-    """The rows of a train-policy run's ``episodes.csv`` (one per finished training episode).
-
-    Raises:
-        FileNotFoundError: ``run_dir`` holds no ``episodes.csv``.
-    """
-    path = Path(run_dir) / "episodes.csv"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist: not a train-policy run directory")
-    return read_csv_rows(path)
-
-
-def insertions_per_window(episodes: list[dict[str, str]], window: int = 10_000) -> list[int]:
+def insertions_per_window(episodes: list[EpisodeRow], window: int = 10_000) -> list[int]:
     """Successful episodes per ``window`` online steps: steps 1 to ``window`` are the first window, and so on.
 
     An episode counts in the window of its last step; the list runs to the window of the last episode.
@@ -173,20 +163,26 @@ def insertions_per_window(episodes: list[dict[str, str]], window: int = 10_000) 
     """
     if window < 1:
         raise ValueError(f"window must be >= 1, got {window}")
-    counts = [0] * ((int(episodes[-1]["step"]) - 1) // window + 1 if episodes else 0)
+    counts = [0] * ((episodes[-1].step - 1) // window + 1 if episodes else 0)
     for episode in episodes:
-        if episode["success"] == "True":
-            counts[(int(episode["step"]) - 1) // window] += 1
+        if episode.success:
+            counts[(episode.step - 1) // window] += 1
     return counts
 
 
 def window_report(run_dirs: list[Path], window: int = 10_000) -> str:
-    """One row per run: insertions per window, in all, the episodes and the final rate of the last 100."""
+    """One row per run: insertions per window, in all, the episodes and the final rate of the last 100.
+
+    Raises:
+        FileNotFoundError: a directory holds no ``episodes.csv``.
+    """
     rows = []
     for run_dir in run_dirs:
+        if not (Path(run_dir) / EPISODES_FILE).is_file():
+            raise FileNotFoundError(f"{Path(run_dir) / EPISODES_FILE} does not exist: not a train-policy run directory")
         episodes = read_episodes(run_dir)
         counts = insertions_per_window(episodes, window)
-        final = episodes[-1]["success_rate_100"] if episodes else "-"
+        final = episodes[-1].success_rate_100 if episodes else "-"
         rows.append([str(run_dir), ", ".join(map(str, counts)), sum(counts), len(episodes), final])
     return format_table(
         ["run", f"insertions per {window:,} steps", "insertions", "episodes", "final rate (last 100)"], rows

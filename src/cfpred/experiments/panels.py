@@ -27,7 +27,7 @@ from cfpred.experiments.pipeline import PROFILES
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import END_TO_END_SIDE, STATES
 
-PANEL_STEPS = PROFILES["paper"].policy_steps
+PANEL_STEPS = PROFILES["paper"].policy["steps"]
 """Online steps per run by default: the paper profile's budget."""
 MATCH_MARGIN = 0.1
 """How much lower the method's mean success rate may be than the oracle's for "matches" to agree."""

@@ -10,14 +10,20 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import logging
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from cfpred.data.config import CollectionConfig
 from cfpred.files import directory_lock, write_json
+from cfpred.gvf.config import GVFTrainConfig
 from cfpred.manifest import check_manifest, claim_output, read_manifest, write_manifest
+from cfpred.rl.run_dir import read_episodes, read_evaluations
 from cfpred.seeding import stream_seed
+
+logger = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     from cfpred.rl.config import PolicyTrainConfig
@@ -27,44 +33,32 @@ ProfileName = Literal["quick", "paper"]
 
 @dataclasses.dataclass(frozen=True)
 class PipelineProfile:
-    """Sizes of every stage.
+    """Every stage's settings: the configs the stages run with, and the sizes of the report's GVF evaluation.
+
+    The configs hold only what a profile changes from their defaults, so that a default is written once (in
+    the config). A pipeline seed replaces the collection's and the GVF training's seeds and seeds the online
+    run.
 
     Attributes:
-        runs: Offline runs collected (without a transition budget).
-        transitions_per_controller: Collect PBVS and random runs to this many transitions each instead of
-            ``runs`` (``CollectionConfig.transitions_per_controller``; 0: by runs).
-        pbvs_fraction: Fraction of the runs driven by PBVS alone.
-        handover_fraction: Fraction of the runs in which PBVS hands over to the random controller (see
-            :class:`cfpred.data.CollectionConfig`); the rest are random alone.
-        gvf_steps: GVF training steps.
-        gvf_image_shift: Pixels of random-shift augmentation in GVF training (``GVFTrainConfig.image_shift``).
-        policy_steps: Online SAC steps.
+        collection: The offline collection (``CollectionConfig``); its ``randomize_slot`` also decides the
+            online env's slot (False: the protocol of the paper's real-world training, the slot fixed).
+        gvf: The GVF training (``GVFTrainConfig``); it checkpoints every third of its steps, at most 1000 apart.
+        policy: ``PolicyTrainConfig`` fields the online stage sets beyond their defaults (the budget, and the
+            learner chosen by the sweep in ``docs/online_learning.md``).
         eval_states: Held-out states of the GVF evaluation.
         eval_rollouts: Demon rollouts per state.
         eval_horizon: Steps per rollout.
-        policy_eval_interval: Steps between deterministic policy evaluations.
-        randomize_slot: Whether the slot's pose changes per episode, offline and online. False is the
-            protocol of the paper's real-world training (the slot fixed; joints and grasp still random).
-        agent: ``PolicyTrainConfig`` fields the online stage sets beyond its defaults (the learner's
-            algorithm, update-to-data ratio, ...), chosen by the sweep in ``docs/online_learning.md``.
         prior_data: Prefill the online replay buffer with the offline dataset's transitions.
         parallel: Run the online learner in its own process on a second core, when this process may use two
             cores or more (``PolicyTrainConfig.parallel``); on one core the stage runs synchronously.
     """
 
-    gvf_steps: int
-    policy_steps: int
+    collection: CollectionConfig
+    gvf: GVFTrainConfig
+    policy: dict[str, Any]
     eval_states: int
     eval_rollouts: int
     eval_horizon: int
-    policy_eval_interval: int
-    runs: int = 400
-    transitions_per_controller: int = 0
-    pbvs_fraction: float = 0.5
-    handover_fraction: float = 0.0
-    gvf_image_shift: int = 0
-    randomize_slot: bool = True
-    agent: dict[str, Any] = dataclasses.field(default_factory=dict)
     prior_data: bool = False
     parallel: bool = True
 
@@ -86,15 +80,12 @@ PROFILES: dict[str, PipelineProfile] = {
     # start, for data around the hole (docs/results.md). Half the paper profile's GVF training (held-out
     # error stops falling near 5k steps).
     "quick": PipelineProfile(
-        runs=400,
-        gvf_steps=5_000,
-        policy_steps=80_000,
+        collection=CollectionConfig(handover_fraction=0.25),
+        gvf=GVFTrainConfig(steps=5_000),
+        policy={"steps": 80_000, **ONLINE_AGENT},
         eval_states=20,
         eval_rollouts=4,
         eval_horizon=60,
-        policy_eval_interval=10_000,
-        handover_fraction=0.25,
-        agent=ONLINE_AGENT,
         prior_data=True,
     ),
     # The paper's data: PBVS and random runs until each controller has contributed 20k samples (its Sec. V:
@@ -102,14 +93,12 @@ PROFILES: dict[str, PipelineProfile] = {
     # PBVS runs end at success, so it takes about 420 of them against the random controller's 200), and
     # 100k online steps.
     "paper": PipelineProfile(
-        transitions_per_controller=20_000,
-        gvf_steps=10_000,
-        policy_steps=100_000,
+        collection=CollectionConfig(transitions_per_controller=20_000),
+        gvf=GVFTrainConfig(steps=10_000),
+        policy={"steps": 100_000, **ONLINE_AGENT},
         eval_states=100,
         eval_rollouts=16,
         eval_horizon=100,
-        policy_eval_interval=10_000,
-        agent=ONLINE_AGENT,
         prior_data=True,
     ),
 }
@@ -118,7 +107,7 @@ PROFILES: dict[str, PipelineProfile] = {
 @contextlib.contextmanager
 def _stage(name: str, durations: dict[str, float]) -> Iterator[None]:
     """Prints the stage's name and records how long it took."""
-    print(f"== {name}", flush=True)
+    logger.info("== %s", name)
     start = time.perf_counter()
     yield
     durations[name] = round(time.perf_counter() - start, 1)
@@ -134,17 +123,10 @@ def dataset_stage(
         DatasetError: ``out/dataset`` is unreadable, or was collected with another configuration than this
             profile and seed ask for (an older profile, say): the later stages would silently train on it.
     """
-    from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
+    from cfpred.data import DatasetError, collect, load_dataset
 
     path = out / "dataset"
-    config = CollectionConfig(
-        runs=profile.runs,
-        transitions_per_controller=profile.transitions_per_controller,
-        pbvs_fraction=profile.pbvs_fraction,
-        handover_fraction=profile.handover_fraction,
-        seed=seed,
-        randomize_slot=profile.randomize_slot,
-    )
+    config = dataclasses.replace(profile.collection, seed=seed)
     if not path.exists():
         (collect if collect_with is None else collect_with)(path, config)
     try:
@@ -165,18 +147,14 @@ def dataset_stage(
 
 def gvf_stage(out: Path, dataset, profile: PipelineProfile, seed: int):
     """Loads ``out/gvf``, training (or resuming) it first if it is not complete."""
-    from cfpred.gvf import GVFModelError, GVFTrainConfig, load, train_gvf
+    from cfpred.gvf import GVFModelError, load, train_gvf
 
     path = out / "gvf"
     try:
         return load(path)
     except GVFModelError:
-        config = GVFTrainConfig(
-            steps=profile.gvf_steps,
-            image_shift=profile.gvf_image_shift,
-            seed=seed,
-            checkpoint_interval=max(1, min(1000, profile.gvf_steps // 3)),
-        )
+        steps = profile.gvf.steps
+        config = dataclasses.replace(profile.gvf, seed=seed, checkpoint_interval=max(1, min(1000, steps // 3)))
         return train_gvf(dataset, path, config, dataset_path=str(out / "dataset")).eval()
 
 
@@ -193,21 +171,20 @@ def profile_policy_config(
 
     values: dict[str, Any] = {
         "gvf": str(gvf_dir),
-        "steps": profile.policy_steps,
         "seed": seed,
-        "eval_interval": profile.policy_eval_interval,
         "checkpoint_interval": 5_000,
-        "env_kwargs": {} if profile.randomize_slot else {"randomize_slot": False},
+        "env_kwargs": {} if profile.collection.randomize_slot else {"randomize_slot": False},
         "prior_data": str(dataset_dir) if profile.prior_data else None,
         "parallel": profile.parallel and len(os.sched_getaffinity(0)) >= 2,
-        **profile.agent,
+        **profile.policy,
     }
     return PolicyTrainConfig(**{**values, **overrides})
 
 
 def policy_stage(path: Path, gvf_dir: Path, dataset_dir: Path, profile: PipelineProfile, seed: int) -> dict[str, Any]:
     """The summary of the SAC run in ``path``, training (or resuming) it first if it is not complete."""
-    from cfpred.rl.train import finished_summary, train_policy
+    from cfpred.rl.run_dir import finished_summary
+    from cfpred.rl.train import train_policy
 
     summary = finished_summary(path)
     if summary is not None:
@@ -240,16 +217,6 @@ def psi_check(per_gamma: list[dict[str, Any]]) -> str:
     )
 
 
-def read_csv_rows(path: Path) -> list[dict[str, str]]:
-    """The rows of a CSV log as dicts; none if the file does not exist yet (a run that has just started)."""
-    import csv
-
-    if not path.is_file():
-        return []
-    with open(path) as file:
-        return list(csv.DictReader(file))
-
-
 def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) -> None:
     """Success rate of the last 100 training episodes against online samples, one line per run directory.
 
@@ -262,17 +229,17 @@ def plot_success_curves(runs: dict[str, Path], destination: Path, title: str) ->
 
     figure, axis = plt.subplots(figsize=(6, 3.5), dpi=100)
     for label, policy_dir in runs.items():
-        episodes = read_csv_rows(policy_dir / "episodes.csv")
+        episodes = read_episodes(policy_dir)
         axis.plot(
-            [int(e["step"]) for e in episodes],
-            [float(e["success_rate_100"]) for e in episodes],
+            [e.step for e in episodes],
+            [e.success_rate_100 for e in episodes],
             label=f"{label}: last 100 episodes" if len(runs) == 1 else label,
         )
-        evaluations = read_csv_rows(policy_dir / "eval.csv") if len(runs) == 1 else []
+        evaluations = read_evaluations(policy_dir) if len(runs) == 1 else []
         if evaluations:
             axis.plot(
-                [int(e["step"]) for e in evaluations],
-                [float(e["success_rate"]) for e in evaluations],
+                [e.step for e in evaluations],
+                [e.success_rate for e in evaluations],
                 "o--",
                 label="deterministic evaluation",
             )
@@ -349,7 +316,7 @@ def _run_stages(out: Path, profile_name: str, profile: PipelineProfile, seed: in
             )
             write_json(evaluation_file, gvf_evaluation)
             write_manifest(out, "pipeline", [EVALUATION_FILE], finished=False)
-        print(psi_check(gvf_evaluation["models"][0]["per_gamma"]), flush=True)
+        logger.info("%s", psi_check(gvf_evaluation["models"][0]["per_gamma"]))
     with _stage("train-policy", durations):
         policy = policy_stage(out / "policy", out / "gvf", out / "dataset", profile, seed)
     with _stage("report", durations):

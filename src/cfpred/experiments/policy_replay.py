@@ -11,14 +11,18 @@ limited by contact, not perception.
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cfpred.episodes import Episode, deterministic, run_episode
+from cfpred.progress import Progress
 from cfpred.seeding import stream_seed
 from cfpred.tables import format_table
+
+logger = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -53,8 +57,10 @@ def replay_policy(
         raise ValueError(f"{run_dir} ran without a GVF (state {config.state!r}, reward {config.reward!r}): no psi")
     models = {config.gvf: load(config.gvf), **{str(path): load(path) for path in other_gvfs}}
     rows = []
+    progress = Progress(logger, episodes, "episodes")
     for episode in range(episodes):
         played, infos = _replay_episode(env, policy, stream_seed(seed, REPLAY_EPISODES, episode))
+        progress.step(f"episode {episode}: {'success' if played.success else 'failure'}")
         depth = [info["insertion_depth"] for info in infos]
         lateral = [info["lateral_error"] for info in infos]
         contact = [info["peg_contact"] for info in infos]

@@ -25,7 +25,6 @@ archived runs side by side.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import shutil
@@ -34,6 +33,7 @@ from typing import Any
 
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
 from cfpred.files import atomic_path, directory_lock, write_json
+from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, read_episodes
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 
 GRASP_SCHEDULE = 0.84
@@ -63,7 +63,7 @@ ARCHIVED_FILES = (
     "target.json",
     "classifiers/pair.json",
     "policy/config.json",
-    "policy/episodes.csv",
+    f"policy/{EPISODES_FILE}",
     "policy/eval.csv",
     "policy/summary.json",
     FIGURES_NAME,
@@ -85,11 +85,13 @@ class ProtocolJob:
         policy_steps: Online steps (the profile's when None).
         classifier_steps: Training steps of each success classifier.
         trials: Trials per Fig. 7 scenario.
-        torque_noise_std: Nm of noise on F_t.
-        torque_bias: Nm of bias on F_t.
+        torque_noise_std: Nm of white noise on the joint torques F_t (0: none).
+        torque_bias: Nm of constant bias on F_t (0: none).
         torque_thresholds: The safety monitor's stop thresholds (Nm, 7), offline and online.
-        success_frames: Frames in a row on which the classifier pair must agree (online).
-        results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`); None: nowhere.
+        success_frames: Frames in a row on which the classifier pair must agree before an episode ends in
+            success (online).
+        results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
+            results/protocol/NAME, for protocol-report); None: nowhere.
     """
 
     out: Path
@@ -106,16 +108,15 @@ class ProtocolJob:
     results: Path | None = None
 
 
-def inserted_before_switch(episodes_csv: Path) -> float | None:
-    """The simulator's insertion rate over the 100 training episodes before the grasp began to change (what
-    the pair's 84 % was in truth); None when it never changed or the run has no ground truth."""
-    with open(episodes_csv) as file:
-        episodes = list(csv.DictReader(file))
-    switch = next((i for i, e in enumerate(episodes) if e.get("grasp_randomized") == "True"), None)
-    if switch is None or "inserted" not in episodes[0]:
+def inserted_before_switch(policy_run: Path) -> float | None:
+    """The simulator's insertion rate over the 100 training episodes of ``policy_run`` before the grasp began to
+    change (what the pair's 84 % was in truth); None when it never changed or the run has no ground truth."""
+    episodes = read_episodes(policy_run)
+    switch = next((i for i, e in enumerate(episodes) if e.grasp_randomized), None)
+    if switch is None or episodes[0].inserted is None:
         return None
-    window = episodes[max(0, switch - 100) : switch]
-    return sum(e["inserted"] == "True" for e in window) / len(window)
+    window = episodes[max(0, switch - SUCCESS_WINDOW) : switch]
+    return sum(bool(e.inserted) for e in window) / len(window)
 
 
 def run_protocol(job: ProtocolJob) -> dict[str, Any]:
@@ -145,17 +146,19 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     from cfpred.data import CollectionConfig, DatasetError
     from cfpred.data.collection import collect_on_robot
     from cfpred.data.dataset import ROBOT_KEY
-    from cfpred.envs.constants import PEG_IN_HOLE_REAL_ID
     from cfpred.experiments.scenarios import evaluate_scenarios
     from cfpred.manifest import read_manifest
-    from cfpred.rl.train import finished_summary, train_policy
-    from cfpred.robot.classifiers import FIGURES_FILE, train_success_classifiers
+    from cfpred.representations.success_classifiers import FIGURES_FILE, train_success_classifiers
+    from cfpred.rl.run_dir import finished_summary
+    from cfpred.rl.train import train_policy
     from cfpred.robot.safety import SafetyLimits
     from cfpred.robot.simulated import TorqueNoise
     from cfpred.robot.target import TaughtTarget
     from cfpred.robot.workcell import SimulatedWorkcell
+    from cfpred.task import PEG_IN_HOLE_REAL_ID
 
-    out, profile = Path(job.out), dataclasses.replace(job.profile, randomize_slot=False)
+    fixed_slot = dataclasses.replace(job.profile.collection, randomize_slot=False)
+    out, profile = Path(job.out), dataclasses.replace(job.profile, collection=fixed_slot)
     out.mkdir(parents=True, exist_ok=True)
     target = out / "target.json"
     if not target.is_file():
@@ -230,7 +233,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "grasp_switch_step": summary["grasp_switch_step"],
         "final_success_rate_100": summary["final_success_rate_100"],
         "final_inserted_rate_100": summary.get("final_inserted_rate_100"),
-        "inserted_before_switch": inserted_before_switch(policy / "episodes.csv"),
+        "inserted_before_switch": inserted_before_switch(policy),
         "steps": summary["steps"],
         "policy_seed": job.seed if job.policy_seed is None else job.policy_seed,
         "torque_noise_std": job.torque_noise_std,

@@ -4,19 +4,19 @@ training episodes ended, and Fig. 6 (the training curve with the grasp switch)."
 from __future__ import annotations
 
 import collections
-import csv
 import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cfpred.envs.constants import SUCCESS_DEPTH
 from cfpred.experiments.protocol import FIGURES_NAME, GRASP_SCHEDULE, PAPER_ROBOT_HOURS_TO_84, inserted_before_switch
 from cfpred.experiments.scenarios import endings_text
 from cfpred.files import atomic_path
+from cfpred.rl.run_dir import SUCCESS_WINDOW, EpisodeRow, read_episodes
 from cfpred.robot.safety import SafetyLimits
 from cfpred.tables import format_table, rate_text
+from cfpred.task import SUCCESS_DEPTH
 
 
 def _two_decimals(rate: float | None) -> str:
@@ -66,7 +66,7 @@ def protocol_report(results: Path, names: list[str] | None = None) -> str:
         ["figure", *(run.name for run in runs)],
         [[label, *(rows[i][1] for rows in columns)] for i, label in enumerate(labels)],
     )
-    outcomes = [f"{run.name}:\n{training_outcomes(run / 'policy' / 'episodes.csv')}" for run in runs]
+    outcomes = [f"{run.name}:\n{training_outcomes(run / 'policy')}" for run in runs]
     return "\n\n".join([table, *outcomes])
 
 
@@ -89,7 +89,7 @@ def _archived_figures(run: Path) -> dict[str, Any]:
         figures["torque_thresholds"] = list(SafetyLimits.with_torque_thresholds(thresholds).torque_thresholds)
     figures.setdefault("success_frames", config.get("success_frames", 1))  # 1 before it was a setting
     if "inserted_before_switch" not in figures:
-        figures["inserted_before_switch"] = inserted_before_switch(run / "policy" / "episodes.csv")
+        figures["inserted_before_switch"] = inserted_before_switch(run / "policy")
     return figures
 
 
@@ -109,13 +109,12 @@ def plot_training(results: Path, destination: Path, names: list[str] | None = No
     runs = archived_runs(results, names)
     figure, axes = plt.subplots(figsize=(10.5, 4.5))
     for index, run in enumerate(runs):
-        with open(run / "policy" / "episodes.csv") as file:
-            episodes = list(csv.DictReader(file))
-        hours = [float(e["robot_seconds"]) / 3600 for e in episodes]
+        episodes = read_episodes(run / "policy")
+        hours = [(e.robot_seconds or 0.0) / 3600 for e in episodes]
         colour = f"C{index}"
-        axes.plot(hours, [float(e["success_rate_100"]) for e in episodes], color=colour, label=run.name)
-        axes.plot(hours, _last_window_rate([e["inserted"] == "True" for e in episodes]), color=colour, linestyle=":")
-        switch = next((h for h, e in zip(hours, episodes) if e["grasp_randomized"] == "True"), None)
+        axes.plot(hours, [e.success_rate_100 for e in episodes], color=colour, label=run.name)
+        axes.plot(hours, _last_window_rate([bool(e.inserted) for e in episodes]), color=colour, linestyle=":")
+        switch = next((h for h, e in zip(hours, episodes) if e.grasp_randomized), None)
         if switch is not None:
             axes.axvline(switch, color=colour, linestyle="--", linewidth=1)
     axes.axhline(GRASP_SCHEDULE, color="grey", linewidth=0.8)
@@ -135,17 +134,15 @@ def plot_training(results: Path, destination: Path, names: list[str] | None = No
 
 
 def _last_window_rate(outcomes: list[bool]) -> np.ndarray:
-    """The rate of ``outcomes`` over the last :data:`~cfpred.rl.train.SUCCESS_WINDOW` at each episode, over
+    """The rate of ``outcomes`` over the last :data:`~cfpred.rl.run_dir.SUCCESS_WINDOW` at each episode, over
     fewer before there are that many: as the trainer computes ``success_rate_100``."""
-    from cfpred.rl.train import SUCCESS_WINDOW
-
     ends = np.arange(1, len(outcomes) + 1)
     starts = np.maximum(0, ends - SUCCESS_WINDOW)
     counts = np.concatenate([[0], np.cumsum(outcomes)])
     return (counts[ends] - counts[starts]) / (ends - starts)
 
 
-def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
+def training_outcomes(policy_run: Path, window: int = 20_000) -> str:
     """How a protocol run's training episodes ended, per ``window`` online steps: the pair's calls of success,
     the simulator's insertions, where the two disagree, and the episodes that ended early without a call.
     Runs that log ``ended_by`` split those early ends into torque stops (with the joints that stopped most),
@@ -154,17 +151,18 @@ def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
     Raises:
         KeyError: a run without the ground truth (``inserted``: runs from before it was logged).
     """
-    from cfpred.envs.constants import MAX_EPISODE_STEPS
+    from cfpred.task import MAX_EPISODE_STEPS
 
-    with open(episodes_csv) as file:
-        episodes = list(csv.DictReader(file))
-    by_ending = bool(episodes) and "ended_by" in episodes[0]
-    with_depth = bool(episodes) and "insertion_depth_mm" in episodes[0]
+    episodes = read_episodes(policy_run)
+    if episodes and episodes[0].inserted is None:
+        raise KeyError(f"{policy_run} logs no ground truth (inserted): a run from before it was logged")
+    by_ending = bool(episodes) and episodes[0].ended_by is not None
+    with_depth = bool(episodes) and episodes[0].insertion_depth_mm is not None
     rows = []
-    for start in range(0, int(episodes[-1]["step"]) if episodes else 0, window):
-        chunk = [e for e in episodes if start < int(e["step"]) <= start + window]
-        called = [e["success"] == "True" for e in chunk]
-        inserted = [e["inserted"] == "True" for e in chunk]
+    for start in range(0, episodes[-1].step if episodes else 0, window):
+        chunk = [e for e in episodes if start < e.step <= start + window]
+        called = [e.success for e in chunk]
+        inserted = [bool(e.inserted) for e in chunk]
         row: list[object] = [
             f"{start // 1000}k to {(start + window) // 1000}k",
             len(chunk),
@@ -174,9 +172,9 @@ def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
             sum(i and not c for c, i in zip(called, inserted)),
         ]
         if by_ending:
-            row += _endings([e["ended_by"] for e in chunk])
+            row += _endings([e.ended_by or "" for e in chunk])
         else:
-            row.append(sum(int(e["length"]) < MAX_EPISODE_STEPS and not c for e, c in zip(chunk, called)))
+            row.append(sum(e.length < MAX_EPISODE_STEPS and not c for e, c in zip(chunk, called)))
         rows.append(row)
     headers = ["online steps", "episodes", "called success", "inserted", "called, not inserted"]
     headers.append("inserted, not called")
@@ -187,9 +185,9 @@ def training_outcomes(episodes_csv: Path, window: int = 20_000) -> str:
     return format_table(headers, rows)
 
 
-def _false_calls(chunk: list[dict[str, str]], called: list[bool], inserted: list[bool], with_depth: bool) -> object:
+def _false_calls(chunk: list[EpisodeRow], called: list[bool], inserted: list[bool], with_depth: bool) -> object:
     """The episodes called successes without an insertion; with the median depth of their pegs where logged."""
-    depths = [float(e["insertion_depth_mm"]) for e, c, i in zip(chunk, called, inserted) if c and not i and with_depth]
+    depths = [e.insertion_depth_mm or 0.0 for e, c, i in zip(chunk, called, inserted) if c and not i and with_depth]
     count = sum(c and not i for c, i in zip(called, inserted))
     return f"{count} (median {np.median(depths):.1f} mm deep)" if depths else count
 

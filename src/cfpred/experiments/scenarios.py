@@ -26,17 +26,21 @@ from __future__ import annotations
 import collections
 import contextlib
 import dataclasses
+import logging
 import math
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from cfpred.envs.constants import GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
 from cfpred.episodes import Step, deterministic, run_episode
+from cfpred.progress import Progress
 from cfpred.robot.abort import AbortKey
 from cfpred.seeding import stream_rng, stream_seed
 from cfpred.tables import format_table
+from cfpred.task import GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
+
+logger = logging.getLogger(__name__)
 
 PERTURB_STEP = 10
 """The step (a third of a second in) at which a mid-episode perturbation happens: the peg is still in the air."""
@@ -295,6 +299,7 @@ def _scenario_rows(
 ) -> list[dict[str, Any]]:
     """:func:`evaluate_scenarios`'s rows, on the run's env."""
     rows = []
+    progress = Progress(logger, len(scenarios(sweep)), "scenarios")
     for scenario in scenarios(sweep):
         probing = plot is not None and scenario.name == "slot_moved"
         played = play_scenario(env, agent, scenario, trials, seed, trace=probing)
@@ -312,6 +317,7 @@ def _scenario_rows(
         if None not in played.endings:
             row["endings"] = dict(sorted(collections.Counter(played.endings).items()))
         rows.append(row)
+        progress.step(f"{scenario.name}: success {rate:.2f} over {trials} trials")
         if probing and plot is not None:
             plot_probing(played.successes, played.traces, plot)
     return rows

@@ -27,7 +27,8 @@ class GVFTrainConfig:
         batch_size: Minibatch size of both updates.
         learning_rate: Adam step size of the GVF.
         discriminator_learning_rate: Adam step size of the discriminator.
-        correction: Off-policy correction: ``ir``, ``is`` or ``none``.
+        correction: Off-policy correction: ``ir`` (importance resampling, the paper's Algorithm 1), ``is``
+            (importance-weighted TD) or ``none``.
         target_update_rate: Polyak coefficient of the target network per step (1.0 copies it every step).
         discriminator_warmup_steps: Steps of discriminator training before rho is used.
         rho_refresh_interval: Steps between recomputing rho for all transitions.

@@ -142,35 +142,7 @@ def score_observations(
     return results
 
 
-def policy_states(
-    run_dir: Path, count: int, episodes: int, seed: int
-) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, Any]]:
-    """``count`` states that a finished ``train-policy`` run's policy visits: their simulator states, raw
-    observations and the env's arguments, drawn uniformly from the steps of ``episodes`` deterministic
-    episodes. These are the states psi is read on online, which the offline data may cover poorly. The env
-    renders images even for a run whose state and reward need none (a true-pose run).
-    """
-    from cfpred.episodes import deterministic, run_episode
-    from cfpred.rl.train import load_finished_run
-    from cfpred.seeding import stream_rng, stream_seed
-
-    config, env, agent = load_finished_run(run_dir, observe_image=True)
-    sim_states, observations = [], []
-
-    def record(*_: Any) -> None:
-        sim_states.append(env.get_wrapper_attr("get_state")())
-        observations.append(env.get_wrapper_attr("last_observation"))
-
-    for episode in range(episodes):
-        run_episode(env, deterministic(agent), stream_seed(seed, "policy-states", episode), record, record)
-        del sim_states[-1], observations[-1]  # the state the episode ended in: no action was chosen there
-    env.close()
-    rows = np.sort(stream_rng(seed, "policy-state-draw").choice(len(sim_states), min(count, len(sim_states)), False))
-    stacked = {key: np.stack([observations[i][key] for i in rows]) for key in ("image", "joints", "prev_action")}
-    return np.stack([sim_states[i] for i in rows]), stacked, dict(config.env_kwargs)
-
-
-def _comparable_models(model_dirs: list[Path], same_holdout: bool) -> tuple[list[dict[str, Any]], list[GVFModel]]:
+def comparable_models(model_dirs: list[Path], same_holdout: bool) -> tuple[list[dict[str, Any]], list[GVFModel]]:
     """The models' configs and the models, refused unless they answer the same questions (and, with
     ``same_holdout``, hold out the same episodes) and so can be scored on the same targets.
 
@@ -189,7 +161,7 @@ def _comparable_models(model_dirs: list[Path], same_holdout: bool) -> tuple[list
     return configs, [load(directory) for directory in model_dirs]
 
 
-def _report(
+def scores_report(
     model_dirs: list[Path],
     configs: list[dict[str, Any]],
     models: list[GVFModel],
@@ -199,7 +171,8 @@ def _report(
     rollouts: int,
     horizon: int,
 ) -> dict[str, Any]:
-    """The report of :func:`evaluate_models` and :func:`evaluate_on_policy_states`: one entry per model."""
+    """The report of :func:`evaluate_models` (and of
+    :func:`cfpred.experiments.policy_states.evaluate_on_policy_states`): one entry per model."""
     return {
         "states": len(returns),
         "rollouts": rollouts,
@@ -213,31 +186,6 @@ def _report(
             for directory, config, model in zip(model_dirs, configs, models)
         ],
     }
-
-
-def evaluate_on_policy_states(
-    model_dirs: list[Path],
-    run_dir: Path,
-    states: int = EVAL_STATES,
-    rollouts: int = EVAL_ROLLOUTS,
-    horizon: int = EVAL_HORIZON,
-    seed: int = 0,
-    episodes: int = 10,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Scores each model on states visited by a trained policy (see :func:`policy_states`), in the same report
-    format as :func:`evaluate_models` plus ``state_source``.
-
-    Raises:
-        GVFModelError: the models answer different questions.
-    """
-    configs, models = _comparable_models(model_dirs, same_holdout=False)
-    sim_states, observations, env_kwargs = policy_states(run_dir, states, episodes, seed)
-    returns, errors = monte_carlo_returns(
-        env_kwargs, sim_states, models[0].questions, rollouts, horizon, seed, progress
-    )
-    report = _report(model_dirs, configs, models, observations, returns, errors, rollouts, horizon)
-    return {**report, "state_source": f"policy of {run_dir}"}
 
 
 def evaluate_models(
@@ -254,7 +202,7 @@ def evaluate_models(
     Raises:
         GVFModelError: the models answer different questions or hold out different episodes.
     """
-    configs, models = _comparable_models(model_dirs, same_holdout=True)
+    configs, models = comparable_models(model_dirs, same_holdout=True)
     trained_on = configs[0].get("dataset", {}).get("fingerprint")
     if trained_on != dataset_fingerprint(dataset):
         raise GVFModelError(
@@ -268,6 +216,6 @@ def evaluate_models(
         for key in ("joints", "prev_action", "image")
         if key in dataset.observations
     }
-    return _report(
+    return scores_report(
         model_dirs, configs, models, observations, targets.returns, targets.standard_errors, rollouts, horizon
     )

@@ -72,6 +72,11 @@ class PolicyTrainConfig:
         parallel: Run the gradient steps in a child process on a second core while this process acts (see
             ``cfpred.rl.learners``): the policy then acts one update (``train_freq`` steps) later than in the
             synchronous mode, and the run is as deterministic.
+        learner_address: With ``parallel``, run the gradient steps in a Ray actor instead of a child process:
+            on the cluster at this address (``ray start --head`` prints it), on its host with the
+            ``cfpred_learner`` resource if it has one (``local``: a cluster started in this process); the
+            same protocol and policy as the child process's (``cfpred.rl.ray_learner``). Where the learner
+            runs does not decide the run: a run resumes at another address.
         prior_data: A dataset directory (usually the one the GVF learned from) whose transitions prefill the
             replay buffer before the first online step (``cfpred.rl.prior``), as RLPD and SERL do with prior
             data; None learns from online data alone (the paper describes online samples only).
@@ -83,7 +88,8 @@ class PolicyTrainConfig:
             fixed at the centre, the taught target, success from two classifiers, the safety monitor;
             ``franka`` the same env on the Franka at ``robot_host`` (:mod:`cfpred.robot.cells`).
         robot_host: The Franka's FCI address (``franka`` only).
-        camera: The Franka's wrist camera (``franka`` only; :data:`cfpred.robot.cells.CAMERA_HELP`).
+        camera: The Franka's wrist camera (``franka`` only): realsense, realsense:SERIAL, opencv:INDEX or workcell
+            (:data:`cfpred.robot.cells.CAMERA_HELP` says what each is).
         target: The taught target file (``cfpred robot teach``), for ``robot``.
         success_classifiers: A ``cfpred train-success-classifier`` directory (``first/``, ``second/``), for
             ``robot``.
@@ -137,6 +143,7 @@ class PolicyTrainConfig:
     train_freq: int = 1
     gradient_steps: int = 1
     parallel: bool = False
+    learner_address: str | None = None
     prior_data: str | None = None
     eval_interval: int = 10_000
     eval_episodes: int = 10
@@ -181,6 +188,8 @@ class PolicyTrainConfig:
             raise ValueError(
                 f"reward {self.reward!r} learns success from the prior data's successes: give --prior-data"
             )
+        if self.learner_address is not None and not self.parallel:
+            raise ValueError("a learner on Ray (--learner-address) is the parallel learner's: add --parallel")
         if REWARDS[self.reward].learns_online and self.parallel:
             raise ValueError(f"reward {self.reward!r} relabels the replay buffer in this process: drop --parallel")
         if STATES[self.state].needs_model and self.state_model is None:

@@ -18,15 +18,26 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from cfpred.envs.constants import SUCCESS_DEPTH, SUCCESS_TILT
 from cfpred.sim.scene import SceneConfig
+from cfpred.task import SUCCESS_DEPTH, SUCCESS_TILT
 
-if TYPE_CHECKING:
-    from cfpred.rl.config import PolicyTrainConfig
+
+class RewardSettings(Protocol):
+    """What a reward provider reads of a run's settings (``PolicyTrainConfig`` has it): named here, not
+    imported, so that the config can check its reward's name against :data:`REWARDS`."""
+
+    @property
+    def reward(self) -> str: ...
+    @property
+    def lam(self) -> float: ...
+    @property
+    def success_reward(self) -> float: ...
+    @property
+    def alpha_offset(self) -> float: ...
 
 
 class RewardProvider(abc.ABC):
@@ -44,7 +55,7 @@ class RewardProvider(abc.ABC):
 
     @classmethod
     @abc.abstractmethod
-    def build(cls, config: PolicyTrainConfig) -> RewardProvider:
+    def build(cls, config: RewardSettings) -> RewardProvider:
         """The provider with the run's reward settings."""
 
     @abc.abstractmethod
@@ -85,7 +96,7 @@ class AuxiliaryReward(RewardProvider):
         self.lam, self.success_reward, self.alpha_offset = lam, success_reward, alpha_offset
 
     @classmethod
-    def build(cls, config: PolicyTrainConfig) -> AuxiliaryReward:
+    def build(cls, config: RewardSettings) -> AuxiliaryReward:
         """lambda, the success reward and the offset of the run."""
         return cls(config.lam, config.success_reward, config.alpha_offset)
 
@@ -115,7 +126,7 @@ class SuccessRewardOnly(RewardProvider):
         self.success_reward = success_reward
 
     @classmethod
-    def build(cls, config: PolicyTrainConfig) -> SuccessRewardOnly:
+    def build(cls, config: RewardSettings) -> SuccessRewardOnly:
         """The provider with the run's success reward."""
         return cls(config.success_reward)
 
@@ -253,7 +264,7 @@ REWARDS: dict[str, type[RewardProvider]] = {
 """Every reward by its name in ``PolicyTrainConfig.reward`` and ``--reward``."""
 
 
-def build_reward(config: PolicyTrainConfig) -> RewardProvider:
+def build_reward(config: RewardSettings) -> RewardProvider:
     """The provider of ``config.reward`` with the run's settings.
 
     Raises:

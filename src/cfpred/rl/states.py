@@ -22,14 +22,13 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, ClassVar, Protocol
 
 import numpy as np
 
 if TYPE_CHECKING:
     from cfpred.gvf.model import GVFModel
     from cfpred.representations.config import RepresentationKind
-    from cfpred.rl.config import PolicyTrainConfig
 
 TRUE_POSE_SCALE = np.array([0.1, 0.1, 0.1, 0.3, 0.3, 0.3], np.float32)
 """Scale of the true relative pose (m, m, m, rad, rad, rad): the spread of the episodes' start poses, so
@@ -40,6 +39,18 @@ END_TO_END_SIDE = 28
 """Side of the end-to-end baseline's images: the env's 84 x 84 averaged over 3 x 3 blocks. The slot's hole
 still shows at 28 (at 21 it is a blur), and a gradient step of the pixel learner costs 34 ms at batch 128
 on one core, against 138 ms at 42 (``benchmarks/pixel_speed.py``)."""
+
+
+class StateSettings(Protocol):
+    """What a state provider reads of a run's settings (``PolicyTrainConfig`` has it): named here, not
+    imported, so that the config can check its state's name against :data:`STATES`."""
+
+    @property
+    def state(self) -> str: ...
+    @property
+    def state_model(self) -> str | None: ...
+    @property
+    def psi_gammas(self) -> tuple[float, ...] | None: ...
 
 
 class StateProvider(abc.ABC):
@@ -60,7 +71,7 @@ class StateProvider(abc.ABC):
     image_size: int | None = None
 
     @classmethod
-    def build(cls, config: PolicyTrainConfig, gvf: GVFModel | None) -> StateProvider:
+    def build(cls, config: StateSettings, gvf: GVFModel | None) -> StateProvider:
         """The provider for a run of ``config`` with this GVF (None: the run has none)."""
         return cls()
 
@@ -106,7 +117,7 @@ class PsiState(StateProvider):
         """The discount of each feature."""
 
     @classmethod
-    def build(cls, config: PolicyTrainConfig, gvf: GVFModel | None) -> PsiState:
+    def build(cls, config: StateSettings, gvf: GVFModel | None) -> PsiState:
         """psi of the run's GVF, at the run's ``psi_gammas``.
 
         Raises:
@@ -163,7 +174,7 @@ class ImageModelFeatures(StateProvider):
         self.image_size = self.model.config.image_size
 
     @classmethod
-    def build(cls, config: PolicyTrainConfig, gvf: GVFModel | None) -> ImageModelFeatures:
+    def build(cls, config: StateSettings, gvf: GVFModel | None) -> ImageModelFeatures:
         """The features of ``config.state_model``."""
         if config.state_model is None:
             raise ValueError(f"state {config.state!r} needs its model: --state-model DIR")
@@ -235,7 +246,7 @@ STATES: dict[str, type[StateProvider]] = {
 """Every state by its name in ``PolicyTrainConfig.state`` and ``--state``."""
 
 
-def build_state(config: PolicyTrainConfig, gvf: GVFModel | None) -> StateProvider:
+def build_state(config: StateSettings, gvf: GVFModel | None) -> StateProvider:
     """The provider of ``config.state`` for a run with this GVF (None when the run has none).
 
     Raises:

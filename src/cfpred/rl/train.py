@@ -1,29 +1,7 @@
 """``cfpred train-policy``: SAC, CrossQ or TQC (SBX, JAX) online; by default on [psi_t, F_t] with the
 auxiliary reward, or on any state and reward of :mod:`cfpred.rl.states` and :mod:`cfpred.rl.rewards`.
 
-A run directory holds:
-
-| file | what |
-|------|------|
-| config.json | the full run config: state, reward, GVF model path and hash, env config, agent settings, seed |
-| episodes.csv | one row per training episode: step, success, return, length, success rate of the last 100 |
-| eval.csv | periodic deterministic evaluation: step, success rate, mean return |
-| tensorboard/ | the agent's losses plus rollout/success_rate_100 and eval/success_rate |
-| checkpoint/ | what ``--resume`` continues from (below) |
-| policy.msgpack, summary.json | the final actor and the figures (``final_success_rate_100``, ``steps_to_80`` ...) |
-| manifest.json | the run's kind and its files' digests (:mod:`cfpred.manifest`): the config's, then all once finished |
-
-A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and ``numpy_rng.pkl``, the
-loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``), the logs as of its
-step, and its own ``manifest.json``, written last: a checkpoint without one is incomplete. A run on the
-simulated workcell (``robot="simulated"``) also logs ``inserted`` and ``insertion_depth_mm`` per episode and
-``final_inserted_rate_100``: the simulator's ground truth at the episode's end, beside the success its
-detector (the classifier pair) called, which is what the run learns from. Every robot run logs
-``robot_seconds`` (the robot time so far) and ``ended_by`` (``success``, ``torque stop, joint N``,
-``workspace stop``, ``reflex`` or ``time limit``); a run on the Franka also its control loop's ``overruns``
-(periods that ended late) and ``loop_hz`` in the episode.
-A robot run evaluates on its one robot, so an evaluation that falls due mid-episode waits for that training
-episode to end (eval.csv's step says when it ran).
+Its run directory's files are :mod:`cfpred.rl.run_dir`'s.
 
 The loop is cfpred's own (not SB3's ``learn``): each training episode ``i`` resets the env with its own seed
 from the ``train-episodes`` stream, and checkpoints are taken only between episodes, with every random
@@ -38,9 +16,9 @@ import collections
 import contextlib
 import dataclasses
 import json
+import logging
 import os
 import shutil
-import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -49,27 +27,46 @@ import numpy as np
 
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, deterministic, run_episode
-from cfpred.files import directory_lock, sha256_of, write_bytes, write_csv, write_json
+from cfpred.files import directory_lock, sha256_of, write_bytes, write_json
 from cfpred.gvf.learner import TrainingDivergedError
 from cfpred.gvf.model import load as load_gvf
-from cfpred.gvf.model import read_config as read_gvf_config
-from cfpred.manifest import MANIFEST_FILE, ManifestError, check_manifest, claim_output, read_manifest, write_manifest
+from cfpred.manifest import check_manifest, claim_output, read_manifest, write_manifest
 from cfpred.rl.agents import actor_bytes, build_agent, explore, replay_buffer, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.learners import LocalLearner, RemoteLearner
+from cfpred.rl.run_dir import (
+    CONFIG_FILE,
+    FINISHED_RUN_FILES,
+    LOG_FILES,
+    POLICY_FILE,
+    SUCCESS_WINDOW,
+    SUMMARY_FILE,
+    VIDEOS_DIR,
+    check_checkpoint,
+    check_finished_run,
+    check_resumable,
+    comparable_config,
+    complete_checkpoint,
+    input_provenance,
+    read_run_config,
+    steps_to,
+    write_logs,
+)
 from cfpred.robot.abort import AbortKey
 from cfpred.robot.labels import record_label
 from cfpred.seeding import stream_rng, stream_seed
-from cfpred.threads import use_available_cores
+from cfpred.threads import claim_core, use_available_cores
 from cfpred.video import write_video
+
+logger = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     import gymnasium as gym
 
     from cfpred.rl.agents import Agent
+    from cfpred.rl.ray_learner import RayLearner
     from cfpred.rl.vice import OnlineVice
 
-SUCCESS_WINDOW = 100
 TRAIN_EPISODES, EVAL_EPISODES, WARMUP_ACTIONS = "train-episodes", "eval-episodes", "warmup-actions"
 GRASPS = "grasps"
 """The run's random streams (:mod:`cfpred.seeding`): training resets, evaluation resets, warm-up actions, and
@@ -78,73 +75,12 @@ ROBOT_TIME_RATE = 0.84
 """The success rate whose robot time a robot run reports: the paper's 84 %, reached after 6.8 h on the robot."""
 
 
-_PATH_FIELDS = ("gvf", "prior_data", "state_model")
-"""Config fields that name inputs by path: compared resolved, so that ``runs/gvf`` and its absolute
-spelling are one input (the GVF's and the state model's contents are compared by their hashes)."""
-
-
-def _config_defaults() -> dict[str, Any]:
-    """Every ``PolicyTrainConfig`` field's default, as its JSON reads back."""
-    defaults = {
-        field.name: field.default if field.default is not dataclasses.MISSING else field.default_factory()  # type: ignore[operator]
-        for field in dataclasses.fields(PolicyTrainConfig)
-    }
-    return json.loads(json.dumps(defaults))
-
-
-def _meaning(run_config: dict[str, Any]) -> dict[str, Any]:
-    """A run config with its input paths resolved and the fields added since it was written at their
-    defaults: what two spellings of one run, or one run before and after a new setting, have in common."""
-    config = {**_config_defaults(), **run_config["config"]}
-    for name in _PATH_FIELDS:
-        if config.get(name):
-            config[name] = str(Path(config[name]).resolve())
-    return {**run_config, "config": config}
-
-
-def input_provenance(config: PolicyTrainConfig) -> dict[str, Any]:
-    """What a run's inputs hold, beside their paths: the GVF's model hash and questions and the state model's
-    hash, so that a resumed (or reused) run refuses a retrained GVF or representation."""
-    provenance: dict[str, Any] = {}
-    if config.gvf_dir:
-        provenance["gvf_config"] = read_gvf_config(config.gvf_dir)["questions"]  # checked against its manifest
-        provenance["gvf_model_hash"] = sha256_of(config.gvf_dir / "model.pt")[:16]
-    if config.state_model:
-        provenance["state_model_hash"] = sha256_of(Path(config.state_model) / "model.pt")[:16]
-    return provenance
-
-
-def run_identity(config: PolicyTrainConfig) -> dict[str, Any]:
-    """What decides the run that ``config`` makes, as :func:`describes_run` compares it: the settings (paths
-    resolved, every field) and the contents of the inputs (:func:`input_provenance`)."""
-    return _meaning({"config": json.loads(json.dumps(dataclasses.asdict(config))), **input_provenance(config)})
-
-
-def describes_run(run_config: dict[str, Any], identity: dict[str, Any]) -> bool:
-    """Whether a run's stored ``config.json`` (``run_config``) is the run of ``identity`` (:func:`run_identity`):
-    the same settings (fields added since it was written at their defaults) on inputs of the same contents.
-
-    Training is deterministic in its seed, so such a run's results are the ones a new run would give: a
-    Fig. 4 panel takes an arm that another panel already ran from there.
-    """
-    saved = _meaning(run_config)
-    return all(saved.get(key) == value for key, value in identity.items())
-
-
 def _peg_in_hole(env: gym.Env) -> PegInHoleEnv:
     """The peg-in-hole env inside the online env's wrappers."""
     base = env.unwrapped
     if not isinstance(base, PegInHoleEnv):
         raise TypeError(f"the online env must wrap a PegInHoleEnv, it wraps {type(base).__name__}")
     return base
-
-
-def steps_to(threshold: float, episodes: list[dict[str, Any]]) -> int | None:
-    """First step at which the success rate of the last 100 episodes reaches ``threshold`` (100 episodes needed)."""
-    for row in episodes:
-        if row["episode"] >= SUCCESS_WINDOW and row["success_rate_100"] >= threshold:
-            return int(row["step"])
-    return None
 
 
 def evaluate_policy(agent: Agent, env: gym.Env, seed: int, episodes: int) -> dict[str, float]:
@@ -187,11 +123,15 @@ class PolicyTrainer:
         self.affinity = os.sched_getaffinity(0)
         learner_core = self._claim_cores()
         self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
-        self.learner: LocalLearner | RemoteLearner = (
-            LocalLearner(self.agent, config)
-            if learner_core is None
-            else RemoteLearner(self.agent, config, learner_core, self.run_dir / "tensorboard" / "learner")
-        )
+        self.learner: LocalLearner | RemoteLearner | RayLearner
+        if config.learner_address is not None:
+            from cfpred.rl.ray_learner import RayLearner
+
+            self.learner = RayLearner(self.agent, config)
+        elif learner_core is not None:
+            self.learner = RemoteLearner(self.agent, config, learner_core, self.run_dir / "tensorboard" / "learner")
+        else:
+            self.learner = LocalLearner(self.agent, config)
         self.vice = self._attach_vice()
         if config.robot is None:
             base = _peg_in_hole(self.env)
@@ -217,12 +157,18 @@ class PolicyTrainer:
 
     def _claim_cores(self) -> int | None:
         """With ``config.parallel``, pins this process (the actor) to its first core, with one torch and, if
-        JAX has not started yet, one XLA thread, and returns the learner's core; None otherwise.
+        JAX has not started yet, one XLA thread, and returns the learner's core; None otherwise, and with a
+        learner on Ray, which claims a core of its own (this process the first free one, so that a learner
+        on this machine takes the next).
 
         Raises:
             ValueError: parallel training with fewer than two cores in this process's CPU affinity.
         """
         if not self.config.parallel:
+            return None
+        if self.config.learner_address is not None:  # the learner is Ray's: this process keeps one core
+            claim_core()
+            use_available_cores()
             return None
         cores = sorted(self.affinity)
         if len(cores) < 2:
@@ -287,16 +233,16 @@ class PolicyTrainer:
         staging = self.run_dir.with_name(f".{self.run_dir.name}.new")
         shutil.rmtree(staging, ignore_errors=True)
         staging.mkdir(parents=True)
-        write_json(staging / "config.json", self.run_config)
-        write_manifest(staging, "run", ["config.json"], finished=False)
+        write_json(staging / CONFIG_FILE, self.run_config)
+        write_manifest(staging, "run", [CONFIG_FILE], finished=False)
         os.replace(staging, self.run_dir)
 
     def try_resume(self) -> bool:
         """Continues from the newest complete checkpoint if there is one; refuses one of another configuration,
         or a run whose files do not match its manifest."""
         manifest = check_manifest(self.run_dir, "run", finished=None)
-        saved = _meaning(json.loads((self.run_dir / "config.json").read_text()))
-        wanted = _meaning(json.loads(json.dumps(self.run_config)))
+        saved = comparable_config(json.loads((self.run_dir / CONFIG_FILE).read_text()))
+        wanted = comparable_config(json.loads(json.dumps(self.run_config)))
         if saved != wanted:
             differing = sorted(k for k in wanted["config"] if saved["config"].get(k) != wanted["config"][k])
             raise ValueError(
@@ -308,7 +254,7 @@ class PolicyTrainer:
             return False
         state = check_checkpoint(directory)
         if manifest["finished"]:  # its files are written again: say so first, so that a kill leaves no false digest
-            write_manifest(self.run_dir, "run", ["config.json"], finished=False)
+            write_manifest(self.run_dir, "run", [CONFIG_FILE], finished=False)
         self.learner.load(directory)
         if self.vice is not None:
             self.vice.load(directory)
@@ -503,7 +449,7 @@ class PolicyTrainer:
             self._start()
             self._prefill()
         elif not self.try_resume():
-            print(f"{self.run_dir} has no checkpoint to resume from yet: starting at step 0", file=sys.stderr)
+            logger.warning("%s has no checkpoint to resume from yet: starting at step 0", self.run_dir)
             self._prefill()
         started = time.perf_counter() - self.wall_seconds
         self.agent.set_logger(configure(str(self.run_dir / "tensorboard"), ["tensorboard"]))
@@ -524,9 +470,9 @@ class PolicyTrainer:
             self._evaluate()
         self.wall_seconds = time.perf_counter() - started
         self.save_checkpoint()
-        write_bytes(self.run_dir / "policy.msgpack", actor_bytes(self.agent))
-        summary = {**self.summary(), "policy_sha256": sha256_of(self.run_dir / "policy.msgpack")}
-        write_json(self.run_dir / "summary.json", summary)
+        write_bytes(self.run_dir / POLICY_FILE, actor_bytes(self.agent))
+        summary = {**self.summary(), "policy_sha256": sha256_of(self.run_dir / POLICY_FILE)}
+        write_json(self.run_dir / SUMMARY_FILE, summary)
         logs = [name for name in LOG_FILES if (self.run_dir / name).is_file()]
         write_manifest(self.run_dir, "run", [*FINISHED_RUN_FILES, *logs], finished=True)
         return summary
@@ -589,91 +535,6 @@ def check_buffer_fits(buffer_size: int, observation_size: int, action_size: int)
         )
 
 
-FINISHED_RUN_FILES = ("config.json", "policy.msgpack", "summary.json", f"checkpoint/{MANIFEST_FILE}")
-"""The files a finished run's manifest lists, besides the logs its checkpoint holds (:data:`LOG_FILES`, none
-before the first episode ends)."""
-VIDEOS_DIR = "videos"
-"""The run's episode videos (``--video-every``), one GIF per recorded training episode."""
-LOG_FILES = ("episodes.csv", "eval.csv")
-"""The run's logs, written from the episode and evaluation rows at every checkpoint (and into it)."""
-
-
-def write_logs(directory: Path, episodes: list[dict[str, Any]], evaluations: list[dict[str, Any]]) -> None:
-    """``episodes.csv`` and ``eval.csv`` of the rows into ``directory`` (none for no rows)."""
-    write_csv(directory / "episodes.csv", episodes)
-    write_csv(directory / "eval.csv", evaluations)
-
-
-def complete_checkpoint(run_dir: Path) -> Path | None:
-    """A run's newest complete checkpoint directory: ``checkpoint``, else a ``checkpoint.old`` that a kill
-    left while the next one was moved in; complete means it has its manifest, which is written last."""
-    for directory in (run_dir / "checkpoint", run_dir / "checkpoint.old"):
-        if (directory / MANIFEST_FILE).is_file():
-            return directory
-    return None
-
-
-def check_checkpoint(directory: Path) -> dict[str, Any]:
-    """Checks every file of a checkpoint against its manifest; returns its ``state.json``.
-
-    Raises:
-        ManifestError: a file is missing, damaged or was edited, or the checkpoint has no manifest.
-    """
-    check_manifest(directory, "checkpoint", required=("state.json", "actor.msgpack"))
-    return json.loads((directory / "state.json").read_text())
-
-
-def check_unfinished_logs(run_dir: Path) -> None:
-    """Checks that an unfinished run's logs are the ones its newest checkpoint (or the one before, which a
-    kill between the two writes leaves) wrote: ``--resume`` rewrites them from the checkpoint.
-
-    Raises:
-        ManifestError: a log matches neither checkpoint.
-    """
-    checkpoints = [d for d in (run_dir / "checkpoint", run_dir / "checkpoint.old") if (d / MANIFEST_FILE).is_file()]
-    for name in LOG_FILES:
-        found = sha256_of(run_dir / name) if (run_dir / name).is_file() else None
-        recorded = [read_manifest(d)["files"].get(name) for d in checkpoints]  # type: ignore[index]
-        if checkpoints and found not in recorded:
-            raise ManifestError(
-                f"{run_dir / name} is not the log its checkpoint wrote: it was damaged or edited "
-                "(`cfpred train-policy --resume` writes it again from the checkpoint)"
-            )
-
-
-def check_finished_run(run_dir: Path) -> None:
-    """Checks that a run was trained to the end and that its files (config, logs, policy, summary and
-    checkpoint) are the ones it wrote.
-
-    Raises:
-        FileNotFoundError: the run has not been trained to the end.
-        ManifestError: a file does not match the run's manifest.
-    """
-    manifest = read_manifest(run_dir)
-    if manifest is None or not manifest["finished"]:
-        raise FileNotFoundError(
-            f"{run_dir} is not a finished run: train it to the end with `cfpred train-policy` first"
-        )
-    checkpoint = read_manifest(run_dir / "checkpoint")
-    logs = [name for name in LOG_FILES if checkpoint is not None and name in checkpoint["files"]]
-    check_manifest(run_dir, "run", required=[*FINISHED_RUN_FILES, *logs])
-    check_checkpoint(run_dir / "checkpoint")
-
-
-def finished_summary(run_dir: Path) -> dict[str, Any] | None:
-    """The summary of the finished run in ``run_dir``, checked against its manifest; None when the run is
-    not finished (or not started).
-
-    Raises:
-        ManifestError: the run is finished but a file does not match its manifest.
-    """
-    manifest = read_manifest(run_dir) if Path(run_dir).is_dir() else None
-    if manifest is None or not manifest["finished"]:
-        return None
-    check_finished_run(Path(run_dir))
-    return json.loads((Path(run_dir) / "summary.json").read_text())
-
-
 def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, Agent]:
     """A finished run's config, a fresh env built as its training env was (plus ``env_kwargs``, e.g.
     ``render_mode``), and its final agent (act with ``agent.policy.predict(observation, deterministic=True)``).
@@ -686,10 +547,10 @@ def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConf
 
     run_dir = Path(run_dir)
     check_finished_run(run_dir)
-    config = PolicyTrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])  # checked above
+    config = read_run_config(run_dir)  # checked above
     env = make_online_env(config, load_gvf(config.gvf_dir) if config.gvf_dir else None, **env_kwargs)
     agent = build_agent(config.algo, env, {**config.agent_kwargs(), "buffer_size": 1})
-    set_actor(agent, (run_dir / "policy.msgpack").read_bytes(), noise_key=True)
+    set_actor(agent, (run_dir / POLICY_FILE).read_bytes(), noise_key=True)
     return config, env, agent
 
 
@@ -712,17 +573,3 @@ def train_policy(
             check_resumable(Path(run_dir))
         with AbortKey() if config.robot is not None else contextlib.nullcontext():
             return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)
-
-
-def check_resumable(run_dir: Path) -> None:
-    """Refuses ``--resume`` on a directory that holds no policy run to continue.
-
-    Raises:
-        FileNotFoundError: ``run_dir`` does not exist, or holds no run (no manifest).
-    """
-    if not run_dir.is_dir():
-        raise FileNotFoundError(f"--resume {run_dir}: the directory does not exist; leave out --resume to start a run")
-    if read_manifest(run_dir) is None:
-        raise FileNotFoundError(
-            f"--resume {run_dir}: it holds no policy run (no {MANIFEST_FILE}); leave out --resume to start one there"
-        )

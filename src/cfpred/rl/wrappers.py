@@ -21,12 +21,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cfpred.envs.constants import IMAGE_SIZE
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf.model import GVFModel, GVFModelError
 from cfpred.rl.rewards import RewardProvider, build_reward
 from cfpred.rl.states import StateProvider, build_state
 from cfpred.sim.robot import JOINT_TORQUE_LIMITS
+from cfpred.task import IMAGE_SIZE
 
 if TYPE_CHECKING:
     from cfpred.rl.config import PolicyTrainConfig
@@ -206,10 +206,10 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
     from pathlib import Path
 
     from cfpred.envs.peg_in_hole_real import INFO_KEYS, PegInHoleRealEnv
+    from cfpred.representations.success_classifiers import ClassifierPair
     from cfpred.robot.cells import open_cell
     from cfpred.robot.safety import SafetyLimits
     from cfpred.robot.simulated import TorqueNoise
-    from cfpred.robot.success import ClassifierPair
     from cfpred.robot.target import TaughtTarget
 
     privileged = sorted(needs - set(INFO_KEYS) - {"psi", "policy_state"})

@@ -76,6 +76,7 @@ class AbortKey:
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
+        # A print, not a log record: logging takes a lock that the interrupted code may hold.
         print(ABORT_MESSAGE, file=sys.stderr, flush=True)
 
 

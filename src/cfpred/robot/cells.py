@@ -18,8 +18,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from cfpred.envs.constants import IMAGE_SIZE
 from cfpred.robot.driver import Camera, RobotDriver
+from cfpred.task import IMAGE_SIZE
 
 if TYPE_CHECKING:  # the simulated robot imports MuJoCo; the command line reads this module's names
     from cfpred.robot.simulated import TorqueNoise
@@ -135,7 +135,7 @@ class FrankaCell:
 
     def regrasp(self, rng: np.random.Generator) -> Grasp:
         """Draws a grasp from the simulator's ranges (offset, then tilt) and has the operator set it."""
-        from cfpred.envs.constants import GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
+        from cfpred.task import GRASP_OFFSET_RANGE, GRASP_TILT_RANGE
 
         self._set(Grasp(float(rng.uniform(*GRASP_OFFSET_RANGE)), float(rng.uniform(*GRASP_TILT_RANGE))))
         return self.grasp

@@ -49,7 +49,9 @@ class SafetyLimits:
         max_joint_acceleration: Per joint (rad/s^2) between two commands; at most Franka's limits.
         workspace_low: Lowest end-effector position (x, y, z) in the base frame (m).
         workspace_high: Highest end-effector position (x, y, z) in the base frame (m).
-        torque_thresholds: External joint torques (Nm) above which the arm stops and retracts.
+        torque_thresholds: External joint torques (Nm, one per joint) above which the arm stops and retracts.
+            The default is libfranka's example thresholds; ``cfpred robot safety-study`` measures what
+            thresholds cost PBVS.
         retract_height: How far the end-effector lifts after a stop (m).
     """
 

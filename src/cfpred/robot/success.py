@@ -1,9 +1,9 @@
 """Success without ground truth: the real robot's terminal reward, from images or from the arm's own pose.
 
 The paper trains two success classifiers independently and counts an episode a success only when both
-agree, so that one classifier's false positive does not reward the policy. :class:`ClassifierPair` loads two
-``classifier`` representation models (``cfpred train-representation --kind classifier``, trained with
-different seeds) and answers for one wrist image.
+agree, so that one classifier's false positive does not reward the policy: that detector, a trained model,
+is :class:`cfpred.representations.success_classifiers.ClassifierPair`; this module holds what a robot needs
+without one, the :class:`SuccessDetector` interface and the kinematic labels.
 
 The classifiers learn from labelled images, and the offline runs that give those images have a label that
 needs no camera: with the slot fixed and the peg in the grasp it was taught with, the peg is in the hole
@@ -14,21 +14,14 @@ collection's; online, where the grasp changes, the classifiers decide.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-import torch
 
-from cfpred.envs.constants import SUCCESS_DEPTH, SUCCESS_TILT
-from cfpred.representations.model import RepresentationError, load
 from cfpred.robot.driver import RobotReading
 from cfpred.robot.target import TaughtTarget
 from cfpred.sim import transforms
-
-DECISION_THRESHOLD = 0.5
-"""Probability of success above which a classifier says success."""
-
+from cfpred.task import SUCCESS_DEPTH, SUCCESS_TILT
 
 KINEMATIC_LATERAL_TOLERANCE = 0.005
 """m: how far off the taught target's axis the end-effector may be for :class:`KinematicSuccess`. Deep in the
@@ -89,43 +82,3 @@ class KinematicSuccess:
         """Whether ``reading``'s end-effector stands inserted (the image is not read)."""
         depth, lateral, tilt = self.insertion(reading.ee_pose)
         return depth >= self.depth and lateral <= self.lateral_tolerance and tilt <= self.tilt
-
-
-class ClassifierPair:
-    """Success when both of two classifiers give a probability above :data:`DECISION_THRESHOLD`.
-
-    Args:
-        first: A ``classifier`` representation model directory.
-        second: Another, trained independently (another seed).
-
-    Raises:
-        RepresentationError: a directory is not a classifier, the two are the same model, or their image
-            sizes differ.
-    """
-
-    def __init__(self, first: Path | str, second: Path | str) -> None:
-        (self._first, first_config), (self._second, second_config) = (
-            load(first, kind="classifier"),
-            load(second, kind="classifier"),
-        )
-        if first_config["weights_sha256"] == second_config["weights_sha256"]:
-            raise RepresentationError(f"{first} and {second} are one classifier: train the second with another seed")
-        sizes = {self._first.config.image_size, self._second.config.image_size}
-        if len(sizes) != 1:
-            raise RepresentationError(f"the two classifiers read different image sizes: {sorted(sizes)}")
-        self.image_size = sizes.pop()
-
-    def probabilities(self, images: np.ndarray) -> np.ndarray:
-        """Each classifier's probability of success, (N, 2), for images (N, H, W, 3) uint8."""
-        batch = torch.from_numpy(np.ascontiguousarray(images))
-        with torch.no_grad():
-            logits = torch.cat([self._first(batch), self._second(batch)], dim=1)
-        return torch.sigmoid(logits).numpy()
-
-    def __call__(self, image: np.ndarray, reading: RobotReading | None = None) -> bool:
-        """Whether both classifiers see success in ``image`` (``reading`` is not read)."""
-        if image.shape != (self.image_size, self.image_size, 3):
-            raise ValueError(
-                f"the classifiers read {self.image_size}x{self.image_size} RGB images, got shape {image.shape}"
-            )
-        return bool(np.all(self.probabilities(image[None])[0] > DECISION_THRESHOLD))

@@ -12,7 +12,13 @@ import dataclasses
 
 import numpy as np
 
-from cfpred.envs.constants import (
+from cfpred.robot.driver import RobotDriver, RobotReading
+from cfpred.robot.simulated import SimulatedCamera, SimulatedPanda, TorqueNoise
+from cfpred.robot.target import TaughtTarget
+from cfpred.sim.kinematics import solve_ik
+from cfpred.sim.scene import SceneConfig
+from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
+from cfpred.task import (
     GRASP_OFFSET_RANGE,
     GRASP_TILT_RANGE,
     IMAGE_SIZE,
@@ -22,12 +28,6 @@ from cfpred.envs.constants import (
     SUCCESS_DEPTH,
     SUCCESS_TILT,
 )
-from cfpred.robot.driver import RobotDriver, RobotReading
-from cfpred.robot.simulated import SimulatedCamera, SimulatedPanda, TorqueNoise
-from cfpred.robot.target import TaughtTarget
-from cfpred.sim.kinematics import solve_ik
-from cfpred.sim.scene import SceneConfig
-from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
 
 
 def centre_layout() -> EpisodeLayout:

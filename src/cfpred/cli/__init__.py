@@ -2,35 +2,34 @@
 
 from __future__ import annotations
 
+import logging
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
 
-from cfpred.bench.commands import bench
+from cfpred.cli.bench import bench
+from cfpred.cli.experiment import DIRECTORY, experiment
+from cfpred.cli.options import (
+    DISCOUNTS,
+    LAYER_SIZES,
+    TORQUE_THRESHOLDS,
+    collection_config,
+    collection_options,
+    config_option,
+    monte_carlo_options,
+)
+from cfpred.cli.robot import robot, train_success_classifier
 from cfpred.controllers.settings import CONTROLLER_NAMES
-from cfpred.experiments.commands import DIRECTORY, experiment
 from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
 from cfpred.gvf.config import CORRECTIONS, Correction, GVFTrainConfig
-from cfpred.options import (
-    PSI_GAMMAS_HELP,
-    TORQUE_THRESHOLDS_HELP,
-    collection_config,
-    collection_options,
-    config_default,
-    config_option,
-    monte_carlo_options,
-    psi_gammas,
-    torque_thresholds,
-)
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 from cfpred.robot.abort import RunAborted
-from cfpred.robot.cells import CAMERA_HELP
-from cfpred.robot.commands import robot, train_success_classifier
 from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.tables import json_line
 
@@ -45,8 +44,39 @@ POSE_COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 
 @click.group()
 @click.version_option(package_name="cfpred")
-def cli() -> None:
+@click.option("-v", "--verbose", is_flag=True, help="Also log the details (DEBUG).")
+@click.option(
+    "-q", "--quiet", is_flag=True, help="Log warnings only: no progress lines (a stage's progress bar still shows)."
+)
+def cli(verbose: bool, quiet: bool) -> None:
     """cfpred: counterfactual predictions for robotic RL (simulated Franka peg-in-hole)."""
+    if verbose and quiet:
+        raise click.UsageError("give at most one of -v/--verbose and -q/--quiet")
+    configure_logging(logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO)
+
+
+class _StandardError(logging.StreamHandler):
+    """A log handler that writes to ``sys.stderr`` as it is at each record (a test runner swaps it), not as
+    it was when the handler was made."""
+
+    @property
+    def stream(self) -> Any:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _: Any) -> None:
+        pass
+
+
+def configure_logging(level: int) -> None:
+    """Sends cfpred's log (progress lines, warnings) to standard error at ``level``, one plain line per
+    record. Set on the ``cfpred`` logger, not the root, so that a program that imports cfpred keeps its own."""
+    handler = _StandardError()
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    package = logging.getLogger("cfpred")
+    package.handlers = [handler]
+    package.setLevel(level)
+    package.propagate = False
 
 
 @cli.command()
@@ -114,29 +144,11 @@ def collect(context: click.Context, out: Path, fixed_slot: bool, **values: Any) 
 @click.option("--dataset", "dataset_dir", type=DIRECTORY, required=True)
 @click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
 @config_option("--steps", GVFTrainConfig, "steps", click.IntRange(min=1))
-@config_option(
-    "--correction",
-    GVFTrainConfig,
-    "correction",
-    click.Choice(list(CORRECTIONS)),
-    "Importance resampling, importance-weighted TD, or no correction.",
-)
+@config_option("--correction", GVFTrainConfig, "correction", click.Choice(list(CORRECTIONS)))
 @config_option("--batch-size", GVFTrainConfig, "batch_size", click.IntRange(min=1))
 @click.option("--separate-networks", is_flag=True, help="One network per gamma instead of one for all.")
-@config_option(
-    "--image-shift",
-    GVFTrainConfig,
-    "image_shift",
-    click.IntRange(min=0),
-    "Pixels of DrQ random-shift augmentation of the TD update's images (0: off).",
-)
-@config_option(
-    "--checkpoint-interval",
-    GVFTrainConfig,
-    "checkpoint_interval",
-    click.IntRange(min=1),
-    "Steps between checkpoints (resume points).",
-)
+@config_option("--image-shift", GVFTrainConfig, "image_shift", click.IntRange(min=0))
+@config_option("--checkpoint-interval", GVFTrainConfig, "checkpoint_interval", click.IntRange(min=1))
 @config_option("--seed", GVFTrainConfig, "seed", click.IntRange(min=0))
 def train_gvf_command(
     dataset_dir: Path,
@@ -241,8 +253,9 @@ def eval_gvf(
 ) -> None:
     """Score GVF models against Monte-Carlo demon returns on held-out states or a policy's states."""
     from cfpred.data import DatasetError, load_dataset
+    from cfpred.experiments.policy_states import evaluate_on_policy_states
     from cfpred.gvf import GVFModelError
-    from cfpred.gvf.evaluation import evaluate_models, evaluate_on_policy_states
+    from cfpred.gvf.evaluation import evaluate_models
     from cfpred.tables import format_table
 
     if (dataset_dir is None) == (policy_run is None):
@@ -271,203 +284,60 @@ def eval_gvf(
 
 
 @cli.command("train-policy")
-@click.option(
-    "--gvf",
-    "gvf_dir",
-    type=DIRECTORY,
-    default=None,
-    help="Frozen GVF model directory; needed when the state or the reward reads psi (the default's both do).",
-)
-@config_option(
-    "--state",
-    PolicyTrainConfig,
-    "state",
-    click.Choice(list(STATES)),
-    "The policy's representation: psi (the GVF's predictions), true_pose (the simulator's, the upper "
-    "bound), classifier_features or pose_features (the paper's baselines, with --state-model).",
-)
-@click.option(
-    "--state-model",
-    type=click.Path(file_okay=False, exists=True),
-    default=None,
-    help="The representation model of classifier_features or pose_features (cfpred train-representation).",
-)
-@config_option(
-    "--reward",
-    PolicyTrainConfig,
-    "reward",
-    click.Choice(list(REWARDS)),
-    "auxiliary (alpha - offset), terminal (+-success-reward at the end) or oracle (staged, true poses).",
-)
 @click.option("--out", type=DIRECTORY, required=True, help="Run directory.")
+@config_option("--gvf", PolicyTrainConfig, "gvf", click.Path(file_okay=False))
+@config_option("--state", PolicyTrainConfig, "state", click.Choice(list(STATES)))
+@config_option("--state-model", PolicyTrainConfig, "state_model", click.Path(file_okay=False, exists=True))
+@config_option("--reward", PolicyTrainConfig, "reward", click.Choice(list(REWARDS)))
 @config_option("--steps", PolicyTrainConfig, "steps", click.IntRange(min=1))
 @config_option("--seed", PolicyTrainConfig, "seed", click.IntRange(min=0))
-@config_option(
-    "--algo",
-    PolicyTrainConfig,
-    "algo",
-    click.Choice(list(ALGORITHMS)),
-    "SBX learner: SAC, CrossQ (no target networks, batch renormalisation) or TQC.",
-)
-@config_option(
-    "--pixel-shift",
-    PolicyTrainConfig,
-    "pixel_shift",
-    click.IntRange(min=0),
-    "Pixels of DrQ's random image shift in every update of a pixel state (--state end_to_end); 0: none.",
-)
-@config_option(
-    "--lam",
-    PolicyTrainConfig,
-    "lam",
-    click.FloatRange(min=0, min_open=True),
-    "lambda of the auxiliary reward exp(-lambda ||psi||).",
-)
+@config_option("--algo", PolicyTrainConfig, "algo", click.Choice(list(ALGORITHMS)))
+@config_option("--pixel-shift", PolicyTrainConfig, "pixel_shift", click.IntRange(min=0))
+@config_option("--lam", PolicyTrainConfig, "lam", click.FloatRange(min=0, min_open=True))
 @config_option("--success-reward", PolicyTrainConfig, "success_reward", float)
-@config_option(
-    "--vice-interval",
-    PolicyTrainConfig,
-    "vice_interval",
-    click.IntRange(min=1),
-    "Env steps between updates of VICE's classifier (--reward vice), each relabelling the replay buffer.",
-)
-@config_option(
-    "--alpha-offset",
-    PolicyTrainConfig,
-    "alpha_offset",
-    float,
-    "Subtracted from alpha on steps without success; 0 is the paper's literal reward.",
-)
-@click.option("--no-force", is_flag=True, help="Drop the joint torques from the state (the paper's ablation).")
-@config_option(
-    "--action-scale",
-    PolicyTrainConfig,
-    "action_scale",
-    click.FloatRange(min=0, max=1, min_open=True),
-    "The policy's unit action as a fraction of the env's 1 rad/s.",
-)
-@click.option(
-    "--target-entropy",
-    type=float,
-    default=config_default(PolicyTrainConfig, "target_entropy"),
-    help="Entropy the temperature aims for; default -dim(actions) = -7.",
-)
-@click.option(
-    "--hidden",
-    type=str,
-    default=",".join(map(str, config_default(PolicyTrainConfig, "hidden_sizes"))),
-    show_default=True,
-    help="Hidden layer sizes of actor and critics, comma-separated; empty for a linear policy.",
-)
-@click.option("--psi-gammas", default=None, help=PSI_GAMMAS_HELP)
-@click.option("--layer-norm", is_flag=True, help="Layer normalisation in the critics.")
-@config_option("--train-freq", PolicyTrainConfig, "train_freq", click.IntRange(min=1), "Env steps between updates.")
-@config_option(
-    "--gradient-steps",
-    PolicyTrainConfig,
-    "gradient_steps",
-    click.IntRange(min=1),
-    "Gradient steps per update (update-to-data ratio: gradient-steps / train-freq).",
-)
-@config_option("--n-steps", PolicyTrainConfig, "n_steps", click.IntRange(min=1), "n of the critics' n-step returns.")
-@config_option(
-    "--learning-starts",
-    PolicyTrainConfig,
-    "learning_starts",
-    click.IntRange(min=0),
-    "Steps of uniform random actions before the first update.",
-)
-@click.option(
-    "--prior-data",
-    type=click.Path(file_okay=False, exists=True),
-    default=None,
-    help="Dataset whose transitions prefill the replay buffer (e.g. the GVF's own dataset).",
-)
-@click.option(
-    "--parallel",
-    is_flag=True,
-    help="Gradient steps in a second process on a second core while this one acts (needs 2 cores).",
-)
-@config_option(
-    "--checkpoint-interval",
-    PolicyTrainConfig,
-    "checkpoint_interval",
-    click.IntRange(min=1),
-    "Steps between checkpoints (taken at the next episode end).",
-)
-@click.option(
-    "--grasp-schedule",
-    type=click.FloatRange(0.0, 1.0, min_open=True),
-    default=None,
-    help="Hold the nominal grasp until the last 100 episodes' success rate reaches this, then randomise it "
-    "(the paper's real-world protocol: 0.84).",
-)
+@config_option("--vice-interval", PolicyTrainConfig, "vice_interval", click.IntRange(min=1))
+@config_option("--alpha-offset", PolicyTrainConfig, "alpha_offset", float)
+@config_option("--force/--no-force", PolicyTrainConfig, "include_force", bool)
+@config_option("--action-scale", PolicyTrainConfig, "action_scale", click.FloatRange(min=0, max=1, min_open=True))
+@config_option("--target-entropy", PolicyTrainConfig, "target_entropy", float)
+@config_option("--hidden", PolicyTrainConfig, "hidden_sizes", LAYER_SIZES)
+@config_option("--psi-gammas", PolicyTrainConfig, "psi_gammas", DISCOUNTS)
+@config_option("--layer-norm", PolicyTrainConfig, "layer_norm", bool)
+@config_option("--train-freq", PolicyTrainConfig, "train_freq", click.IntRange(min=1))
+@config_option("--gradient-steps", PolicyTrainConfig, "gradient_steps", click.IntRange(min=1))
+@config_option("--n-steps", PolicyTrainConfig, "n_steps", click.IntRange(min=1))
+@config_option("--learning-starts", PolicyTrainConfig, "learning_starts", click.IntRange(min=0))
+@config_option("--prior-data", PolicyTrainConfig, "prior_data", click.Path(file_okay=False, exists=True))
+@config_option("--parallel", PolicyTrainConfig, "parallel", bool)
+@config_option("--learner-address", PolicyTrainConfig, "learner_address", str)
+@config_option("--checkpoint-interval", PolicyTrainConfig, "checkpoint_interval", click.IntRange(min=1))
+@config_option("--grasp-schedule", PolicyTrainConfig, "grasp_schedule", click.FloatRange(0.0, 1.0, min_open=True))
 @click.option(
     "--fixed-slot",
     is_flag=True,
     help="Hold the slot at the centre of its ranges (the paper's real-world training; a GVF of "
     "fixed-slot data implies it).",
 )
-@click.option(
-    "--robot",
-    type=click.Choice(ROBOTS),
-    default=None,
-    help="Train on the real robot's env (PegInHoleRealEnv): 'simulated' runs it on the simulated workcell, "
-    "'franka' on the arm at --host.",
-)
-@click.option(
-    "--host",
-    "robot_host",
-    envvar="CFPRED_ROBOT_IP",
-    default=None,
-    help="The Franka's FCI address (--robot franka; default: $CFPRED_ROBOT_IP).",
-)
-@config_option("--camera", PolicyTrainConfig, "camera", str, f"The Franka's wrist camera: {CAMERA_HELP}.")
-@click.option("--target", type=click.Path(dir_okay=False), default=None, help="The taught target (--robot).")
-@click.option(
-    "--success-classifiers",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="A train-success-classifier directory: the robot's success reward (--robot).",
-)
-@config_option("--torque-noise-std", PolicyTrainConfig, "torque_noise_std", float, "Nm of noise on tau_ext (--robot).")
-@config_option("--torque-bias", PolicyTrainConfig, "torque_bias", float, "Nm of bias on tau_ext (--robot).")
-@click.option("--torque-thresholds", default=None, help=f"{TORQUE_THRESHOLDS_HELP} (--robot)")
-@config_option(
-    "--success-frames",
-    PolicyTrainConfig,
-    "success_frames",
-    click.IntRange(min=1),
-    "Frames in a row on which the success classifiers must agree (--robot).",
-)
-@click.option(
-    "--review-success",
-    is_flag=True,
-    help="Ask the operator to confirm or overrule each success the classifiers call, the arm held; the answers "
-    "and images go to OUT/operator_labels for train-success-classifier --operator-labels (--robot; on the "
-    "simulated workcell the simulator answers).",
-)
-@config_option(
-    "--video-every",
-    PolicyTrainConfig,
-    "video_every",
-    click.IntRange(min=0),
-    "Write every N-th training episode's eye-in-hand frames to OUT/videos/episode_N.gif; 0: none.",
-)
+@config_option("--robot", PolicyTrainConfig, "robot", click.Choice(ROBOTS))
+@config_option("--host", PolicyTrainConfig, "robot_host", str, envvar="CFPRED_ROBOT_IP")
+@config_option("--camera", PolicyTrainConfig, "camera", str)
+@config_option("--target", PolicyTrainConfig, "target", click.Path(dir_okay=False))
+@config_option("--success-classifiers", PolicyTrainConfig, "success_classifiers", click.Path(file_okay=False))
+@config_option("--torque-noise-std", PolicyTrainConfig, "torque_noise_std", float)
+@config_option("--torque-bias", PolicyTrainConfig, "torque_bias", float)
+@config_option("--torque-thresholds", PolicyTrainConfig, "torque_thresholds", TORQUE_THRESHOLDS)
+@config_option("--success-frames", PolicyTrainConfig, "success_frames", click.IntRange(min=1))
+@config_option("--review-success", PolicyTrainConfig, "review_success", bool)
+@config_option("--video-every", PolicyTrainConfig, "video_every", click.IntRange(min=0))
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")
-def train_policy_command(
-    gvf_dir: Path | None,
-    out: Path,
-    hidden: str,
-    no_force: bool,
-    fixed_slot: bool,
-    resume: bool,
-    as_json: bool,
-    **options: Any,
-) -> None:
-    """Train SAC (or CrossQ, TQC) online, by default on [psi, F] with the auxiliary reward."""
+def train_policy_command(out: Path, fixed_slot: bool, resume: bool, as_json: bool, **options: Any) -> None:
+    """Train SAC (or CrossQ, TQC) online, by default on [psi, F] with the auxiliary reward.
+
+    Each option is a field of PolicyTrainConfig, its help the first sentence of the field's docstring.
+    """
     from cfpred.gvf import GVFModelError
+    from cfpred.rl.ray_learner import LearnerLost
     from cfpred.rl.train import train_policy
     from cfpred.threads import use_available_cores
 
@@ -475,24 +345,12 @@ def train_policy_command(
     from_environment = click.get_current_context().get_parameter_source("robot_host")
     if options["robot"] != "franka" and from_environment is click.core.ParameterSource.ENVIRONMENT:
         options["robot_host"] = None  # $CFPRED_ROBOT_IP names the Franka; it does not concern other runs
-    options["torque_thresholds"] = torque_thresholds(options["torque_thresholds"])
-    options["psi_gammas"] = psi_gammas(options["psi_gammas"])
     try:
-        hidden_sizes = tuple(int(h) for h in hidden.split(",") if h.strip())
-    except ValueError as error:
-        raise click.BadParameter(f"--hidden must be comma-separated integers, got {hidden!r}") from error
-    try:
-        config = PolicyTrainConfig(
-            gvf=None if gvf_dir is None else str(gvf_dir),
-            hidden_sizes=hidden_sizes,
-            include_force=not no_force,
-            env_kwargs={"randomize_slot": False} if fixed_slot else {},
-            **options,
-        )
+        config = PolicyTrainConfig(env_kwargs={"randomize_slot": False} if fixed_slot else {}, **options)
         summary = train_policy(config, out, resume=resume)
     except (GVFModelError, FileExistsError, ValueError) as error:  # TargetError, RepresentationError too
         raise click.UsageError(str(error)) from error
-    except (ImportError, RobotFault, CameraFault, RunAborted) as error:  # the robot: it resumes from its checkpoint
+    except (ImportError, RobotFault, CameraFault, RunAborted, LearnerLost) as error:  # it resumes from its checkpoint
         raise click.ClickException(f"{error}; --resume continues the run from its last checkpoint") from error
     except KeyboardInterrupt as error:  # Ctrl+C twice on a robot, or once on the simulator
         stopped = "; libfranka stops the arm as the connection closes" if options["robot"] == "franka" else ""

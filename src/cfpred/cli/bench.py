@@ -48,3 +48,15 @@ _add_benchmark(
     "The end-to-end baseline: CrossQ gradient steps on pixels (unrolled and SBX's loop) and its training loop.",
     400,
 )
+_add_benchmark(
+    "cores",
+    "core_sharing",
+    "GVF training and the online loop idle and beside a busy process, with cfpred's threads and a thread per core.",
+    200,
+)
+_add_benchmark(
+    "learner",
+    "learner_placement",
+    "The loop's env steps/s with the learner in a child process against a Ray actor on another node.",
+    2000,
+)

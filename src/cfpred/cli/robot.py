@@ -12,20 +12,15 @@ from typing import TYPE_CHECKING, Any, Literal
 import click
 import numpy as np
 
+from cfpred.cli.options import TORQUE_THRESHOLDS, collection_config, collection_options, config_option
 from cfpred.data.config import CollectionConfig
 from cfpred.data.dataset import ROBOT_STOP_KEYS
-from cfpred.options import (
-    TORQUE_THRESHOLDS_HELP,
-    collection_config,
-    collection_options,
-    config_option,
-    torque_thresholds,
-)
+from cfpred.experiments.safety_study import SCALES
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.robot.abort import AbortKey, RunAborted
 from cfpred.robot.cells import CAMERA_HELP, CELLS
 from cfpred.robot.driver import CameraFault, RobotFault
-from cfpred.robot.safety_study import SCALES
+from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.target import TargetError, TaughtTarget
 
 if TYPE_CHECKING:
@@ -116,7 +111,7 @@ def _joint_angles(text: str) -> np.ndarray:
 @click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True)
 @click.option("--host", envvar="CFPRED_ROBOT_IP", help="The Franka's FCI address (default: $CFPRED_ROBOT_IP).")
 @click.option("--camera", default="realsense", show_default=True, help=f"The Franka's wrist camera: {CAMERA_HELP}.")
-@click.option("--torque-thresholds", "thresholds_text", default=None, help=TORQUE_THRESHOLDS_HELP)
+@config_option("--torque-thresholds", SafetyLimits, "torque_thresholds", TORQUE_THRESHOLDS)
 @collection_options
 @click.pass_context
 def collect(
@@ -126,7 +121,7 @@ def collect(
     robot_name: RobotName,
     host: str | None,
     camera: str,
-    thresholds_text: str | None,
+    torque_thresholds: tuple[float, ...],
     **values: Any,
 ) -> None:
     """Collect the offline PBVS and random runs on the robot (resumable): the slot where the target was taught,
@@ -134,7 +129,7 @@ def collect(
     from cfpred.data import DatasetError, load_dataset
 
     config = collection_config(context, randomize_slot=False, **values)
-    thresholds = torque_thresholds(thresholds_text)
+    thresholds = torque_thresholds
     try:
         with AbortKey():  # Ctrl+C from here on: the arm at rest, the episodes collected so far kept
             _collect_in_cell(out, config, robot_name, host, camera, target_file, thresholds)
@@ -208,8 +203,8 @@ def describe_collection(dataset: OfflineDataset, max_steps: int) -> str:
 def safety_study(scales: str, episodes: int, seed: int, json_file: Path | None) -> None:
     """PBVS on the simulated workcell under the safety monitor at torque thresholds scaled from libfranka's
     example values: how many insert, and how many the torque stop cuts short (and how deep)."""
+    from cfpred.experiments.safety_study import pbvs_under_thresholds, study_table
     from cfpred.files import write_json
-    from cfpred.robot.safety_study import pbvs_under_thresholds, study_table
 
     try:
         chosen = tuple(float(scale) for scale in scales.split(","))
@@ -224,14 +219,13 @@ def safety_study(scales: str, episodes: int, seed: int, json_file: Path | None) 
 @click.command("train-success-classifier")
 @click.option("--dataset", "dataset_dir", type=click.Path(file_okay=False, path_type=Path), required=True)
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Directory of the pair.")
-@config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1), "Steps per classifier.")
+@config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1))
 @click.option("--seeds", default="0,1", show_default=True, help="The two classifiers' seeds.")
 @config_option(
     "--positive-fraction",
     RepresentationTrainConfig,
     "positive_fraction",
     click.FloatRange(0, 1, min_open=True, max_open=True),
-    "Share of success images in each minibatch.",
 )
 @click.option(
     "--operator-labels",
@@ -245,7 +239,7 @@ def train_success_classifier(
 ) -> None:
     """Train the two success classifiers of the real robot's reward; print their held-out error rates."""
     from cfpred.data import DatasetError, load_dataset
-    from cfpred.robot.classifiers import figures_table, train_success_classifiers
+    from cfpred.representations.success_classifiers import figures_table, train_success_classifiers
     from cfpred.robot.labels import load_labels
     from cfpred.threads import use_available_cores
 

@@ -11,18 +11,15 @@ import pytest
 from click.testing import CliRunner
 
 from cfpred.cli import cli
-from cfpred.data import CollectionConfig, collect, load_dataset
-from cfpred.robot.classifiers import _by_episode, error_rates, figures_table, train_success_classifiers
-from cfpred.robot.success import ClassifierPair
+from cfpred.data import load_dataset
+from cfpred.representations.success_classifiers import (
+    ClassifierPair,
+    _by_episode,
+    error_rates,
+    figures_table,
+    train_success_classifiers,
+)
 from tests.manifests import reseal
-
-
-@pytest.fixture(scope="module")
-def success_dataset(tmp_path_factory) -> Path:
-    """Three PBVS runs long enough to insert: success images and failure images."""
-    out = tmp_path_factory.mktemp("data") / "pbvs"
-    collect(out, CollectionConfig(runs=3, pbvs_fraction=1.0, max_steps=100, seed=0), progress=False)
-    return out
 
 
 def test_error_rates_count_each_kind_of_mistake() -> None:
@@ -72,7 +69,7 @@ def test_the_pair_is_at_most_as_often_falsely_positive_as_either(success_dataset
 
 
 def test_a_rerun_measures_again_without_training_again(success_dataset: Path, tmp_path: Path, monkeypatch) -> None:
-    from cfpred.robot import classifiers
+    from cfpred.representations import success_classifiers as classifiers
 
     dataset = load_dataset(success_dataset)
     first = train_success_classifiers(dataset, tmp_path / "pair", steps=5, progress=False)

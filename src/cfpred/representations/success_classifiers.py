@@ -1,8 +1,10 @@
-"""``cfpred train-success-classifier``: the real robot's terminal reward, two classifiers that must agree.
+"""The real robot's terminal reward: two success classifiers that must agree, and their training
+(``cfpred train-success-classifier``).
 
 Two ``classifier`` representations (:mod:`cfpred.representations`) are trained on one dataset with
 different seeds (initial weights and minibatches), so that their errors are not the same errors; the pair
-says success only when both do (:class:`~cfpred.robot.success.ClassifierPair`). Both hold out the same
+says success only when both do (:class:`ClassifierPair`, a
+:class:`~cfpred.robot.success.SuccessDetector`). Both hold out the same
 episodes (the dataset's last ``holdout_fraction``), on which this module measures each classifier's and the
 pair's accuracy, false-positive rate (failure images called success: the error that rewards a policy for
 nothing) and false-negative rate, and, per held-out episode, what the pair's first call of success would do
@@ -18,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from cfpred.data import OfflineDataset
 from cfpred.files import write_json
@@ -25,8 +28,52 @@ from cfpred.gvf.learner import dataset_fingerprint
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.representations.model import RepresentationError, load
 from cfpred.representations.train import held_out_rows, labels_digest, train_representation
-from cfpred.robot.success import DECISION_THRESHOLD, ClassifierPair
+from cfpred.robot.driver import RobotReading
 from cfpred.tables import format_table, rate_text
+
+DECISION_THRESHOLD = 0.5
+"""Probability of success above which a classifier says success."""
+
+
+class ClassifierPair:
+    """Success when both of two classifiers give a probability above :data:`DECISION_THRESHOLD`.
+
+    Args:
+        first: A ``classifier`` representation model directory.
+        second: Another, trained independently (another seed).
+
+    Raises:
+        RepresentationError: a directory is not a classifier, the two are the same model, or their image
+            sizes differ.
+    """
+
+    def __init__(self, first: Path | str, second: Path | str) -> None:
+        (self._first, first_config), (self._second, second_config) = (
+            load(first, kind="classifier"),
+            load(second, kind="classifier"),
+        )
+        if first_config["weights_sha256"] == second_config["weights_sha256"]:
+            raise RepresentationError(f"{first} and {second} are one classifier: train the second with another seed")
+        sizes = {self._first.config.image_size, self._second.config.image_size}
+        if len(sizes) != 1:
+            raise RepresentationError(f"the two classifiers read different image sizes: {sorted(sizes)}")
+        self.image_size = sizes.pop()
+
+    def probabilities(self, images: np.ndarray) -> np.ndarray:
+        """Each classifier's probability of success, (N, 2), for images (N, H, W, 3) uint8."""
+        batch = torch.from_numpy(np.ascontiguousarray(images))
+        with torch.no_grad():
+            logits = torch.cat([self._first(batch), self._second(batch)], dim=1)
+        return torch.sigmoid(logits).numpy()
+
+    def __call__(self, image: np.ndarray, reading: RobotReading | None = None) -> bool:
+        """Whether both classifiers see success in ``image`` (``reading`` is not read)."""
+        if image.shape != (self.image_size, self.image_size, 3):
+            raise ValueError(
+                f"the classifiers read {self.image_size}x{self.image_size} RGB images, got shape {image.shape}"
+            )
+        return bool(np.all(self.probabilities(image[None])[0] > DECISION_THRESHOLD))
+
 
 DEPTH_BINS = (-np.inf, -0.05, 0.0, 0.01, 0.02, np.inf)
 """m: the insertion depths (of the peg tip below the hole entrance) by which false positives are counted."""

@@ -15,6 +15,7 @@ from typing import Any
 
 import click
 
+from cfpred.cli.options import DISCOUNTS, TORQUE_THRESHOLDS, config_option, monte_carlo_options
 from cfpred.experiments.faults import run_faults
 from cfpred.experiments.fig4 import PanelJob
 from cfpred.experiments.franka_faults import run_franka_faults
@@ -23,9 +24,8 @@ from cfpred.experiments.learning import run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
-from cfpred.experiments.protocol import TORQUE_THRESHOLDS, ProtocolJob
-from cfpred.options import PSI_GAMMAS_HELP, monte_carlo_options, psi_gammas, torque_thresholds
-from cfpred.rl.config import ALGORITHMS
+from cfpred.experiments.protocol import ProtocolJob
+from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
 """The type of every option of the command line that names a directory (to read or to write)."""
@@ -183,7 +183,7 @@ def fig4_recheck_command(run: Path, steps: int, out: Path) -> None:
     help="Replace the profile's offline mix: its 400 runs, this fraction of them PBVS handing over to random "
     "(half stay PBVS alone), instead of the paper profile's 20k transitions per controller.",
 )
-@click.option("--psi-gammas", "psi_gammas_text", default=None, help=PSI_GAMMAS_HELP)
+@config_option("--psi-gammas", PolicyTrainConfig, "psi_gammas", DISCOUNTS)
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Replace the profile's online steps per run.")
 def learning_command(
     out: Path,
@@ -192,7 +192,7 @@ def learning_command(
     algo: str | None,
     image_shift: int | None,
     handover_fraction: float | None,
-    psi_gammas_text: str | None,
+    psi_gammas: tuple[float, ...] | None,
     steps: int | None,
 ) -> None:
     """A profile's online stage for several seeds on one offline stage (seed 0): steps to 50 / 80 / 90 %.
@@ -205,10 +205,9 @@ def learning_command(
     from cfpred.threads import use_available_cores
 
     use_available_cores()
-    gammas = psi_gammas(psi_gammas_text)
     try:
         summaries = run_learning_benchmark(
-            out, seed_list(seeds), profile, algo, image_shift, handover_fraction, gammas, steps
+            out, seed_list(seeds), profile, algo, image_shift, handover_fraction, psi_gammas, steps
         )
     except ValueError as error:
         raise click.UsageError(str(error)) from error
@@ -408,62 +407,15 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @click.option("--out", type=DIRECTORY, default=Path("runs/protocol"), show_default=True)
 @click.option("--profile", type=click.Choice(list(PROFILES)), default="paper", show_default=True, help="Stage sizes.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--steps", type=click.IntRange(min=1), default=None, help="Online steps (default: the profile's).")
-@click.option(
-    "--policy-seed",
-    type=click.IntRange(min=0),
-    default=None,
-    help="Seed of the online stage (default: --seed), for another online run on offline stages copied into --out.",
-)
-@click.option("--trials", type=click.IntRange(min=1), default=_default_of(ProtocolJob, "trials"), show_default=True)
-@click.option(
-    "--torque-noise-std",
-    type=click.FloatRange(min=0),
-    default=_default_of(ProtocolJob, "torque_noise_std"),
-    show_default=True,
-    help="Nm of white noise on the joint torques F_t (0: none).",
-)
-@click.option(
-    "--torque-bias",
-    type=float,
-    default=_default_of(ProtocolJob, "torque_bias"),
-    show_default=True,
-    help="Nm of constant bias on F_t (0: none).",
-)
-@click.option(
-    "--torque-thresholds",
-    "thresholds_text",
-    default=",".join(f"{t:g}" for t in TORQUE_THRESHOLDS),
-    show_default=True,
-    help="The safety monitor's stop thresholds on the external joint torques, offline and online: 7 Nm values "
-    "(2.5 times libfranka's example thresholds, where PBVS keeps its insertions: `cfpred robot safety-study`).",
-)
-@click.option(
-    "--success-frames",
-    type=click.IntRange(min=1),
-    default=_default_of(ProtocolJob, "success_frames"),
-    show_default=True,
-    help="Frames in a row on which the classifier pair must agree before an episode ends in success.",
-)
-@click.option(
-    "--results",
-    type=DIRECTORY,
-    default=None,
-    help="Copy the finished run's small files here (e.g. results/protocol/NAME) for protocol-report.",
-)
-def protocol_command(
-    out: Path,
-    profile: str,
-    seed: int,
-    steps: int | None,
-    policy_seed: int | None,
-    trials: int,
-    torque_noise_std: float,
-    torque_bias: float,
-    thresholds_text: str | None,
-    success_frames: int,
-    results: Path | None,
-) -> None:
+@config_option("--steps", ProtocolJob, "policy_steps", click.IntRange(min=1))
+@config_option("--policy-seed", ProtocolJob, "policy_seed", click.IntRange(min=0))
+@config_option("--trials", ProtocolJob, "trials", click.IntRange(min=1))
+@config_option("--torque-noise-std", ProtocolJob, "torque_noise_std", click.FloatRange(min=0))
+@config_option("--torque-bias", ProtocolJob, "torque_bias", float)
+@config_option("--torque-thresholds", ProtocolJob, "torque_thresholds", TORQUE_THRESHOLDS)
+@config_option("--success-frames", ProtocolJob, "success_frames", click.IntRange(min=1))
+@config_option("--results", ProtocolJob, "results", DIRECTORY)
+def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
     from cfpred.data import DatasetError
     from cfpred.experiments.protocol import run_protocol
@@ -472,20 +424,7 @@ def protocol_command(
     from cfpred.threads import use_available_cores
 
     use_available_cores()
-    thresholds = torque_thresholds(thresholds_text)
-    job = ProtocolJob(
-        out=out,
-        profile=PROFILES[profile],
-        seed=seed,
-        policy_steps=steps,
-        policy_seed=policy_seed,
-        trials=trials,
-        torque_noise_std=torque_noise_std,
-        torque_bias=torque_bias,
-        torque_thresholds=TORQUE_THRESHOLDS if thresholds is None else thresholds,
-        success_frames=success_frames,
-        results=results,
-    )
+    job = ProtocolJob(out=out, profile=PROFILES[profile], seed=seed, **settings)
     try:
         click.echo(protocol_table(run_protocol(job)))
     except (DatasetError, GVFModelError, ValueError) as error:

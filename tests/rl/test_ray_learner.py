@@ -1,0 +1,90 @@
+"""The learner on another Ray node: a local cluster of two nodes on loopback (a head, and a worker with the
+learner's resource), started and stopped by the test; the same policy as the parallel learner's, and a
+learner killed mid-run ends the run with a clear error and resumes to the uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cfpred.rl import ray_learner
+from cfpred.rl.ray_learner import LEARNER_RESOURCE, LearnerLost, RayLearner
+from cfpred.rl.train import train_policy
+from tests.configs import small_run
+
+
+@pytest.fixture(scope="module")
+def two_node_cluster():
+    """A head node without CPUs for tasks and a worker node holding the learner's resource."""
+    import ray
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "include_dashboard": False})
+    worker = cluster.add_node(num_cpus=1, resources={LEARNER_RESOURCE: 1})
+    ray.init(address=cluster.address, include_dashboard=False, log_to_driver=False)
+    try:
+        yield cluster.address, worker.node_id
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+
+
+def _config(gvf: Path, address: str | None):
+    return small_run(gvf=str(gvf), steps=300, train_freq=2, gradient_steps=2, parallel=True, learner_address=address)
+
+
+@pytest.mark.two_cores
+def test_the_ray_learner_learns_the_parallel_learners_policy_on_the_other_node(
+    two_node_cluster, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    address, worker_node = two_node_cluster
+    nodes: list[str] = []
+    original = RayLearner.__init__
+
+    def recording(self, agent, config):
+        original(self, agent, config)
+        nodes.append(self.node)
+
+    monkeypatch.setattr(RayLearner, "__init__", recording)
+    on_ray = train_policy(_config(tiny_gvf_dir, address), tmp_path / "ray", progress=False)
+    in_a_child = train_policy(_config(tiny_gvf_dir, None), tmp_path / "child", progress=False)
+    assert nodes == [worker_node]  # the learner ran on the node with its resource
+    assert on_ray["policy_sha256"] == in_a_child["policy_sha256"]  # the same protocol, the same policy
+    assert (tmp_path / "ray" / "episodes.csv").read_text() == (tmp_path / "child" / "episodes.csv").read_text()
+    stored = json.loads((tmp_path / "ray" / "config.json").read_text())["config"]
+    assert stored["learner_address"] == address
+
+
+@pytest.mark.two_cores
+def test_a_killed_learner_ends_the_run_clearly_and_the_run_resumes_to_the_uninterrupted_one(
+    two_node_cluster, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import ray
+
+    address, _ = two_node_cluster
+    config = _config(tiny_gvf_dir, address)
+    whole = train_policy(config, tmp_path / "whole", progress=False)
+    run = tmp_path / "run"
+    original = RayLearner.update
+
+    def killed_at_250(self, step):
+        if step == 250:
+            ray.kill(self.actor)  # as when the learner's host goes down
+        original(self, step)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(RayLearner, "update", killed_at_250)
+        patch.setattr(ray_learner, "ANSWER_TIMEOUT", 60.0)
+        with pytest.raises(LearnerLost, match="is gone"):
+            train_policy(config, run, progress=False)
+    assert json.loads((run / "checkpoint" / "state.json").read_text())["steps"] == 200
+    resumed = train_policy(config, run, resume=True, progress=False)
+    assert resumed["policy_sha256"] == whole["policy_sha256"]
+    assert (run / "episodes.csv").read_text() == (tmp_path / "whole" / "episodes.csv").read_text()
+
+
+def test_a_learner_on_ray_is_the_parallel_learner() -> None:
+    with pytest.raises(ValueError, match="add --parallel"):
+        small_run(state="true_pose", reward="oracle", learner_address="local")
