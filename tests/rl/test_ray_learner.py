@@ -35,11 +35,10 @@ def _config(gvf: Path, address: str | None):
     return small_run(gvf=str(gvf), steps=300, train_freq=2, gradient_steps=2, parallel=True, learner_address=address)
 
 
-@pytest.mark.two_cores
-def test_the_ray_learner_learns_the_parallel_learners_policy_on_the_other_node(
-    two_node_cluster, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    address, worker_node = two_node_cluster
+@pytest.fixture(scope="module")
+def ray_run(two_node_cluster, tiny_gvf_dir: Path, tmp_path_factory) -> tuple[Path, dict, list[str]]:
+    """A finished run with the learner on the cluster's worker node, and the nodes its learners ran on."""
+    address, _ = two_node_cluster
     nodes: list[str] = []
     original = RayLearner.__init__
 
@@ -47,25 +46,35 @@ def test_the_ray_learner_learns_the_parallel_learners_policy_on_the_other_node(
         original(self, agent, config)
         nodes.append(self.node)
 
-    monkeypatch.setattr(RayLearner, "__init__", recording)
-    on_ray = train_policy(_config(tiny_gvf_dir, address), tmp_path / "ray", progress=False)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(RayLearner, "__init__", recording)
+        run = tmp_path_factory.mktemp("ray") / "run"
+        summary = train_policy(_config(tiny_gvf_dir, address), run, progress=False)
+    return run, summary, nodes
+
+
+@pytest.mark.two_cores
+def test_the_ray_learner_learns_the_parallel_learners_policy_on_the_other_node(
+    two_node_cluster, ray_run, tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
+    address, worker_node = two_node_cluster
+    run, on_ray, nodes = ray_run
     in_a_child = train_policy(_config(tiny_gvf_dir, None), tmp_path / "child", progress=False)
     assert nodes == [worker_node]  # the learner ran on the node with its resource
     assert on_ray["policy_sha256"] == in_a_child["policy_sha256"]  # the same protocol, the same policy
-    assert (tmp_path / "ray" / "episodes.csv").read_text() == (tmp_path / "child" / "episodes.csv").read_text()
-    stored = json.loads((tmp_path / "ray" / "config.json").read_text())["config"]
-    assert stored["learner_address"] == address
+    assert (run / "episodes.csv").read_text() == (tmp_path / "child" / "episodes.csv").read_text()
+    assert json.loads((run / "config.json").read_text())["config"]["learner_address"] == address
 
 
 @pytest.mark.two_cores
 def test_a_killed_learner_ends_the_run_clearly_and_the_run_resumes_to_the_uninterrupted_one(
-    two_node_cluster, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    two_node_cluster, ray_run, tiny_gvf_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import ray
 
     address, _ = two_node_cluster
     config = _config(tiny_gvf_dir, address)
-    whole = train_policy(config, tmp_path / "whole", progress=False)
+    whole_run, whole, _ = ray_run
     run = tmp_path / "run"
     original = RayLearner.update
 
@@ -82,7 +91,7 @@ def test_a_killed_learner_ends_the_run_clearly_and_the_run_resumes_to_the_uninte
     assert json.loads((run / "checkpoint" / "state.json").read_text())["steps"] == 200
     resumed = train_policy(config, run, resume=True, progress=False)
     assert resumed["policy_sha256"] == whole["policy_sha256"]
-    assert (run / "episodes.csv").read_text() == (tmp_path / "whole" / "episodes.csv").read_text()
+    assert (run / "episodes.csv").read_text() == (whole_run / "episodes.csv").read_text()
 
 
 def test_a_learner_on_ray_is_the_parallel_learner() -> None:

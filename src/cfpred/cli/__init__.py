@@ -15,9 +15,11 @@ from cfpred.cli.options import (
     DISCOUNTS,
     LAYER_SIZES,
     TORQUE_THRESHOLDS,
+    camera_option,
     collection_config,
     collection_options,
     config_option,
+    host_option,
     monte_carlo_options,
 )
 from cfpred.cli.robot import robot, train_success_classifier
@@ -319,8 +321,8 @@ def eval_gvf(
     "fixed-slot data implies it).",
 )
 @config_option("--robot", PolicyTrainConfig, "robot", click.Choice(ROBOTS))
-@config_option("--host", PolicyTrainConfig, "robot_host", str, envvar="CFPRED_ROBOT_IP")
-@config_option("--camera", PolicyTrainConfig, "camera", str)
+@host_option
+@camera_option
 @config_option("--target", PolicyTrainConfig, "target", click.Path(dir_okay=False))
 @config_option("--success-classifiers", PolicyTrainConfig, "success_classifiers", click.Path(file_okay=False))
 @config_option("--torque-noise-std", PolicyTrainConfig, "torque_noise_std", float)

@@ -109,6 +109,25 @@ class NumberList(click.ParamType):
         return numbers
 
 
+ROBOT_HOST_VARIABLE = "CFPRED_ROBOT_IP"
+"""The environment variable that names the Franka's FCI address for every ``--host``."""
+
+
+def host_option(command: Callable[..., Any]) -> Callable[..., Any]:
+    """``--host`` (``robot_host``): the Franka's address, as ``PolicyTrainConfig`` has it, or $CFPRED_ROBOT_IP."""
+    from cfpred.rl.config import PolicyTrainConfig
+
+    option = config_option("--host", PolicyTrainConfig, "robot_host", str, envvar=ROBOT_HOST_VARIABLE, show_envvar=True)
+    return option(command)
+
+
+def camera_option(command: Callable[..., Any]) -> Callable[..., Any]:
+    """``--camera``: the Franka's wrist camera, as ``PolicyTrainConfig`` has it."""
+    from cfpred.rl.config import PolicyTrainConfig
+
+    return config_option("--camera", PolicyTrainConfig, "camera", str)(command)
+
+
 def _check_torque_thresholds(values: tuple[float, ...]) -> None:
     from cfpred.robot.safety import SafetyLimits  # its check, once: 7 positive finite Nm values
 

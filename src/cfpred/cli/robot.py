@@ -12,13 +12,20 @@ from typing import TYPE_CHECKING, Any, Literal
 import click
 import numpy as np
 
-from cfpred.cli.options import TORQUE_THRESHOLDS, collection_config, collection_options, config_option
+from cfpred.cli.options import (
+    TORQUE_THRESHOLDS,
+    camera_option,
+    collection_config,
+    collection_options,
+    config_option,
+    host_option,
+)
 from cfpred.data.config import CollectionConfig
 from cfpred.data.dataset import ROBOT_STOP_KEYS
 from cfpred.experiments.safety_study import SCALES
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.robot.abort import AbortKey, RunAborted
-from cfpred.robot.cells import CAMERA_HELP, CELLS
+from cfpred.robot.cells import CELLS
 from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.target import TargetError, TaughtTarget
@@ -42,7 +49,7 @@ def robot() -> None:
 @robot.command()
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True, help="The target file.")
 @click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True)
-@click.option("--host", envvar="CFPRED_ROBOT_IP", help="The Franka's FCI address (default: $CFPRED_ROBOT_IP).")
+@host_option
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="The simulated workcell's.")
 @click.option(
     "--joints",
@@ -52,20 +59,22 @@ def robot() -> None:
     "without hand-guiding (a target taught before; the dry run on franky-sim).",
 )
 @click.option("--force", is_flag=True, help="Replace an existing target file.")
-def teach(out: Path, robot_name: RobotName, host: str | None, seed: int, joints_text: str | None, force: bool) -> None:
+def teach(
+    out: Path, robot_name: RobotName, robot_host: str | None, seed: int, joints_text: str | None, force: bool
+) -> None:
     """Record the taught target: the end-effector pose with the peg aligned at the hole entrance."""
     if out.exists() and not force:
         raise click.ClickException(f"{out} exists: pass --force to replace the taught target")
     if joints_text is not None and robot_name != "franka":
         raise click.UsageError("--joints moves a Franka: it goes with --robot franka")
     if robot_name == "franka":
-        if not host:
+        if not robot_host:
             raise click.UsageError("--robot franka needs --host (or $CFPRED_ROBOT_IP)")
         joints = None if joints_text is None else _joint_angles(joints_text)
         from cfpred.robot.franka import FrankaPanda
 
         try:
-            driver = FrankaPanda(host)
+            driver = FrankaPanda(robot_host)
             try:
                 if joints is None:
                     click.prompt(_GUIDE_PROMPT, default="", show_default=False, prompt_suffix=" ")
@@ -109,8 +118,8 @@ def _joint_angles(text: str) -> np.ndarray:
     help="The taught target (cfpred robot teach).",
 )
 @click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True)
-@click.option("--host", envvar="CFPRED_ROBOT_IP", help="The Franka's FCI address (default: $CFPRED_ROBOT_IP).")
-@click.option("--camera", default="realsense", show_default=True, help=f"The Franka's wrist camera: {CAMERA_HELP}.")
+@host_option
+@camera_option
 @config_option("--torque-thresholds", SafetyLimits, "torque_thresholds", TORQUE_THRESHOLDS)
 @collection_options
 @click.pass_context
@@ -119,7 +128,7 @@ def collect(
     out: Path,
     target_file: Path,
     robot_name: RobotName,
-    host: str | None,
+    robot_host: str | None,
     camera: str,
     torque_thresholds: tuple[float, ...],
     **values: Any,
@@ -132,7 +141,7 @@ def collect(
     thresholds = torque_thresholds
     try:
         with AbortKey():  # Ctrl+C from here on: the arm at rest, the episodes collected so far kept
-            _collect_in_cell(out, config, robot_name, host, camera, target_file, thresholds)
+            _collect_in_cell(out, config, robot_name, robot_host, camera, target_file, thresholds)
     except RunAborted as error:
         raise click.ClickException(f"{error}; the same command continues the collection") from error
     except KeyboardInterrupt as error:  # Ctrl+C twice
