@@ -188,7 +188,7 @@ def test_prior_data_prefills_the_replay_buffer(tiny_gvf_dir: Path, tiny_dataset_
 
 
 def test_resume_takes_another_spelling_of_the_inputs_and_says_when_there_is_no_checkpoint(
-    tiny_gvf_dir: Path, tmp_path: Path, monkeypatch, capsys
+    tiny_gvf_dir: Path, tmp_path: Path, monkeypatch, caplog
 ) -> None:
     first = train_policy(_config(tiny_gvf_dir, steps=100), tmp_path / "run", progress=False)
     monkeypatch.chdir(tiny_gvf_dir.parent)
@@ -201,7 +201,7 @@ def test_resume_takes_another_spelling_of_the_inputs_and_says_when_there_is_no_c
         with pytest.raises(KeyboardInterrupt):
             train_policy(relative, tmp_path / "early", progress=False)
     assert train_policy(relative, tmp_path / "early", resume=True, progress=False)["steps"] == first["steps"]
-    assert "has no checkpoint to resume from yet: starting at step 0" in capsys.readouterr().err
+    assert "has no checkpoint to resume from yet: starting at step 0" in caplog.text
 
 
 def test_the_grasp_stays_nominal_until_the_schedules_success_rate(tmp_path: Path) -> None:

@@ -72,13 +72,13 @@ class _StandardError(logging.StreamHandler):
 
 def configure_logging(level: int) -> None:
     """Sends cfpred's log (progress lines, warnings) to standard error at ``level``, one plain line per
-    record. Set on the ``cfpred`` logger, not the root, so that a program that imports cfpred keeps its own."""
+    record. Set on the ``cfpred`` logger, not the root, so that a program that imports cfpred keeps its own
+    (its records still reach the root's handlers, a test's log capture among them)."""
     handler = _StandardError()
     handler.setFormatter(logging.Formatter("%(message)s"))
     package = logging.getLogger("cfpred")
     package.handlers = [handler]
     package.setLevel(level)
-    package.propagate = False
 
 
 @cli.command()

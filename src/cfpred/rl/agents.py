@@ -204,7 +204,9 @@ def replay_buffer(agent: Agent) -> ReplayBuffer:
 def _buffer_state(buffer: Any) -> dict[str, Any]:
     """What a replay buffer holds: its arrays (by attribute name), position and fill flag, and the shapes
     that a restoring agent must share. Not the buffer object, whose pickle carries its spaces and their
-    generators, so that equal buffers give equal bytes."""
+    generators, so that equal buffers give equal bytes: with SB3's own ``save_replay_buffer`` two identical
+    runs write different checkpoint bytes (``tests/test_integrity.py``,
+    ``test_identical_runs_write_identical_checkpoints_and_resolved_paths``, fails with it; tried 2026-12-22)."""
     arrays = {name: value for name, value in sorted(vars(buffer).items()) if isinstance(value, np.ndarray)}
     return {
         "obs_shape": tuple(buffer.obs_shape),
