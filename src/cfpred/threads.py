@@ -97,8 +97,8 @@ def use_available_cores() -> int:
     return threads
 
 
-_CLAIMS: list[IO[str]] = []
-"""The open lock files of :func:`claim_core`: closing one would end its claim."""
+_CLAIMS: dict[int, IO[str]] = {}
+"""The open lock files of :func:`claim_core` by core: closing one ends its claim."""
 
 
 def claim_core(lock_dir: Path | None = None) -> int | None:
@@ -106,9 +106,9 @@ def claim_core(lock_dir: Path | None = None) -> int | None:
     returns it (None, unpinned, when every core is taken).
 
     The claim is an exclusive ``flock`` on ``lock_dir/cfpred-core-N.lock`` (default: the system's temporary
-    directory), held until the process exits, however it exits. Ray gives a task one CPU to count but does
-    not pin it; pinned to one core, torch and XLA run one thread each (call :func:`use_available_cores`
-    next), so runs side by side do not slow each other down.
+    directory), held until :func:`release_core` or until the process exits, however it exits. Ray gives a
+    task one CPU to count but does not pin it; pinned to one core, torch and XLA run one thread each (call
+    :func:`use_available_cores` next), so runs side by side do not slow each other down.
     """
     import fcntl
     import tempfile
@@ -121,7 +121,15 @@ def claim_core(lock_dir: Path | None = None) -> int | None:
         except OSError:
             handle.close()
             continue
-        _CLAIMS.append(handle)
+        _CLAIMS[core] = handle
         os.sched_setaffinity(0, {core})
         return core
     return None
+
+
+def release_core(core: int) -> None:
+    """Ends this process's claim of ``core`` (:func:`claim_core`), so that a later claim, by this process
+    or another, may take it; the affinity is the caller's to give back."""
+    handle = _CLAIMS.pop(core, None)
+    if handle is not None:
+        handle.close()

@@ -32,30 +32,19 @@ POLICIES = {"cfpred": "cfpred's threads (idle cores)", "per_core": "a thread per
 
 
 def _gvf_rate(dataset_dir: str, steps: int) -> float:
-    """Updates/s of the GVF learner (discriminator step and importance-resampled TD step) on a dataset."""
+    """Updates/s of the GVF learner (discriminator step and importance-resampled TD step) on a dataset, as
+    ``cfpred bench gvf`` times them."""
+    from cfpred.bench.gvf_speed import corrected_learner, full_update, mean_seconds
     from cfpred.data import load_dataset
-    from cfpred.gvf import GVFLearner, GVFTrainConfig
 
     with tempfile.TemporaryDirectory() as scratch:
-        config = GVFTrainConfig(
-            steps=steps, discriminator_warmup_steps=0, checkpoint_interval=10**9, rho_refresh_interval=10**9
-        )
-        learner = GVFLearner(load_dataset(dataset_dir), Path(scratch) / "model", config)
-        learner.step = 1  # past the warm-up: the full corrected update
-        learner.refresh_all_rho()
-        for _ in range(5):  # warm-up
-            learner.discriminator_update()
-            learner.gvf_update()
-        start = time.perf_counter()
-        for _ in range(steps):
-            learner.discriminator_update()
-            learner.gvf_update()
-        return steps / (time.perf_counter() - start)
+        learner = corrected_learner(load_dataset(dataset_dir), Path(scratch) / "model", steps)
+        return 1.0 / mean_seconds(lambda: full_update(learner), steps)
 
 
 def _online_rate(gvf_dir: str, steps: int) -> float:
-    """Env steps/s of cfpred's training loop (the profiles' CrossQ, 8 gradient steps every 4 env steps) on
-    [psi, F], after its warm-up and compilation."""
+    """Env steps/s of cfpred's training loop (CrossQ, one gradient step per env step) on [psi, F], after
+    its warm-up and compilation."""
     from cfpred.bench.online_speed import trainer_steps_per_second
     from cfpred.rl.config import PolicyTrainConfig
 
@@ -87,16 +76,11 @@ def _measure(workload: str, source: str, steps: int, threads: str | None) -> tup
 
 def _inputs(scratch: Path) -> dict[str, str]:
     """A small real dataset for the GVF workload and an (untrained) GVF model for the online one."""
+    from cfpred.bench.online_speed import save_untrained_gvf
     from cfpred.data import CollectionConfig, collect
-    from cfpred.gvf import GVFQuestions
-    from cfpred.gvf.model import GVFModel, save
-    from cfpred.gvf.network import NetworkConfig
 
     dataset = collect(scratch / "data", CollectionConfig(runs=4, seed=0), progress=False)
-    questions = GVFQuestions()
-    model = GVFModel(questions, NetworkConfig(84, 7, 7, questions.num_outputs))
-    save(model, scratch / "gvf")
-    return {"gvf": str(dataset), "online": str(scratch / "gvf")}
+    return {"gvf": str(dataset), "online": str(save_untrained_gvf(scratch / "gvf"))}
 
 
 def measure(steps: int = 200) -> dict[str, Any]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,8 @@ from cfpred.tables import format_table
 from cfpred.threads import use_available_cores
 
 
-def _time(function, repeats: int) -> float:
+def mean_seconds(function: Callable[[], Any], repeats: int) -> float:
+    """Seconds per call of ``function`` over ``repeats`` calls, after one call to warm up."""
     function()  # warm-up
     start = time.perf_counter()
     for _ in range(repeats):
@@ -28,35 +30,43 @@ def _time(function, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats
 
 
+def corrected_learner(dataset: Any, out: Path, steps: int, seed: int = 0) -> GVFLearner:
+    """A GVF learner on ``dataset`` (writing into ``out``) past its warm-up, so that :func:`full_update` is
+    the corrected update Algorithm 1 runs, with no checkpoint or rho refresh within ``steps``."""
+    config = GVFTrainConfig(
+        steps=steps, discriminator_warmup_steps=0, checkpoint_interval=10**9, rho_refresh_interval=10**9, seed=seed
+    )
+    learner = GVFLearner(dataset, out, config)
+    learner.step = 1  # past the warm-up: the full corrected update
+    learner.refresh_all_rho()
+    return learner
+
+
+def full_update(learner: GVFLearner) -> None:
+    """One training update: the discriminator's step, then the importance-resampled TD step."""
+    learner.discriminator_update()
+    learner.gvf_update()
+
+
 def measure(steps: int = 100, runs: int = 4, seed: int = 0) -> dict[str, Any]:
     """Collects a small real dataset, times ``steps`` training updates and inference; returns the figures."""
     threads = use_available_cores()
     with tempfile.TemporaryDirectory() as scratch:
         dataset = load_dataset(collect(Path(scratch) / "data", CollectionConfig(runs=runs, seed=seed), progress=False))
-        config = GVFTrainConfig(
-            steps=steps, discriminator_warmup_steps=0, checkpoint_interval=10**9, rho_refresh_interval=10**9, seed=seed
-        )
-        learner = GVFLearner(dataset, Path(scratch) / "model", config)
-        learner.step = 1  # past the warm-up: the full corrected update
-        learner.refresh_all_rho()
-
-        def update() -> None:
-            learner.discriminator_update()
-            learner.gvf_update()
-
-        update_time = _time(update, steps)
+        learner = corrected_learner(dataset, Path(scratch) / "model", steps, seed)
+        update_time = mean_seconds(lambda: full_update(learner), steps)
         model = learner.model.eval()
         rows = {key: dataset.observations[key] for key in ("image", "joints", "prev_action")}
         single = {key: value[0] for key, value in rows.items()}
         batch_index = np.arange(256) % len(rows["joints"])
         batch = {key: value[batch_index] for key, value in rows.items()}
-        latency = _time(lambda: model.predict(single), 500)
-        batch_time = _time(lambda: model.predict(batch), 20)
+        latency = mean_seconds(lambda: model.predict(single), 500)
+        batch_time = mean_seconds(lambda: model.predict(batch), 20)
     return {
         "threads": threads,
-        "batch_size": config.batch_size,
+        "batch_size": learner.config.batch_size,
         "train_updates_per_s": 1.0 / update_time,
-        "train_samples_per_s": config.batch_size / update_time,
+        "train_samples_per_s": learner.config.batch_size / update_time,
         "inference_latency_ms_batch_1": latency * 1e3,
         "inference_frames_per_s_batch_256": 256 / batch_time,
         "parameters": sum(p.numel() for p in model.parameters()),

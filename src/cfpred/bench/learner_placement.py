@@ -49,14 +49,11 @@ def measure(steps: int = 2000) -> dict[str, Any]:
     import ray
     from ray.cluster_utils import Cluster
 
-    from cfpred.gvf import GVFQuestions
-    from cfpred.gvf.model import GVFModel, save
-    from cfpred.gvf.network import NetworkConfig
+    from cfpred.bench.online_speed import save_untrained_gvf
     from cfpred.rl.ray_learner import LEARNER_RESOURCE
 
     with tempfile.TemporaryDirectory() as scratch:
-        questions = GVFQuestions()
-        save(GVFModel(questions, NetworkConfig(84, 7, 7, questions.num_outputs)), Path(scratch))
+        save_untrained_gvf(Path(scratch))
         figures: dict[str, Any] = {"steps": steps, "child": _rate(Path(scratch), steps, None)}
         cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "include_dashboard": False})
         try:

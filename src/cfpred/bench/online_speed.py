@@ -87,6 +87,14 @@ def _env_alone(gvf_dir: Path, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def save_untrained_gvf(directory: Path) -> Path:
+    """An untrained GVF of the default questions on 84 x 84 images, saved in ``directory``: the online loop
+    costs the same whatever its weights."""
+    questions = GVFQuestions()
+    save(GVFModel(questions, NetworkConfig(84, 7, 7, questions.num_outputs)), directory)
+    return directory
+
+
 def trainer_steps_per_second(config: PolicyTrainConfig, steps: int, update_seconds: list[float] | None = None) -> float:
     """Env steps/s of ``PolicyTrainer``'s own episodes for ``config``, timed over ``steps`` steps after
     ``config.learning_starts`` and 200 compiling steps (in a scratch run directory); with ``update_seconds``,
@@ -150,12 +158,8 @@ def measure(steps: int = 2000, learning_starts: int = 300, seed: int = 0) -> dic
     cores = sorted(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {cores[0]})
     threads = use_available_cores()
-    questions = GVFQuestions()
-    model = GVFModel(
-        questions, NetworkConfig(image_size=84, joint_dim=7, action_dim=7, num_outputs=questions.num_outputs)
-    )
     with tempfile.TemporaryDirectory() as scratch:
-        save(model, Path(scratch))
+        save_untrained_gvf(Path(scratch))
         figures = {
             "env_gvf_random_actions": _env_alone(Path(scratch), steps, seed),
             "cfpred_loop_train_freq_1": _cfpred_loop(Path(scratch), steps, learning_starts, seed, 1),

@@ -26,7 +26,7 @@ from cfpred.cli.robot import robot, train_success_classifier
 from cfpred.controllers.settings import CONTROLLER_NAMES
 from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
-from cfpred.gvf.config import CORRECTIONS, Correction, GVFTrainConfig
+from cfpred.gvf.config import CORRECTIONS, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
@@ -148,24 +148,14 @@ def collect(context: click.Context, out: Path, fixed_slot: bool, **values: Any) 
 @config_option("--steps", GVFTrainConfig, "steps", click.IntRange(min=1))
 @config_option("--correction", GVFTrainConfig, "correction", click.Choice(list(CORRECTIONS)))
 @config_option("--batch-size", GVFTrainConfig, "batch_size", click.IntRange(min=1))
-@click.option("--separate-networks", is_flag=True, help="One network per gamma instead of one for all.")
+@config_option("--separate-networks", GVFTrainConfig, "separate_networks", bool)
 @config_option("--image-shift", GVFTrainConfig, "image_shift", click.IntRange(min=0))
 @config_option("--checkpoint-interval", GVFTrainConfig, "checkpoint_interval", click.IntRange(min=1))
 @config_option("--seed", GVFTrainConfig, "seed", click.IntRange(min=0))
-def train_gvf_command(
-    dataset_dir: Path,
-    out: Path,
-    steps: int,
-    correction: Correction,
-    batch_size: int,
-    separate_networks: bool,
-    image_shift: int,
-    checkpoint_interval: int,
-    seed: int,
-) -> None:
+def train_gvf_command(dataset_dir: Path, out: Path, **settings: Any) -> None:
     """Learn counterfactual GVFs offline (Algorithm 1); resumes from OUT's checkpoint."""
     from cfpred.data import DatasetError, load_dataset
-    from cfpred.gvf import GVFTrainConfig, train_gvf
+    from cfpred.gvf import train_gvf
     from cfpred.gvf.learner import resampling_text
     from cfpred.gvf.model import read_config as read_gvf_config
     from cfpred.threads import use_available_cores
@@ -173,16 +163,7 @@ def train_gvf_command(
     use_available_cores()
     try:
         dataset = load_dataset(dataset_dir)
-        config = GVFTrainConfig(
-            steps=steps,
-            correction=correction,
-            batch_size=batch_size,
-            separate_networks=separate_networks,
-            image_shift=image_shift,
-            checkpoint_interval=checkpoint_interval,
-            seed=seed,
-        )
-        train_gvf(dataset, out, config, dataset_path=str(dataset_dir))
+        train_gvf(dataset, out, GVFTrainConfig(**settings), dataset_path=str(dataset_dir))
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error
     click.echo(f"model written to {out}")
@@ -202,7 +183,7 @@ def train_gvf_command(
 @click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
 @config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1))
 @config_option("--seed", RepresentationTrainConfig, "seed", click.IntRange(min=0))
-def train_representation_command(kind: RepresentationKind, dataset_dir: Path, out: Path, steps: int, seed: int) -> None:
+def train_representation_command(kind: RepresentationKind, dataset_dir: Path, out: Path, **settings: Any) -> None:
     """Train a baseline image representation offline; print its held-out accuracy; resumes from OUT."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.representations.train import describe, train_representation
@@ -210,7 +191,7 @@ def train_representation_command(kind: RepresentationKind, dataset_dir: Path, ou
 
     use_available_cores()
     try:
-        config = RepresentationTrainConfig(kind=kind, steps=steps, seed=seed)
+        config = RepresentationTrainConfig(kind=kind, **settings)
         figures = train_representation(load_dataset(dataset_dir), out, config, dataset_path=str(dataset_dir))
     except (DatasetError, ValueError) as error:
         raise click.UsageError(str(error)) from error

@@ -180,9 +180,8 @@ def representation_dir(arm: Arm, dataset_dir: Path) -> Path | None:
 
 def run_configs(job: PanelJob, arms: tuple[Arm, ...], gvf_dir: Path, dataset_dir: Path) -> dict[tuple[str, int], Any]:
     """Every run's ``PolicyTrainConfig`` by (arm, seed): validated, so that a bad one stops the job first."""
-    from cfpred.rl.config import PolicyTrainConfig
-
     profile = PROFILES[job.profile]
+    profile_interval = profile_policy_config(profile, gvf_dir, dataset_dir, seed=0).eval_interval
     models = {arm.name: representation_dir(arm, dataset_dir) for arm in arms}
     return {
         (arm.name, seed): profile_policy_config(
@@ -193,7 +192,7 @@ def run_configs(job: PanelJob, arms: tuple[Arm, ...], gvf_dir: Path, dataset_dir
             steps=arm.budget(job.steps),
             parallel=False,
             checkpoint_interval=min(5_000, job.steps),
-            eval_interval=min(profile.policy.get("eval_interval", PolicyTrainConfig.eval_interval), job.steps),
+            eval_interval=min(profile_interval, job.steps),
             state_model=None if models[arm.name] is None else str(models[arm.name]),
             **arm.overrides,
         )

@@ -55,7 +55,7 @@ from cfpred.rl.run_dir import (
 from cfpred.robot.abort import AbortKey
 from cfpred.robot.labels import record_label
 from cfpred.seeding import stream_rng, stream_seed
-from cfpred.threads import claim_core, use_available_cores
+from cfpred.threads import claim_core, release_core, use_available_cores
 from cfpred.video import write_video
 
 logger = logging.getLogger(__name__)
@@ -121,6 +121,7 @@ class PolicyTrainer:
         }
         check_buffer_fits(config.buffer_size, self.run_config["observation_size"], vector_size(space))
         self.affinity = os.sched_getaffinity(0)
+        self.claimed_core: int | None = None  # a core this process holds a claim on (a learner on Ray)
         learner_core = self._claim_cores()
         self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
         self.learner: LocalLearner | RemoteLearner | RayLearner
@@ -167,7 +168,7 @@ class PolicyTrainer:
         if not self.config.parallel:
             return None
         if self.config.learner_address is not None:  # the learner is Ray's: this process keeps one core
-            claim_core()
+            self.claimed_core = claim_core()
             use_available_cores()
             return None
         cores = sorted(self.affinity)
@@ -436,6 +437,9 @@ class PolicyTrainer:
         self.learner.close()
         if self.config.robot is not None:
             self.env.close()
+        if self.claimed_core is not None:
+            release_core(self.claimed_core)
+            self.claimed_core = None
         if os.sched_getaffinity(0) != self.affinity:
             os.sched_setaffinity(0, self.affinity)
             use_available_cores()
