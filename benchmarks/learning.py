@@ -1,7 +1,8 @@
-"""Runs a profile's online stage for several seeds on one offline stage and prints steps to 50 / 80 / 90 %.
+"""Runs a profile's online stage for several policy seeds on one or more offline stages and prints steps to
+50 / 80 / 90 %, with the offline stage's share of the variance when there are several.
 
-Usage: python benchmarks/learning.py [--out runs/learning] [--seeds 0,1,2,3,4] [--profile paper|quick]
-    [--algo sac|crossq|tqc] [--image-shift PIXELS]
+Usage: python benchmarks/learning.py [--out runs/learning] [--seeds 0,1,2,3,4] [--offline-seeds 0,1,2]
+    [--profile paper|quick] [--algo sac|crossq|tqc] [--image-shift PIXELS]
 An alias of `cfpred experiment learning` (its --help lists the options); the code is in the cfpred package.
 """
 

@@ -96,3 +96,20 @@ def test_the_variable_sets_the_count_and_a_bad_one_is_named(monkeypatch: pytest.
         monkeypatch.setenv(threads.THREADS_VARIABLE, bad)
         with pytest.raises(ValueError, match="CFPRED_THREADS"):
             thread_count()
+
+
+def test_a_claim_takes_an_idle_core_before_a_busy_one(monkeypatch: pytest.MonkeyPatch, tmp_path) -> None:
+    """Core 0 busy with other work, core 1 idle: the claim pins to core 1, then the next to core 0."""
+    samples = iter([{0: (0, 0), 1: (0, 0)}, {0: (90, 100), 1: (5, 100)}] * 2)
+    pinned: list[set[int]] = []
+    monkeypatch.setattr(threads, "_core_times", lambda: next(samples))
+    monkeypatch.setattr(threads.os, "sched_getaffinity", lambda _: {0, 1})
+    monkeypatch.setattr(threads.os, "sched_setaffinity", lambda _, cores: pinned.append(set(cores)))
+    monkeypatch.setattr(threads.time, "sleep", lambda _: None)
+    try:
+        assert threads.claim_core(tmp_path) == 1
+        assert threads.claim_core(tmp_path) == 0  # this process holds core 1's lock now
+    finally:
+        threads.release_core(0)
+        threads.release_core(1)
+    assert pinned == [{1}, {0}]

@@ -102,8 +102,11 @@ _CLAIMS: dict[int, IO[str]] = {}
 
 
 def claim_core(lock_dir: Path | None = None) -> int | None:
-    """Pins this process to the first core of its affinity that no other cfpred process has claimed, and
-    returns it (None, unpinned, when every core is taken).
+    """Pins this process to a core of its affinity that no other cfpred process has claimed, an idle one
+    (:func:`idle_cores`) before a busy one, and returns it (None, unpinned, when every core is taken).
+
+    Idle first because a process pinned beside other work shares that core: a Ray actor (which Ray runs
+    at niceness 15) pinned to a core busy with another run gets a few per cent of it and stops answering.
 
     The claim is an exclusive ``flock`` on ``lock_dir/cfpred-core-N.lock`` (default: the system's temporary
     directory), held until :func:`release_core` or until the process exits, however it exits. Ray gives a
@@ -114,7 +117,9 @@ def claim_core(lock_dir: Path | None = None) -> int | None:
     import tempfile
 
     directory = Path(lock_dir or tempfile.gettempdir())
-    for core in sorted(os.sched_getaffinity(0)):
+    cores = set(os.sched_getaffinity(0))
+    idle = idle_cores(cores) if len(cores) > 1 else cores
+    for core in sorted(cores, key=lambda core: (core not in idle, core)):
         handle = open(directory / f"cfpred-core-{core}.lock", "w")  # noqa: SIM115 (held for the process's life)
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)

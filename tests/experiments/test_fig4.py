@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cfpred.experiments.aggregate import bootstrap_interval, overview_report, panel_report, success_curve
+from cfpred.experiments.aggregate import overview_report, panel_report, success_curve
 from cfpred.experiments.fig4 import PanelJob, PanelRunsFailedError, check_ray_address, recheck_run, run_panel
+from cfpred.experiments.intervals import difference_of_means, mean_and_iqm
 from cfpred.experiments.panels import PANELS, Arm, Claim, Panel, chosen_arms
 from cfpred.rl.run_dir import EpisodeRow, write_logs
-from cfpred.seeding import stream_rng
 from tests.manifests import as_killed_mid_run
 
 
@@ -156,7 +156,7 @@ def _fake_run(root: Path, arm: Arm, seed: int, successes: list[bool], steps: int
     (run / "summary.json").write_text(json.dumps(summary))
 
 
-def test_verdicts_follow_the_bootstrap_interval_of_the_difference(tmp_path: Path) -> None:
+def test_verdicts_follow_the_interval_of_the_difference(tmp_path: Path) -> None:
     good, bad, noisy = Arm("good", "good", {"reward": "oracle"}), Arm("bad", "bad", {}), Arm("noisy", "noisy", {})
     panel = Panel(
         "test",
@@ -177,7 +177,8 @@ def test_verdicts_follow_the_bootstrap_interval_of_the_difference(tmp_path: Path
     lines = report.splitlines()
     assert any(line.startswith("good beats bad: agrees") for line in lines)
     assert any(line.startswith("bad beats good: disagrees") for line in lines)
-    assert any(line.startswith("noisy beats bad: inconclusive") for line in lines)
+    assert any(line.startswith("noisy beats bad: not resolved at 3 seeds") for line in lines)
+    assert "means 0.99 and 0.00; P(improvement) 1.00 [1.00, 1.00]; 3 seeds)" in report  # good beats bad
     assert any(line.startswith("bad matches bad: agrees") for line in lines)
     assert any(line.startswith("good beats absent: not tested") for line in lines)
     assert (tmp_path / "panel.png").stat().st_size > 0
@@ -196,12 +197,22 @@ def test_the_overview_reports_every_panel_and_draws_them_side_by_side(tmp_path: 
     report = overview_report(panels, tmp_path, steps=1000, plot=tmp_path / "panels.png")
     assert report.startswith("Panel X: first") and "\n\nPanel Y: second" in report
     claims = report.split("Every claim\n")[1].splitlines()
-    assert [line.split(" (")[0] for line in claims] == ["X: good beats bad: agrees", "Y: good matches good: agrees"]
+    assert [line.split(" (")[0] for line in claims[:2]] == ["X: good beats bad: agrees", "Y: good matches good: agrees"]
+    table = report.split("The claims\n")[1].splitlines()
+    assert [cell.strip() for cell in table[2].split("|")[1:-1]] == [
+        "X",
+        "good beats bad",
+        "0.99 vs 0.00",
+        "0.99 [0.99, 0.99]",
+        "1.00 [1.00, 1.00]",
+        "agrees",
+        "2",
+    ]
     for figure in ("panels.png", "panel_X/panel.png", "panel_Y/panel.png"):
         assert (tmp_path / figure).stat().st_size > 0
     shutil.rmtree(tmp_path / "panel_X" / "bad" / "seed_1")  # one seed of an arm: no verdict
     claim = overview_report(panels, tmp_path, steps=1000).split("Every claim\n")[1].splitlines()[0]
-    assert claim.startswith("X: good beats bad: inconclusive with 1 seed of an arm (") and claim.endswith("1 seed)")
+    assert claim.startswith("X: good beats bad: not resolved at 1 seed (") and claim.endswith("1 seed)")
     shutil.rmtree(tmp_path / "panel_Y")
     with pytest.raises(ValueError, match="holds no finished run"):
         overview_report(panels, tmp_path, steps=1000)
@@ -244,8 +255,17 @@ def test_aggregation_refuses_runs_of_a_mismatched_config(tmp_path: Path) -> None
 def test_curves_and_intervals() -> None:
     episodes = [EpisodeRow(10, 1, False, 0.0, 10, 0.5), EpisodeRow(30, 2, True, 0.0, 20, 1.0)]
     np.testing.assert_array_equal(success_curve(episodes, np.array([0, 10, 20, 30, 40])), [0, 0.5, 0.5, 1, 1])
-    mean, low, high = bootstrap_interval(np.array([0.2, 0.4, 0.6]), stream_rng(0, "test"))
-    assert mean == pytest.approx(0.4) and 0.2 <= low < mean < high <= 0.6
+    estimates = mean_and_iqm(np.array([0.2, 0.4, 0.6]), 0, "test")
+    mean = estimates["mean"]
+    assert mean.point == pytest.approx(0.4) and 0.2 <= mean.low < mean.point < mean.high <= 0.6
+    assert estimates["iqm"].point == pytest.approx(0.4)  # 3 seeds: the IQM trims none
+    eight = np.array([0.1, 0.2, 0.35, 0.4, 0.6, 0.65, 0.8, 0.9])
+    assert mean_and_iqm(eight, 0, "test") == mean_and_iqm(eight, 0, "test")  # the same draws again
+    assert mean_and_iqm(eight, 0, "other") != mean_and_iqm(eight, 0, "test")  # another estimate's draws
+    state = np.random.get_state()[1].copy()
+    difference = difference_of_means(np.array([0.5, 0.7]), np.array([0.1, 0.2, 0.3]), 0, "test")
+    assert difference.point == pytest.approx(0.4) and difference.low > 0
+    np.testing.assert_array_equal(np.random.get_state()[1], state)  # NumPy's global generator left as it was
 
 
 def test_seeds_are_a_count_or_a_list_and_one_seed_is_a_list_of_one() -> None:
@@ -259,3 +279,43 @@ def test_seeds_are_a_count_or_a_list_and_one_seed_is_a_list_of_one() -> None:
             seed_list(bad)
     with pytest.raises(click.BadParameter, match="seed 0 alone is '0,'"):
         seed_list("0")
+
+
+def test_a_running_panel_says_where_each_unfinished_run_stands(tmp_path: Path) -> None:
+    from cfpred.experiments.fig4 import running_text
+
+    arm = Arm("psi", "psi", {})
+    _fake_run(tmp_path, arm, 0, [False] * 12)  # its last checkpoint logged 12 episodes of 10 steps
+    runs = {("psi", 0): (tmp_path / "psi" / "seed_0", 1000), ("psi", 1): (tmp_path / "psi" / "seed_1", 1000)}
+    assert running_text(runs) == "running: psi seed 0 at 120 of 1,000 steps; psi seed 1 not at its first checkpoint"
+
+
+def test_with_an_offline_stage_per_seed_each_seeds_runs_learn_on_their_own_stage(
+    offline: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Seed S's arms read stage offline_S (pipeline seed S), built once for all of them; one shared stage
+    otherwise. The stages' building (the profile's collection and GVF, minutes each) is recorded here."""
+    from cfpred.experiments import fig4
+
+    built: list[tuple[Path, int]] = []
+
+    def stage(directory: Path, profile: str, seed: int) -> tuple[Path, Path]:
+        built.append((directory, seed))
+        directory.mkdir(parents=True)
+        for name in ("gvf", "dataset"):
+            (directory / name).symlink_to(offline / name)
+        return directory / "gvf", directory / "dataset"
+
+    monkeypatch.setattr(fig4, "_offline_stage", stage)
+    job = PanelJob(panel="D", out=tmp_path / "runs", results=tmp_path / "results", seeds=(0, 2), steps=100)
+    per_seed = dataclasses.replace(job, offline_per_seed=True)
+    stages = fig4.offline_stages(per_seed)
+    assert built == [(tmp_path / "runs" / "offline_0", 0), (tmp_path / "runs" / "offline_2", 2)]
+    configs = fig4.run_configs(per_seed, PANELS["D"].arms[:2], stages)
+    assert list(configs) == [("oracle_force", 0), ("oracle_force", 2), ("oracle_no_force", 0), ("oracle_no_force", 2)]
+    for (_, seed), config in configs.items():
+        assert config.gvf == str(tmp_path / "runs" / f"offline_{seed}" / "gvf") and config.seed == seed
+        assert config.prior_data == str(tmp_path / "runs" / f"offline_{seed}" / "dataset")
+    shared = fig4.offline_stages(dataclasses.replace(job, offline=offline))
+    assert shared == {0: (offline / "gvf", offline / "dataset"), 2: (offline / "gvf", offline / "dataset")}
+    assert len(built) == 2  # a given stage is read, not built

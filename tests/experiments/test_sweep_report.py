@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from cfpred.data import CollectionConfig
-from cfpred.experiments.learning import learning_profile, report, sweep_report
+from cfpred.experiments.learning import learning_profile, offline_share, report, sweep_report
 from cfpred.experiments.pipeline import PROFILES
 
 
@@ -45,7 +45,20 @@ def test_the_benchmark_report_counts_the_seeds_that_reach_the_threshold_in_time(
         {"seed": 1, **_summary(50, 0.9), "steps_to_90": 120_000},
         {"seed": 2, **_summary(None, 0.1)},
     ]
-    assert report(results).endswith("seeds reaching 90% within 100,000 steps: 1 of 3")
+    assert report(results).endswith("runs reaching 90% within 100,000 steps: 1 of 3")
+
+
+def test_the_offline_stages_share_is_the_between_stage_variance_component() -> None:
+    def runs(stage: int, finals: list[float]) -> list[dict]:
+        return [{"offline_seed": stage, "seed": s, **_summary(None, final)} for s, final in enumerate(finals)]
+
+    # Stage means 0.4 and 0.8 (variance 0.08), within-stage variance 0.02 over 2 seeds: 0.07 / (0.07 + 0.02).
+    results = runs(0, [0.3, 0.5]) + runs(1, [0.7, 0.9])
+    assert offline_share(results) == pytest.approx(0.07 / 0.09)
+    assert report(results).endswith("the offline stage's share of the final rate's variance: 78%")
+    assert offline_share(runs(0, [0.3, 0.5]) + runs(1, [0.3, 0.5])) == 0.0  # the stages alike: policy seeds only
+    assert offline_share(runs(0, [0.3]) + runs(1, [0.7])) is None  # one seed per stage: no within variance
+    assert offline_share(runs(0, [0.3, 0.5])) is None  # one stage
 
 
 def test_the_handover_mix_replaces_the_paper_profiles_transition_budget_and_nothing_else() -> None:
@@ -65,3 +78,22 @@ def test_the_horizon_ablation_changes_the_policys_psi_and_its_steps_only() -> No
     profile = learning_profile("paper", psi_gammas=(0.0, 0.5), policy_steps=50_000)
     paper = PROFILES["paper"]
     assert profile == dataclasses.replace(paper, policy={**paper.policy, "psi_gammas": (0.0, 0.5), "steps": 50_000})
+
+
+def test_the_stages_table_reads_a_benchmarks_committed_summaries(tmp_path: Path) -> None:
+    from cfpred.experiments.learning import stage_summaries
+
+    for stage, seed, final in [(1, 0, 0.6), (0, 1, 0.9), (0, 0, 0.8), (1, 1, 0.5)]:
+        run = tmp_path / f"offline_{stage}" / f"seed_{seed}"
+        run.mkdir(parents=True)
+        (run / "summary.json").write_text(json.dumps(_summary(None, final)))
+    results = stage_summaries(tmp_path)
+    assert [(r["offline_seed"], r["seed"], r["final_success_rate_100"]) for r in results] == [
+        (0, 0, 0.8),
+        (0, 1, 0.9),
+        (1, 0, 0.6),
+        (1, 1, 0.5),
+    ]
+    assert "the offline stage's share of the final rate's variance: 89%" in report(results, within=25_000)
+    with pytest.raises(FileNotFoundError, match="holds no offline_O/seed_S/summary.json"):
+        stage_summaries(tmp_path / "offline_0")

@@ -152,6 +152,7 @@ def collect(context: click.Context, out: Path, fixed_slot: bool, **values: Any) 
 @config_option("--image-shift", GVFTrainConfig, "image_shift", click.IntRange(min=0))
 @config_option("--checkpoint-interval", GVFTrainConfig, "checkpoint_interval", click.IntRange(min=1))
 @config_option("--seed", GVFTrainConfig, "seed", click.IntRange(min=0))
+@config_option("--device", GVFTrainConfig, "device", str)
 def train_gvf_command(dataset_dir: Path, out: Path, **settings: Any) -> None:
     """Learn counterfactual GVFs offline (Algorithm 1); resumes from OUT's checkpoint."""
     from cfpred.data import DatasetError, load_dataset
@@ -183,6 +184,7 @@ def train_gvf_command(dataset_dir: Path, out: Path, **settings: Any) -> None:
 @click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
 @config_option("--steps", RepresentationTrainConfig, "steps", click.IntRange(min=1))
 @config_option("--seed", RepresentationTrainConfig, "seed", click.IntRange(min=0))
+@config_option("--device", RepresentationTrainConfig, "device", str)
 def train_representation_command(kind: RepresentationKind, dataset_dir: Path, out: Path, **settings: Any) -> None:
     """Train a baseline image representation offline; print its held-out accuracy; resumes from OUT."""
     from cfpred.data import DatasetError, load_dataset
@@ -293,6 +295,7 @@ def eval_gvf(
 @config_option("--prior-data", PolicyTrainConfig, "prior_data", click.Path(file_okay=False, exists=True))
 @config_option("--parallel", PolicyTrainConfig, "parallel", bool)
 @config_option("--learner-address", PolicyTrainConfig, "learner_address", str)
+@config_option("--device", PolicyTrainConfig, "device", str)
 @config_option("--checkpoint-interval", PolicyTrainConfig, "checkpoint_interval", click.IntRange(min=1))
 @config_option("--grasp-schedule", PolicyTrainConfig, "grasp_schedule", click.FloatRange(0.0, 1.0, min_open=True))
 @click.option(

@@ -38,7 +38,8 @@ def _default_of(function: Callable[..., Any], name: str) -> Any:
 
 
 def _seeds_text(seeds: tuple[int, ...]) -> str:
-    return ",".join(map(str, seeds))
+    """Seeds as :func:`seed_list` reads them (one seed alone with its comma)."""
+    return ",".join(map(str, seeds)) + ("," if len(seeds) == 1 else "")
 
 
 @click.group()
@@ -46,7 +47,7 @@ def experiment() -> None:
     """The paper's experiments (Fig. 4's panels over seeds, on Ray) and the analyses behind the docs."""
 
 
-def seed_list(value: str) -> tuple[int, ...]:
+def seed_list(value: str, option: str = "--seeds") -> tuple[int, ...]:
     """``N`` (seeds 0 to N-1) or a comma-separated list (one seed alone: ``2,``).
 
     Raises:
@@ -58,10 +59,10 @@ def seed_list(value: str) -> tuple[int, ...]:
         else:
             seeds = tuple(range(int(value)))
     except ValueError as error:
-        raise click.BadParameter(f"--seeds must be a count or comma-separated integers, got {value!r}") from error
+        raise click.BadParameter(f"{option} must be a count or comma-separated integers, got {value!r}") from error
     if not seeds or min(seeds) < 0:
         alone = " (a count: no seeds; seed 0 alone is '0,')" if value.strip() == "0" else ""
-        raise click.BadParameter(f"--seeds must give at least one seed >= 0, got {value!r}{alone}")
+        raise click.BadParameter(f"{option} must give at least one seed >= 0, got {value!r}{alone}")
     return seeds
 
 
@@ -92,8 +93,10 @@ _STEPS = click.option(
     "--offline",
     type=DIRECTORY,
     default=None,
-    help="A pipeline's output with dataset/ and gvf/ (default: built with the paper profile in OUT/offline).",
+    help="A pipeline's output with dataset/ and gvf/ (default: built with the paper profile in OUT/offline); "
+    "with --offline-per-seed, the directory of the seeds' stages OFFLINE/offline_S (default: OUT).",
 )
+@config_option("--offline-per-seed", PanelJob, "offline_per_seed", bool)
 @click.option("--out", type=DIRECTORY, default=Path("runs/fig4"), show_default=True)
 @_RESULTS
 @click.option("--address", default=None, help="A running Ray cluster (host:port); default: a local one for the job.")
@@ -164,7 +167,13 @@ def fig4_recheck_command(run: Path, steps: int, out: Path) -> None:
     "--seeds",
     default=_seeds_text(_default_of(run_learning_benchmark, "seeds")),
     show_default=True,
-    help="A count N (seeds 0 to N-1) or a list.",
+    help="Policy seeds: a count N (seeds 0 to N-1) or a list.",
+)
+@click.option(
+    "--offline-seeds",
+    default=_seeds_text(_default_of(run_learning_benchmark, "offline_seeds")),
+    show_default=True,
+    help="Offline stages (pipeline seeds, each its own dataset and GVF): a count N (0 to N-1) or a list.",
 )
 @click.option(
     "--profile",
@@ -188,6 +197,7 @@ def fig4_recheck_command(run: Path, steps: int, out: Path) -> None:
 def learning_command(
     out: Path,
     seeds: str,
+    offline_seeds: str,
     profile: str,
     algo: str | None,
     image_shift: int | None,
@@ -195,11 +205,12 @@ def learning_command(
     psi_gammas: tuple[float, ...] | None,
     steps: int | None,
 ) -> None:
-    """A profile's online stage for several seeds on one offline stage (seed 0): steps to 50 / 80 / 90 %.
+    """A profile's online stage for several policy seeds on one or more offline stages: steps to 50 / 80 / 90 %.
 
-    The dataset and GVF are built once in OUT/offline, then one online run per seed in OUT/seed_S/policy.
-    Every stage resumes when run again, so seeds can run in separate processes (one at a time with the
-    parallel learner on 2 cores) and a last call with all seeds prints the table.
+    Offline stage O (the dataset and GVF of `pipeline --seed O`) is built once in OUT/offline_O, then one
+    online run per policy seed in OUT/offline_O/seed_S/policy. Every stage resumes when run again, so runs
+    can go in separate processes (one at a time with the parallel learner on 2 cores) and a last call with
+    all seeds prints the table, with the offline stage's share of the variance when there are several.
     """
     from cfpred.experiments.learning import report
     from cfpred.threads import use_available_cores
@@ -207,7 +218,15 @@ def learning_command(
     use_available_cores()
     try:
         summaries = run_learning_benchmark(
-            out, seed_list(seeds), profile, algo, image_shift, handover_fraction, psi_gammas, steps
+            out,
+            seed_list(seeds),
+            profile,
+            algo,
+            image_shift,
+            handover_fraction,
+            psi_gammas,
+            steps,
+            seed_list(offline_seeds, "--offline-seeds"),
         )
     except ValueError as error:
         raise click.UsageError(str(error)) from error
@@ -228,6 +247,26 @@ def sweep_table_command(root: Path, plot: Path | None) -> None:
         if plot is not None:
             plot_sweep(root, plot)
             click.echo(f"plot written to {plot}")
+    except FileNotFoundError as error:
+        raise click.UsageError(str(error)) from error
+
+
+@experiment.command("stages-table")
+@click.argument("root", type=_EXISTING_DIR)
+@click.option(
+    "--within",
+    type=click.IntRange(min=1),
+    default=25_000,
+    show_default=True,
+    help="Count the runs that reach 90 %% within this many steps (issue 27's target).",
+)
+def stages_table_command(root: Path, within: int) -> None:
+    """The learning benchmark over offline stages from committed summaries (ROOT/offline_O/seed_S): each run's
+    steps to 50 / 80 / 90 %, the runs reaching 90 % in time, and the offline stage's share of the variance."""
+    from cfpred.experiments.learning import report, stage_summaries
+
+    try:
+        click.echo(report(stage_summaries(root), within=within))
     except FileNotFoundError as error:
         raise click.UsageError(str(error)) from error
 

@@ -243,8 +243,15 @@ def safety_study(scales: str, episodes: int, seed: int, json_file: Path | None) 
     type=click.Path(exists=True, file_okay=False, path_type=Path),
     help="A robot run trained with --review-success: its operator's labels join the training images (repeatable).",
 )
+@config_option("--device", RepresentationTrainConfig, "device", str)
 def train_success_classifier(
-    dataset_dir: Path, out: Path, steps: int, seeds: str, positive_fraction: float, label_runs: tuple[Path, ...]
+    dataset_dir: Path,
+    out: Path,
+    steps: int,
+    seeds: str,
+    positive_fraction: float,
+    label_runs: tuple[Path, ...],
+    device: str,
 ) -> None:
     """Train the two success classifiers of the real robot's reward; print their held-out error rates."""
     from cfpred.data import DatasetError, load_dataset
@@ -269,6 +276,7 @@ def train_success_classifier(
             str(dataset_dir),
             positive_fraction=positive_fraction,
             operator_labels=labels,
+            device=device,
         )
     except (DatasetError, ValueError) as error:  # LabelError too
         raise click.UsageError(str(error)) from error

@@ -1,9 +1,10 @@
-"""A panel's finished runs as curves, a table and verdicts, with 95 % bootstrap intervals over seeds.
+"""A panel's finished runs as curves, a table and verdicts, with 95 % intervals over seeds from rliable.
 
 Reads ``ROOT/ARM/seed_S/{config.json, episodes.csv, summary.json}`` (the small files that
 ``cfpred experiment fig4`` archives under ``results/fig4/panel_X``), so that tables and plots are rebuilt
-from committed files alone. Intervals are percentile bootstraps over seeds (:data:`BOOTSTRAP_RESAMPLES`
-resamples from a seeded generator): for one task, what rliable's stratified bootstrap reduces to.
+from committed files alone. Every interval is rliable's stratified bootstrap over the seeds
+(:mod:`cfpred.experiments.intervals`), drawn from a generator named after what it estimates, so a report
+rebuilt from the same files prints the same numbers.
 """
 
 from __future__ import annotations
@@ -15,12 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.experiments.panels import MATCH_MARGIN, MIN_VERDICT_SEEDS, Arm, Panel
+from cfpred.experiments.intervals import (
+    Estimate,
+    difference_of_means,
+    mean_and_iqm,
+    mean_curve,
+    probability_of_improvement,
+)
+from cfpred.experiments.panels import MATCH_MARGIN, MIN_VERDICT_SEEDS, Arm, Claim, Panel
 from cfpred.rl.run_dir import EpisodeRow, read_episodes
-from cfpred.seeding import stream_rng
 from cfpred.tables import format_table
 
-BOOTSTRAP_RESAMPLES = 2_000
 CURVE_POINTS = 101
 """Points of the success-rate curves, evenly spaced from 0 to the budget."""
 
@@ -53,22 +59,6 @@ def success_curve(episodes: list[EpisodeRow], grid: np.ndarray) -> np.ndarray:
     steps = np.array([e.step for e in episodes])
     rates = np.array([0.0] + [e.success_rate_100 for e in episodes])
     return rates[np.searchsorted(steps, grid, side="right")]
-
-
-def bootstrap_interval(values: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float]:
-    """Mean of ``values`` (one per seed) and its 95 % percentile-bootstrap interval."""
-    values = np.asarray(values, np.float64)
-    means = values[rng.integers(0, len(values), (BOOTSTRAP_RESAMPLES, len(values)))].mean(axis=1)
-    return float(values.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
-
-
-def difference_interval(a: np.ndarray, b: np.ndarray, rng: np.random.Generator) -> tuple[float, float, float]:
-    """mean(a) - mean(b) with a 95 % bootstrap interval, the seeds of each arm resampled independently."""
-    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-    resampled_a = a[rng.integers(0, len(a), (BOOTSTRAP_RESAMPLES, len(a)))].mean(axis=1)
-    resampled_b = b[rng.integers(0, len(b), (BOOTSTRAP_RESAMPLES, len(b)))].mean(axis=1)
-    differences = resampled_a - resampled_b
-    return float(a.mean() - b.mean()), float(np.percentile(differences, 2.5)), float(np.percentile(differences, 97.5))
 
 
 def _shared_config(config: dict[str, Any]) -> dict[str, Any]:
@@ -110,10 +100,6 @@ def load_arm(root: Path, arm: Arm, steps: int) -> ArmRuns | None:
     return ArmRuns(arm, tuple(seeds), budget, tuple(episodes), tuple(summaries))
 
 
-def _interval_text(mean: float, low: float, high: float, digits: int = 2) -> str:
-    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
-
-
 def _steps_to_text(summaries: tuple[dict[str, Any], ...], key: str) -> str:
     reached = [s[key] for s in summaries if s.get(key) is not None]
     if not reached:
@@ -122,19 +108,20 @@ def _steps_to_text(summaries: tuple[dict[str, Any], ...], key: str) -> str:
 
 
 def panel_table(runs: dict[str, ArmRuns], seed: int = 0) -> str:
-    """One row per arm: seeds, mean success over the run and final rate with 95 % intervals, and the median
-    steps to 50 % and 80 % over the seeds that reached them."""
-    rng = stream_rng(seed, "panel-table")
+    """One row per arm: seeds, the mean and the IQM of the success over the run and the mean final rate, each
+    with its 95 % interval, and the median steps to 50 % and 80 % over the seeds that reached them."""
     rows = []
     for name, arm_runs in runs.items():
-        finals = [s["final_success_rate_100"] for s in arm_runs.summaries]
+        over_the_run = mean_and_iqm(arm_runs.curves().mean(axis=1), seed, f"table/{name}/over the run")
+        finals = np.array([s["final_success_rate_100"] for s in arm_runs.summaries])
         rows.append(
             [
                 name,
                 len(arm_runs.seeds),
                 f"{arm_runs.budget:,}",
-                _interval_text(*bootstrap_interval(arm_runs.curves().mean(axis=1), rng)),
-                _interval_text(*bootstrap_interval(np.array(finals), rng)),
+                over_the_run["mean"].text(),
+                over_the_run["iqm"].text(),
+                mean_and_iqm(finals, seed, f"table/{name}/final")["mean"].text(),
                 _steps_to_text(arm_runs.summaries, "steps_to_50"),
                 _steps_to_text(arm_runs.summaries, "steps_to_80"),
             ]
@@ -145,6 +132,7 @@ def panel_table(runs: dict[str, ArmRuns], seed: int = 0) -> str:
             "seeds",
             "steps",
             "mean success over the run",
+            "IQM",
             "final rate (last 100)",
             "steps to 50 %",
             "steps to 80 %",
@@ -153,49 +141,91 @@ def panel_table(runs: dict[str, ArmRuns], seed: int = 0) -> str:
     )
 
 
-def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]:
-    """One line per claim of ``panel``: agrees, disagrees or inconclusive, with the interval it rests on.
+@dataclasses.dataclass(frozen=True)
+class ClaimTest:
+    """A claim tested on a panel's runs: the two arms' mean success over the shorter budget, the difference
+    and the probability of improvement with their intervals, and the verdict they give."""
+
+    claim: Claim
+    horizon: int
+    cut: bool
+    means: tuple[float, float]
+    difference: Estimate
+    improvement: Estimate
+    seeds: int
+    verdict: str
+
+    @property
+    def bar(self) -> float:
+        """The threshold the difference's interval must clear: 0 for ``beats``, -MATCH_MARGIN for ``matches``."""
+        return 0.0 if self.claim.relation == "beats" else -MATCH_MARGIN
+
+    def line(self) -> str:
+        """``"psi beats classifier: agrees (difference in mean success 0.68 [0.66, 0.70] ...)"``."""
+        claim = self.claim
+        over = f" over the first {self.horizon:,} steps" if self.cut else ""
+        return (
+            f"{claim.method} {claim.relation} {claim.baseline}: {self.verdict} (difference in mean success{over} "
+            f"{self.difference.text()}, threshold {self.bar:+.1f}; means {self.means[0]:.2f} and {self.means[1]:.2f}; "
+            f"P(improvement) {self.improvement.text()}; {self.seeds} seed{'s' if self.seeds != 1 else ''})"
+        )
+
+
+def judge_claim(claim: Claim, runs: dict[str, ArmRuns], seed: int = 0) -> ClaimTest | None:
+    """The claim on ``runs`` (None when one of its arms has not run).
 
     ``beats`` agrees when the 95 % interval of the difference in mean success over the run lies above 0
     and disagrees when it lies below; ``matches`` agrees when it lies above -MATCH_MARGIN and disagrees when
-    it lies below. Two arms of different budgets are compared over the shorter one. A claim one of whose
-    arms has not run says so, and one with an arm of fewer than :data:`MIN_VERDICT_SEEDS` seeds is
-    inconclusive whatever its interval.
+    it lies below. Otherwise the claim is "not resolved at N seeds" (N the fewer of the two arms' seeds), as
+    it is whatever its interval with an arm of fewer than :data:`MIN_VERDICT_SEEDS` seeds. Two arms of
+    different budgets are compared over the shorter one.
     """
-    rng = stream_rng(seed, "panel-verdicts")
+    if claim.method not in runs or claim.baseline not in runs:
+        return None
+    method, baseline = runs[claim.method], runs[claim.baseline]
+    horizon = min(method.budget, baseline.budget)
+    scores = (method.curves(horizon).mean(axis=1), baseline.curves(horizon).mean(axis=1))
+    name = f"claim/{claim.method} {claim.relation} {claim.baseline}"
+    difference = difference_of_means(*scores, seed, f"{name}/difference")
+    test = ClaimTest(
+        claim=claim,
+        horizon=horizon,
+        cut=method.budget != baseline.budget,
+        means=(float(scores[0].mean()), float(scores[1].mean())),
+        difference=difference,
+        improvement=probability_of_improvement(*scores, seed, f"{name}/improvement"),
+        seeds=min(len(method.seeds), len(baseline.seeds)),
+        verdict="",
+    )
+    resolved = test.seeds >= MIN_VERDICT_SEEDS
+    if resolved and difference.low > test.bar:
+        verdict = "agrees"
+    elif resolved and difference.high < test.bar:
+        verdict = "disagrees"
+    else:
+        verdict = f"not resolved at {test.seeds} seed{'s' if test.seeds != 1 else ''}"
+    return dataclasses.replace(test, verdict=verdict)
+
+
+def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]:
+    """One line per claim of ``panel`` (:func:`judge_claim`); a claim one of whose arms has not run says so."""
     lines = []
     for claim in panel.claims:
-        statement = f"{claim.method} {claim.relation} {claim.baseline}"
-        if claim.method not in runs or claim.baseline not in runs:
+        tested = judge_claim(claim, runs, seed)
+        if tested is None:
             absent = [name for name in (claim.method, claim.baseline) if name not in runs]
-            lines.append(f"{statement}: not tested ({', '.join(absent)} not run)")
-            continue
-        method, baseline = runs[claim.method], runs[claim.baseline]
-        horizon = min(method.budget, baseline.budget)
-        mean, low, high = difference_interval(
-            method.curves(horizon).mean(axis=1), baseline.curves(horizon).mean(axis=1), rng
-        )
-        over = f" over the first {horizon:,} steps" if method.budget != baseline.budget else ""
-        bar = 0.0 if claim.relation == "beats" else -MATCH_MARGIN
-        seeds = min(len(method.seeds), len(baseline.seeds))
-        verdict = "agrees" if low > bar else "disagrees" if high < bar else "inconclusive"
-        if seeds < MIN_VERDICT_SEEDS:
-            verdict = f"inconclusive with {seeds} seed of an arm"
-        lines.append(
-            f"{statement}: {verdict} (difference in mean success{over} {_interval_text(mean, low, high)}, "
-            f"threshold {bar:+.1f}, {seeds} seed{'s' if seeds != 1 else ''})"
-        )
+            lines.append(f"{claim.method} {claim.relation} {claim.baseline}: not tested ({', '.join(absent)} not run)")
+        else:
+            lines.append(tested.line())
     return lines
 
 
-def _draw_panel(axis: Any, panel: Panel, runs: dict[str, ArmRuns], steps: int, rng: np.random.Generator) -> None:
-    """Draws ``panel`` on ``axis``: each arm's mean last-100 success rate over seeds, with its 95 % bootstrap
-    band."""
-    for arm_runs in runs.values():
-        curves, grid, label = arm_runs.curves(), arm_runs.grid(), f"{arm_runs.arm.label} ({len(arm_runs.seeds)})"
-        resampled = curves[rng.integers(0, len(arm_runs.seeds), (BOOTSTRAP_RESAMPLES, len(arm_runs.seeds)))]
-        low, high = np.percentile(resampled.mean(axis=1), [2.5, 97.5], axis=0)
-        (line,) = axis.plot(grid, curves.mean(axis=0), label=label)
+def _draw_panel(axis: Any, panel: Panel, runs: dict[str, ArmRuns], steps: int, seed: int) -> None:
+    """Draws ``panel`` on ``axis``: each arm's mean last-100 success rate over seeds, with its 95 % band."""
+    for name, arm_runs in runs.items():
+        mean, low, high = mean_curve(arm_runs.curves(), seed, f"plot/{panel.title}/{name}")
+        grid, label = arm_runs.grid(), f"{arm_runs.arm.label} ({len(arm_runs.seeds)})"
+        (line,) = axis.plot(grid, mean, label=label)
         axis.fill_between(grid, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
     axis.set_xlim(0, steps)
     axis.set_xlabel("online samples")
@@ -210,18 +240,18 @@ def plot_panels(
     panels: list[tuple[Panel, dict[str, ArmRuns]]], steps: int, destination: Path, columns: int = 2, seed: int = 0
 ) -> None:
     """The panels as in the paper, side by side in rows of ``columns`` (one panel: one plot): the last-100
-    success rate against online steps, the mean over seeds with a 95 % bootstrap band, one colour per arm."""
+    success rate against online steps, the mean over seeds with its 95 % interval as a band, one colour per
+    arm."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rng = stream_rng(seed, "panel-plot")
     columns = min(columns, len(panels))
     rows = -(-len(panels) // columns)
     figure, axes = plt.subplots(rows, columns, figsize=(6 * columns, 3.8 * rows), dpi=100, squeeze=False)
     for axis, (panel, runs) in zip(axes.flat, panels):
-        _draw_panel(axis, panel, runs, steps, rng)
+        _draw_panel(axis, panel, runs, steps, seed)
     for axis in axes.flat[len(panels) :]:
         axis.set_visible(False)
     figure.tight_layout()
@@ -253,9 +283,35 @@ def panel_report(panel: Panel, root: Path, steps: int, plot: Path | None = None)
     return "\n".join([panel.title, panel_table(runs), *verdicts(panel, runs)])
 
 
+def claims_table(loaded: dict[str, tuple[Panel, dict[str, ArmRuns]]], seed: int = 0) -> str:
+    """One row per claim of every panel (the README's table): the two arms' mean success over the run, the
+    difference with its interval, the probability of improvement, the verdict and the seeds it rests on."""
+    rows = []
+    for letter, (panel, runs) in loaded.items():
+        for claim in panel.claims:
+            tested = judge_claim(claim, runs, seed)
+            statement = f"{claim.method} {claim.relation} {claim.baseline}"
+            if tested is None:
+                rows.append([letter, statement, "-", "-", "-", "not tested", 0])
+                continue
+            over = f" (first {tested.horizon // 1000}k)" if tested.cut else ""
+            rows.append(
+                [
+                    letter,
+                    statement + over,
+                    f"{tested.means[0]:.2f} vs {tested.means[1]:.2f}",
+                    tested.difference.text(),
+                    tested.improvement.text(),
+                    tested.verdict,
+                    tested.seeds,
+                ]
+            )
+    return format_table(["panel", "claim", "mean success", "difference", "P(improvement)", "verdict", "seeds"], rows)
+
+
 def overview_report(panels: dict[str, Panel], root: Path, steps: int, plot: Path | None = None) -> str:
     """Every panel's report from ``root/panel_X`` (and each one's plot there), then every claim's verdict by
-    panel; ``plot``: all the panels side by side in one figure.
+    panel and the claims' table (:func:`claims_table`); ``plot``: all the panels side by side in one figure.
 
     Raises:
         ValueError: a panel has no finished run, or a run of a mismatched config (:func:`load_arm`).
@@ -270,12 +326,12 @@ def overview_report(panels: dict[str, Panel], root: Path, steps: int, plot: Path
         lines = verdicts(panel, runs)
         reports.append("\n".join([f"Panel {letter}: {panel.title}", panel_table(runs), *lines]))
         claims.extend(f"{letter}: {line}" for line in lines)
-    return "\n\n".join([*reports, "\n".join(["Every claim", *claims])])
+    return "\n\n".join([*reports, "\n".join(["Every claim", *claims]), "The claims\n" + claims_table(loaded)])
 
 
 def plot_sweep(root: Path, destination: Path) -> None:
     """Draws each config of a sweep (``ROOT/CONFIG/seed_S``) as one panel arm: its seeds' mean success curve
-    with a 95 % bootstrap band.
+    with its 95 % band.
 
     Raises:
         FileNotFoundError: ``root`` holds no finished run (``CONFIG/seed_S/summary.json``).

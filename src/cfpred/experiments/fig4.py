@@ -23,6 +23,7 @@ import json
 import logging
 import shutil
 import socket
+import time
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,24 @@ ARCHIVED_FILES = (CONFIG_FILE, EPISODES_FILE, EVAL_FILE, SUMMARY_FILE)
 """What of a finished run is kept under ``RESULTS``: no replay buffer, checkpoint or model."""
 WAIT_SECONDS = 1.0
 """How long the job waits for a run to finish before it looks at its signals again (Ctrl-C, kill -INT)."""
+RUNNING_REPORT_SECONDS = 300.0
+"""How often the job logs where each unfinished run stands (between the lines of finished runs)."""
+
+
+def running_text(runs: dict[tuple[str, int], tuple[Path, int]]) -> str:
+    """Where each unfinished run stands: ``"running: psi seed 0 at 20,113 of 100,000 steps, ..."``, from
+    the episodes each run's last checkpoint logged (``not started`` before its first)."""
+    from cfpred.rl.run_dir import RunFileError, read_episodes
+
+    parts = []
+    for (arm, seed), (run_dir, budget) in sorted(runs.items()):
+        try:
+            episodes = read_episodes(run_dir) if (run_dir / EPISODES_FILE).is_file() else []
+        except RunFileError:  # being rewritten at this moment: the next report reads it
+            episodes = []
+        where = f"at {episodes[-1].step:,} of {budget:,} steps" if episodes else "not at its first checkpoint"
+        parts.append(f"{arm} seed {seed} {where}")
+    return "running: " + "; ".join(parts)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +71,11 @@ class PanelJob:
         seeds: The seeds of every arm.
         steps: Online steps per run.
         offline: Directory with ``dataset/`` and ``gvf/``; None builds ``OUT/offline`` with the profile.
+            With ``offline_per_seed``, the directory of the seeds' stages instead (None: ``OUT``).
+        offline_per_seed: Seed ``S`` of every arm learns on its own offline stage, ``OFFLINE/offline_S``
+            (the profile's dataset, GVF and, for the arms that read one, representation models, all of
+            pipeline seed ``S``, built if missing and shared by that seed's arms), so that the intervals
+            hold the offline stage's variance; False: every seed on one stage (pipeline seed 0).
         arms: The arms to run; None runs all of the panel's.
         address: A running Ray cluster's address; None starts a local one.
         num_cpus: CPUs of the local cluster (None: all of this machine's).
@@ -68,6 +92,7 @@ class PanelJob:
     address: str | None = None
     num_cpus: int | None = None
     profile: str = "paper"
+    offline_per_seed: bool = False
 
 
 def _train_run(config_fields: dict[str, Any], run_dir: str) -> dict[str, Any]:
@@ -139,21 +164,36 @@ def check_ray_address(address: str, timeout: float = 5.0) -> None:
         raise ValueError(f"no Ray cluster answers at {address} ({error}); start one with `ray start --head`") from error
 
 
-def _offline_dirs(job: PanelJob) -> tuple[Path, Path]:
-    """The GVF and dataset directories, building them with the profile (seed 0) when ``job.offline`` is None.
+def _offline_stage(directory: Path, profile_name: str, seed: int) -> tuple[Path, Path]:
+    """The GVF and dataset directories of pipeline seed ``seed``'s offline stage in ``directory``, built (or
+    resumed) with the profile where missing."""
+    profile = PROFILES[profile_name]
+    gvf_stage(directory, dataset_stage(directory, profile, seed=seed), profile, seed=seed)
+    return directory / "gvf", directory / "dataset"
+
+
+def offline_stages(job: PanelJob) -> dict[int, tuple[Path, Path]]:
+    """Each seed's (GVF, dataset) directories: one stage for all seeds (``job.offline``, else built as
+    pipeline seed 0 in ``OUT/offline``), or with ``job.offline_per_seed`` stage ``offline_S`` per seed,
+    built one after another before any run starts.
 
     Raises:
-        ValueError: ``job.offline`` lacks ``gvf/model.pt`` or ``dataset/``.
+        ValueError: a given ``job.offline`` lacks ``gvf/model.pt`` or ``dataset/``.
     """
+    if job.offline_per_seed:
+        root = Path(job.offline or job.out)
+        stages = {}
+        for seed in job.seeds:
+            logger.info("offline stage of seed %d: %s", seed, root / f"offline_{seed}")
+            stages[seed] = _offline_stage(root / f"offline_{seed}", job.profile, seed)
+        return stages
     if job.offline is None:
-        offline, profile = job.out / "offline", PROFILES[job.profile]
-        gvf_stage(offline, dataset_stage(offline, profile, seed=0), profile, seed=0)
+        gvf_dir, dataset_dir = _offline_stage(job.out / "offline", job.profile, 0)
     else:
-        offline = job.offline
-    gvf_dir, dataset_dir = offline / "gvf", offline / "dataset"
-    if not (gvf_dir / "model.pt").is_file() or not dataset_dir.is_dir():
-        raise ValueError(f"{offline} must hold gvf/model.pt and dataset/ (a pipeline's output), it does not")
-    return gvf_dir, dataset_dir
+        gvf_dir, dataset_dir = job.offline / "gvf", job.offline / "dataset"
+        if not (gvf_dir / "model.pt").is_file() or not dataset_dir.is_dir():
+            raise ValueError(f"{job.offline} must hold gvf/model.pt and dataset/ (a pipeline's output), it does not")
+    return dict.fromkeys(job.seeds, (gvf_dir, dataset_dir))
 
 
 def representation_dir(arm: Arm, dataset_dir: Path) -> Path | None:
@@ -178,27 +218,30 @@ def representation_dir(arm: Arm, dataset_dir: Path) -> Path | None:
     return directory
 
 
-def run_configs(job: PanelJob, arms: tuple[Arm, ...], gvf_dir: Path, dataset_dir: Path) -> dict[tuple[str, int], Any]:
-    """Every run's ``PolicyTrainConfig`` by (arm, seed): validated, so that a bad one stops the job first."""
+def run_configs(
+    job: PanelJob, arms: tuple[Arm, ...], stages: dict[int, tuple[Path, Path]]
+) -> dict[tuple[str, int], Any]:
+    """Every run's ``PolicyTrainConfig`` by (arm, seed), on its seed's offline stage (:func:`offline_stages`):
+    validated, so that a bad one stops the job first."""
     profile = PROFILES[job.profile]
-    profile_interval = profile_policy_config(profile, gvf_dir, dataset_dir, seed=0).eval_interval
-    models = {arm.name: representation_dir(arm, dataset_dir) for arm in arms}
-    return {
-        (arm.name, seed): profile_policy_config(
-            profile,
-            gvf_dir,
-            dataset_dir,
-            seed,
-            steps=arm.budget(job.steps),
-            parallel=False,
-            checkpoint_interval=min(5_000, job.steps),
-            eval_interval=min(profile_interval, job.steps),
-            state_model=None if models[arm.name] is None else str(models[arm.name]),
-            **arm.overrides,
-        )
-        for arm in arms
-        for seed in job.seeds
-    }
+    configs = {}
+    for seed, (gvf_dir, dataset_dir) in stages.items():
+        profile_interval = profile_policy_config(profile, gvf_dir, dataset_dir, seed=seed).eval_interval
+        for arm in arms:
+            model = representation_dir(arm, dataset_dir)
+            configs[(arm.name, seed)] = profile_policy_config(
+                profile,
+                gvf_dir,
+                dataset_dir,
+                seed,
+                steps=arm.budget(job.steps),
+                parallel=False,
+                checkpoint_interval=min(5_000, job.steps),
+                eval_interval=min(profile_interval, job.steps),
+                state_model=None if model is None else str(model),
+                **arm.overrides,
+            )
+    return {(arm.name, seed): configs[(arm.name, seed)] for arm in arms for seed in stages}
 
 
 def run_panel(job: PanelJob) -> str:
@@ -218,8 +261,7 @@ def run_panel(job: PanelJob) -> str:
         if job.num_cpus is not None:
             raise ValueError("--num-cpus sizes a local cluster; a running one (--address) has its own CPUs")
         check_ray_address(job.address)
-    gvf_dir, dataset_dir = _offline_dirs(job)
-    configs = run_configs(job, arms, gvf_dir, dataset_dir)
+    configs = run_configs(job, arms, offline_stages(job))
     out, results = Path(job.out) / f"panel_{job.panel}", Path(job.results) / f"panel_{job.panel}"
     with directory_lock(out):
         failures = _run_missing(job, configs, out, results)
@@ -256,9 +298,14 @@ def _run_missing(job: PanelJob, configs: dict[tuple[str, int], Any], out: Path, 
         try:
             task = ray.remote(num_cpus=1, max_calls=1)(_train_run)
             futures = {task.remote(*arguments): key for key, arguments in pending.items()}
+            last_report = time.monotonic()
             while futures:
                 # A timeout, so that Python sees a SIGINT sent to this process alone (ray.wait blocks in C++).
                 done, _ = ray.wait(list(futures), timeout=WAIT_SECONDS)
+                if time.monotonic() - last_report >= RUNNING_REPORT_SECONDS:
+                    last_report = time.monotonic()
+                    running = {key: (out / key[0] / f"seed_{key[1]}", configs[key].steps) for key in futures.values()}
+                    logger.info(running_text(running))
                 if not done:
                     continue
                 arm, seed = futures.pop(done[0])

@@ -1,9 +1,9 @@
-"""The learning benchmark (the paper profile's online stage for several seeds on one offline stage), and
-the insertions of any train-policy run per window of online steps.
+"""The learning benchmark (a profile's online stage for several policy seeds on one or more offline stages),
+and the insertions of any train-policy run per window of online steps.
 
-The dataset and the GVF are those of ``pipeline --profile paper --seed 0`` in ``OUT/offline`` (built if
-missing, resumed if interrupted); SAC then runs once per seed in ``OUT/seed_S/policy``, and
-``OUT/success_rate.png`` draws every seed's curve. Per seed it prints
+Offline stage ``O`` is the dataset and GVF of ``pipeline --profile P --seed O`` in ``OUT/offline_O`` (built if
+missing, resumed if interrupted); the online stage then runs once per policy seed in
+``OUT/offline_O/seed_S/policy``, and ``OUT/success_rate.png`` draws every run's curve. Per run it prints
 the online steps to 50 %, 80 % and 90 % success (last 100 episodes), the final rate, the deterministic
 evaluation and the wall time. :func:`sweep_report` tabulates a sweep of configurations over seeds.
 """
@@ -67,22 +67,31 @@ def run_learning_benchmark(
     handover_fraction: float | None = None,
     psi_gammas: tuple[float, ...] | None = None,
     policy_steps: int | None = None,
+    offline_seeds: tuple[int, ...] = (0,),
 ) -> list[dict[str, Any]]:
-    """Runs (or resumes) every seed of :func:`learning_profile`; returns one summary per seed."""
+    """Runs (or resumes) every seed of :func:`learning_profile` on every offline stage; returns one summary
+    per run, with its ``offline_seed`` and ``seed``.
+
+    Offline stage ``O`` is ``pipeline --profile P --seed O``'s dataset and GVF, in ``OUT/offline_O``; policy
+    seed ``S`` on it trains in ``OUT/offline_O/seed_S/policy``. Stages run one after another, each with all
+    its seeds, so an interrupted benchmark resumes where it stopped.
+    """
     profile = learning_profile(profile_name, algo, gvf_image_shift, handover_fraction, psi_gammas, policy_steps)
-    offline = Path(out) / "offline"
-    dataset = dataset_stage(offline, profile, seed=0)
-    gvf_stage(offline, dataset, profile, seed=0)
-    results = [
-        {
-            "seed": seed,
-            **policy_stage(Path(out) / f"seed_{seed}" / "policy", offline / "gvf", offline / "dataset", profile, seed),
-        }
-        for seed in seeds
-    ]
-    first_config = profile_policy_config(profile, offline / "gvf", offline / "dataset", seed=0)
+    results, curves = [], {}
+    for offline_seed in offline_seeds:
+        offline = Path(out) / f"offline_{offline_seed}"
+        dataset = dataset_stage(offline, profile, seed=offline_seed)
+        gvf_stage(offline, dataset, profile, seed=offline_seed)
+        resampling = stage_resampling(offline / "gvf" / "config.json")
+        for seed in seeds:
+            run_dir = offline / f"seed_{seed}" / "policy"
+            summary = policy_stage(run_dir, offline / "gvf", offline / "dataset", profile, seed)
+            results.append({"offline_seed": offline_seed, "seed": seed, "resampling": resampling, **summary})
+            curves[f"offline {offline_seed}, seed {seed}"] = run_dir
+    first = Path(out) / f"offline_{offline_seeds[0]}"
+    first_config = profile_policy_config(profile, first / "gvf", first / "dataset", seed=0)
     plot_success_curves(
-        {f"seed {seed}": Path(out) / f"seed_{seed}" / "policy" for seed in seeds},
+        curves,
         Path(out) / "success_rate.png",
         f"{run_title(dataclasses.asdict(first_config))}, {profile_name} profile",
     )
@@ -119,15 +128,76 @@ def run_cells(summary: dict[str, Any]) -> list[Any]:
     ]
 
 
+def offline_share(results: list[dict[str, Any]], key: str = "final_success_rate_100") -> float | None:
+    """The offline stage's share of the variance of ``key`` over runs: the between-stage component of a
+    one-way random-effects analysis of variance, over the between- and within-stage components together.
+
+    The within-stage variance is the policy seeds' on one stage; the between-stage component is what the
+    stages' means spread beyond it (method-of-moments estimate, clipped at 0). None without 2 or more
+    stages of 2 or more runs each, or without any variance; unbalanced stages use their mean size.
+    """
+    import statistics
+
+    groups: dict[int, list[float]] = {}
+    for result in results:
+        groups.setdefault(result.get("offline_seed", 0), []).append(float(result[key]))
+    if len(groups) < 2 or min(len(values) for values in groups.values()) < 2:
+        return None
+    within = statistics.fmean(statistics.variance(values) for values in groups.values())
+    size = statistics.fmean(len(values) for values in groups.values())
+    between = max(0.0, statistics.variance([statistics.fmean(v) for v in groups.values()]) - within / size)
+    return None if between + within == 0 else between / (between + within)
+
+
+def _ess_text(resampling: dict[str, Any] | None) -> str:
+    """The stage's effective sample size of the resampling, as a share of its transitions ("-": unknown)."""
+    return "-" if resampling is None else f"{100 * resampling['effective_sample_size']:.2f} %"
+
+
 def report(results: list[dict[str, Any]], threshold: float = 0.9, within: int = 100_000) -> str:
-    """The per-seed table and the count of seeds whose last 100 episodes reach ``threshold`` within ``within``."""
-    rows = [[r["seed"], *run_cells(r)] for r in results]
+    """The per-run table (offline stage with its GVF's resampling ESS, policy seed), the count of runs whose
+    last 100 episodes reach ``threshold`` within ``within`` steps and, with several stages, the offline
+    stage's share of the final rate's variance (:func:`offline_share`)."""
+    rows = [[r.get("offline_seed", 0), _ess_text(r.get("resampling")), r["seed"], *run_cells(r)] for r in results]
     key = f"steps_to_{round(threshold * 100)}"
     reached = sum(r.get(key) is not None and r[key] <= within for r in results)
-    return (
-        format_table(["seed", *RUN_COLUMNS], rows)
-        + f"\nseeds reaching {threshold:.0%} within {within:,} steps: {reached} of {len(results)}"
-    )
+    lines = [
+        format_table(["offline stage", "its resampling ESS", "seed", *RUN_COLUMNS], rows),
+        f"runs reaching {threshold:.0%} within {within:,} steps: {reached} of {len(results)}",
+    ]
+    share = offline_share(results)
+    if share is not None:
+        lines.append(f"the offline stage's share of the final rate's variance: {share:.0%}")
+    return "\n".join(lines)
+
+
+STAGE_GVF_CONFIG = "gvf_config.json"
+"""A committed offline stage's GVF config (``ROOT/offline_O/gvf_config.json``: its resampling figures)."""
+
+
+def stage_resampling(gvf_config: Path) -> dict[str, Any] | None:
+    """The resampling figures of a GVF's ``config.json`` (None where it has none, or no file)."""
+    return json.loads(gvf_config.read_text()).get("resampling") if gvf_config.is_file() else None
+
+
+def stage_summaries(root: Path) -> list[dict[str, Any]]:
+    """The summaries of a benchmark laid out as ``ROOT/offline_O/seed_S/summary.json`` (the committed form of
+    :func:`run_learning_benchmark`'s runs), each with its ``offline_seed``, ``seed`` and its stage's
+    ``resampling`` (from ``ROOT/offline_O/gvf_config.json`` where committed), in that order.
+
+    Raises:
+        FileNotFoundError: ``root`` holds no such summary.
+    """
+    results = []
+    for summary_file in Path(root).glob("offline_*/seed_*/summary.json"):
+        stage, seed = summary_file.parent.parent.name, summary_file.parent.name
+        offline_seed, policy_seed = int(stage.removeprefix("offline_")), int(seed.removeprefix("seed_"))
+        resampling = stage_resampling(summary_file.parent.parent / STAGE_GVF_CONFIG)
+        summary = json.loads(summary_file.read_text())
+        results.append({"offline_seed": offline_seed, "seed": policy_seed, "resampling": resampling, **summary})
+    if not results:
+        raise FileNotFoundError(f"{root} holds no offline_O/seed_S/summary.json")
+    return sorted(results, key=lambda r: (r["offline_seed"], r["seed"]))
 
 
 def sweep_report(root: Path) -> str:

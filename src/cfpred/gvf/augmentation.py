@@ -33,7 +33,8 @@ def random_shift(images: torch.Tensor, pad: int, rng: np.random.Generator) -> to
     batch, height, width, _ = images.shape
     channels_first = images.permute(0, 3, 1, 2).to(torch.float32)
     padded = F.pad(channels_first, (pad, pad, pad, pad), mode="replicate").permute(0, 2, 3, 1)
-    offsets = torch.from_numpy(rng.integers(0, 2 * pad + 1, size=(batch, 2)))
-    rows = offsets[:, 0, None] + torch.arange(height)  # (B, H)
-    columns = offsets[:, 1, None] + torch.arange(width)  # (B, W)
-    return padded[torch.arange(batch)[:, None, None], rows[:, :, None], columns[:, None, :]]
+    device = images.device
+    offsets = torch.from_numpy(rng.integers(0, 2 * pad + 1, size=(batch, 2))).to(device)
+    rows = offsets[:, 0, None] + torch.arange(height, device=device)  # (B, H)
+    columns = offsets[:, 1, None] + torch.arange(width, device=device)  # (B, W)
+    return padded[torch.arange(batch, device=device)[:, None, None], rows[:, :, None], columns[:, None, :]]

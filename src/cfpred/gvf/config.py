@@ -6,6 +6,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal
 
+from cfpred.devices import DEFAULT_DEVICE, check_device_name
+
 EVAL_STATES = 100
 """States ``cfpred eval-gvf`` scores by default (held-out dataset states or a policy's)."""
 EVAL_ROLLOUTS = 16
@@ -42,6 +44,8 @@ class GVFTrainConfig:
         checkpoint_interval: Steps between checkpoints (resume points).
         log_interval: Steps between TensorBoard scalars.
         seed: Seed of initialisation and of every draw.
+        device: Where the networks and the training data live: ``cpu``, ``cuda`` or ``cuda:N``
+            (``cfpred.devices``); a GPU gives the same training in other floating-point rounding.
     """
 
     steps: int = 10_000
@@ -61,8 +65,10 @@ class GVFTrainConfig:
     checkpoint_interval: int = 1_000
     log_interval: int = 100
     seed: int = 0
+    device: str = DEFAULT_DEVICE
 
     def __post_init__(self) -> None:
+        check_device_name(self.device)
         if self.correction not in CORRECTIONS:
             raise ValueError(f"correction must be one of {CORRECTIONS}, got {self.correction!r}")
         for name in ("steps", "batch_size", "rho_refresh_interval", "checkpoint_interval", "log_interval"):

@@ -43,6 +43,7 @@ import torch
 import torch.nn.functional as F
 
 from cfpred.data.dataset import OfflineDataset
+from cfpred.devices import torch_device
 from cfpred.files import directory_lock, read_sealed, write_sealed
 from cfpred.gvf import model as model_io
 from cfpred.gvf.augmentation import random_shift
@@ -77,9 +78,12 @@ def holdout_episodes(dataset: OfflineDataset, fraction: float) -> np.ndarray:
 
 
 class _Tensors:
-    """The training transitions of a dataset as tensors, and the normalisation statistics."""
+    """The training transitions of a dataset as tensors on the training's device, and the normalisation
+    statistics."""
 
-    def __init__(self, dataset: OfflineDataset, questions: GVFQuestions, holdout: np.ndarray) -> None:
+    def __init__(
+        self, dataset: OfflineDataset, questions: GVFQuestions, holdout: np.ndarray, device: torch.device
+    ) -> None:
         if questions.cumulant_key not in dataset.infos:
             raise ValueError(
                 f"cumulant {questions.cumulant_key!r} is not an info of the dataset; available: {sorted(dataset.infos)}"
@@ -93,18 +97,27 @@ class _Tensors:
                 f"questions expect ({questions.cumulant_dim},)"
             )
         observations = dataset.observations
-        self.images = torch.from_numpy(observations["image"]) if "image" in observations else None
-        self.joints = torch.from_numpy(np.asarray(observations["joints"], np.float32))
-        self.prev_actions = torch.from_numpy(np.asarray(observations["prev_action"], np.float32))
-        self.obs_index = torch.from_numpy(obs_index)
-        self.actions = torch.from_numpy(dataset.actions[train])
-        self.terminated = torch.from_numpy(dataset.terminated[train].astype(np.float32))
-        train_obs = np.unique(np.concatenate([obs_index, obs_index + 1]))
+
+        def tensor(array: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(np.asarray(array)).to(device)
+
+        self.device = device
+        self.images = tensor(observations["image"]) if "image" in observations else None
+        self.joints = tensor(np.asarray(observations["joints"], np.float32))
+        self.prev_actions = tensor(np.asarray(observations["prev_action"], np.float32))
+        self.obs_index = tensor(obs_index)
+        self.actions = tensor(dataset.actions[train])
+        self.terminated = tensor(dataset.terminated[train].astype(np.float32))
+        train_obs = tensor(np.unique(np.concatenate([obs_index, obs_index + 1])))
         self.joint_mean = self.joints[train_obs].mean(0)
         self.joint_std = self.joints[train_obs].std(0).clamp_min(1e-6)
-        self.cumulant_std = torch.from_numpy(cumulants.std(0)).clamp_min(1e-6)
-        self.cumulants = torch.from_numpy(cumulants)
+        self.cumulant_std = tensor(cumulants.std(0)).clamp_min(1e-6)
+        self.cumulants = tensor(cumulants)
         self.size = len(obs_index)
+
+    def tensor(self, array: np.ndarray) -> torch.Tensor:
+        """A numpy draw (indices, uniform actions, priorities) as a tensor on the training's device."""
+        return torch.from_numpy(array).to(self.device)
 
     def states(self, obs: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor]:
         images = self.images[obs] if self.images is not None else None
@@ -126,7 +139,8 @@ class GVFLearner:
         self.questions = questions
         self.out = Path(out)
         self.holdout = holdout_episodes(dataset, config.holdout_fraction)
-        self.data = _Tensors(dataset, questions, self.holdout)
+        self.device = torch_device(config.device)
+        self.data = _Tensors(dataset, questions, self.holdout, self.device)
         if config.batch_size > self.data.size:
             raise ValueError(
                 f"--batch-size {config.batch_size} is more than the {self.data.size} training transitions of the "
@@ -153,16 +167,16 @@ class GVFLearner:
             num_outputs=questions.cumulant_dim if config.separate_networks else questions.num_outputs,
             hidden_size=config.hidden_size,
         )
-        self.model = GVFModel(questions, network, config.separate_networks)
+        self.model = GVFModel(questions, network, config.separate_networks).to(self.device)
         for net in self.model.gvf_networks:
             net.joint_mean.copy_(self.data.joint_mean)
             net.joint_std.copy_(self.data.joint_std)
-        gammas = torch.tensor(questions.output_gammas(), dtype=torch.float32)
+        gammas = torch.tensor(questions.output_gammas(), dtype=torch.float32, device=self.device)
         self.gammas = gammas
         self.model.output_scale.copy_(self.data.cumulant_std.repeat(len(questions.gammas)) / (1 - gammas))
         self.target = copy.deepcopy(self.model).requires_grad_(False)
         feature_dim = self.model.state_features(*self.data.states(self.data.obs_index[:1])).shape[1]
-        self.discriminator = BehaviourDiscriminator(feature_dim, action_dim, config.hidden_size)
+        self.discriminator = BehaviourDiscriminator(feature_dim, action_dim, config.hidden_size).to(self.device)
         self.optimiser = torch.optim.Adam(self.model.parameters(), lr=config.learning_rate)
         self.discriminator_optimiser = torch.optim.Adam(
             self.discriminator.parameters(), lr=config.discriminator_learning_rate
@@ -193,7 +207,7 @@ class GVFLearner:
 
     def _priorities(self, log_rho: torch.Tensor) -> np.ndarray:
         # Clamp log rho to a float64-safe range around 0 (the self-normalisation removes any common offset).
-        return np.exp(np.clip(log_rho.double().numpy(), -300.0, 300.0))
+        return np.exp(np.clip(log_rho.double().cpu().numpy(), -300.0, 300.0))
 
     def resampling_summary(self) -> dict[str, Any] | None:
         """How the correction's rho spreads over the training transitions (None without a correction): Kish's
@@ -227,12 +241,12 @@ class GVFLearner:
     def discriminator_update(self) -> tuple[float, float]:
         """One BCE step on a uniform minibatch; returns (loss, accuracy)."""
         data, batch = self.data, self.config.batch_size
-        index = torch.from_numpy(self.rng.integers(0, data.size, batch))
+        index = data.tensor(self.rng.integers(0, data.size, batch))
         with torch.no_grad():
             features = self.model.state_features(*data.states(data.obs_index[index]))
-        uniform = torch.from_numpy(self.rng.uniform(-1.0, 1.0, (batch, data.actions.shape[1])).astype(np.float32))
+        uniform = data.tensor(self.rng.uniform(-1.0, 1.0, (batch, data.actions.shape[1])).astype(np.float32))
         logits = self.discriminator(torch.cat([features, features]), torch.cat([data.actions[index], uniform]))
-        labels = torch.cat([torch.ones(batch), torch.zeros(batch)])
+        labels = torch.cat([torch.ones(batch, device=self.device), torch.zeros(batch, device=self.device)])
         loss = F.binary_cross_entropy_with_logits(logits, labels)
         self.discriminator_optimiser.zero_grad()
         loss.backward()
@@ -254,7 +268,7 @@ class GVFLearner:
             index_np = self.tree.sample(config.batch_size, self.rng)
         else:
             index_np = self.rng.integers(0, data.size, config.batch_size)
-        index = torch.from_numpy(index_np)
+        index = data.tensor(index_np)
         obs = data.obs_index[index]
         images, joints, prev_actions = data.states(obs)
         prediction, features = self.model.forward_normalised_with_features(
@@ -271,7 +285,7 @@ class GVFLearner:
         if self.correcting:
             priorities = self._priorities(self.log_rho(features.detach(), data.actions[index], prev_actions))
             self.tree.update(index_np, priorities)  # refresh as the discriminator improves
-            rho = torch.from_numpy(priorities / (self.tree.total / data.size)).float()
+            rho = data.tensor(priorities / (self.tree.total / data.size)).float()
             if resample:
                 rho_bar = float(rho.mean().clamp(max=config.max_rho_bar))
                 loss = rho_bar * squared_error.mean()
@@ -391,6 +405,7 @@ class GVFLearner:
         bar.close()
         writer.close()
         extra_config = {**self._run_config(), "resampling": self.resampling_summary()}
+        self.model.cpu()  # saved and used where psi is read: on the CPU, one state per control step
         model_io.save(self.model, self.out, extra_config=extra_config)
         return self.model
 

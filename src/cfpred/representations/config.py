@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal
 
+from cfpred.devices import DEFAULT_DEVICE, check_device_name
+
 RepresentationKind = Literal["classifier", "pose"]
 KINDS: dict[str, int] = {"classifier": 1, "pose": 6}
 """Each kind and its head's outputs: the success logit, or the relative pose (position, rotation vector)."""
@@ -25,6 +27,8 @@ class RepresentationTrainConfig:
         holdout_fraction: Fraction of the episodes (the last ones) kept out for the held-out figure.
         checkpoint_interval: Steps between checkpoints.
         seed: Seed of the initial weights and of the minibatches.
+        device: Where the network trains: ``cpu``, ``cuda`` or ``cuda:N`` (``cfpred.devices``); the model is
+            saved, scored and used on the CPU.
     """
 
     kind: RepresentationKind
@@ -35,8 +39,10 @@ class RepresentationTrainConfig:
     holdout_fraction: float = 0.1
     checkpoint_interval: int = 1_000
     seed: int = 0
+    device: str = DEFAULT_DEVICE
 
     def __post_init__(self) -> None:
+        check_device_name(self.device)
         if self.kind not in KINDS:
             raise ValueError(f"unknown representation kind {self.kind!r}; choose one of {', '.join(KINDS)}")
         for name in ("steps", "batch_size", "checkpoint_interval"):

@@ -179,12 +179,13 @@ def train_success_classifiers(
     progress: bool = True,
     positive_fraction: float = RepresentationTrainConfig.positive_fraction,
     operator_labels: tuple[np.ndarray, np.ndarray] | None = None,
+    device: str = RepresentationTrainConfig.device,
 ) -> dict[str, Any]:
     """Trains (or resumes) both classifiers into ``out/first`` and ``out/second``, measures them and the
     pair on the held-out images, and writes the figures to ``out/pair.json``. ``positive_fraction`` is each
     minibatch's share of success images (:class:`~cfpred.representations.config.RepresentationTrainConfig`);
     ``operator_labels`` (images, answers: :func:`cfpred.robot.labels.load_labels`) join both classifiers'
-    training images (the held-out figures stay the dataset's).
+    training images (the held-out figures stay the dataset's); ``device`` is where they train.
 
     Raises:
         ValueError: equal seeds, or what :func:`~cfpred.representations.train.train_representation` refuses.
@@ -193,7 +194,9 @@ def train_success_classifiers(
         raise ValueError(f"the two classifiers need different seeds, got {seeds[0]} twice")
     out = Path(out)
     configs = [
-        RepresentationTrainConfig(kind="classifier", steps=steps, seed=seed, positive_fraction=positive_fraction)
+        RepresentationTrainConfig(
+            kind="classifier", steps=steps, seed=seed, positive_fraction=positive_fraction, device=device
+        )
         for seed in seeds
     ]
     for name, config in zip(CLASSIFIER_DIRS, configs):

@@ -20,6 +20,7 @@ import torch
 from torch import nn
 
 from cfpred.data import OfflineDataset
+from cfpred.devices import torch_device
 from cfpred.files import directory_lock, read_sealed, write_sealed
 from cfpred.gvf.learner import TrainingDivergedError, dataset_fingerprint, holdout_episodes
 from cfpred.manifest import claim_output
@@ -142,11 +143,13 @@ def _train(
             )
     else:
         targets = dataset.infos["relative_pose"].astype(np.float32)
+    device = torch_device(config.device)
     torch.manual_seed(config.seed)
     model = RepresentationNet(RepresentationNetConfig(kind=config.kind, image_size=images.shape[1]))
     train_mean = targets[train_rows].mean(axis=0)
     if config.kind == "pose":
         model.pose_scale.copy_(torch.from_numpy(targets[train_rows].std(axis=0) + 1e-6))
+    model.to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     generator = torch.Generator().manual_seed(config.seed)
     run_config = {
@@ -160,7 +163,7 @@ def _train(
     if checkpoint.is_file():
         data = read_sealed(checkpoint, ValueError)
         try:
-            state = torch.load(io.BytesIO(data), weights_only=False)
+            state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=False)
         except Exception as error:  # torch, zipfile and pickle raise many types for a damaged file
             raise ValueError(
                 f"checkpoint {checkpoint} is corrupt ({type(error).__name__}: {error}); remove it"
@@ -183,11 +186,12 @@ def _train(
         return train_rows[torch.randint(len(train_rows), (config.batch_size,), generator=generator).numpy()]
 
     loss_function = nn.BCEWithLogitsLoss() if config.kind == "classifier" else nn.MSELoss()
-    scale = model.pose_scale if config.kind == "pose" else torch.ones(1)
+    scale = model.pose_scale if config.kind == "pose" else torch.ones(1, device=device)
     with tqdm(total=config.steps, initial=step, desc=f"train-{config.kind}", unit="step", disable=not progress) as bar:
         while step < config.steps:
             rows = np.sort(minibatch())
-            loss = loss_function(model(torch.from_numpy(images[rows])), torch.from_numpy(targets[rows]) / scale)
+            batch_images, batch_targets = (torch.from_numpy(array[rows]).to(device) for array in (images, targets))
+            loss = loss_function(model(batch_images), batch_targets / scale)
             if not torch.isfinite(loss):
                 raise TrainingDivergedError(
                     f"{config.kind} training diverged at step {step} (loss {loss.item()}): no model was written; "
@@ -210,7 +214,7 @@ def _train(
                 buffer = io.BytesIO()
                 torch.save(state, buffer)
                 write_sealed(checkpoint, buffer.getvalue())
-    model.eval()
+    model.cpu().eval()
     figures = _held_out_figures(model, images[test_rows], targets[test_rows], train_mean)
     save(model, out, {**run_config, "held_out": figures})
     checkpoint.unlink(missing_ok=True)

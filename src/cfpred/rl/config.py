@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
+from cfpred.devices import DEFAULT_DEVICE, check_device_name
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 
@@ -77,6 +78,10 @@ class PolicyTrainConfig:
             ``cfpred_learner`` resource if it has one (``local``: a cluster started in this process); the
             same protocol and policy as the child process's (``cfpred.rl.ray_learner``). Where the learner
             runs does not decide the run: a run resumes at another address.
+        device: Where the gradient steps run (JAX's device: ``cpu``, ``cuda`` or ``cuda:N``; ``cfpred.devices``):
+            in this process with the synchronous learner, where the policy then acts too; in the learner's
+            process (or Ray actor) with ``parallel``, the acting policy staying on this process's CPU. A GPU
+            gives the same updates in other floating-point rounding, so the device is part of the run.
         prior_data: A dataset directory (usually the one the GVF learned from) whose transitions prefill the
             replay buffer before the first online step (``cfpred.rl.prior``), as RLPD and SERL do with prior
             data; None learns from online data alone (the paper describes online samples only).
@@ -144,6 +149,7 @@ class PolicyTrainConfig:
     gradient_steps: int = 1
     parallel: bool = False
     learner_address: str | None = None
+    device: str = DEFAULT_DEVICE
     prior_data: str | None = None
     eval_interval: int = 10_000
     eval_episodes: int = 10
@@ -188,6 +194,7 @@ class PolicyTrainConfig:
             raise ValueError(
                 f"reward {self.reward!r} learns success from the prior data's successes: give --prior-data"
             )
+        check_device_name(self.device)
         if self.learner_address is not None and not self.parallel:
             raise ValueError("a learner on Ray (--learner-address) is the parallel learner's: add --parallel")
         if REWARDS[self.reward].learns_online and self.parallel:

@@ -133,6 +133,9 @@ def _learner_process(
     use_available_cores()  # before JAX starts: one XLA thread on the learner's core
     from stable_baselines3.common.logger import configure
 
+    from cfpred.devices import use_jax_device
+
+    use_jax_device(config.device)
     agent = build_agent(config.algo, SpacesEnv(*spaces), config.agent_kwargs())
     logging = False  # the logger makes its directory: not before the first update, once the run directory is made
     while True:

@@ -67,7 +67,10 @@ class LearnerActor:
         use_available_cores()
         from stable_baselines3.common.logger import configure
 
+        from cfpred.devices import use_jax_device
+
         self.config = config
+        use_jax_device(config.device)
         self.agent = build_agent(config.algo, SpacesEnv(*spaces), config.agent_kwargs())
         self.agent.set_logger(configure(None, [""]))  # its losses stay on its host unwritten; the loop logs its own
 

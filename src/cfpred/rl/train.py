@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cfpred.devices import DEFAULT_DEVICE, jax_device, use_jax_device
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, deterministic, run_episode
 from cfpred.files import directory_lock, sha256_of, write_bytes, write_json
@@ -105,6 +106,8 @@ class PolicyTrainer:
 
         self.config = config
         self.run_dir = Path(run_dir)
+        if config.learner_address is None:
+            jax_device(config.device)  # refused before the arm moves, not in the child; a Ray host checks its own
         self.gvf = load_gvf(config.gvf_dir) if config.gvf_dir else None
         self.env = make_online_env(config, self.gvf)
         # One robot: a robot run evaluates on its training env (a simulator run on a twin, for its own seeds),
@@ -123,6 +126,8 @@ class PolicyTrainer:
         self.affinity = os.sched_getaffinity(0)
         self.claimed_core: int | None = None  # a core this process holds a claim on (a learner on Ray)
         learner_core = self._claim_cores()
+        learns_here = config.learner_address is None and learner_core is None
+        use_jax_device(config.device if learns_here else DEFAULT_DEVICE)  # a parallel run acts on the CPU
         self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
         self.learner: LocalLearner | RemoteLearner | RayLearner
         if config.learner_address is not None:
