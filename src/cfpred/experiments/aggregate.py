@@ -153,7 +153,16 @@ class ClaimTest:
     difference: Estimate
     improvement: Estimate
     seeds: int
-    verdict: str
+
+    @property
+    def verdict(self) -> str:
+        """``agrees`` or ``disagrees`` where the difference's interval clears :attr:`bar`, with at least
+        :data:`MIN_VERDICT_SEEDS` seeds per arm; else ``not resolved at N seeds``."""
+        if self.seeds >= MIN_VERDICT_SEEDS and self.difference.low > self.bar:
+            return "agrees"
+        if self.seeds >= MIN_VERDICT_SEEDS and self.difference.high < self.bar:
+            return "disagrees"
+        return f"not resolved at {self.seeds} seed{'s' if self.seeds != 1 else ''}"
 
     @property
     def bar(self) -> float:
@@ -186,25 +195,15 @@ def judge_claim(claim: Claim, runs: dict[str, ArmRuns], seed: int = 0) -> ClaimT
     horizon = min(method.budget, baseline.budget)
     scores = (method.curves(horizon).mean(axis=1), baseline.curves(horizon).mean(axis=1))
     name = f"claim/{claim.method} {claim.relation} {claim.baseline}"
-    difference = difference_of_means(*scores, seed, f"{name}/difference")
-    test = ClaimTest(
+    return ClaimTest(
         claim=claim,
         horizon=horizon,
         cut=method.budget != baseline.budget,
         means=(float(scores[0].mean()), float(scores[1].mean())),
-        difference=difference,
+        difference=difference_of_means(*scores, seed, f"{name}/difference"),
         improvement=probability_of_improvement(*scores, seed, f"{name}/improvement"),
         seeds=min(len(method.seeds), len(baseline.seeds)),
-        verdict="",
     )
-    resolved = test.seeds >= MIN_VERDICT_SEEDS
-    if resolved and difference.low > test.bar:
-        verdict = "agrees"
-    elif resolved and difference.high < test.bar:
-        verdict = "disagrees"
-    else:
-        verdict = f"not resolved at {test.seeds} seed{'s' if test.seeds != 1 else ''}"
-    return dataclasses.replace(test, verdict=verdict)
 
 
 def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]:

@@ -45,8 +45,8 @@ RUNNING_REPORT_SECONDS = 300.0
 
 
 def running_text(runs: dict[tuple[str, int], tuple[Path, int]]) -> str:
-    """Where each unfinished run stands: ``"running: psi seed 0 at 20,113 of 100,000 steps, ..."``, from
-    the episodes each run's last checkpoint logged (``not started`` before its first)."""
+    """Where each unfinished run stands: ``"running: psi seed 0 at 20,113 of 100,000 steps; ..."``, from
+    the episodes each run's last checkpoint logged ("not at its first checkpoint" before one)."""
     from cfpred.rl.run_dir import RunFileError, read_episodes
 
     parts = []
