@@ -77,6 +77,22 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert reseeded["policy_seed"] == 1 and figures["policy_seed"] == 0
     assert json.loads((again / "policy" / "config.json").read_text())["config"]["seed"] == 1
     assert reseeded["classifiers"] == figures["classifiers"]  # the same pair, measured the same
+    # A labelling round at drawn grasps trains the pair again; the online stage reads that pair.
+    labelled = tmp_path / "labelled"
+    shutil.copytree(again, labelled, ignore=shutil.ignore_patterns("policy"))
+    with_labels = run_protocol(dataclasses.replace(job, out=labelled, label_rounds=1, label_episodes=2))
+    assert [r["episodes"] for r in with_labels["label_rounds"]] == [2]
+    assert (labelled / "grasp_labels" / "round_0" / "round.json").is_file()
+    config = json.loads((labelled / "policy" / "config.json").read_text())["config"]
+    assert Path(config["success_classifiers"]).name == "classifiers_labelled_1"
+    assert with_labels["classifiers"] == json.loads((labelled / "classifiers_labelled_1" / "pair.json").read_text())
+    assert "operator_labels" in with_labels["classifiers"] or with_labels["label_rounds"][0]["calls"] == 0
+    assert re.search(
+        r"\| labelling rounds at drawn grasps \(PBVS episodes each\) +\| +1 \(2\) ", protocol_table(with_labels)
+    )
+    with pytest.raises(ValueError, match="label_rounds must be >= 0"):
+        ProtocolJob(out=labelled, profile=TINY, label_rounds=-1)
+
     quiet = dataclasses.replace(job, out=again, policy_seed=1, torque_noise_std=0.0, torque_bias=0.0)
     with pytest.raises(
         DatasetError, match=r"collected with torque noise \{'bias': \[0.5\], 'std': 0.3\}, .* reads None"

@@ -168,3 +168,41 @@ def test_a_server_that_dies_mid_episode_is_a_fault_and_close_still_returns(
             with pytest.raises(RobotFault):
                 call()
         robot.close()
+
+
+def test_the_hand_opens_and_grasps_a_peg_of_its_width(server: FrankySim) -> None:
+    from cfpred.robot.gripper import GRASP_EPSILON, FrankaGripper
+
+    gripper = FrankaGripper(server.host, 0.02)
+    try:
+        gripper.open()
+        assert gripper.finger_width > 0.07
+        assert gripper.grasp() and abs(gripper.finger_width - 0.02) < GRASP_EPSILON
+    finally:
+        gripper.close()  # franky-sim serves one gripper client at a time
+    with pytest.raises(RobotFault, match="was closed: it cannot open"):
+        gripper.open()
+
+
+def test_a_grasp_change_on_the_franka_cell_feeds_the_peg_to_the_open_hand(driver: FrankaPanda, server) -> None:
+    """The arm held, the hand opens, the operator is asked to feed the peg at the drawn grasp, the hand closes
+    on it; a grasp in a wrong width is refused before anything moves."""
+    from cfpred.robot.cells import FrankaCell, open_cell
+    from cfpred.robot.gripper import FrankaGripper
+    from cfpred.robot.workcell import MirroredCamera
+
+    asked: list[str] = []
+    gripper = FrankaGripper(server.host, 0.02)
+    cell = FrankaCell(driver, MirroredCamera(driver, 32), ask=asked.append, gripper=gripper)
+    try:
+        grasp = cell.regrasp(np.random.default_rng(0))
+        assert asked == [grasp.feeding_instruction()] and "between the open fingers" in asked[0]
+        assert abs(gripper.finger_width - 0.02) < 0.005 and cell.grasp == grasp
+        cell.nominal_grasp()
+        assert "where it was taught" in asked[-1] and len(asked) == 2
+    finally:
+        gripper.close()
+    with pytest.raises(ValueError, match="the peg's width must lie between 0 and the hand's opening"):
+        FrankaGripper(server.host, 0.2)
+    with pytest.raises(ValueError, match="a grasp width is for the Franka's gripper"):
+        open_cell("simulated", grasp_width=0.02)

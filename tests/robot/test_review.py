@@ -84,6 +84,12 @@ def test_the_operators_labels_join_the_pairs_training_and_name_its_models(
     weights = [(tmp_path / pair / "first" / "model.pt").read_bytes() for pair in ("pair", "plain")]
     assert weights[0] != weights[1]  # the labels changed the minibatches
 
+    weighted = train_success_classifiers(
+        dataset, tmp_path / "weighted", steps=5, progress=False, operator_labels=labels, label_fraction=0.25
+    )
+    assert weighted["label_fraction"] == 0.25 and figures["label_fraction"] == 0.0
+    assert (tmp_path / "weighted" / "first" / "model.pt").read_bytes() != weights[0]
+
     arguments = ["train-success-classifier", "--dataset", str(success_dataset), "--steps", "5"]
     result = CliRunner().invoke(
         cli, [*arguments, "--out", str(tmp_path / "cli"), "--operator-labels", str(tmp_path / "run")]
@@ -101,3 +107,26 @@ def test_the_operators_labels_join_the_pairs_training_and_name_its_models(
     with pytest.raises(LabelError, match=r"the classifiers read uint8 \(42, 42, 3\)"):
         record_label(tmp_path / "other", 0, images[0], True)
         load_labels([tmp_path / "other"], image_size=42)
+
+
+def test_a_share_of_each_minibatch_from_the_labels_teaches_the_pair_what_they_say(
+    success_dataset: Path, tmp_path: Path
+) -> None:
+    """Success images the operator overrules (as a peg short of the success depth at an unseen grasp looks to
+        the pair): drawn at their own weight, among the dataset's thousands of failure images, the pair still calls
+        them successes (the same images stand in the dataset as successes); with a quarter of each minibatch from
+    the labels their probability falls by more than 0.3 (to 0.01-0.55 here)."""
+    from cfpred.representations.success_classifiers import ClassifierPair
+
+    dataset = load_dataset(success_dataset)
+    images, truth = dataset.observations["image"], dataset.infos["is_success"].astype(bool)
+    overruled = images[np.flatnonzero(truth)[:4]]
+    labels = (overruled, np.zeros(len(overruled), dtype=bool))
+    called = {}
+    for fraction in (0.0, 0.25):
+        out = tmp_path / f"pair_{fraction}"
+        train_success_classifiers(
+            dataset, out, steps=300, progress=False, operator_labels=labels, label_fraction=fraction
+        )
+        called[fraction] = ClassifierPair(out / "first", out / "second").probabilities(overruled).min(axis=1)
+    assert np.all(called[0.0] > 0.9) and np.all(called[0.25] < called[0.0] - 0.3), called

@@ -148,6 +148,53 @@ def test_after_the_schedules_rate_the_workcell_regrasps_each_episode(
         trainer.close()
 
 
+def test_slot_shifts_move_the_slot_each_training_episode_and_back_for_evaluations(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
+    """Each training episode meets the slot displaced within the radius (its own seeded draw, logged), the
+    evaluations the taught slot; an interrupted run resumes with the same displacements."""
+    from cfpred.robot.workcell import SimulatedWorkcell, centre_layout
+
+    moves: list[np.ndarray] = []
+    original = SimulatedWorkcell.move_slot
+
+    def move_slot(cell: SimulatedWorkcell, shift: np.ndarray) -> None:
+        moves.append(shift)
+        original(cell, shift)
+
+    monkeypatch.setattr(SimulatedWorkcell, "move_slot", move_slot)
+    config = _config(tiny_gvf_dir, *robot_inputs, steps=200, eval_interval=100, slot_shift=0.01)
+    whole = train_policy(config, tmp_path / "whole", progress=False)
+    with open(tmp_path / "whole" / "episodes.csv") as file:
+        shifts = [float(row["slot_shift_mm"]) for row in csv.DictReader(file)]
+    assert len(shifts) >= 2 and all(0 < shift <= 10 for shift in shifts) and len(set(shifts)) == len(shifts)
+    drawn, restored = moves[0::2], moves[1::2]  # each episode's move, then the move back
+    assert [round(1000 * float(np.hypot(*shift[:2])), 1) for shift in drawn][: len(shifts)] == shifts
+    assert all(not shift.any() for shift in restored)
+    with monkeypatch.context() as patch:
+        interrupt_training_at(patch, 150)
+        with pytest.raises(KeyboardInterrupt):
+            train_policy(config, tmp_path / "run", progress=False)
+    resumed = train_policy(config, tmp_path / "run", resume=True, progress=False)
+    assert {**resumed, "wall_seconds": 0, "robot_hours": 0} == {**whole, "wall_seconds": 0, "robot_hours": 0}
+
+    # The ground truth logged with an episode is read in the slot it met, before the slot is put back.
+    judged_at: list[float] = []
+    depth = SimulatedWorkcell.insertion_depth
+
+    def insertion_depth(cell: SimulatedWorkcell) -> float:
+        judged_at.append(float(np.hypot(*(cell.layout.slot_position - centre_layout().slot_position)[:2])))
+        return depth(cell)
+
+    monkeypatch.setattr(SimulatedWorkcell, "insertion_depth", insertion_depth)
+    train_policy(config, tmp_path / "judged", progress=False)
+    assert [round(1000 * d, 1) for d in judged_at] == shifts
+    with pytest.raises(ValueError, match="slot_shift moves the robot cell's slot"):
+        PolicyTrainConfig(gvf=str(tiny_gvf_dir), slot_shift=0.01)
+    with pytest.raises(ValueError, match=r"slot_shift must be a radius in \[0, 0.05\] m"):
+        _config(tiny_gvf_dir, *robot_inputs, slot_shift=1.0)
+
+
 def test_the_scenarios_move_the_workcells_slot_and_put_it_back(
     robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
 ) -> None:

@@ -28,7 +28,7 @@ from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
 from cfpred.gvf.config import CORRECTIONS, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
-from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
+from cfpred.rl.config import ALGORITHMS, MAX_SLOT_SHIFT, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 from cfpred.robot.abort import RunAborted
@@ -314,6 +314,8 @@ def eval_gvf(
 @config_option("--torque-thresholds", PolicyTrainConfig, "torque_thresholds", TORQUE_THRESHOLDS)
 @config_option("--success-frames", PolicyTrainConfig, "success_frames", click.IntRange(min=1))
 @config_option("--review-success", PolicyTrainConfig, "review_success", bool)
+@config_option("--grasp-width", PolicyTrainConfig, "grasp_width", click.FloatRange(0.0, min_open=True))
+@config_option("--slot-shift", PolicyTrainConfig, "slot_shift", click.FloatRange(0.0, MAX_SLOT_SHIFT))
 @config_option("--video-every", PolicyTrainConfig, "video_every", click.IntRange(min=0))
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the summary.")

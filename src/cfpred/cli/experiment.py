@@ -25,7 +25,7 @@ from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
 from cfpred.experiments.protocol import ProtocolJob
-from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
+from cfpred.rl.config import ALGORITHMS, MAX_SLOT_SHIFT, PolicyTrainConfig
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
 """The type of every option of the command line that names a directory (to read or to write)."""
@@ -453,6 +453,10 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @config_option("--torque-bias", ProtocolJob, "torque_bias", float)
 @config_option("--torque-thresholds", ProtocolJob, "torque_thresholds", TORQUE_THRESHOLDS)
 @config_option("--success-frames", ProtocolJob, "success_frames", click.IntRange(min=1))
+@config_option("--slot-shift", ProtocolJob, "slot_shift", click.FloatRange(0.0, MAX_SLOT_SHIFT))
+@config_option("--label-rounds", ProtocolJob, "label_rounds", click.IntRange(min=0))
+@config_option("--label-episodes", ProtocolJob, "label_episodes", click.IntRange(min=1))
+@config_option("--label-fraction", ProtocolJob, "label_fraction", click.FloatRange(0, 1, max_open=True))
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""

@@ -22,8 +22,10 @@ from cfpred.cli.options import (
 )
 from cfpred.data.config import CollectionConfig
 from cfpred.data.dataset import ROBOT_STOP_KEYS
+from cfpred.experiments.grasp_labels import LABEL_EPISODES
 from cfpred.experiments.safety_study import SCALES
 from cfpred.representations.config import RepresentationTrainConfig
+from cfpred.rl.config import PolicyTrainConfig
 from cfpred.robot.abort import AbortKey, RunAborted
 from cfpred.robot.cells import CELLS
 from cfpred.robot.driver import CameraFault, RobotFault
@@ -39,6 +41,28 @@ _GUIDE_PROMPT = (
     "Hand-guide the arm (hold the enabling button and the guiding buttons on the hand) until the grasped peg "
     "stands aligned at the hole entrance, just above it; release, then press Enter"
 )
+
+
+def cell_options(command: Any) -> Any:
+    """The options of a command that drives the robot through the real robot's env: the taught target
+    (``target_file``), the cell (``robot_name``, ``robot_host``, ``camera``) and the safety monitor's torque
+    stop (``torque_thresholds``)."""
+    options = (
+        click.option(
+            "--target",
+            "target_file",
+            type=click.Path(dir_okay=False, path_type=Path),
+            required=True,
+            help="The taught target (cfpred robot teach).",
+        ),
+        click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True),
+        host_option,
+        camera_option,
+        config_option("--torque-thresholds", SafetyLimits, "torque_thresholds", TORQUE_THRESHOLDS),
+    )
+    for option in reversed(options):
+        command = option(command)
+    return command
 
 
 @click.group()
@@ -110,17 +134,7 @@ def _joint_angles(text: str) -> np.ndarray:
 
 @robot.command("collect")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory.")
-@click.option(
-    "--target",
-    "target_file",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="The taught target (cfpred robot teach).",
-)
-@click.option("--robot", "robot_name", type=click.Choice(CELLS), default="simulated", show_default=True)
-@host_option
-@camera_option
-@config_option("--torque-thresholds", SafetyLimits, "torque_thresholds", TORQUE_THRESHOLDS)
+@cell_options
 @collection_options
 @click.pass_context
 def collect(
@@ -204,6 +218,71 @@ def describe_collection(dataset: OfflineDataset, max_steps: int) -> str:
     return "\n".join(lines)
 
 
+@robot.command("label-grasps")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="The round's directory.")
+@cell_options
+@click.option(
+    "--classifiers",
+    type=click.Path(exists=True, file_okay=False, path_type=Path),
+    required=True,
+    help="The pair to question (cfpred train-success-classifier: first/, second/).",
+)
+@click.option("--episodes", type=click.IntRange(min=1), default=LABEL_EPISODES, show_default=True)
+@click.option("--round", "index", type=click.IntRange(min=0), default=0, show_default=True, help="The round's number.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seed of the grasps and resets.")
+@config_option("--success-frames", PolicyTrainConfig, "success_frames", click.IntRange(min=1))
+def label_grasps(
+    out: Path,
+    target_file: Path,
+    classifiers: Path,
+    robot_name: RobotName,
+    robot_host: str | None,
+    camera: str,
+    torque_thresholds: tuple[float, ...] | None,
+    episodes: int,
+    index: int,
+    seed: int,
+    success_frames: int,
+) -> None:
+    """A labelling round for the success pair: PBVS episodes at drawn grasps, each of the pair's calls put to
+    the operator; the answers train the pair again (train-success-classifier --operator-labels OUT)."""
+    from cfpred.experiments.grasp_labels import label_round
+    from cfpred.representations.model import RepresentationError
+    from cfpred.representations.success_classifiers import CLASSIFIER_DIRS, ClassifierPair
+    from cfpred.robot.cells import open_cell
+
+    try:
+        pair = ClassifierPair(classifiers / CLASSIFIER_DIRS[0], classifiers / CLASSIFIER_DIRS[1])
+        target = TaughtTarget.load(target_file).require_robot(robot_name)
+        safety = SafetyLimits.with_torque_thresholds(torque_thresholds)
+        cell = open_cell(
+            robot_name,
+            pair.image_size,
+            host=robot_host if robot_name == "franka" else None,
+            camera=camera,
+            torque_thresholds=safety.torque_thresholds,
+        )
+    except (RepresentationError, TargetError, ValueError, ImportError, RobotFault, CameraFault) as error:
+        raise click.ClickException(str(error)) from error
+    try:
+        with AbortKey():  # Ctrl+C: the arm at rest; the same command plays the round again
+            figures = label_round(
+                cell, target, pair, out, index, episodes, seed, safety, success_frames, pair.image_size
+            )
+    except RunAborted as error:
+        raise click.ClickException(f"{error}; the same command plays the round again") from error
+    except (RobotFault, CameraFault) as error:
+        raise click.ClickException(str(error)) from error
+    finally:
+        cell.close()
+    missed = "" if figures.missed is None else f", {figures.missed} insertions it missed"
+    click.echo(
+        f"round {index}: {figures.episodes} episodes, the pair called {figures.calls} ({figures.overruled} overruled"
+        f"{missed}), {figures.robot_seconds / 60:.1f} robot minutes"
+    )
+    click.echo(f"next: cfpred train-success-classifier --dataset DATASET --out NEW_PAIR --operator-labels {out}")
+
+
 @robot.command("safety-study")
 @click.option("--scales", default=",".join(f"{scale:g}" for scale in SCALES), show_default=True)
 @click.option("--episodes", type=click.IntRange(min=1), default=30, show_default=True)
@@ -241,8 +320,10 @@ def safety_study(scales: str, episodes: int, seed: int, json_file: Path | None) 
     "label_runs",
     multiple=True,
     type=click.Path(exists=True, file_okay=False, path_type=Path),
-    help="A robot run trained with --review-success: its operator's labels join the training images (repeatable).",
+    help="A robot run trained with --review-success, or a robot label-grasps round: its operator's labels join "
+    "the training images (repeatable).",
 )
+@config_option("--label-fraction", RepresentationTrainConfig, "label_fraction", click.FloatRange(0, 1, max_open=True))
 @config_option("--device", RepresentationTrainConfig, "device", str)
 def train_success_classifier(
     dataset_dir: Path,
@@ -251,6 +332,7 @@ def train_success_classifier(
     seeds: str,
     positive_fraction: float,
     label_runs: tuple[Path, ...],
+    label_fraction: float,
     device: str,
 ) -> None:
     """Train the two success classifiers of the real robot's reward; print their held-out error rates."""
@@ -276,6 +358,7 @@ def train_success_classifier(
             str(dataset_dir),
             positive_fraction=positive_fraction,
             operator_labels=labels,
+            label_fraction=label_fraction,
             device=device,
         )
     except (DatasetError, ValueError) as error:  # LabelError too

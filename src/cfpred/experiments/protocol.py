@@ -10,7 +10,9 @@ arm takes them:
    state;
 3. ``gvf``: the GVFs on it;
 4. ``classifiers``: two success classifiers (``cfpred train-success-classifier``) and their held-out error
-   rates;
+   rates; with ``label_rounds``, rounds of operator labels at drawn grasps (``grasp_labels/round_R``,
+   :mod:`cfpred.experiments.grasp_labels`), each followed by the pair trained again on them
+   (``classifiers_labelled_R``), the last of which the online stage reads;
 5. ``policy``: online RL on the real robot's env (``train-policy --robot simulated``): success from the
    classifier pair, the grasp nominal until the last 100 episodes reach 84 % and then drawn per episode,
    torque noise and bias on F_t, the safety monitor;
@@ -31,8 +33,10 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+from cfpred.experiments.grasp_labels import LABEL_EPISODES
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
 from cfpred.files import atomic_path, directory_lock, write_json
+from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, read_episodes
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 
@@ -90,6 +94,13 @@ class ProtocolJob:
         torque_thresholds: The safety monitor's stop thresholds (Nm, 7), offline and online.
         success_frames: Frames in a row on which the classifier pair must agree before an episode ends in
             success (online).
+        slot_shift: Radius (m) of each online training episode's random slot displacement
+            (:attr:`~cfpred.rl.config.PolicyTrainConfig.slot_shift`); 0, the paper's, holds it fixed.
+        label_rounds: Rounds of operator labels at drawn grasps before the online stage, the pair trained
+            again after each (:mod:`cfpred.experiments.grasp_labels`); 0, the paper's, trains the pair on the
+            kinematic labels of the taught grasp only.
+        label_episodes: Episodes of each labelling round.
+        label_fraction: Each classifier minibatch's share of the rounds' labels when they train the pair again.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -105,7 +116,17 @@ class ProtocolJob:
     torque_bias: float = TORQUE_BIAS
     torque_thresholds: tuple[float, ...] = TORQUE_THRESHOLDS
     success_frames: int = SUCCESS_FRAMES
+    slot_shift: float = 0.0
+    label_rounds: int = 0
+    label_episodes: int = LABEL_EPISODES
+    label_fraction: float = RepresentationTrainConfig.label_fraction
     results: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.label_rounds < 0 or self.label_episodes < 1:
+            raise ValueError(
+                f"label_rounds must be >= 0 and label_episodes >= 1, got {self.label_rounds} and {self.label_episodes}"
+            )
 
 
 def inserted_before_switch(policy_run: Path) -> float | None:
@@ -206,6 +227,9 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         classifier_figures = train_success_classifiers(
             dataset, classifiers, job.classifier_steps, (job.seed, job.seed + 1), str(out / "dataset")
         )
+    rounds, classifiers = _label_stage(job, out, dataset, classifiers, noise, safety)
+    if rounds:  # the figures of the pair the online stage reads, the last one trained on the labels
+        classifier_figures = json.loads((classifiers / FIGURES_FILE).read_text())
     policy = out / "policy"
     config = profile_policy_config(
         profile,
@@ -220,6 +244,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         torque_bias=job.torque_bias,
         torque_thresholds=job.torque_thresholds,
         success_frames=job.success_frames,
+        slot_shift=job.slot_shift,
         grasp_schedule=GRASP_SCHEDULE,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
@@ -240,8 +265,65 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "torque_bias": job.torque_bias,
         "torque_thresholds": list(safety.torque_thresholds),
         "success_frames": job.success_frames,
+        "slot_shift": job.slot_shift,
         "classifiers": classifier_figures,
+        **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,
     }
     write_json(out / FIGURES_NAME, figures)
     return figures
+
+
+def _label_stage(
+    job: ProtocolJob, out: Path, dataset: Any, classifiers: Path, noise: Any, safety: Any
+) -> tuple[list[Any], Path]:
+    """The labelling rounds (``job.label_rounds``, each resumed or skipped when done) and the pair each one's
+    labels train; returns the rounds' figures and the pair the online stage reads (``classifiers`` itself
+    without rounds)."""
+    from cfpred.experiments.grasp_labels import label_round
+    from cfpred.representations.success_classifiers import (
+        CLASSIFIER_DIRS,
+        FIGURES_FILE,
+        ClassifierPair,
+        train_success_classifiers,
+    )
+    from cfpred.robot.labels import load_labels
+    from cfpred.robot.target import TaughtTarget
+    from cfpred.robot.workcell import SimulatedWorkcell
+
+    rounds, rounds_dir = [], out / "grasp_labels"
+    for index in range(job.label_rounds):
+        workcell = SimulatedWorkcell(torque_noise=noise, seed=job.seed)
+        try:
+            pair = ClassifierPair(classifiers / CLASSIFIER_DIRS[0], classifiers / CLASSIFIER_DIRS[1])
+            target = TaughtTarget.load(out / "target.json")
+            rounds.append(
+                label_round(
+                    workcell,
+                    target,
+                    pair,
+                    rounds_dir / f"round_{index}",
+                    index,
+                    job.label_episodes,
+                    job.seed,
+                    safety,
+                    job.success_frames,
+                    pair.image_size,
+                )
+            )
+        finally:
+            workcell.close()
+        classifiers = out / f"classifiers_labelled_{index + 1}"
+        if not (classifiers / FIGURES_FILE).is_file():
+            labelled = [rounds_dir / f"round_{k}" for k in range(index + 1) if rounds[k].calls]
+            labels = load_labels(labelled, dataset.observations["image"].shape[1]) if labelled else None
+            train_success_classifiers(
+                dataset,
+                classifiers,
+                job.classifier_steps,
+                (job.seed, job.seed + 1),
+                str(out / "dataset"),
+                operator_labels=labels,
+                label_fraction=job.label_fraction,
+            )
+    return rounds, classifiers

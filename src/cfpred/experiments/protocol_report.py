@@ -70,6 +70,23 @@ def protocol_report(results: Path, names: list[str] | None = None) -> str:
     return "\n\n".join([table, *outcomes])
 
 
+def _labelling_rows(rounds: list[dict[str, Any]]) -> list[list[object]]:
+    """The labelling rounds at drawn grasps (:mod:`cfpred.experiments.grasp_labels`), in rows that every run
+    has (a run without rounds says none), so that runs with and without them share a table."""
+    per_round = "; ".join(
+        f"{r['calls']}, {r['overruled']}, {'n/a' if r['missed'] is None else r['missed']}" for r in rounds
+    )
+    hours = sum(r["robot_seconds"] for r in rounds) / 3600
+    return [
+        [
+            "labelling rounds at drawn grasps (PBVS episodes each)",
+            f"{len(rounds)} ({rounds[0]['episodes']})" if rounds else 0,
+        ],
+        ["labelling, each round: the pair's calls, overruled, insertions it missed", per_round or "-"],
+        ["labelling: the operator's answers, robot hours", f"{sum(r['calls'] for r in rounds)}, {hours:.2f}"],
+    ]
+
+
 def _false_calls_text(scenarios: list[dict[str, Any]]) -> str:
     """How many Fig. 7 trials the pair called without an insertion, and how deep their pegs were; ``n/a`` for
     a run from before the depth was recorded."""
@@ -223,6 +240,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             ", ".join(f"{t:g}" for t in figures["torque_thresholds"]) if "torque_thresholds" in figures else "n/a",
         ],
         ["frames in a row the pair must agree on", figures.get("success_frames", 1)],
+        ["radius of the training slot's random displacement (m; 0: fixed)", f"{figures.get('slot_shift', 0.0):g}"],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "insertion rate over the 100 episodes before it (the simulator's ground truth)",
@@ -240,6 +258,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ["classifier pair: held-out false-positive rate", rate_text(pair["false_positive_rate"])],
         ["classifier pair: held-out false-negative rate", rate_text(pair["false_negative_rate"])],
     ]
+    rows += _labelling_rows(figures.get("label_rounds", []))
     rows += [
         [
             f"Fig. 7 {row['scenario']} ({row['trials']} trials)",

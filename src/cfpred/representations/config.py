@@ -23,6 +23,10 @@ class RepresentationTrainConfig:
         positive_fraction: The classifier's share of success images in each minibatch (success images are
             about 1 in 200 of a dataset's images, so a share well above that makes the classifier see them
             at all; the rest are failure images). The pose regressor ignores it.
+        label_fraction: The classifier's share of each minibatch drawn from the operator's labels, when it
+            has any (:mod:`cfpred.robot.labels`), before the success and failure shares split the rest; 0
+            mixes them into the dataset's images, where a hundred labels beside 20,000 images are rarely
+            drawn (docs/real_robot.md, *Labels at drawn grasps*).
         learning_rate: Adam's step size.
         holdout_fraction: Fraction of the episodes (the last ones) kept out for the held-out figure.
         checkpoint_interval: Steps between checkpoints.
@@ -35,6 +39,7 @@ class RepresentationTrainConfig:
     steps: int = 5_000
     batch_size: int = 64
     positive_fraction: float = 0.5
+    label_fraction: float = 0.0
     learning_rate: float = 3e-4
     holdout_fraction: float = 0.1
     checkpoint_interval: int = 1_000
@@ -50,5 +55,7 @@ class RepresentationTrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not 0 < self.positive_fraction < 1:
             raise ValueError(f"positive_fraction must be in (0, 1), got {self.positive_fraction}")
+        if not 0 <= self.label_fraction < 1:
+            raise ValueError(f"label_fraction must be in [0, 1), got {self.label_fraction}")
         if not 0 < self.holdout_fraction < 1:
             raise ValueError(f"holdout_fraction must be in (0, 1), got {self.holdout_fraction}")

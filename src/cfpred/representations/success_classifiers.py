@@ -179,13 +179,15 @@ def train_success_classifiers(
     progress: bool = True,
     positive_fraction: float = RepresentationTrainConfig.positive_fraction,
     operator_labels: tuple[np.ndarray, np.ndarray] | None = None,
+    label_fraction: float = RepresentationTrainConfig.label_fraction,
     device: str = RepresentationTrainConfig.device,
 ) -> dict[str, Any]:
     """Trains (or resumes) both classifiers into ``out/first`` and ``out/second``, measures them and the
     pair on the held-out images, and writes the figures to ``out/pair.json``. ``positive_fraction`` is each
     minibatch's share of success images (:class:`~cfpred.representations.config.RepresentationTrainConfig`);
     ``operator_labels`` (images, answers: :func:`cfpred.robot.labels.load_labels`) join both classifiers'
-    training images (the held-out figures stay the dataset's); ``device`` is where they train.
+    training images (the held-out figures stay the dataset's), ``label_fraction`` of each minibatch drawn
+    from them; ``device`` is where they train.
 
     Raises:
         ValueError: equal seeds, or what :func:`~cfpred.representations.train.train_representation` refuses.
@@ -195,7 +197,12 @@ def train_success_classifiers(
     out = Path(out)
     configs = [
         RepresentationTrainConfig(
-            kind="classifier", steps=steps, seed=seed, positive_fraction=positive_fraction, device=device
+            kind="classifier",
+            steps=steps,
+            seed=seed,
+            positive_fraction=positive_fraction,
+            label_fraction=label_fraction,
+            device=device,
         )
         for seed in seeds
     ]
@@ -225,7 +232,11 @@ def train_success_classifiers(
         "seeds": list(seeds),
         "steps": steps,
         "positive_fraction": positive_fraction,
-        **({"operator_labels": labels_digest(operator_labels)} if operator_labels is not None else {}),
+        **(
+            {"operator_labels": labels_digest(operator_labels), "label_fraction": label_fraction}
+            if operator_labels is not None
+            else {}
+        ),
     }
     if "sim_state" in dataset.infos:  # a robot's dataset cannot tell how deep a false positive's peg was
         figures["pair_false_positives_by_depth"] = _by_depth(pair_says, labels, _insertion_depths(dataset, rows))

@@ -175,14 +175,20 @@ def _train(
         generator.set_state(state["generator"])
         step = state["step"]
 
+    labels = 0 if extra_labels is None else len(extra_labels[1])
+    labelled = len(images) - labels + np.arange(labels)  # the operator's rows, appended after the dataset's
+    from_labels = round(config.label_fraction * config.batch_size) if labels else 0
+
     def minibatch() -> np.ndarray:
         if config.kind == "classifier":
-            share = max(1, min(config.batch_size - 1, round(config.positive_fraction * config.batch_size)))
+            rest = config.batch_size - from_labels
+            share = max(1, min(rest - 1, round(config.positive_fraction * rest)))
             pick = [
-                torch.randint(len(rows), (n,), generator=generator).numpy()
-                for rows, n in ((positives, share), (negatives, config.batch_size - share))
+                (rows, torch.randint(len(rows), (n,), generator=generator).numpy())
+                for rows, n in ((positives, share), (negatives, rest - share), (labelled, from_labels))
+                if n
             ]
-            return np.concatenate([positives[pick[0]], negatives[pick[1]]])
+            return np.concatenate([rows[chosen] for rows, chosen in pick])
         return train_rows[torch.randint(len(train_rows), (config.batch_size,), generator=generator).numpy()]
 
     loss_function = nn.BCEWithLogitsLoss() if config.kind == "classifier" else nn.MSELoss()

@@ -13,6 +13,7 @@ from typing import Any, Literal
 from cfpred.devices import DEFAULT_DEVICE, check_device_name
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
+from cfpred.robot.gripper import HAND_OPENING
 
 AlgorithmName = Literal["sac", "crossq", "tqc"]
 ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq", "tqc")
@@ -22,6 +23,9 @@ RobotName = Literal["simulated", "franka"]
 ROBOTS: tuple[RobotName, ...] = ("simulated", "franka")
 """The robots ``train-policy`` can train on through the real-robot env (``PegInHoleRealEnv``); the same names
 as :data:`cfpred.robot.cells.CELLS`."""
+MAX_SLOT_SHIFT = 0.05
+"""m: the largest ``slot_shift`` accepted, five times the displacement the paper calls its policy robust to
+(< 1 cm, Sec. V); a larger value is more likely centimetres given for metres."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,6 +116,13 @@ class PolicyTrainConfig:
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
+        grasp_width: The peg's width (m) at which the Franka Hand grasps it at each grasp change, after the
+            operator feeds it between the open fingers (``franka`` only; :mod:`cfpred.robot.gripper`); None:
+            the operator re-seats the peg by hand and the gripper is not used.
+        slot_shift: Radius (m) of the disc from which each training episode's slot displacement is drawn
+            (uniform over its area, ``robot`` only): the slot moved from where the target was taught, before
+            the episode starts, and put back for evaluations. The paper trains with the slot fixed (0); on the
+            Franka each move is the operator's, asked at the terminal.
         video_every: Write every N-th training episode's eye-in-hand frames as ``RUN/videos/episode_N.gif``
             (the operator's record of what the arm did, N counted from 0); 0 writes none.
         psi_gammas: The discounts whose predictions the ``psi`` state keeps (each one of the GVF's gammas);
@@ -165,6 +176,8 @@ class PolicyTrainConfig:
     success_frames: int = 1
     review_success: bool = False
     grasp_schedule: float | None = None
+    grasp_width: float | None = None
+    slot_shift: float = 0.0
     psi_gammas: tuple[float, ...] | None = None
     video_every: int = 0
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -246,6 +259,10 @@ class PolicyTrainConfig:
             raise ValueError("success_frames counts the robot's success classifiers' calls (--robot)")
         elif self.review_success:
             raise ValueError("review_success reviews the robot's success classifiers' calls (--robot)")
+        elif self.slot_shift:
+            raise ValueError("slot_shift moves the robot cell's slot (--robot); the simulator's is its env's draw")
+        if not (math.isfinite(self.slot_shift) and 0 <= self.slot_shift <= MAX_SLOT_SHIFT):
+            raise ValueError(f"slot_shift must be a radius in [0, {MAX_SLOT_SHIFT}] m, got {self.slot_shift}")
         if isinstance(self.success_frames, bool) or not isinstance(self.success_frames, int) or self.success_frames < 1:
             raise ValueError(f"success_frames must be a whole number >= 1, got {self.success_frames!r}")
         if self.torque_thresholds is not None:
@@ -255,6 +272,11 @@ class PolicyTrainConfig:
             object.__setattr__(self, "torque_thresholds", limits.torque_thresholds)
         if self.robot != "franka" and self.robot_host is not None:
             raise ValueError("--host names a Franka: it goes with --robot franka")
+        if self.grasp_width is not None and (self.robot != "franka" or not 0 < self.grasp_width < HAND_OPENING):
+            raise ValueError(
+                f"grasp_width is the peg's width (m, under the Franka Hand's {HAND_OPENING} m opening) for the "
+                f"Franka's gripper (--robot franka), got {self.grasp_width} with robot {self.robot}"
+            )
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")
         if self.video_every < 0:

@@ -83,6 +83,8 @@ class EpisodeRow:
     """A robot run's: what ended it (success, torque stop, joint N, workspace stop, reflex, time limit, overruled)."""
     review: str | None = None
     """With operator review: the reviewer's answer to a success call (confirmed, overruled), else None."""
+    slot_shift_mm: float | None = None
+    """With ``slot_shift``: how far the slot stood from where the target was taught (mm)."""
     overruns: int | None = None
     """On the Franka: control periods of the episode that ended late."""
     loop_hz: float | None = None

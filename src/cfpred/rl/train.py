@@ -69,9 +69,9 @@ if TYPE_CHECKING:
     from cfpred.rl.vice import OnlineVice
 
 TRAIN_EPISODES, EVAL_EPISODES, WARMUP_ACTIONS = "train-episodes", "eval-episodes", "warmup-actions"
-GRASPS = "grasps"
+GRASPS, SLOT_SHIFTS = "grasps", "slot-shifts"
 """The run's random streams (:mod:`cfpred.seeding`): training resets, evaluation resets, warm-up actions, and
-the workcell's re-grasps of a robot run."""
+the cell's re-grasps and slot displacements of a robot run."""
 ROBOT_TIME_RATE = 0.84
 """The success rate whose robot time a robot run reports: the paper's 84 %, reached after 6.8 h on the robot."""
 
@@ -359,10 +359,20 @@ class PolicyTrainer:
             base.grasp_offset_range = offset
             base.grasp_tilt_range = tilt
 
+    def _slot_shift(self) -> np.ndarray:
+        """The coming training episode's slot displacement (x, y, 0; m): drawn uniformly over the disc of radius
+        ``config.slot_shift`` from the episode's own stream, so that a resumed run moves it the same way."""
+        rng = np.random.default_rng(stream_seed(self.config.seed, SLOT_SHIFTS, len(self.episodes)))
+        radius, angle = self.config.slot_shift * np.sqrt(rng.uniform()), rng.uniform(-np.pi, np.pi)
+        return np.array([radius * np.cos(angle), radius * np.sin(angle), 0.0])
+
     def _run_episode(self, window: collections.deque, bar: Any) -> None:
         """Plays training episode ``len(self.episodes)`` (or until ``config.steps``), learning as it goes."""
         config = self.config
         self._apply_grasp_schedule()
+        shift = self._slot_shift() if config.slot_shift else None
+        if shift is not None:
+            self.env.get_wrapper_attr("workcell").move_slot(shift)
         evaluation_due = False
         index = len(self.episodes)
         frames: list[np.ndarray] | None = [] if config.video_every and index % config.video_every == 0 else None
@@ -404,6 +414,9 @@ class PolicyTrainer:
         )
         if frames:
             write_video(self.run_dir / VIDEOS_DIR / f"episode_{index:06d}.gif", frames)
+        truth = self._ground_truth() if config.robot == "simulated" else {}  # read in the slot the episode met
+        if shift is not None:
+            self.env.get_wrapper_attr("workcell").move_slot(np.zeros(3))  # evaluations meet the taught slot
         if evaluation_due:
             self._evaluate()
         if episode.ended:
@@ -421,8 +434,9 @@ class PolicyTrainer:
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
                     **({"ended_by": episode.ending} if config.robot is not None else {}),
                     **({"review": episode.review or ""} if config.review_success else {}),
+                    **({"slot_shift_mm": round(1000 * float(np.hypot(*shift[:2])), 1)} if shift is not None else {}),
                     **(self._control_loop() if config.robot == "franka" else {}),
-                    **(self._ground_truth() if config.robot == "simulated" else {}),
+                    **truth,
                 }
             )
             self.agent.logger.record("rollout/success_rate_100", rate)

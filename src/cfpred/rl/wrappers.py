@@ -232,6 +232,7 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
         torque_noise=noise,
         torque_thresholds=safety.torque_thresholds,
         seed=config.seed,
+        grasp_width=config.grasp_width,
     )
     env = PegInHoleRealEnv(
         cell.driver,

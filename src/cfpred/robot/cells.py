@@ -5,8 +5,8 @@ sits in the gripper (the paper: a person, once the success rate reaches 84 %) an
 move the peg in the hand or the slot mid-episode. A :class:`RobotCell` is that whole. On the simulated
 workcell (:class:`~cfpred.robot.workcell.SimulatedWorkcell`) cfpred re-grasps the peg and moves the slot
 itself; on the Franka (:class:`FrankaCell`) it draws the grasp as the simulator would and asks the operator
-at the terminal to set it, or to move the slot by a given displacement, so that the changes stay seeded
-and logged on a real arm too.
+at the terminal to set it (by hand, or by feeding the peg to the Franka Hand, which grasps it), or to move
+the slot by a given displacement, so that the changes stay seeded and logged on a real arm too.
 :func:`open_cell` builds either from the names the command line takes (``--robot``, ``--camera``).
 """
 
@@ -18,10 +18,11 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from cfpred.robot.driver import Camera, RobotDriver
+from cfpred.robot.driver import Camera, RobotDriver, RobotFault
 from cfpred.task import IMAGE_SIZE
 
 if TYPE_CHECKING:  # the simulated robot imports MuJoCo; the command line reads this module's names
+    from cfpred.robot.gripper import FrankaGripper
     from cfpred.robot.simulated import TorqueNoise
 
 CELLS = ("simulated", "franka")
@@ -93,8 +94,20 @@ class Grasp:
             f"{np.rad2deg(self.tilt):+.1f} deg about the closing axis"
         )
 
+    def feeding_instruction(self) -> str:
+        """How to hand the peg to the open gripper at this grasp, in the operator's units."""
+        where = (
+            "where it was taught"
+            if self == NOMINAL_GRASP
+            else f"{1000 * self.offset:+.1f} mm along its axis from the taught grasp, tilted "
+            f"{np.rad2deg(self.tilt):+.1f} deg about the closing axis"
+        )
+        return f"hold the peg between the open fingers {where}; the gripper closes on it when you press Enter"
+
 
 NOMINAL_GRASP = Grasp(0.0, 0.0)
+GRASP_TRIES = 3
+"""Times the Franka cell asks the operator to feed the peg before a grasp that closes on nothing is a fault."""
 
 
 def ask_operator(message: str) -> None:
@@ -120,6 +133,9 @@ class FrankaCell:
         camera: The wrist camera.
         ask: Shows an instruction and returns once the operator has carried it out (:func:`ask_operator`).
         ask_yes_no: Asks the operator a question and returns the answer (:func:`ask_operator_yes_no`).
+        gripper: The Franka Hand (:class:`~cfpred.robot.gripper.FrankaGripper`): a grasp change opens it, the
+            operator feeds the peg and it grasps (asked again, up to :data:`GRASP_TRIES` times, while it
+            closes on nothing); None: the operator re-seats the peg in the closed fingers by hand.
     """
 
     def __init__(
@@ -128,8 +144,10 @@ class FrankaCell:
         camera: Camera,
         ask: Callable[[str], None] = ask_operator,
         ask_yes_no: Callable[[str], bool] = ask_operator_yes_no,
+        gripper: FrankaGripper | None = None,
     ) -> None:
         self.driver, self.camera, self._ask, self._ask_yes_no = driver, camera, ask, ask_yes_no
+        self.gripper = gripper
         self.grasp = NOMINAL_GRASP
         self.slot_shift = np.zeros(2)
 
@@ -166,14 +184,33 @@ class FrankaCell:
         return self._ask_yes_no("the success classifiers call this a success: is the peg inserted?")
 
     def _set(self, grasp: Grasp) -> None:
+        """The arm held, the operator sets ``grasp``: by hand, or by feeding the peg to the gripper.
+
+        Raises:
+            RobotFault: the gripper closed on nothing :data:`GRASP_TRIES` times, or failed.
+        """
         self.driver.stop()
-        self._ask(grasp.instruction() if grasp != NOMINAL_GRASP else "put the peg back in the taught grasp")
-        self.grasp = grasp
+        if self.gripper is None:
+            self._ask(grasp.instruction() if grasp != NOMINAL_GRASP else "put the peg back in the taught grasp")
+            self.grasp = grasp
+            return
+        for _ in range(GRASP_TRIES):
+            self.gripper.open()
+            self._ask(grasp.feeding_instruction())
+            if self.gripper.grasp():
+                self.grasp = grasp
+                return
+        raise RobotFault(
+            f"the gripper closed on nothing {GRASP_TRIES} times (fingers at {1000 * self.gripper.finger_width:.1f} "
+            f"mm, the peg is {1000 * self.gripper.width:.1f} mm): check the peg's width (--grasp-width)"
+        )
 
     def close(self) -> None:
-        """Stops the arm and releases the camera (both may have been closed already, by the env)."""
+        """Stops the arm and releases the camera and the gripper (each may have been closed already)."""
         self.driver.close()
         self.camera.close()
+        if self.gripper is not None:
+            self.gripper.close()
 
 
 def open_camera(spec: str, image_size: int, driver: RobotDriver) -> Camera:
@@ -210,19 +247,23 @@ def open_cell(
     torque_noise: TorqueNoise | None = None,
     torque_thresholds: tuple[float, ...] | None = None,
     seed: int = 0,
+    grasp_width: float | None = None,
 ) -> RobotCell:
     """The cell ``robot`` names: the simulated workcell (with ``torque_noise`` on its estimate, none when
     None, seeded by ``seed``) or the Franka at ``host`` with the wrist ``camera``, whose own collision
     reflex is set to :data:`~cfpred.robot.franka.REFLEX_FACTOR` times the safety monitor's
-    ``torque_thresholds`` (the monitor's defaults when None), so that the monitor's stop comes first.
+    ``torque_thresholds`` (the monitor's defaults when None), so that the monitor's stop comes first, and,
+    with ``grasp_width`` (the peg's width, m), its Franka Hand grasping the peg the operator feeds it.
 
     Raises:
         ValueError: an unknown robot, a Franka without a host, torque noise asked of a real arm (its noise is
-            its own), or an unknown camera.
+            its own), a grasp width for the simulated workcell (it has no fingers), or an unknown camera.
         ImportError: the ``robot`` extra is not installed (Franka only).
         RobotFault: no Franka takes commands at ``host``.
         CameraFault: the wrist camera does not open.
     """
+    if robot == "simulated" and grasp_width is not None:
+        raise ValueError("the simulated workcell seats the peg itself: a grasp width is for the Franka's gripper")
     if robot == "simulated":
         from cfpred.robot.simulated import TorqueNoise
         from cfpred.robot.workcell import SimulatedWorkcell
@@ -244,4 +285,12 @@ def open_cell(
     except BaseException:
         driver.close()
         raise
-    return FrankaCell(driver, lens)
+    try:
+        from cfpred.robot.gripper import FrankaGripper
+
+        gripper = None if grasp_width is None else FrankaGripper(host, grasp_width)
+    except BaseException:
+        driver.close()
+        lens.close()
+        raise
+    return FrankaCell(driver, lens, gripper=gripper)
