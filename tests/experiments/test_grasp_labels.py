@@ -41,6 +41,8 @@ def test_a_pair_that_calls_every_image_is_overruled_on_every_episode_and_each_an
     assert json.loads((out / ROUND_FILE).read_text())["calls"] == 3
     assert _round(tmp_path / "again", 5.0, out) == figures  # finished: returned, not played again
     assert {path: path.read_bytes() for path in out.rglob("*.npz")} == labels
+    with pytest.raises(ValueError, match="holds a round played with .* not .*'episodes': 4"):
+        _round(tmp_path / "more", 5.0, out, episodes=4)  # another round's settings: refused, not returned
 
 
 def test_a_pair_that_never_calls_asks_nothing_and_each_episode_ends_at_the_time_limit(

@@ -267,11 +267,21 @@ def label_grasps(
     try:
         with AbortKey():  # Ctrl+C: the arm at rest; the same command plays the round again
             figures = label_round(
-                cell, target, pair, out, index, episodes, seed, safety, success_frames, pair.image_size
+                cell,
+                target,
+                pair,
+                out,
+                index,
+                episodes,
+                seed,
+                safety,
+                success_frames,
+                pair.image_size,
+                detector_id=",".join(pair.weights_sha256),
             )
     except RunAborted as error:
         raise click.ClickException(f"{error}; the same command plays the round again") from error
-    except (RobotFault, CameraFault) as error:
+    except (RobotFault, CameraFault, ValueError) as error:
         raise click.ClickException(str(error)) from error
     finally:
         cell.close()

@@ -15,8 +15,8 @@ test. On the simulated workcell the operator is the simulator's ground truth, wh
 insertions the pair missed.
 
 Layout: ``OUT/round_R/operator_labels/episode_NNNNNN.npz`` (the answers) and ``OUT/round_R/round.json`` (the
-round's figures, written last: a round without it is played again, its labels rewritten under the same
-names).
+round's figures and what it was played with, written last: a round without it is played again, its labels
+rewritten under the same names; one played with another pair or settings is refused).
 """
 
 from __future__ import annotations
@@ -86,14 +86,16 @@ def label_round(
     success_frames: int = 1,
     image_size: int | None = None,
     progress: bool = True,
+    detector_id: str = "",
 ) -> LabelRound:
     """Plays (or returns the finished) round ``index`` into ``out``: ``episodes`` PBVS episodes on ``cell``,
     each at a grasp drawn from the full ranges, ``detector`` asked for ``success_frames`` frames in a row as
     online, and its every call put to the cell's reviewer. The grasp is put back to the taught one after;
-    ``progress`` shows a bar of the episodes.
+    ``progress`` shows a bar of the episodes. ``detector_id`` names the detector (a pair's weight digests):
+    a finished round is returned only if it was played with the same detector, episodes, seed and frames.
 
     Raises:
-        ValueError: ``episodes`` < 1.
+        ValueError: ``episodes`` < 1, or ``out`` holds a round played otherwise.
     """
     import gymnasium as gym
     from tqdm import tqdm
@@ -104,8 +106,15 @@ def label_round(
     if episodes < 1:
         raise ValueError(f"a labelling round needs at least one episode, got {episodes}")
     out = Path(out)
+    played_with = {"episodes": episodes, "seed": seed, "success_frames": success_frames, "detector": detector_id}
     if (out / ROUND_FILE).is_file():
-        return LabelRound(**json.loads((out / ROUND_FILE).read_text()))
+        finished = json.loads((out / ROUND_FILE).read_text())
+        if finished.get("played_with") != played_with:
+            raise ValueError(
+                f"{out} holds a round played with {finished.get('played_with')}, not {played_with}: remove it to "
+                "play it again"
+            )
+        return LabelRound(**{field.name: finished[field.name] for field in dataclasses.fields(LabelRound)})
     env = gym.wrappers.TimeLimit(  # an episode the pair never calls ends where a training episode would
         PegInHoleRealEnv(
             cell.driver,
@@ -140,5 +149,5 @@ def label_round(
         index, episodes, calls, overruled, missed if ground_truth is not None else None, cell.driver.elapsed - started
     )
     out.mkdir(parents=True, exist_ok=True)
-    write_json(out / ROUND_FILE, dataclasses.asdict(figures))
+    write_json(out / ROUND_FILE, {**dataclasses.asdict(figures), "played_with": played_with})
     return figures

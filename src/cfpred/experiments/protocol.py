@@ -281,12 +281,7 @@ def _label_stage(
     labels train; returns the rounds' figures and the pair the online stage reads (``classifiers`` itself
     without rounds)."""
     from cfpred.experiments.grasp_labels import label_round
-    from cfpred.representations.success_classifiers import (
-        CLASSIFIER_DIRS,
-        FIGURES_FILE,
-        ClassifierPair,
-        train_success_classifiers,
-    )
+    from cfpred.representations.success_classifiers import CLASSIFIER_DIRS, ClassifierPair, train_success_classifiers
     from cfpred.robot.labels import load_labels
     from cfpred.robot.target import TaughtTarget
     from cfpred.robot.workcell import SimulatedWorkcell
@@ -309,21 +304,21 @@ def _label_stage(
                     safety,
                     job.success_frames,
                     pair.image_size,
+                    detector_id=",".join(pair.weights_sha256),
                 )
             )
         finally:
             workcell.close()
         classifiers = out / f"classifiers_labelled_{index + 1}"
-        if not (classifiers / FIGURES_FILE).is_file():
-            labelled = [rounds_dir / f"round_{k}" for k in range(index + 1) if rounds[k].calls]
-            labels = load_labels(labelled, dataset.observations["image"].shape[1]) if labelled else None
-            train_success_classifiers(
-                dataset,
-                classifiers,
-                job.classifier_steps,
-                (job.seed, job.seed + 1),
-                str(out / "dataset"),
-                operator_labels=labels,
-                label_fraction=job.label_fraction,
-            )
+        labelled = [rounds_dir / f"round_{k}" for k in range(index + 1) if rounds[k].calls]
+        labels = load_labels(labelled, dataset.observations["image"].shape[1]) if labelled else None
+        train_success_classifiers(  # a pair already trained on these labels and settings is not trained again
+            dataset,
+            classifiers,
+            job.classifier_steps,
+            (job.seed, job.seed + 1),
+            str(out / "dataset"),
+            operator_labels=labels,
+            label_fraction=job.label_fraction,
+        )
     return rounds, classifiers

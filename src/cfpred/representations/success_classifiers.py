@@ -52,6 +52,8 @@ class ClassifierPair:
             load(first, kind="classifier"),
             load(second, kind="classifier"),
         )
+        self.weights_sha256 = (first_config["weights_sha256"], second_config["weights_sha256"])
+        """The two classifiers' weight digests: which pair this is."""
         if first_config["weights_sha256"] == second_config["weights_sha256"]:
             raise RepresentationError(f"{first} and {second} are one classifier: train the second with another seed")
         sizes = {self._first.config.image_size, self._second.config.image_size}
