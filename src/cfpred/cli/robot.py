@@ -181,22 +181,36 @@ def _collect_in_cell(
 ) -> None:
     """``robot collect``'s collection: the cell opened, the runs collected through it, the cell closed."""
     from cfpred.data.collection import collect_on_robot
+
+    cell, target, safety = _open_robot_cell(robot_name, config.image_size, host, camera, target_file, thresholds)
+    try:
+        collect_on_robot(out, config, cell, target, safety)
+    finally:
+        cell.close()
+
+
+def _open_robot_cell(
+    robot_name: RobotName,
+    image_size: int,
+    host: str | None,
+    camera: str,
+    target_file: Path,
+    thresholds: tuple[float, ...] | None,
+) -> tuple[Any, TaughtTarget, SafetyLimits]:
+    """The cell a robot command drives, the taught target (refused unless taught on that robot) and the safety
+    limits at ``thresholds``, the Franka's own reflex set from them (:func:`cfpred.robot.cells.open_cell`)."""
     from cfpred.robot.cells import open_cell
-    from cfpred.robot.safety import SafetyLimits
 
     safety = SafetyLimits.with_torque_thresholds(thresholds)
     target = TaughtTarget.load(target_file).require_robot(robot_name)
     cell = open_cell(
         robot_name,
-        config.image_size,
+        image_size,
         host=host if robot_name == "franka" else None,
         camera=camera,
         torque_thresholds=safety.torque_thresholds,
     )
-    try:
-        collect_on_robot(out, config, cell, target, safety)
-    finally:
-        cell.close()
+    return cell, target, safety
 
 
 def describe_collection(dataset: OfflineDataset, max_steps: int) -> str:
@@ -249,35 +263,18 @@ def label_grasps(
     from cfpred.experiments.grasp_labels import label_round
     from cfpred.representations.model import RepresentationError
     from cfpred.representations.success_classifiers import CLASSIFIER_DIRS, ClassifierPair
-    from cfpred.robot.cells import open_cell
 
     try:
         pair = ClassifierPair(classifiers / CLASSIFIER_DIRS[0], classifiers / CLASSIFIER_DIRS[1])
-        target = TaughtTarget.load(target_file).require_robot(robot_name)
-        safety = SafetyLimits.with_torque_thresholds(torque_thresholds)
-        cell = open_cell(
-            robot_name,
-            pair.image_size,
-            host=robot_host if robot_name == "franka" else None,
-            camera=camera,
-            torque_thresholds=safety.torque_thresholds,
+        cell, target, safety = _open_robot_cell(
+            robot_name, pair.image_size, robot_host, camera, target_file, torque_thresholds
         )
     except (RepresentationError, TargetError, ValueError, ImportError, RobotFault, CameraFault) as error:
         raise click.ClickException(str(error)) from error
     try:
         with AbortKey():  # Ctrl+C: the arm at rest; the same command plays the round again
             figures = label_round(
-                cell,
-                target,
-                pair,
-                out,
-                index,
-                episodes,
-                seed,
-                safety,
-                success_frames,
-                pair.image_size,
-                detector_id=",".join(pair.weights_sha256),
+                cell, target, pair, out, index, episodes, seed, safety, success_frames, detector_id=pair.identity
             )
     except RunAborted as error:
         raise click.ClickException(f"{error}; the same command plays the round again") from error

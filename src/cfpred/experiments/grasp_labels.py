@@ -84,7 +84,6 @@ def label_round(
     seed: int = 0,
     safety: SafetyLimits = SafetyLimits(),
     success_frames: int = 1,
-    image_size: int | None = None,
     progress: bool = True,
     detector_id: str = "",
 ) -> LabelRound:
@@ -121,7 +120,7 @@ def label_round(
             cell.camera,
             target,
             detector,
-            image_size=image_size or IMAGE_SIZE,
+            image_size=detector.image_size or IMAGE_SIZE,  # the size the pair reads
             safety=safety,
             success_frames=success_frames,
             success_review=cell.review_success,

@@ -287,24 +287,24 @@ def _label_stage(
     from cfpred.robot.workcell import SimulatedWorkcell
 
     rounds, rounds_dir = [], out / "grasp_labels"
+    target = TaughtTarget.load(out / "target.json")
     for index in range(job.label_rounds):
         workcell = SimulatedWorkcell(torque_noise=noise, seed=job.seed)
         try:
             pair = ClassifierPair(classifiers / CLASSIFIER_DIRS[0], classifiers / CLASSIFIER_DIRS[1])
-            target = TaughtTarget.load(out / "target.json")
+            round_dir = rounds_dir / f"round_{index}"
             rounds.append(
                 label_round(
                     workcell,
                     target,
                     pair,
-                    rounds_dir / f"round_{index}",
+                    round_dir,
                     index,
                     job.label_episodes,
                     job.seed,
                     safety,
                     job.success_frames,
-                    pair.image_size,
-                    detector_id=",".join(pair.weights_sha256),
+                    detector_id=pair.identity,
                 )
             )
         finally:

@@ -52,7 +52,7 @@ class ClassifierPair:
             load(first, kind="classifier"),
             load(second, kind="classifier"),
         )
-        self.weights_sha256 = (first_config["weights_sha256"], second_config["weights_sha256"])
+        self.identity = f"{first_config['weights_sha256']},{second_config['weights_sha256']}"
         """The two classifiers' weight digests: which pair this is."""
         if first_config["weights_sha256"] == second_config["weights_sha256"]:
             raise RepresentationError(f"{first} and {second} are one classifier: train the second with another seed")
