@@ -7,28 +7,56 @@ from pathlib import Path
 
 import pytest
 
-from cfpred.experiments.gvf_seeds import load_seeds, seeds_table
+from cfpred.experiments.gvf_seeds import components_table, load_seeds, seeds_table
 
 
-def _report(correction: str, r2: list[float]) -> dict:
+def _report(model: str, correction: str, r2: list[float]) -> dict:
     per_gamma = [{"gamma": g, "r2": v, "mc_noise": 0.1 * i} for i, (g, v) in enumerate(zip((0.0, 0.9), r2))]
-    return {"correction": correction, "per_gamma": per_gamma}
+    return {"model": model, "correction": correction, "per_gamma": per_gamma}
 
 
 def test_seeds_are_tabled_with_their_mean_and_the_noise_ceiling(tmp_path: Path) -> None:
-    for seed, (ir, none) in {10: ([0.8, 0.1], [0.9, 0.0]), 2: ([0.6, 0.3], [0.7, 0.2])}.items():
+    for seed, (ir, clipped) in {10: ([0.8, 0.1], [0.9, 0.0]), 2: ([0.6, 0.3], [0.7, 0.2])}.items():
         folder = tmp_path / f"seed_{seed}"
         folder.mkdir()
-        report = {"models": [_report("ir", ir), _report("none", none)]}
+        report = {"models": [_report(f"runs/s{seed}/gvf_ir", "ir", ir), _report("gvf_clip", "ir", clipped)]}
         (folder / "heldout.json").write_text(json.dumps(report))
-        (folder / "gvf_ir_config.json").write_text(json.dumps({"resampling": {"effective_sample_size": 0.012}}))
+        config = {"training": {"correction": "ir", "seed": seed}, "resampling": {"effective_sample_size": 0.012}}
+        (folder / "gvf_ir_config.json").write_text(json.dumps(config))
+        config = {"training": {"correction": "ir", "rho_clip": 1.0, "seed": seed}, "resampling": None}
+        (folder / "gvf_clip_config.json").write_text(json.dumps(config))
     rows = load_seeds(tmp_path)
-    assert [(r["seed"], r["correction"]) for r in rows] == [(2, "ir"), (2, "none"), (10, "ir"), (10, "none")]
+    assert [(r["seed"], r["arm"]) for r in rows] == [(2, "ir"), (2, "clip"), (10, "ir"), (10, "clip")]
+    assert [r["settings"] for r in rows[:2]] == ["Algorithm 1", "rho_clip=1.0"]
     table = seeds_table(rows)
-    assert "| mean of 2  |         ir |         0.7 |           0.2 |" in table
-    assert "1.2 %" in table and "| MC ceiling |            |           1 |          0.99 |" in table
+    assert "| mean of 2  |   ir |  Algorithm 1 |         0.7 |           0.2 |" in table
+    assert "| mean of 2  | clip | rho_clip=1.0 |         0.8 |           0.1 |" in table
+    assert "1.2 %" in table and "| MC ceiling |      |              |           1 |          0.99 |" in table
+
+
+def test_a_model_without_its_config_is_named_by_its_correction(tmp_path: Path) -> None:
+    (tmp_path / "seed_0").mkdir()
+    (tmp_path / "seed_0" / "heldout.json").write_text(json.dumps({"models": [_report("gvf_none", "none", [1, 0])]}))
+    assert load_seeds(tmp_path)[0]["settings"] == "correction=none"
 
 
 def test_a_directory_without_reports_is_refused_by_name(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="seed_\\*/heldout.json"):
+        load_seeds(tmp_path)
+
+
+def test_another_set_of_states_and_the_components_are_tabled(tmp_path: Path) -> None:
+    for seed, r2 in {0: [0.2, -0.4], 1: [0.4, -0.2]}.items():
+        (tmp_path / f"seed_{seed}").mkdir()
+        report = _report("gvf_ir", "ir", [0.9, 0.1])
+        report["per_gamma"][1]["r2_per_component"] = [r2[0], r2[1], 1.0, 1.0, 1.0, 1.0]
+        (tmp_path / f"seed_{seed}" / "late.json").write_text(json.dumps({"models": [report]}))
+    rows = load_seeds(tmp_path, "late")
+    table = components_table(rows, 0.9)
+    assert "| mean of 2 |  ir |              0.3 |             -0.3 |" in table
+    with pytest.raises(ValueError, match="gamma 0.8 is not one of"):
+        components_table(rows, 0.8)
+    with pytest.raises(ValueError, match="no per-component"):
+        components_table(rows, 0.0)
     with pytest.raises(FileNotFoundError, match="seed_\\*/heldout.json"):
         load_seeds(tmp_path)

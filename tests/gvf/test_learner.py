@@ -45,11 +45,17 @@ def synthetic_learners(tmp_path_factory) -> dict[str, GVFLearner]:
     torch.set_num_threads(2)
     dataset = PROBLEM.dataset(20_000, seed=0)
     learners = {}
-    for correction in ("none", "is", "ir"):
-        config = dataclasses.replace(SYNTHETIC_CONFIG, correction=correction)
-        learner = GVFLearner(dataset, tmp_path_factory.mktemp(correction), config, QUESTIONS)
+    arms = {
+        "none": {"correction": "none"},
+        "is": {"correction": "is"},
+        "ir": {"correction": "ir"},
+        "ir_recorded": {"correction": "ir", "behaviour": "recorded"},
+    }
+    for name, settings in arms.items():
+        config = dataclasses.replace(SYNTHETIC_CONFIG, **settings)
+        learner = GVFLearner(dataset, tmp_path_factory.mktemp(name), config, QUESTIONS)
         learner.train(progress=False)
-        learners[correction] = learner
+        learners[name] = learner
     return learners
 
 
@@ -65,7 +71,7 @@ def _nrmse(learner: GVFLearner) -> list[float]:
     return errors
 
 
-@pytest.mark.parametrize("correction", ["ir", "is"])
+@pytest.mark.parametrize("correction", ["ir", "is", "ir_recorded"])
 def test_corrected_learner_converges_to_the_demon_values(synthetic_learners, correction) -> None:
     """Normalised RMSE against the exact values: below 0.05 at gamma 0 and 0.5, below 0.2 at gamma 0.9."""
     errors = _nrmse(synthetic_learners[correction])
@@ -86,7 +92,7 @@ def test_discriminator_recovers_the_behaviour_density_ratio(synthetic_learners) 
     data = learner.data
     index = torch.arange(4000)
     states = data.states(data.obs_index[index])
-    estimated = learner.log_rho(learner.model.state_features(*states), data.actions[index], states[2]).numpy()
+    estimated = learner.log_rho(index, learner.model.state_features(*states), states[2]).numpy()
     dataset = PROBLEM.dataset(20_000, seed=0)
     exact = (
         QUESTIONS.demon.log_prob(data.actions[index], states[2]).numpy()
@@ -94,6 +100,45 @@ def test_discriminator_recovers_the_behaviour_density_ratio(synthetic_learners) 
     )
     assert np.corrcoef(estimated, exact)[0, 1] > 0.98
     assert np.median(np.abs(estimated - exact)) < 0.3
+
+
+def test_the_recorded_behaviour_density_replaces_the_discriminator(synthetic_learners) -> None:
+    """With ``behaviour="recorded"`` rho is the exact tau / mu of the data, and the discriminator is never trained."""
+    learner = synthetic_learners["ir_recorded"]
+    data = learner.data
+    index = torch.arange(4000)
+    states = data.states(data.obs_index[index])
+    dataset = PROBLEM.dataset(20_000, seed=0)
+    exact = (
+        QUESTIONS.demon.log_prob(data.actions[index], states[2]).double().numpy()
+        - dataset.infos["behaviour_log_prob"][dataset.next_obs_index[:4000]]
+    )
+    np.testing.assert_allclose(learner.log_rho(index, learner.model.state_features(*states), states[2]).numpy(), exact)
+    untrained = GVFLearner(dataset, learner.out.parent / "untrained", learner.config, QUESTIONS).discriminator
+    for (name, a), (_, b) in zip(learner.discriminator.state_dict().items(), untrained.state_dict().items()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0, msg=name)
+
+
+def test_recorded_behaviour_refuses_data_without_log_densities(tmp_path: Path) -> None:
+    dataset = PROBLEM.dataset(500, seed=3)
+    dataset.infos["behaviour_log_prob"][dataset.next_obs_index[:7]] = np.nan  # e.g. an operator's actions
+    config = dataclasses.replace(SYNTHETIC_CONFIG, behaviour="recorded")
+    with pytest.raises(ValueError, match="7 of the 500 training transitions have none"):
+        GVFLearner(dataset, tmp_path, config, QUESTIONS)
+
+
+def test_rho_clip_bounds_every_priority_and_spreads_the_resampling(tmp_path: Path) -> None:
+    """Clipped at the data's mean rho, no transition's priority exceeds it and more of the data is drawn."""
+    dataset = PROBLEM.dataset(4000, seed=3)
+    config = dataclasses.replace(SYNTHETIC_CONFIG, steps=300, discriminator_warmup_steps=200, behaviour="recorded")
+    unclipped = GVFLearner(dataset, tmp_path / "unclipped", config, QUESTIONS)
+    unclipped.train(progress=False)
+    clipped = GVFLearner(dataset, tmp_path / "clipped", dataclasses.replace(config, rho_clip=1.0), QUESTIONS)
+    clipped.train(progress=False)
+    assert clipped.rho_mean == pytest.approx(unclipped.rho_mean)  # the same rho before the clip
+    assert clipped.tree.priorities.max() <= clipped.rho_mean * (1 + 1e-12)
+    clipped_ess = effective_sample_size(clipped.tree.priorities)
+    assert clipped_ess > 2 * effective_sample_size(unclipped.tree.priorities)
 
 
 def test_the_resampling_summary_measures_how_few_transitions_carry_rho(synthetic_learners) -> None:
@@ -196,6 +241,15 @@ def test_separate_networks_per_gamma(tmp_path: Path) -> None:
     model = GVFLearner(dataset, tmp_path, config, QUESTIONS).train(progress=False)
     assert len(model.networks) == 3
     assert load(tmp_path).predict({"joints": np.zeros(2), "prev_action": np.zeros(2)}).shape == (6,)
+
+
+def test_layer_norm_heads_train_save_and_load(tmp_path: Path) -> None:
+    dataset = PROBLEM.dataset(500, seed=3)
+    config = dataclasses.replace(SYNTHETIC_CONFIG, steps=5, layer_norm=True, checkpoint_interval=5)
+    model = GVFLearner(dataset, tmp_path, config, QUESTIONS).train(progress=False)
+    assert sum(isinstance(layer, torch.nn.LayerNorm) for layer in model.networks[0].head) == 2
+    observation = {"joints": np.full(2, 0.3, np.float32), "prev_action": np.full(2, -0.1, np.float32)}
+    np.testing.assert_array_equal(load(tmp_path).predict(observation), model.predict(observation))
 
 
 def test_loading_an_incomplete_model_directory_says_what_is_missing(tmp_path: Path) -> None:

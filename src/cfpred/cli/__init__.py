@@ -26,13 +26,14 @@ from cfpred.cli.robot import robot, train_success_classifier
 from cfpred.controllers.settings import CONTROLLER_NAMES
 from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
-from cfpred.gvf.config import CORRECTIONS, GVFTrainConfig
+from cfpred.gvf.config import BEHAVIOURS, CORRECTIONS, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, MAX_SLOT_SHIFT, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 from cfpred.robot.abort import RunAborted
 from cfpred.robot.driver import CameraFault, RobotFault
+from cfpred.robot.interventions import INTERVENTIONS
 from cfpred.tables import json_line
 
 if TYPE_CHECKING:
@@ -147,6 +148,9 @@ def collect(context: click.Context, out: Path, fixed_slot: bool, **values: Any) 
 @click.option("--out", type=DIRECTORY, required=True, help="Model directory.")
 @config_option("--steps", GVFTrainConfig, "steps", click.IntRange(min=1))
 @config_option("--correction", GVFTrainConfig, "correction", click.Choice(list(CORRECTIONS)))
+@config_option("--behaviour", GVFTrainConfig, "behaviour", click.Choice(list(BEHAVIOURS)))
+@config_option("--rho-clip", GVFTrainConfig, "rho_clip", click.FloatRange(min=0))
+@config_option("--layer-norm", GVFTrainConfig, "layer_norm", bool)
 @config_option("--batch-size", GVFTrainConfig, "batch_size", click.IntRange(min=1))
 @config_option("--separate-networks", GVFTrainConfig, "separate_networks", bool)
 @config_option("--image-shift", GVFTrainConfig, "image_shift", click.IntRange(min=0))
@@ -315,6 +319,7 @@ def eval_gvf(
 @config_option("--success-frames", PolicyTrainConfig, "success_frames", click.IntRange(min=1))
 @config_option("--review-success", PolicyTrainConfig, "review_success", bool)
 @config_option("--grasp-width", PolicyTrainConfig, "grasp_width", click.FloatRange(0.0, min_open=True))
+@config_option("--intervention", PolicyTrainConfig, "intervention", click.Choice(list(INTERVENTIONS)))
 @config_option("--slot-shift", PolicyTrainConfig, "slot_shift", click.FloatRange(0.0, MAX_SLOT_SHIFT))
 @config_option("--video-every", PolicyTrainConfig, "video_every", click.IntRange(min=0))
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")

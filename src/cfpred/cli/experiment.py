@@ -410,14 +410,24 @@ def horizon_probe_command(
 
 @experiment.command("gvf-seeds")
 @click.argument("directory", type=_EXISTING_DIR)
-def gvf_seeds_command(directory: Path) -> None:
+@click.option(
+    "--states",
+    default="heldout",
+    show_default=True,
+    help="Which scores: DIR/seed_*/STATES.json (heldout: the dataset's held-out states; or a policy's, named so).",
+)
+@click.option("--components", type=float, default=None, help="Also R^2 per pose component at this gamma.")
+def gvf_seeds_command(directory: Path, states: str, components: float | None) -> None:
     """psi across offline stages: R^2 per gamma of each dataset seed's GVFs on its own held-out states, the mean
     over seeds and the Monte-Carlo targets' noise ceiling, from DIR/seed_*/heldout.json (eval-gvf --json)."""
-    from cfpred.experiments.gvf_seeds import load_seeds, seeds_table
+    from cfpred.experiments.gvf_seeds import components_table, load_seeds, seeds_table
 
     try:
-        click.echo(seeds_table(load_seeds(directory)))
-    except FileNotFoundError as error:
+        rows = load_seeds(directory, states)
+        click.echo(seeds_table(rows))
+        if components is not None:
+            click.echo(components_table(rows, components))
+    except (FileNotFoundError, ValueError) as error:
         raise click.ClickException(str(error)) from error
 
 

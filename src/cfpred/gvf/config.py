@@ -17,6 +17,8 @@ EVAL_HORIZON = 100
 
 Correction = Literal["ir", "is", "none"]
 CORRECTIONS: tuple[Correction, ...] = ("ir", "is", "none")
+Behaviour = Literal["estimated", "recorded"]
+BEHAVIOURS: tuple[Behaviour, ...] = ("estimated", "recorded")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,6 +33,13 @@ class GVFTrainConfig:
         discriminator_learning_rate: Adam step size of the discriminator.
         correction: Off-policy correction: ``ir`` (importance resampling, the paper's Algorithm 1), ``is``
             (importance-weighted TD) or ``none``.
+        behaviour: Where the behaviour density mu in rho = tau / mu comes from: ``estimated`` by the
+            discriminator (the paper's Eq. 8, for data of an unknown controller) or ``recorded``, the
+            log-density each simulated controller stored with its action (a diagnosis: it measures what the
+            discriminator's error costs; a robot's data, an operator's actions among them, has none).
+        rho_clip: Upper bound of each transition's self-normalised rho, as Retrace's and V-trace's truncation
+            min(c, rho) (Munos et al. 2016, Espeholt et al. 2018): variance traded for a bias towards the
+            behaviour's values; 0 leaves rho unbounded (the paper's Algorithm 1).
         target_update_rate: Polyak coefficient of the target network per step (1.0 copies it every step).
         discriminator_warmup_steps: Steps of discriminator training before rho is used.
         rho_refresh_interval: Steps between recomputing rho for all transitions.
@@ -39,6 +48,8 @@ class GVFTrainConfig:
         image_shift: Pixels of random-shift augmentation of the TD update's images (DrQ's pad, 4 on 84-pixel
             images; ``cfpred.gvf.augmentation``), drawn independently for s and s'; 0 turns it off.
         hidden_size: Width of the fully connected layers.
+        layer_norm: Layer normalisation after each hidden layer of the prediction head, as in RLPD's critics
+            (Ball et al. 2023), where it bounds the values a network extrapolates to where no data lies.
         separate_networks: One network per gamma instead of one for all.
         holdout_fraction: Fraction of episodes (the last ones) kept out of training for evaluation.
         checkpoint_interval: Steps between checkpoints (resume points).
@@ -53,6 +64,8 @@ class GVFTrainConfig:
     learning_rate: float = 3e-4
     discriminator_learning_rate: float = 3e-4
     correction: Correction = "ir"
+    behaviour: Behaviour = "estimated"
+    rho_clip: float = 0.0
     target_update_rate: float = 0.005
     discriminator_warmup_steps: int = 1_000
     rho_refresh_interval: int = 2_000
@@ -60,6 +73,7 @@ class GVFTrainConfig:
     max_rho_bar: float = 10.0
     image_shift: int = 0
     hidden_size: int = 256
+    layer_norm: bool = False
     separate_networks: bool = False
     holdout_fraction: float = 0.1
     checkpoint_interval: int = 1_000
@@ -71,6 +85,10 @@ class GVFTrainConfig:
         check_device_name(self.device)
         if self.correction not in CORRECTIONS:
             raise ValueError(f"correction must be one of {CORRECTIONS}, got {self.correction!r}")
+        if self.behaviour not in BEHAVIOURS:
+            raise ValueError(f"behaviour must be one of {BEHAVIOURS}, got {self.behaviour!r}")
+        if not self.rho_clip >= 0:
+            raise ValueError(f"rho_clip must be >= 0 (0 leaves rho unbounded), got {self.rho_clip}")
         for name in ("steps", "batch_size", "rho_refresh_interval", "checkpoint_interval", "log_interval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

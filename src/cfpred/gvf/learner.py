@@ -17,7 +17,10 @@ Every step does two updates:
   - ``none``: uniform draws, no correction (learns the behaviour policy's values).
 
   rho is self-normalised (divided by its mean over the data) so that the step size does not depend on
-  the discriminator's overall calibration; rho_bar is capped at ``max_rho_bar``.
+  the discriminator's overall calibration; rho_bar is capped at ``max_rho_bar``. Two options depart from
+  Algorithm 1 (``GVFTrainConfig``): ``rho_clip`` bounds each self-normalised rho (Retrace's and V-trace's
+  truncation), and ``behaviour="recorded"`` takes mu from the log-densities the simulated controllers
+  stored instead of from the discriminator (which is then not trained).
 
 For the first ``discriminator_warmup_steps`` steps the GVF is trained without correction while the
 discriminator learns. After that, the resampling priorities of the drawn transitions are refreshed every
@@ -82,7 +85,12 @@ class _Tensors:
     statistics."""
 
     def __init__(
-        self, dataset: OfflineDataset, questions: GVFQuestions, holdout: np.ndarray, device: torch.device
+        self,
+        dataset: OfflineDataset,
+        questions: GVFQuestions,
+        holdout: np.ndarray,
+        device: torch.device,
+        behaviour: str,
     ) -> None:
         if questions.cumulant_key not in dataset.infos:
             raise ValueError(
@@ -114,6 +122,19 @@ class _Tensors:
         self.cumulant_std = tensor(cumulants.std(0)).clamp_min(1e-6)
         self.cumulants = tensor(cumulants)
         self.size = len(obs_index)
+        self.behaviour_log_probs: torch.Tensor | None = None
+        if behaviour == "recorded":
+            if "behaviour_log_prob" not in dataset.infos:
+                raise ValueError("behaviour 'recorded' needs the dataset's behaviour_log_prob: use 'estimated'")
+            # log mu(a_t | s_t) is stored with the step's info, one row after the observation it acted on
+            log_probs = np.asarray(dataset.infos["behaviour_log_prob"])[obs_index + 1]
+            if not np.all(np.isfinite(log_probs)):
+                raise ValueError(
+                    f"behaviour 'recorded' needs each action's log-density under the controller that chose it; "
+                    f"{int(np.sum(~np.isfinite(log_probs)))} of the {len(log_probs)} training transitions have "
+                    "none (an operator's or an unknown controller's actions): use behaviour 'estimated'"
+                )
+            self.behaviour_log_probs = tensor(log_probs.astype(np.float64))
 
     def tensor(self, array: np.ndarray) -> torch.Tensor:
         """A numpy draw (indices, uniform actions, priorities) as a tensor on the training's device."""
@@ -140,7 +161,7 @@ class GVFLearner:
         self.out = Path(out)
         self.holdout = holdout_episodes(dataset, config.holdout_fraction)
         self.device = torch_device(config.device)
-        self.data = _Tensors(dataset, questions, self.holdout, self.device)
+        self.data = _Tensors(dataset, questions, self.holdout, self.device, config.behaviour)
         if config.batch_size > self.data.size:
             raise ValueError(
                 f"--batch-size {config.batch_size} is more than the {self.data.size} training transitions of the "
@@ -166,6 +187,7 @@ class GVFLearner:
             action_dim=action_dim,
             num_outputs=questions.cumulant_dim if config.separate_networks else questions.num_outputs,
             hidden_size=config.hidden_size,
+            layer_norm=config.layer_norm,
         )
         self.model = GVFModel(questions, network, config.separate_networks).to(self.device)
         for net in self.model.gvf_networks:
@@ -184,30 +206,45 @@ class GVFLearner:
         self.tree = SumTree(self.data.size)
         self.tree.set_all(np.ones(self.data.size))
         self.log_eta = -action_dim * math.log(2.0)  # uniform density on [-1, 1]^d
+        self.rho_mean = 1.0  # the mean rho over the data at the last refresh: rho_clip's unit
         self.step = 0
 
     # ------------------------------------------------------------------ rho
 
     @torch.no_grad()
-    def log_rho(self, features: torch.Tensor, actions: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
-        """log tau(a|s) - log mu_hat(a|s) with log mu_hat = clamp(logit) + log eta (Eq. 8, in log space)."""
+    def log_rho(self, index: torch.Tensor, features: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
+        """log tau(a|s) - log mu(a|s) of the training transitions ``index``: log mu_hat = clamp(logit) + log eta
+        (Eq. 8, in log space) from the discriminator, or the recorded log mu (``behaviour="recorded"``)."""
+        actions = self.data.actions[index]
+        log_tau = self.questions.demon.log_prob(actions, prev_actions)
+        if self.data.behaviour_log_probs is not None:
+            return log_tau.double() - self.data.behaviour_log_probs[index]
         logits = self.discriminator(features, actions).clamp(-self.config.max_logit, self.config.max_logit)
-        return self.questions.demon.log_prob(actions, prev_actions) - (logits + self.log_eta)
+        return log_tau - (logits + self.log_eta)
 
     @torch.no_grad()
     def refresh_all_rho(self, chunk: int = 1024) -> None:
         """Recomputes rho for every training transition and rebuilds the sum tree."""
         values = []
         for start in range(0, self.data.size, chunk):
-            obs = self.data.obs_index[start : start + chunk]
-            states = self.data.states(obs)
+            index = torch.arange(start, min(start + chunk, self.data.size), device=self.device)
+            states = self.data.states(self.data.obs_index[index])
             features = self.model.state_features(*states)
-            values.append(self.log_rho(features, self.data.actions[start : start + chunk], states[2]))
-        self.tree.set_all(self._priorities(torch.cat(values)))
+            values.append(self.log_rho(index, features, states[2]))
+        rho = self._unclipped(torch.cat(values))
+        self.rho_mean = float(rho.mean())
+        self.tree.set_all(self._clipped(rho))
 
-    def _priorities(self, log_rho: torch.Tensor) -> np.ndarray:
+    @staticmethod
+    def _unclipped(log_rho: torch.Tensor) -> np.ndarray:
         # Clamp log rho to a float64-safe range around 0 (the self-normalisation removes any common offset).
         return np.exp(np.clip(log_rho.double().cpu().numpy(), -300.0, 300.0))
+
+    def _clipped(self, rho: np.ndarray) -> np.ndarray:
+        """The priorities of rho: bounded at ``rho_clip`` times the data's mean rho when rho_clip is set."""
+        if self.config.rho_clip == 0:
+            return rho
+        return np.minimum(rho, self.config.rho_clip * self.rho_mean)
 
     def resampling_summary(self) -> dict[str, Any] | None:
         """How the correction's rho spreads over the training transitions (None without a correction): Kish's
@@ -283,7 +320,7 @@ class GVFLearner:
 
         scalars: dict[str, float] = {}
         if self.correcting:
-            priorities = self._priorities(self.log_rho(features.detach(), data.actions[index], prev_actions))
+            priorities = self._clipped(self._unclipped(self.log_rho(index, features.detach(), prev_actions)))
             self.tree.update(index_np, priorities)  # refresh as the discriminator improves
             rho = data.tensor(priorities / (self.tree.total / data.size)).float()
             if resample:
@@ -330,6 +367,7 @@ class GVFLearner:
             "optimiser": self.optimiser.state_dict(),
             "discriminator_optimiser": self.discriminator_optimiser.state_dict(),
             "priorities": torch.from_numpy(self.tree.priorities.copy()),
+            "rho_mean": self.rho_mean,
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
         }
@@ -359,6 +397,7 @@ class GVFLearner:
         self.optimiser.load_state_dict(state["optimiser"])
         self.discriminator_optimiser.load_state_dict(state["discriminator_optimiser"])
         self.tree.set_all(state["priorities"].numpy())
+        self.rho_mean = float(state["rho_mean"])
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         self.step = int(state["step"])
@@ -375,12 +414,13 @@ class GVFLearner:
 
         writer = SummaryWriter(str(self.out / "tensorboard"))
         bar = tqdm(total=self.config.steps, initial=self.step, desc="train-gvf", unit="step", disable=not progress)
-        use_discriminator = self.config.correction != "none"
+        use_discriminator = self.config.correction != "none" and self.config.behaviour == "estimated"
+        refresh_rho = self.config.correction != "none"
         while self.step < self.config.steps:
             scalars: dict[str, float] = {}
             if use_discriminator:
                 scalars["discriminator_loss"], scalars["discriminator_accuracy"] = self.discriminator_update()
-            if use_discriminator and (
+            if refresh_rho and (
                 self.step == self.config.discriminator_warmup_steps
                 or (self.correcting and self.step % self.config.rho_refresh_interval == 0)
             ):

@@ -19,6 +19,7 @@ class NetworkConfig:
         action_dim: Length of the previous-action input (and of actions).
         num_outputs: Outputs (one per gamma and cumulant component).
         hidden_size: Width of the fully connected layers.
+        layer_norm: Layer normalisation after each hidden linear layer of the head (before its ReLU).
         conv_channels: Channels of the three conv layers. Half the DQN trunk's (32, 64, 64) by default:
             3x cheaper to train on 2 CPU cores (20 vs 58 ms per forward and backward of 128 images) and as
             fast at batch 1.
@@ -29,6 +30,7 @@ class NetworkConfig:
     action_dim: int
     num_outputs: int
     hidden_size: int = 256
+    layer_norm: bool = False
     conv_channels: tuple[int, int, int] = (16, 32, 32)
 
     def __post_init__(self) -> None:
@@ -65,6 +67,12 @@ class ImageEncoder(nn.Module):
         return self.linear(self.conv(x))
 
 
+def _hidden_layer(inputs: int, outputs: int, layer_norm: bool) -> list[nn.Module]:
+    """Linear, then LayerNorm when asked, then ReLU (without LayerNorm the layout of saved models)."""
+    norm: list[nn.Module] = [nn.LayerNorm(outputs)] if layer_norm else []
+    return [nn.Linear(inputs, outputs), *norm, nn.ReLU()]
+
+
 class GVFNetwork(nn.Module):
     """phi(I_t, J_t, a_{t-1}): image features concatenated with normalised joints and previous action, then an MLP.
 
@@ -82,10 +90,8 @@ class GVFNetwork(nn.Module):
         self.encoder = ImageEncoder(config.image_size, hidden, config.conv_channels) if config.image_size else None
         trunk_in = (hidden if self.encoder else 0) + config.joint_dim + config.action_dim
         self.head = nn.Sequential(
-            nn.Linear(trunk_in, hidden),
-            nn.ReLU(),
-            nn.Linear(hidden, hidden),
-            nn.ReLU(),
+            *_hidden_layer(trunk_in, hidden, config.layer_norm),
+            *_hidden_layer(hidden, hidden, config.layer_norm),
             nn.Linear(hidden, config.num_outputs),
         )
         self.register_buffer("joint_mean", torch.zeros(config.joint_dim))

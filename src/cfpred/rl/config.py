@@ -14,6 +14,7 @@ from cfpred.devices import DEFAULT_DEVICE, check_device_name
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 from cfpred.robot.gripper import HAND_OPENING
+from cfpred.robot.interventions import INTERVENTIONS
 
 AlgorithmName = Literal["sac", "crossq", "tqc"]
 ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq", "tqc")
@@ -119,6 +120,9 @@ class PolicyTrainConfig:
         grasp_width: The peg's width (m) at which the Franka Hand grasps it at each grasp change, after the
             operator feeds it between the open fingers (``franka`` only; :mod:`cfpred.robot.gripper`); None:
             the operator re-seats the peg by hand and the gripper is not used.
+        intervention: The operator's input device for corrections during training (``robot`` only;
+            :mod:`cfpred.robot.interventions`): ``spacemouse``; while it is moved, its twist replaces the
+            policy's action and the replay buffer stores the operator's action. None: no interventions.
         slot_shift: Radius (m) of the disc from which each training episode's slot displacement is drawn
             (uniform over its area, ``robot`` only): the slot moved from where the target was taught, before
             the episode starts, and put back for evaluations. The paper trains with the slot fixed (0); on the
@@ -177,6 +181,7 @@ class PolicyTrainConfig:
     review_success: bool = False
     grasp_schedule: float | None = None
     grasp_width: float | None = None
+    intervention: str | None = None
     slot_shift: float = 0.0
     psi_gammas: tuple[float, ...] | None = None
     video_every: int = 0
@@ -276,6 +281,11 @@ class PolicyTrainConfig:
             raise ValueError(
                 f"grasp_width is the peg's width (m, under the Franka Hand's {HAND_OPENING} m opening) for the "
                 f"Franka's gripper (--robot franka), got {self.grasp_width} with robot {self.robot}"
+            )
+        if self.intervention is not None and (self.robot is None or self.intervention not in INTERVENTIONS):
+            raise ValueError(
+                f"intervention names the operator's input device on a robot run (--robot): one of "
+                f"{', '.join(INTERVENTIONS)}; got {self.intervention!r} with robot {self.robot}"
             )
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")

@@ -21,7 +21,8 @@ simulated workcell (``robot="simulated"``) also logs ``inserted`` and ``insertio
 detector (the classifier pair) called, which is what the run learns from. Every robot run logs
 ``robot_seconds`` (the robot time so far) and ``ended_by`` (``success``, ``torque stop, joint N``,
 ``workspace stop``, ``reflex`` or ``time limit``); a run on the Franka also its control loop's ``overruns``
-(periods that ended late) and ``loop_hz`` in the episode.
+(periods that ended late) and ``loop_hz`` in the episode; a run with an operator's input device
+(``intervention``) the steps of each episode whose action was the operator's (``interventions``).
 A robot run evaluates on its one robot, so an evaluation that falls due mid-episode waits for that training
 episode to end (eval.csv's step says when it ran).
 
@@ -93,6 +94,8 @@ class EpisodeRow:
     """On the simulated workcell: whether the simulator's peg was inserted at the end (the ground truth)."""
     insertion_depth_mm: float | None = None
     """On the simulated workcell: the peg tip's depth in the hole at the end (mm)."""
+    interventions: int | None = None
+    """With an operator's input device (``intervention``): the episode's steps whose action was the operator's."""
 
 
 @dataclasses.dataclass(frozen=True)

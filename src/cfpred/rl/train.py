@@ -306,10 +306,16 @@ class PolicyTrainer:
             self.learner.update(self.steps)
 
     def _evaluate(self) -> None:
-        evaluation = {
-            "step": self.steps,
-            **evaluate_policy(self.agent, self.eval_env, self.config.seed, self.config.eval_episodes),
-        }
+        """Plays the evaluation episodes (the operator's device, if any, not read: they measure the policy)."""
+        intervenable = self.config.intervention is not None
+        if intervenable:
+            self.eval_env.set_wrapper_attr("accepting", False)
+        try:
+            played = evaluate_policy(self.agent, self.eval_env, self.config.seed, self.config.eval_episodes)
+        finally:
+            if intervenable:
+                self.eval_env.set_wrapper_attr("accepting", True)
+        evaluation = {"step": self.steps, **played}
         self.evaluations.append(evaluation)
         self.agent.logger.record("eval/success_rate", evaluation["success_rate"])
 
@@ -381,10 +387,14 @@ class PolicyTrainer:
             if frames is not None:
                 frames.append(self.env.get_wrapper_attr("last_observation")["image"])
 
+        interventions = 0
+
         def learn(step: Step) -> None:
-            nonlocal evaluation_due
+            nonlocal evaluation_due, interventions
+            action = step.info.get("operator_action", step.action)  # the buffer keeps what the arm executed
+            interventions += "operator_action" in step.info
             self.learner.add(
-                (step.observation, step.next_observation, step.action, step.reward, step.terminated, step.truncated)
+                (step.observation, step.next_observation, action, step.reward, step.terminated, step.truncated)
             )
             self.steps += 1
             record_frame()
@@ -437,6 +447,7 @@ class PolicyTrainer:
                     **({"slot_shift_mm": round(1000 * float(np.hypot(*shift[:2])), 1)} if shift is not None else {}),
                     **(self._control_loop() if config.robot == "franka" else {}),
                     **truth,
+                    **({"interventions": interventions} if config.intervention is not None else {}),
                 }
             )
             self.agent.logger.record("rollout/success_rate_100", rate)

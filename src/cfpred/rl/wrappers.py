@@ -6,7 +6,9 @@ The online env is ``TimeLimit(PegInHoleEnv)``, then:
    (I_t, J_t, a_{t-1}) and puts psi_t into ``info["psi"]``, the observation passing through;
 2. :class:`StateWrapper`: the policy's observation [features, F_t] from a :mod:`cfpred.rl.states` provider;
 3. :class:`RewardWrapper`: the reward of a :mod:`cfpred.rl.rewards` provider;
-4. :class:`ScaledActionWrapper`: the policy's unit action as a fraction of the env's.
+4. :class:`ScaledActionWrapper`: the policy's unit action as a fraction of the env's;
+5. :class:`InterventionWrapper` (a robot run with ``--intervention``): the operator's correction in place of
+   the policy's action while the operator moves the input device.
 
 :func:`make_online_env` builds that chain for a :class:`~cfpred.rl.config.PolicyTrainConfig`; its default
 (state ``psi``, reward ``auxiliary``) is the paper's [psi_t, F_t] with the auxiliary reward.
@@ -15,7 +17,7 @@ The online env is ``TimeLimit(PegInHoleEnv)``, then:
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -177,6 +179,49 @@ class ScaledActionWrapper(gym.ActionWrapper):
         return self.scale * np.asarray(action)
 
 
+class InterventionWrapper(gym.Wrapper):
+    """While the operator moves the input device, its twist replaces the policy's action (HIL-SERL's
+    interventions): turned into joint velocities at the arm's current joints
+    (:func:`~cfpred.robot.interventions.twist_to_joint_velocities`), then into the policy's action units and
+    scaled down together when a joint would leave the policy's box (the direction is kept). The step's
+    ``info["operator_action"]`` is the action sent, so that the replay buffer stores what the arm did. With
+    ``accepting`` False (the trainer's evaluations, which measure the policy alone) the device is not read.
+
+    Args:
+        env: The policy's env (:func:`make_online_env`'s chain up to the action scale) on a robot env,
+            whose ``kinematics`` give the Jacobian and whose raw ``last_observation`` the joints.
+        source: The operator's input device (closed with the env).
+        joint_velocity_per_unit: Joint velocity (rad/s, per joint) of one unit of the policy's action.
+    """
+
+    def __init__(self, env: gym.Env, source: Any, joint_velocity_per_unit: np.ndarray) -> None:
+        super().__init__(env)
+        self.source = source
+        self.joint_velocity_per_unit = np.asarray(joint_velocity_per_unit, dtype=float)
+        self.accepting = True
+
+    def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Steps with the operator's action when the device is moved, else with the policy's."""
+        from cfpred.robot.interventions import twist_to_joint_velocities
+
+        twist = self.source.read() if self.accepting else None
+        if twist is None:
+            return self.env.step(action)
+        joints = self.env.get_wrapper_attr("last_observation")["joints"]
+        _, jacobian = self.env.get_wrapper_attr("kinematics").ee_transform_and_jacobian(joints)
+        operator = twist_to_joint_velocities(twist, jacobian) / self.joint_velocity_per_unit
+        operator = (operator / max(1.0, float(np.abs(operator).max()))).astype(np.float32)
+        observation, reward, terminated, truncated, info = self.env.step(operator)
+        return observation, reward, terminated, truncated, {**info, "operator_action": operator}
+
+    def close(self) -> None:
+        """Closes the env, then the device."""
+        try:
+            super().close()
+        finally:
+            self.source.close()
+
+
 class WorkcellEnv(gym.Wrapper):
     """The real robot's env with the cell it runs in (``get_wrapper_attr("workcell")``, a
     :class:`~cfpred.robot.cells.RobotCell`), for the experimenter's part of the protocol: the grasp
@@ -308,4 +353,14 @@ def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwarg
     if psi_model is not None:
         env = PsiWrapper(env, psi_model)
     env = RewardWrapper(StateWrapper(env, state, config.include_force), reward)
-    return ScaledActionWrapper(env, config.action_scale)
+    env = ScaledActionWrapper(env, config.action_scale)
+    if config.intervention is None:
+        return env
+    from cfpred.robot.interventions import open_intervention
+
+    per_unit = config.action_scale * np.asarray(env.get_wrapper_attr("velocity_scale"))
+    try:
+        return InterventionWrapper(env, open_intervention(config.intervention), per_unit)
+    except BaseException:
+        env.close()  # the arm and camera are open already
+        raise
