@@ -45,7 +45,8 @@ def test_the_benchmark_report_counts_the_seeds_that_reach_the_threshold_in_time(
         {"seed": 1, **_summary(50, 0.9), "steps_to_90": 120_000},
         {"seed": 2, **_summary(None, 0.1)},
     ]
-    assert report(results).endswith("runs reaching 90% within 100,000 steps: 1 of 3")
+    assert report(results, within=100_000).endswith("runs reaching 90% within 100,000 steps: 1 of 3")
+    assert report(results).endswith("runs reaching 90% within 25,000 steps: 0 of 3")  # issue 27's target
 
 
 def test_the_offline_stages_share_is_the_between_stage_variance_component() -> None:

@@ -20,7 +20,7 @@ from cfpred.experiments.faults import run_faults
 from cfpred.experiments.fig4 import PanelJob
 from cfpred.experiments.franka_faults import run_franka_faults
 from cfpred.experiments.horizons import probe_horizons
-from cfpred.experiments.learning import run_learning_benchmark, window_report
+from cfpred.experiments.learning import TARGET_STEPS, run_learning_benchmark, window_report
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
@@ -256,7 +256,7 @@ def sweep_table_command(root: Path, plot: Path | None) -> None:
 @click.option(
     "--within",
     type=click.IntRange(min=1),
-    default=25_000,
+    default=TARGET_STEPS,
     show_default=True,
     help="Count the runs that reach 90 %% within this many steps (issue 27's target).",
 )

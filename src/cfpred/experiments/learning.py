@@ -154,7 +154,11 @@ def _ess_text(resampling: dict[str, Any] | None) -> str:
     return "-" if resampling is None else f"{100 * resampling['effective_sample_size']:.2f} %"
 
 
-def report(results: list[dict[str, Any]], threshold: float = 0.9, within: int = 100_000) -> str:
+TARGET_STEPS = 25_000
+"""Online steps within which issue 27's target asks every run to reach 90 %: the reports' default count."""
+
+
+def report(results: list[dict[str, Any]], threshold: float = 0.9, within: int = TARGET_STEPS) -> str:
     """The per-run table (offline stage with its GVF's resampling ESS, policy seed), the count of runs whose
     last 100 episodes reach ``threshold`` within ``within`` steps and, with several stages, the offline
     stage's share of the final rate's variance (:func:`offline_share`)."""
