@@ -418,8 +418,9 @@ def horizon_probe_command(
 )
 @click.option("--components", type=float, default=None, help="Also R^2 per pose component at this gamma.")
 def gvf_seeds_command(directory: Path, states: str, components: float | None) -> None:
-    """psi across offline stages: R^2 per gamma of each dataset seed's GVFs on its own held-out states, the mean
-    over seeds and the Monte-Carlo targets' noise ceiling, from DIR/seed_*/heldout.json (eval-gvf --json)."""
+    """psi across offline stages: R^2 per gamma of each dataset seed's GVFs on one set of states (its own held-out
+    states, or a policy's), the mean over seeds and the Monte-Carlo targets' noise ceiling, from
+    DIR/seed_*/STATES.json (eval-gvf --json)."""
     from cfpred.experiments.gvf_seeds import components_table, load_seeds, seeds_table
 
     try:

@@ -75,6 +75,14 @@ def load_seeds(directory: Path, states: str = "heldout") -> list[dict[str, Any]]
     return rows
 
 
+def _by_arm(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """The rows of each arm, the arms in the order they first appear."""
+    arms: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        arms.setdefault(row["arm"], []).append(row)
+    return arms
+
+
 def seeds_table(rows: list[dict[str, Any]]) -> str:
     """Per seed and arm, then the mean over seeds per arm (in the order the arms first appear), then the
     MC-noise ceiling."""
@@ -85,8 +93,7 @@ def seeds_table(rows: list[dict[str, Any]]) -> str:
         return "-" if value is None else f"{100 * value:.1f} %"
 
     table = [[r["seed"], r["arm"], r["settings"], *(round(v, 3) for v in r["r2"]), ess(r["ess"])] for r in rows]
-    for arm in dict.fromkeys(r["arm"] for r in rows):
-        chosen = [r for r in rows if r["arm"] == arm]
+    for arm, chosen in _by_arm(rows).items():
         mean = np.mean([r["r2"] for r in chosen], axis=0)
         table.append([f"mean of {len(chosen)}", arm, chosen[0]["settings"], *(round(float(v), 3) for v in mean), ""])
     ceiling = 1 - np.mean([np.square(r["mc_noise"]) for r in rows], axis=0)
@@ -107,8 +114,7 @@ def components_table(rows: list[dict[str, Any]], gamma: float, names: tuple[str,
     if any(r["r2_components"][index] is None for r in rows):
         raise ValueError("a report has no per-component R^2 (eval-gvf from before it was written)")
     table = []
-    for arm in dict.fromkeys(r["arm"] for r in rows):
-        chosen = [r for r in rows if r["arm"] == arm]
+    for arm, chosen in _by_arm(rows).items():
         mean = np.mean([r["r2_components"][index] for r in chosen], axis=0)
         table.append([f"mean of {len(chosen)}", arm, *(round(float(v), 3) for v in mean)])
     return format_table(["seeds", "arm", *(f"R^2 {name}, gamma {gamma:g}" for name in names)], table)

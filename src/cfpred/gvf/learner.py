@@ -51,7 +51,7 @@ from cfpred.files import directory_lock, read_sealed, write_sealed
 from cfpred.gvf import model as model_io
 from cfpred.gvf.augmentation import random_shift
 from cfpred.gvf.buffer import SumTree, effective_sample_size
-from cfpred.gvf.config import GVFTrainConfig
+from cfpred.gvf.config import Behaviour, GVFTrainConfig
 from cfpred.gvf.model import GVFModel
 from cfpred.gvf.network import BehaviourDiscriminator, NetworkConfig
 from cfpred.gvf.questions import GVFQuestions
@@ -90,7 +90,7 @@ class _Tensors:
         questions: GVFQuestions,
         holdout: np.ndarray,
         device: torch.device,
-        behaviour: str,
+        behaviour: Behaviour,
     ) -> None:
         if questions.cumulant_key not in dataset.infos:
             raise ValueError(
@@ -212,13 +212,14 @@ class GVFLearner:
     # ------------------------------------------------------------------ rho
 
     @torch.no_grad()
-    def log_rho(self, index: torch.Tensor, features: torch.Tensor, prev_actions: torch.Tensor) -> torch.Tensor:
+    def log_rho(self, index: torch.Tensor, features: torch.Tensor | None, prev_actions: torch.Tensor) -> torch.Tensor:
         """log tau(a|s) - log mu(a|s) of the training transitions ``index``: log mu_hat = clamp(logit) + log eta
         (Eq. 8, in log space) from the discriminator, or the recorded log mu (``behaviour="recorded"``)."""
         actions = self.data.actions[index]
         log_tau = self.questions.demon.log_prob(actions, prev_actions)
         if self.data.behaviour_log_probs is not None:
             return log_tau.double() - self.data.behaviour_log_probs[index]
+        assert features is not None, "the discriminator's rho needs the state features"
         logits = self.discriminator(features, actions).clamp(-self.config.max_logit, self.config.max_logit)
         return log_tau - (logits + self.log_eta)
 
@@ -226,11 +227,12 @@ class GVFLearner:
     def refresh_all_rho(self, chunk: int = 1024) -> None:
         """Recomputes rho for every training transition and rebuilds the sum tree."""
         values = []
+        recorded = self.data.behaviour_log_probs is not None  # rho then needs no image features
         for start in range(0, self.data.size, chunk):
             index = torch.arange(start, min(start + chunk, self.data.size), device=self.device)
-            states = self.data.states(self.data.obs_index[index])
-            features = self.model.state_features(*states)
-            values.append(self.log_rho(index, features, states[2]))
+            obs = self.data.obs_index[index]
+            features = None if recorded else self.model.state_features(*self.data.states(obs))
+            values.append(self.log_rho(index, features, self.data.prev_actions[obs]))
         rho = self._unclipped(torch.cat(values))
         self.rho_mean = float(rho.mean())
         self.tree.set_all(self._clipped(rho))

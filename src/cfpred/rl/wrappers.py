@@ -27,6 +27,8 @@ from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf.model import GVFModel, GVFModelError
 from cfpred.rl.rewards import RewardProvider, build_reward
 from cfpred.rl.states import StateProvider, build_state
+from cfpred.robot import interventions
+from cfpred.robot.interventions import twist_to_joint_velocities
 from cfpred.sim.robot import JOINT_TORQUE_LIMITS
 from cfpred.task import IMAGE_SIZE
 
@@ -198,17 +200,16 @@ class InterventionWrapper(gym.Wrapper):
         super().__init__(env)
         self.source = source
         self.joint_velocity_per_unit = np.asarray(joint_velocity_per_unit, dtype=float)
+        self.kinematics = env.get_wrapper_attr("kinematics")
         self.accepting = True
 
     def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         """Steps with the operator's action when the device is moved, else with the policy's."""
-        from cfpred.robot.interventions import twist_to_joint_velocities
-
         twist = self.source.read() if self.accepting else None
         if twist is None:
             return self.env.step(action)
         joints = self.env.get_wrapper_attr("last_observation")["joints"]
-        _, jacobian = self.env.get_wrapper_attr("kinematics").ee_transform_and_jacobian(joints)
+        _, jacobian = self.kinematics.ee_transform_and_jacobian(joints)
         operator = twist_to_joint_velocities(twist, jacobian) / self.joint_velocity_per_unit
         operator = (operator / max(1.0, float(np.abs(operator).max()))).astype(np.float32)
         observation, reward, terminated, truncated, info = self.env.step(operator)
@@ -356,11 +357,9 @@ def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwarg
     env = ScaledActionWrapper(env, config.action_scale)
     if config.intervention is None:
         return env
-    from cfpred.robot.interventions import open_intervention
-
     per_unit = config.action_scale * np.asarray(env.get_wrapper_attr("velocity_scale"))
     try:
-        return InterventionWrapper(env, open_intervention(config.intervention), per_unit)
+        return InterventionWrapper(env, interventions.open_intervention(config.intervention), per_unit)
     except BaseException:
         env.close()  # the arm and camera are open already
         raise
