@@ -23,7 +23,7 @@ def test_prior_transitions_match_a_replay_through_the_online_env(tiny_gvf_dir, t
     transitions = prior_transitions(tiny_dataset_dir, env, config)
     expressible = np.abs(dataset.actions / 0.3).max(axis=1) <= 1
     assert len(transitions) == expressible.sum() > 0
-    assert all(np.abs(action).max() <= 1 for _, _, action, *_ in transitions)
+    assert all(np.abs(t.action).max() <= 1 and not t.operator for t in transitions)
 
     episode = int(np.flatnonzero(dataset.episode_controllers == "random")[0])
     steps = np.flatnonzero(dataset.episode_index == episode)
@@ -31,7 +31,7 @@ def test_prior_transitions_match_a_replay_through_the_online_env(tiny_gvf_dir, t
     ours = [t for t, i in zip(transitions, np.flatnonzero(expressible), strict=True) if i in set(steps)]
     state_now, _ = env.reset(seed=int(dataset.episode_seeds[episode]))
     rewards = []
-    for (prior_state, prior_next, _, reward_then, terminated, _), i in zip(ours, steps, strict=True):
+    for (prior_state, prior_next, _, reward_then, terminated, *_), i in zip(ours, steps, strict=True):
         np.testing.assert_allclose(state_now, prior_state, rtol=1e-4, atol=1e-5)
         state_now, online_reward, online_terminated, online_truncated, _ = env.step(dataset.actions[i] / 0.3)
         np.testing.assert_allclose(state_now, prior_next, rtol=1e-4, atol=1e-5)

@@ -21,7 +21,9 @@ HOST = "172.16.0.2"
 
 
 class _BlankCamera:
-    """A camera stand-in: grey frames of the policy's size."""
+    """A camera stand-in: grey frames of the policy's size, unstamped."""
+
+    frame_time = None
 
     def __init__(self, size: int) -> None:
         self.size, self.closed = size, False

@@ -72,6 +72,8 @@ def test_teach_collect_train_and_evaluate_on_franky_sim(
     with open("run/episodes.csv") as file:
         episodes = list(csv.DictReader(file))
     assert int(episodes[-1]["step"]) == 200 and all(float(row["robot_seconds"]) > 0 for row in episodes)
+    # The mirrored camera renders at a reading taken after the env's: no image is older than its state.
+    assert all(float(row["frame_age_ms"]) <= 0 for row in episodes)
 
     scenarios = _run("evaluate-scenarios", "--run", "run", "--trials", "1", "--sweep", "0", answers=20)
     for scenario in ("nominal", "random_grasp", "peg_moved", "slot_moved", "slot_0"):

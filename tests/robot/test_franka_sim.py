@@ -5,6 +5,7 @@ the user stop: those stay with the stand-in (``test_franka_driver.py``)."""
 from __future__ import annotations
 
 import signal
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -48,7 +49,9 @@ def _velocity_steps(driver: FrankaPanda, velocities: np.ndarray, steps: int) -> 
 
 
 def test_a_reading_is_the_arms_state_and_its_pose_is_cfpreds_tcp(driver: FrankaPanda) -> None:
+    before = time.monotonic()
     reading = driver.read()
+    assert before <= reading.time <= time.monotonic()  # the cameras' clock: the env pairs frames by it
     np.testing.assert_allclose(reading.joints, HOME, atol=0.02)
     # franky-sim's FR3 model puts the TCP 2 mm from cfpred's Panda kinematics here: within the driver's check.
     expected = PandaKinematics().ee_transform(reading.joints)

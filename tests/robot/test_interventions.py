@@ -6,6 +6,7 @@ stands in for it (the device's own adapter is a thin reading of pyspacemouse's s
 from __future__ import annotations
 
 import dataclasses
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from cfpred.gvf import load as load_gvf
 from cfpred.rl import learners as learners_module
 from cfpred.rl import wrappers as wrappers_module
 from cfpred.rl.config import PolicyTrainConfig
-from cfpred.rl.run_dir import read_episodes
+from cfpred.rl.run_dir import CHECKPOINT_DIR, read_episodes
 from cfpred.rl.train import train_policy
 from cfpred.rl.wrappers import make_online_env
 from cfpred.robot import interventions
@@ -109,7 +110,7 @@ def test_the_replay_buffer_stores_the_operators_actions_and_the_log_counts_them(
         return result
 
     def recording_add(self, transition):
-        added.append(np.asarray(transition[2]).copy())
+        added.append((np.asarray(transition.action).copy(), transition.operator))
         return add(self, transition)
 
     monkeypatch.setattr(wrappers_module.InterventionWrapper, "step", recording_step)
@@ -118,8 +119,13 @@ def test_the_replay_buffer_stores_the_operators_actions_and_the_log_counts_them(
     assert len(added) == len(stepped) == 150  # evaluations neither read the device nor fill the buffer
     operator_steps = [i for i, (_, operator) in enumerate(stepped) if operator is not None]
     assert len(operator_steps) == 50
-    for stored, (policy, operator) in zip(added, stepped, strict=True):
+    for (stored, marked), (policy, operator) in zip(added, stepped, strict=True):
         np.testing.assert_array_equal(stored, policy if operator is None else operator)
+        assert marked == (operator is not None)
+    # The checkpoint's buffer keeps the marks its minibatches sample by (a resumed run samples the same).
+    with open(tmp_path / "run" / CHECKPOINT_DIR / "replay_buffer.pkl", "rb") as file:
+        marks = pickle.load(file)["arrays"]["operator"][:150, 0]
+    assert marks.tolist() == [operator is not None for _, operator in stepped]
     episodes = read_episodes(tmp_path / "run")
     assert sum(row.interventions for row in episodes) == sum(1 for i in operator_steps if i < episodes[-1].step)
 
@@ -129,3 +135,10 @@ def test_interventions_are_a_robot_runs_and_a_known_device(robot_inputs: tuple[P
         PolicyTrainConfig(gvf=str(tiny_gvf_dir), intervention="spacemouse")
     with pytest.raises(ValueError, match="one of spacemouse"):
         _config(tiny_gvf_dir, *robot_inputs, intervention="joystick")
+    with pytest.raises(ValueError, match="goes with --intervention"):
+        PolicyTrainConfig(gvf=str(tiny_gvf_dir), operator_fraction=0.25)
+    with pytest.raises(ValueError, match=r"in \[0, 1\)"):
+        _config(tiny_gvf_dir, *robot_inputs, operator_fraction=1.0)
+    with pytest.raises(ValueError, match="n_steps must be 1 with --intervention"):
+        _config(tiny_gvf_dir, *robot_inputs, n_steps=3)
+    assert _config(tiny_gvf_dir, *robot_inputs, n_steps=3, operator_fraction=0.0).n_steps == 3

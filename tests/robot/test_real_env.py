@@ -13,7 +13,7 @@ from cfpred.cli import cli
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
 from cfpred.representations.model import RepresentationError
 from cfpred.representations.success_classifiers import ClassifierPair
-from cfpred.robot.driver import RobotFault
+from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.simulated import SimulatedPanda, TorqueNoise
 from cfpred.robot.target import TaughtTarget
@@ -168,6 +168,48 @@ def test_a_faulted_simulated_robot_refuses_commands_until_recovered(workcell: Si
         driver.command_joint_velocities(np.zeros(7))
     assert driver.recover()
     driver.command_joint_velocities(np.zeros(7))
+
+
+class _StaleCamera:
+    """The workcell's camera handing back its first frame, with that frame's time, on the next ``stale`` reads
+    (a camera that dropped frames or a queue that hands back an old one), then fresh frames again."""
+
+    def __init__(self, camera) -> None:
+        self.camera, self.stale, self.reads = camera, 0, 0
+        self.frame_time: float | None = None
+        self._first: tuple[np.ndarray, float | None] | None = None
+
+    def frame(self) -> np.ndarray:
+        self.reads += 1
+        image = self.camera.frame()
+        if self._first is None:
+            self._first = (image, self.camera.frame_time)
+        if self.stale:
+            self.stale -= 1
+            image, self.frame_time = self._first
+            return image
+        self.frame_time = self.camera.frame_time
+        return image
+
+    def close(self) -> None:
+        self.camera.close()
+
+
+def test_images_are_stamped_with_the_arms_clock_and_a_stale_one_is_read_again(workcell: SimulatedWorkcell) -> None:
+    camera = _StaleCamera(workcell.camera)
+    env = PegInHoleRealEnv(workcell.driver, camera, workcell.teach(), _GroundTruth(workcell))
+    _, info = env.reset(seed=0)
+    assert info["frame_age_ms"] == 0.0  # the simulator renders the state it reports
+    for _ in range(3):
+        _, _, _, _, info = env.step(np.zeros(7, dtype=np.float32))
+    assert info["frame_age_ms"] == 0.0
+    camera.stale, camera.reads = 2, 0  # the reset's frame, now 133 ms old, twice
+    observation, _, _, _, info = env.step(np.zeros(7, dtype=np.float32))
+    assert camera.reads == 3 and info["frame_age_ms"] == 0.0
+    np.testing.assert_array_equal(observation["image"], workcell.camera.frame())
+    camera.stale = 3
+    with pytest.raises(CameraFault, match=r"167 ms older than the arm's state after 3 reads \(at most 67 ms"):
+        env.step(np.zeros(7, dtype=np.float32))
 
 
 def test_torque_noise_and_bias_are_seeded(workcell: SimulatedWorkcell) -> None:

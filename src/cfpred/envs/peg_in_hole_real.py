@@ -18,7 +18,7 @@ import numpy as np
 
 from cfpred.envs.interface import action_space, clipped_action, draw_approach, observation_space
 from cfpred.robot.abort import check_abort
-from cfpred.robot.driver import Camera, RobotDriver, RobotFault, RobotReading
+from cfpred.robot.driver import Camera, CameraFault, RobotDriver, RobotFault, RobotReading
 from cfpred.robot.safety import SafetyLimits, SafetyMonitor, Violation
 from cfpred.robot.success import SuccessDetector
 from cfpred.robot.target import TaughtTarget
@@ -26,8 +26,24 @@ from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
 from cfpred.task import IMAGE_SIZE
 
-INFO_KEYS = ("relative_pose", "is_success", "safety_stop", "robot_fault", "ended_by", "reward_success", "review")
+INFO_KEYS = (
+    "relative_pose",
+    "is_success",
+    "safety_stop",
+    "robot_fault",
+    "ended_by",
+    "reward_success",
+    "review",
+    "frame_age_ms",
+)
 """What the env's ``info`` holds (the class docstring's table)."""
+
+MAX_FRAME_AGE = 2 / 30
+"""How much older (s) than the state it is paired with a frame may be: two frame periods of a 30 frames/s
+camera. An older frame shows the arm as it was more than a control period before the state (and F_t) it
+goes with: the camera dropped frames or handed back a queued one."""
+FRAME_READS = 3
+"""Frames read for one observation before a stale camera is a :class:`~cfpred.robot.driver.CameraFault`."""
 
 
 class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
@@ -48,8 +64,12 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | ended_by | what ended the episode (success, torque stop, joint N, workspace stop, reflex, overruled) |
     | reward_success | the success term of the reward |
     | review | the reviewer's answer to the detector's success call this step (confirmed, overruled), or None |
+    | frame_age_ms | how much older the image is than the state read with it (ms; negative: newer), or None |
 
     On a step with a review, ``info["review_image"]`` is also the image the reviewer was shown.
+
+    Each image is paired with the state read just before it: a frame more than :data:`MAX_FRAME_AGE` older
+    than that state is read again, up to :data:`FRAME_READS` times, then the step raises ``CameraFault``.
 
     ## Starting state
     A peg start pose ``start_distance_range`` from the taught target, above it, tilted up to
@@ -124,6 +144,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.success_frames = success_frames
         self.success_review = success_review
         self._seen_success = 0  # frames in a row on which the detector saw success
+        self._frame_age: float | None = None  # the last image's age against its state (s)
         self.image_size = image_size
         self.velocity_scale = np.minimum(max_joint_velocity, JOINT_VELOCITY_LIMITS)
         self.success_reward = success_reward
@@ -220,7 +241,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     # ------------------------------------------------------------------ helpers
 
     def _observe(self, reading: RobotReading) -> tuple[dict[str, np.ndarray], bool]:
-        image = self.camera.frame()
+        image = self._frame_for(reading)
         if image.shape != (self.image_size, self.image_size, 3):
             raise ValueError(f"the camera gave a {image.shape} frame, the env needs ({self.image_size},) * 2 + (3,)")
         observation = {
@@ -231,6 +252,29 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         }
         self._seen_success = self._seen_success + 1 if self.success_detector(image, reading) else 0
         return observation, self._seen_success >= self.success_frames
+
+    def _frame_for(self, reading: RobotReading) -> np.ndarray:
+        """The camera's frame to pair with ``reading``: read again while it is more than :data:`MAX_FRAME_AGE`
+        older than the state (where both are stamped; a camera without a clock is taken as it comes).
+
+        Raises:
+            CameraFault: still stale after :data:`FRAME_READS` reads.
+        """
+        age = 0.0
+        for _ in range(FRAME_READS):
+            image = self.camera.frame()
+            frame_time = self.camera.frame_time
+            if reading.time is None or frame_time is None:
+                self._frame_age = None
+                return image
+            self._frame_age = age = reading.time - frame_time
+            if age <= MAX_FRAME_AGE:
+                return image
+        raise CameraFault(
+            f"the camera's frames are {1000 * age:.0f} ms older than the arm's state after "
+            f"{FRAME_READS} reads (at most {1000 * MAX_FRAME_AGE:.0f} ms allowed): is it streaming at 30 "
+            "frames/s, on USB 3, and is nothing else reading it?"
+        )
 
     def _info(
         self,
@@ -257,6 +301,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "ended_by": ended_by,
             "reward_success": self.success_reward if success else 0.0,
             "review": review,
+            "frame_age_ms": None if self._frame_age is None else round(1000 * self._frame_age, 1),
         }
         if review is not None:
             info["review_image"] = image

@@ -16,6 +16,10 @@ from cfpred.rl.states import STATES
 from cfpred.robot.gripper import HAND_OPENING
 from cfpred.robot.interventions import INTERVENTIONS
 
+OPERATOR_FRACTION = 0.5
+"""The share of each minibatch drawn from the operator's transitions once there are any (HIL-SERL samples
+half of each batch from its demonstration buffer, as RLPD does from its offline data)."""
+
 AlgorithmName = Literal["sac", "crossq", "tqc"]
 ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq", "tqc")
 PIXEL_ALGORITHMS: tuple[AlgorithmName, ...] = ("sac", "crossq")
@@ -123,6 +127,9 @@ class PolicyTrainConfig:
         intervention: The operator's input device for corrections during training (``robot`` only;
             :mod:`cfpred.robot.interventions`): ``spacemouse``; while it is moved, its twist replaces the
             policy's action and the replay buffer stores the operator's action. None: no interventions.
+        operator_fraction: With an ``intervention`` device, the share of each minibatch drawn from the
+            operator's transitions once there are any (:mod:`cfpred.rl.operator_buffer`; HIL-SERL's half);
+            0 samples them as any other. Refused without a device, and with ``n_steps`` above 1.
         slot_shift: Radius (m) of the disc from which each training episode's slot displacement is drawn
             (uniform over its area, ``robot`` only): the slot moved from where the target was taught, before
             the episode starts, and put back for evaluations. The paper trains with the slot fixed (0); on the
@@ -182,6 +189,7 @@ class PolicyTrainConfig:
     grasp_schedule: float | None = None
     grasp_width: float | None = None
     intervention: str | None = None
+    operator_fraction: float = OPERATOR_FRACTION
     slot_shift: float = 0.0
     psi_gammas: tuple[float, ...] | None = None
     video_every: int = 0
@@ -287,6 +295,15 @@ class PolicyTrainConfig:
                 f"intervention names the operator's input device on a robot run (--robot): one of "
                 f"{', '.join(INTERVENTIONS)}; got {self.intervention!r} with robot {self.robot}"
             )
+        if self.operator_fraction != OPERATOR_FRACTION and self.intervention is None:
+            raise ValueError("operator_fraction samples the operator's transitions: it goes with --intervention")
+        if not 0 <= self.operator_fraction < 1:
+            raise ValueError(f"operator_fraction must be in [0, 1), got {self.operator_fraction}")
+        if self.operator_fraction and self.intervention is not None and self.n_steps > 1:
+            raise ValueError(
+                "the operator's transitions are sampled one step at a time: n_steps must be 1 with "
+                f"--intervention (or set operator_fraction to 0), got {self.n_steps}"
+            )
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")
         if self.video_every < 0:
@@ -347,4 +364,9 @@ class PolicyTrainConfig:
         }
         if self.algo != "crossq":
             kwargs["tau"] = self.tau
+        if self.intervention is not None and self.operator_fraction:
+            from cfpred.rl.operator_buffer import OperatorReplayBuffer  # SB3's: not at this light module's top
+
+            kwargs["replay_buffer_class"] = OperatorReplayBuffer
+            kwargs["replay_buffer_kwargs"] = {"operator_fraction": self.operator_fraction}
         return kwargs

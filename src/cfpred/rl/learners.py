@@ -20,7 +20,7 @@ import collections
 import multiprocessing
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -43,20 +43,30 @@ if TYPE_CHECKING:
     from cfpred.rl.agents import Agent
     from cfpred.rl.config import PolicyTrainConfig
 
-Transition = tuple[np.ndarray, np.ndarray, np.ndarray, float, bool, bool]
-"""(observation, next observation, action, reward, terminated, truncated)."""
+
+class Transition(NamedTuple):
+    """One step as the replay buffer stores it."""
+
+    observation: np.ndarray
+    next_observation: np.ndarray
+    action: np.ndarray
+    reward: float
+    terminated: bool
+    truncated: bool
+    operator: bool = False
+    """Whether the action was the operator's (an intervention), which :mod:`cfpred.rl.operator_buffer` samples
+    apart."""
 
 
 def add_transition(agent: Agent, transition: Transition) -> None:
     """Adds one transition to the agent's replay buffer; a truncation (time limit) still bootstraps."""
-    observation, next_observation, action, reward, terminated, truncated = transition
     replay_buffer(agent).add(
-        observation[None],
-        next_observation[None],
-        action[None],
-        np.array([reward]),
-        np.array([terminated or truncated]),
-        [{"TimeLimit.truncated": truncated and not terminated}],
+        transition.observation[None],
+        transition.next_observation[None],
+        transition.action[None],
+        np.array([transition.reward]),
+        np.array([transition.terminated or transition.truncated]),
+        [{"TimeLimit.truncated": transition.truncated and not transition.terminated, "operator": transition.operator}],
     )
 
 

@@ -17,12 +17,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cfpred.rl.learners import Transition
+
 if TYPE_CHECKING:
     import gymnasium as gym
 
     from cfpred.data import OfflineDataset
     from cfpred.rl.config import PolicyTrainConfig
-    from cfpred.rl.learners import Transition
 
 
 def observation_infos(
@@ -68,7 +69,7 @@ def prior_transitions(dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig
     actions = (dataset.actions / config.action_scale).astype(np.float32)
     expressible = np.abs(actions).max(axis=1) <= 1.0
     return [
-        (
+        Transition(
             states[dataset.obs_index[i]],
             states[next_rows[i]],
             actions[i],

@@ -21,7 +21,8 @@ simulated workcell (``robot="simulated"``) also logs ``inserted`` and ``insertio
 detector (the classifier pair) called, which is what the run learns from. Every robot run logs
 ``robot_seconds`` (the robot time so far) and ``ended_by`` (``success``, ``torque stop, joint N``,
 ``workspace stop``, ``reflex`` or ``time limit``); a run on the Franka also its control loop's ``overruns``
-(periods that ended late) and ``loop_hz`` in the episode; a run with an operator's input device
+(periods that ended late) and ``loop_hz`` in the episode, and ``frame_age_ms`` (its oldest image against the
+state read with it); a run with an operator's input device
 (``intervention``) the steps of each episode whose action was the operator's (``interventions``).
 A robot run evaluates on its one robot, so an evaluation that falls due mid-episode waits for that training
 episode to end (eval.csv's step says when it ran).
@@ -90,6 +91,9 @@ class EpisodeRow:
     """On the Franka: control periods of the episode that ended late."""
     loop_hz: float | None = None
     """On the Franka: the control loop's rate over the episode."""
+    frame_age_ms: float | None = None
+    """On the Franka: the oldest image of the episode against the state read with it (ms; the env refuses
+    more than ``MAX_FRAME_AGE``)."""
     inserted: bool | None = None
     """On the simulated workcell: whether the simulator's peg was inserted at the end (the ground truth)."""
     insertion_depth_mm: float | None = None

@@ -34,7 +34,7 @@ from cfpred.gvf.model import load as load_gvf
 from cfpred.manifest import check_manifest, claim_output, read_manifest, write_manifest
 from cfpred.rl.agents import actor_bytes, build_agent, explore, replay_buffer, set_actor, vector_size
 from cfpred.rl.config import PolicyTrainConfig
-from cfpred.rl.learners import LocalLearner, RemoteLearner
+from cfpred.rl.learners import LocalLearner, RemoteLearner, Transition
 from cfpred.rl.run_dir import (
     CONFIG_FILE,
     FINISHED_RUN_FILES,
@@ -388,13 +388,24 @@ class PolicyTrainer:
                 frames.append(self.env.get_wrapper_attr("last_observation")["image"])
 
         interventions = 0
+        frame_ages: list[float] = []
 
         def learn(step: Step) -> None:
             nonlocal evaluation_due, interventions
             action = step.info.get("operator_action", step.action)  # the buffer keeps what the arm executed
             interventions += "operator_action" in step.info
+            if step.info.get("frame_age_ms") is not None:
+                frame_ages.append(step.info["frame_age_ms"])
             self.learner.add(
-                (step.observation, step.next_observation, action, step.reward, step.terminated, step.truncated)
+                Transition(
+                    step.observation,
+                    step.next_observation,
+                    action,
+                    step.reward,
+                    step.terminated,
+                    step.truncated,
+                    operator="operator_action" in step.info,
+                )
             )
             self.steps += 1
             record_frame()
@@ -446,6 +457,7 @@ class PolicyTrainer:
                     **({"review": episode.review or ""} if config.review_success else {}),
                     **({"slot_shift_mm": round(1000 * float(np.hypot(*shift[:2])), 1)} if shift is not None else {}),
                     **(self._control_loop() if config.robot == "franka" else {}),
+                    **({"frame_age_ms": max(frame_ages, default="")} if config.robot == "franka" else {}),
                     **truth,
                     **({"interventions": interventions} if config.intervention is not None else {}),
                 }

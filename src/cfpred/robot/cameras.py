@@ -1,12 +1,14 @@
 """Wrist cameras as :class:`~cfpred.robot.driver.Camera`: Intel RealSense, or any UVC camera through OpenCV.
 
 Both deliver the newest frame as square RGB of the policy's image size: the centre square of the
-sensor's frame, resized with area averaging. They need the ``robot`` extra (``pyrealsense2``,
-``opencv-python-headless``); the core package imports neither.
+sensor's frame, resized with area averaging, and stamp it (``frame_time``) on ``time.monotonic``'s clock, the
+Franka driver's, so that the env can refuse a frame older than the state it pairs it with. They need the
+``robot`` extra (``pyrealsense2``, ``opencv-python-headless``); the core package imports neither.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -60,9 +62,11 @@ class OpenCVCamera:
         # One frame of buffer: read() then returns the newest frame, not one queued while the arm moved.
         self._capture.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         self.size = size
+        self.frame_time: float | None = None
 
     def frame(self) -> np.ndarray:
-        """The newest frame.
+        """The newest frame, stamped when ``read`` returned it (OpenCV does not say when it was captured: a
+        frame is up to one frame period older than its stamp).
 
         Raises:
             CameraFault: the camera delivered nothing.
@@ -70,6 +74,7 @@ class OpenCVCamera:
         ok, bgr = self._capture.read()
         if not ok:
             raise CameraFault("the camera delivered no frame")
+        self.frame_time = time.monotonic()
         return square_rgb(self._cv2.cvtColor(bgr, self._cv2.COLOR_BGR2RGB), self.size)
 
     def close(self) -> None:
@@ -103,27 +108,47 @@ class RealSenseCamera:
         except RuntimeError as error:
             raise CameraFault(f"the RealSense camera does not start: {error} (is it plugged in, on USB 3?)") from error
         self._running = True
+        self._rs: Any = rs
         self.size = size
+        self.frame_time: float | None = None
 
     def frame(self) -> np.ndarray:
-        """The newest colour frame; a stream that delivers none within :data:`FRAME_TIMEOUT_MS` is restarted
-        once.
+        """The newest colour frame, without waiting when one arrived since the last call (the control loop
+        goes on); otherwise the next one, and a stream that delivers none within :data:`FRAME_TIMEOUT_MS` is
+        restarted once.
 
         Raises:
             CameraFault: no frame after the restart either.
         """
+        frames = self._pipeline.poll_for_frames()
+        if not frames:
+            frames = self._wait_for_frames()
+        colour = frames.get_color_frame()
+        self.frame_time = self._capture_time(colour)
+        return square_rgb(np.asanyarray(colour.get_data()), self.size)
+
+    def _wait_for_frames(self) -> Any:
         try:
-            frames = self._pipeline.wait_for_frames(FRAME_TIMEOUT_MS)
+            return self._pipeline.wait_for_frames(FRAME_TIMEOUT_MS)
         except RuntimeError:
             self._pipeline.stop()
             self._pipeline.start(self._config)
             try:
-                frames = self._pipeline.wait_for_frames(FRAME_TIMEOUT_MS)
+                return self._pipeline.wait_for_frames(FRAME_TIMEOUT_MS)
             except RuntimeError as error:
                 raise CameraFault(
                     f"the RealSense camera delivered no frame in {FRAME_TIMEOUT_MS} ms: {error}"
                 ) from error
-        return square_rgb(np.asanyarray(frames.get_color_frame().get_data()), self.size)
+
+    def _capture_time(self, colour: Any) -> float:
+        """When ``colour`` was captured, on ``time.monotonic``'s clock: librealsense's global and system
+        timestamps are the host's wall clock in ms (the global one converted from the camera's own clock);
+        a frame stamped only on the camera's clock gets the time it reached cfpred."""
+        now = time.monotonic()
+        domains = self._rs.timestamp_domain
+        if colour.get_frame_timestamp_domain() in (domains.global_time, domains.system_time):
+            return now - (time.time() - colour.get_timestamp() / 1000.0)
+        return now
 
     def close(self) -> None:
         """Stops the stream, once (librealsense raises when a stopped pipeline is stopped again)."""

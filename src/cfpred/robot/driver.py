@@ -22,12 +22,15 @@ class RobotReading:
         joint_velocities: Joint velocities (7,), rad/s.
         external_torques: Estimated external joint torques (7,), Nm (Franka's ``tau_ext_hat_filtered``).
         ee_pose: Base-frame 4x4 transform of the end-effector (Franka's TCP, the hand's flange + 0.1034 m).
+        time: When the state was read (s), on the clock its camera stamps frames with (:attr:`Camera.frame_time`):
+            ``time.monotonic`` on the Franka, the robot time on the simulated arm; None where not known.
     """
 
     joints: np.ndarray
     joint_velocities: np.ndarray
     external_torques: np.ndarray
     ee_pose: np.ndarray
+    time: float | None = None
 
 
 class RobotFault(RuntimeError):
@@ -80,7 +83,15 @@ class RobotDriver(Protocol):
 
 
 class Camera(Protocol):
-    """A source of RGB frames: the eye-in-hand camera."""
+    """A source of RGB frames: the eye-in-hand camera.
+
+    Attributes:
+        frame_time: When the last :meth:`frame` was captured (s), on the clock of the arm's readings
+            (:attr:`RobotReading.time`), so that the env can refuse a frame older than the state it pairs it
+            with; None where the camera cannot say (its frames are then taken as they come).
+    """
+
+    frame_time: float | None
 
     def frame(self) -> np.ndarray:
         """The newest frame, (height, width, 3) uint8 RGB."""

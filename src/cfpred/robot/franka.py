@@ -235,7 +235,8 @@ class FrankaPanda:
         return CONTROL_DT
 
     def read(self) -> RobotReading:
-        """The robot's state: q, dq, tau_ext_hat_filtered (less the tare) and O_T_EE.
+        """The robot's state: q, dq, tau_ext_hat_filtered (less the tare) and O_T_EE, stamped with the clock
+        (``time.monotonic``, the cameras' clock too).
 
         Raises:
             RobotFault: the connection to the robot is lost.
@@ -249,6 +250,7 @@ class FrankaPanda:
             joint_velocities=np.asarray(state.dq, dtype=np.float64).reshape(7),
             external_torques=self._raw_torques(state) - self._torque_offset,
             ee_pose=np.asarray(state.O_T_EE.matrix, dtype=np.float64).reshape(4, 4),
+            time=self._clock(),
         )
 
     @staticmethod

@@ -13,6 +13,7 @@ never reads it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
@@ -93,6 +94,7 @@ class SimulatedPanda:
             joint_velocities=world.data.qvel[world.arm.dof_index].copy(),
             external_torques=torques,
             ee_pose=world.ee_transform(),
+            time=self.elapsed,
         )
 
     def command_joint_velocities(self, velocities: np.ndarray) -> RobotReading:
@@ -137,13 +139,22 @@ class SimulatedPanda:
 
 
 class SimulatedCamera:
-    """The world's wrist camera as a :class:`~cfpred.robot.driver.Camera`."""
+    """The world's wrist camera as a :class:`~cfpred.robot.driver.Camera`.
 
-    def __init__(self, world: PegInHoleWorld) -> None:
+    Args:
+        world: The scene it renders.
+        clock: The arm's clock (its driver's robot time), which stamps each frame: a render shows the state
+            of that instant. None leaves frames unstamped.
+    """
+
+    def __init__(self, world: PegInHoleWorld, clock: Callable[[], float] | None = None) -> None:
         self.world = world
+        self._clock = clock
+        self.frame_time: float | None = None
 
     def frame(self) -> np.ndarray:
         """The wrist camera's current image."""
+        self.frame_time = None if self._clock is None else self._clock()
         return self.world.eye_image()
 
     def close(self) -> None:

@@ -68,7 +68,7 @@ class SimulatedWorkcell:
     ) -> None:
         self.world = PegInHoleWorld(scene, image_size)
         self.driver = SimulatedPanda(self.world, torque_noise, seed=seed)
-        self.camera = SimulatedCamera(self.world)
+        self.camera = SimulatedCamera(self.world, clock=lambda: self.driver.elapsed)
         self.layout = centre_layout()
         self._taught_slot = self.layout.slot_position.copy()  # where the slot stands while a target is taught
         self.world.place_arm(self.world.arm.ready_pose)
@@ -147,12 +147,15 @@ class MirroredCamera:
     def __init__(self, driver: RobotDriver, image_size: int = IMAGE_SIZE) -> None:
         self._driver = driver
         self.workcell: SimulatedWorkcell | None = SimulatedWorkcell(image_size)
+        self.frame_time: float | None = None
 
     def frame(self) -> np.ndarray:
-        """The wrist camera's view at the arm's current joints."""
+        """The wrist camera's view at the arm's current joints, stamped with the time of their reading."""
         if self.workcell is None:
             raise RuntimeError("the mirrored camera is closed")
-        self.workcell.world.place_arm(self._driver.read().joints)
+        reading = self._driver.read()
+        self.workcell.world.place_arm(reading.joints)
+        self.frame_time = reading.time
         return self.workcell.camera.frame()
 
     def close(self) -> None:
