@@ -98,3 +98,25 @@ def test_the_stages_table_reads_a_benchmarks_committed_summaries(tmp_path: Path)
     assert "the offline stage's share of the final rate's variance: 89%" in report(results, within=25_000)
     with pytest.raises(FileNotFoundError, match="holds no offline_O/seed_S/summary.json"):
         stage_summaries(tmp_path / "offline_0")
+
+
+def test_two_arms_on_the_same_stages_are_compared_run_by_run(tmp_path: Path) -> None:
+    from cfpred.experiments.learning import paired_report
+
+    for arm, finals in {"ir": [0.5, 0.6, 0.7, 0.4], "clip": [0.6, 0.8, 0.7, 0.5]}.items():
+        for (stage, seed), final in zip([(5, 0), (5, 1), (6, 0), (6, 1)], finals, strict=True):
+            run = tmp_path / arm / f"offline_{stage}" / f"seed_{seed}"
+            run.mkdir(parents=True)
+            (run / "summary.json").write_text(json.dumps(_summary(20_000 if final > 0.55 else None, final)))
+    text = paired_report(tmp_path / "ir", tmp_path / "clip", within=25_000)
+    rows = {
+        line.split("|")[1].strip(): [cell.strip() for cell in line.split("|")[2:-1]] for line in text.splitlines()[2:4]
+    }
+    assert rows["ir"] == ["4", "4", "2", "0", "10", "-", "-", "0.55"]  # 80 % by 25k on 2 of 4: median never
+    assert rows["clip"] == ["4", "4", "3", "0", "10", "20,000", "-", "0.65"]
+    assert "final rate, clip - ir, paired over 4 runs on offline stages 5, 6: 0.100 [" in text
+    assert text.endswith("clip higher in 3 of 4")
+    (tmp_path / "other" / "offline_7" / "seed_0").mkdir(parents=True)
+    (tmp_path / "other" / "offline_7" / "seed_0" / "summary.json").write_text(json.dumps(_summary(None, 0.5)))
+    with pytest.raises(FileNotFoundError, match="share no offline_O/seed_S run"):
+        paired_report(tmp_path / "ir", tmp_path / "other")

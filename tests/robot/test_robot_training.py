@@ -14,7 +14,9 @@ from cfpred.gvf import load as load_gvf
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
 from cfpred.rl.wrappers import make_online_env
+from cfpred.robot.driver import CameraFault
 from cfpred.robot.safety import SafetyLimits
+from cfpred.robot.simulated import SimulatedCamera
 from tests.configs import small_run
 from tests.rl.interrupt import interrupt_training_at
 from tests.robot.classifiers import constant_classifier, taught_target_and_pair
@@ -54,6 +56,30 @@ def test_a_robot_run_trains_and_resumes_bit_for_bit(
             train_policy(config, tmp_path / "run", progress=False)
     resumed = train_policy(config, tmp_path / "run", resume=True, progress=False)
     # Robot time is what the arm spent: the resumed run's first reset moves from another pose, so it differs.
+    timeless = {"wall_seconds": 0, "robot_hours": 0}
+    assert {**resumed, **timeless} == {**whole, **timeless}
+    assert (tmp_path / "run" / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()
+
+
+def test_a_camera_that_stalls_mid_run_is_a_camera_fault_and_the_run_resumes_bit_for_bit(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
+    config = _config(tiny_gvf_dir, *robot_inputs)
+    whole = train_policy(config, tmp_path / "whole", progress=False)
+    frame, calls = SimulatedCamera.frame, []
+
+    def stalling_frame(self):  # from its 250th frame on, every frame stamped as a second old
+        image = frame(self)
+        calls.append(None)
+        if len(calls) >= 250:
+            self.frame_time -= 1.0
+        return image
+
+    with monkeypatch.context() as patch:
+        patch.setattr(SimulatedCamera, "frame", stalling_frame)
+        with pytest.raises(CameraFault, match=r"1000 ms older than the arm's state after 3 reads"):
+            train_policy(config, tmp_path / "run", progress=False)
+    resumed = train_policy(config, tmp_path / "run", resume=True, progress=False)
     timeless = {"wall_seconds": 0, "robot_hours": 0}
     assert {**resumed, **timeless} == {**whole, **timeless}
     assert (tmp_path / "run" / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()

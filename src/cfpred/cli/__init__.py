@@ -321,6 +321,7 @@ def eval_gvf(
 @config_option("--grasp-width", PolicyTrainConfig, "grasp_width", click.FloatRange(0.0, min_open=True))
 @config_option("--intervention", PolicyTrainConfig, "intervention", click.Choice(list(INTERVENTIONS)))
 @config_option("--operator-fraction", PolicyTrainConfig, "operator_fraction", click.FloatRange(0.0, 1.0, max_open=True))
+@config_option("--live-view", PolicyTrainConfig, "live_view", click.IntRange(0, 65535), metavar="PORT")
 @config_option("--slot-shift", PolicyTrainConfig, "slot_shift", click.FloatRange(0.0, MAX_SLOT_SHIFT))
 @config_option("--video-every", PolicyTrainConfig, "video_every", click.IntRange(min=0))
 @click.option("--resume", is_flag=True, help="Continue the run in OUT to the same total.")

@@ -260,13 +260,21 @@ def sweep_table_command(root: Path, plot: Path | None) -> None:
     show_default=True,
     help="Count the runs that reach 90 %% within this many steps (issue 27's target).",
 )
-def stages_table_command(root: Path, within: int) -> None:
+@click.option(
+    "--against",
+    type=_EXISTING_DIR,
+    help="A second arm laid out as ROOT (the same stages and policy seeds): compare the two run by run.",
+)
+def stages_table_command(root: Path, within: int, against: Path | None) -> None:
     """The learning benchmark over offline stages from committed summaries (ROOT/offline_O/seed_S): each run's
-    steps to 50 / 80 / 90 %, the runs reaching 90 % in time, and the offline stage's share of the variance."""
-    from cfpred.experiments.learning import report, stage_summaries
+    steps to 50 / 80 / 90 %, the runs reaching 90 % in time, and the offline stage's share of the variance;
+    with --against, the two arms side by side and the final rate's paired difference."""
+    from cfpred.experiments.learning import paired_report, report, stage_summaries
 
     try:
-        click.echo(report(stage_summaries(root), within=within))
+        click.echo(
+            report(stage_summaries(root), within=within) if against is None else paired_report(root, against, within)
+        )
     except FileNotFoundError as error:
         raise click.UsageError(str(error)) from error
 

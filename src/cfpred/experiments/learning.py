@@ -204,6 +204,70 @@ def stage_summaries(root: Path) -> list[dict[str, Any]]:
     return sorted(results, key=lambda r: (r["offline_seed"], r["seed"]))
 
 
+PAIRED_LEVELS = (50, 80, 90)
+"""The success levels (%) the paired comparison counts and takes medians of."""
+
+
+def _median_steps(results: list[dict[str, Any]], level: int) -> str:
+    """The median steps to ``level`` % over runs, a run that never reached it counting as never ("-")."""
+    import statistics
+
+    steps = [r[f"steps_to_{level}"] for r in results]
+    median = statistics.median(float("inf") if s is None else s for s in steps)
+    return "-" if median == float("inf") else f"{median:,.0f}"
+
+
+def paired_report(first: Path, second: Path, within: int = TARGET_STEPS, seed: int = 0) -> str:
+    """Two arms of the learning benchmark on the same offline stages and policy seeds, each root laid out as
+    :func:`stage_summaries` reads it (``ROOT/offline_O/seed_S``): per arm its runs reaching 50 / 80 / 90 %
+    within ``within`` steps, the median steps to each and the mean final rate; then the final rate's paired
+    difference (second - first, run by run) with rliable's bootstrap interval over the pairs, and the share
+    of pairs in which the second arm ends higher.
+
+    Raises:
+        FileNotFoundError: a root holds no summaries, or the two share no (stage, seed) pair.
+    """
+    import statistics
+
+    import numpy as np
+
+    from cfpred.experiments.intervals import mean_and_iqm
+
+    arms = {
+        Path(root).name: {(r["offline_seed"], r["seed"]): r for r in stage_summaries(root)} for root in (first, second)
+    }
+    (name_a, runs_a), (name_b, runs_b) = arms.items()
+    pairs = sorted(set(runs_a) & set(runs_b))
+    if not pairs:
+        raise FileNotFoundError(f"{first} and {second} share no offline_O/seed_S run")
+    rows = []
+    for name, runs in ((name_a, runs_a), (name_b, runs_b)):
+        results = [runs[pair] for pair in pairs]
+        reached = [
+            sum(r[f"steps_to_{level}"] is not None and r[f"steps_to_{level}"] <= within for r in results)
+            for level in PAIRED_LEVELS
+        ]
+        medians = [_median_steps(results, level) for level in PAIRED_LEVELS]
+        final = statistics.fmean(r["final_success_rate_100"] for r in results)
+        rows.append([name, len(results), *reached, *medians, round(final, 3)])
+    header = [
+        "arm",
+        "runs",
+        *(f"reach {level} % by {within // 1000}k" for level in PAIRED_LEVELS),
+        *(f"median steps to {level} %" for level in PAIRED_LEVELS),
+        "mean final rate",
+    ]
+    differences = [runs_b[p]["final_success_rate_100"] - runs_a[p]["final_success_rate_100"] for p in pairs]
+    estimate = mean_and_iqm(np.array(differences), seed, f"paired {name_b} - {name_a}")["mean"]
+    stages = ", ".join(str(stage) for stage in sorted({stage for stage, _ in pairs}))
+    summary = (
+        f"final rate, {name_b} - {name_a}, paired over {len(pairs)} runs on offline stages {stages}: "
+        f"{estimate.text(3)} (95 % bootstrap over the pairs); {name_b} higher in "
+        f"{sum(d > 0 for d in differences)} of {len(pairs)}"
+    )
+    return format_table(header, rows) + "\n" + summary
+
+
 def sweep_report(root: Path) -> str:
     """One row per run of a sweep laid out as ``ROOT/CONFIG/seed_S/summary.json``; configs in the order of
     their median steps to 80 % over their seeds (a seed that never reached 80 % counts as never)."""

@@ -130,6 +130,9 @@ class PolicyTrainConfig:
         operator_fraction: With an ``intervention`` device, the share of each minibatch drawn from the
             operator's transitions once there are any (:mod:`cfpred.rl.operator_buffer`; HIL-SERL's half);
             0 samples them as any other. Refused without a device, and with ``n_steps`` above 1.
+        live_view: The port of a page on this machine (``http://127.0.0.1:PORT/``) that shows the wrist camera's
+            newest image and the step, for the operator (``robot`` only; :mod:`cfpred.robot.live_view`); 0
+            takes a free port, which the log names. None: no page.
         slot_shift: Radius (m) of the disc from which each training episode's slot displacement is drawn
             (uniform over its area, ``robot`` only): the slot moved from where the target was taught, before
             the episode starts, and put back for evaluations. The paper trains with the slot fixed (0); on the
@@ -190,6 +193,7 @@ class PolicyTrainConfig:
     grasp_width: float | None = None
     intervention: str | None = None
     operator_fraction: float = OPERATOR_FRACTION
+    live_view: int | None = None
     slot_shift: float = 0.0
     psi_gammas: tuple[float, ...] | None = None
     video_every: int = 0
@@ -303,6 +307,11 @@ class PolicyTrainConfig:
             raise ValueError(
                 "the operator's transitions are sampled one step at a time: n_steps must be 1 with "
                 f"--intervention (or set operator_fraction to 0), got {self.n_steps}"
+            )
+        if self.live_view is not None and (self.robot is None or not 0 <= self.live_view <= 65535):
+            raise ValueError(
+                f"live_view is the port (0 to 65535; 0: a free one) of a robot run's page (--robot), got "
+                f"{self.live_view!r} with robot {self.robot}"
             )
         if self.grasp_schedule is not None and not 0 < self.grasp_schedule <= 1:
             raise ValueError(f"grasp_schedule must be a success rate in (0, 1], got {self.grasp_schedule}")

@@ -280,7 +280,7 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
         seed=config.seed,
         grasp_width=config.grasp_width,
     )
-    env = PegInHoleRealEnv(
+    env: gym.Env = PegInHoleRealEnv(
         cell.driver,
         cell.camera,
         target,
@@ -290,6 +290,14 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
         success_frames=config.success_frames,
         success_review=cell.review_success if config.review_success else None,
     )
+    if config.live_view is not None:
+        from cfpred.robot.live_view import LiveView, LiveViewWrapper
+
+        try:
+            env = LiveViewWrapper(env, LiveView(config.live_view))
+        except BaseException:
+            cell.close()  # the arm and camera are open already
+            raise
     return WorkcellEnv(env, cell)
 
 
