@@ -77,7 +77,7 @@ class Episode:
     @property
     def review(self) -> str | None:
         """The reviewer's answer to a success call that ended the episode on a robot's env (``confirmed``,
-        ``overruled``), else None."""
+        ``overruled``), ``missed`` for a success the operator called that the detector did not, else None."""
         return self.info.get("review")
 
 

@@ -1,10 +1,13 @@
 """The operator's review of the classifier pair's success calls (``--review-success``): an overruled call
-ends the episode as a failure, every answer is kept with its image, and the labels train the pair again."""
+ends the episode as a failure, every answer is kept with its image, and the labels train the pair again; and
+the success key (``--success-key``) for a success the pair missed."""
 
 from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -12,10 +15,17 @@ import pytest
 from click.testing import CliRunner
 
 from cfpred.cli import cli
+from cfpred.controllers.factory import make_controller
 from cfpred.data import load_dataset
-from cfpred.representations.success_classifiers import train_success_classifiers
+from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
+from cfpred.episodes import run_episode
+from cfpred.representations.success_classifiers import ClassifierPair, train_success_classifiers
+from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
 from cfpred.robot.labels import LABELS_DIR, LabelError, load_labels, record_label
+from cfpred.robot.success_key import SuccessKey, success_key_pressed
+from cfpred.robot.target import TaughtTarget
+from cfpred.robot.workcell import SimulatedWorkcell
 from tests.robot.classifiers import taught_target_and_pair
 from tests.robot.test_robot_training import _config
 
@@ -130,3 +140,61 @@ def test_a_share_of_each_minibatch_from_the_labels_teaches_the_pair_what_they_sa
         )
         called[fraction] = ClassifierPair(out / "first", out / "second").probabilities(overruled).min(axis=1)
     assert np.all(called[0.0] > 0.9) and np.all(called[0.25] < called[0.0] - 0.3), called
+
+
+@pytest.fixture(scope="module")
+def blind_pair(tmp_path_factory) -> tuple[Path, Path]:
+    """A taught target on the simulated workcell, and a pair of classifiers that never call success."""
+    return taught_target_and_pair(tmp_path_factory.mktemp("blind"), bias=-5.0)
+
+
+def test_the_success_key_is_ctrl_backslash_taken_once_per_press_and_only_inside() -> None:
+    before = signal.getsignal(signal.SIGQUIT)
+    with SuccessKey():
+        assert not success_key_pressed()
+        os.kill(os.getpid(), signal.SIGQUIT)
+        assert success_key_pressed()
+        assert not success_key_pressed()  # taken
+    assert signal.getsignal(signal.SIGQUIT) == before and not success_key_pressed()
+
+
+def test_a_success_the_pair_misses_ends_the_episode_when_the_operator_calls_it(blind_pair: tuple[Path, Path]) -> None:
+    # PBVS inserts the peg on the workcell; the blind pair never says so, the simulated operator does.
+    target, classifiers = blind_pair
+    workcell = SimulatedWorkcell(seed=0)
+    pair = ClassifierPair(classifiers / "first", classifiers / "second")
+    env = PegInHoleRealEnv(
+        workcell.driver, workcell.camera, TaughtTarget.load(target), pair, missed_success=workcell.missed_success
+    )
+    controller = make_controller("pbvs", seed=0)
+    endings = []
+    for seed in range(3):
+        controller.reset(seed=seed)
+        episode = run_episode(env, lambda o, i: controller.act(o, i)[0], seed, max_steps=100)
+        endings.append((episode.ending, episode.review, episode.success, workcell.is_success()))
+    workcell.close()
+    assert ("success", "missed", True, True) in endings
+    assert all(review != "missed" or inserted for _, review, _, inserted in endings)
+
+
+def test_a_run_with_the_success_key_logs_the_missed_successes_and_keeps_them_as_labels(
+    blind_pair: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path, monkeypatch
+) -> None:
+    calls = []
+
+    def every_twentieth_step(self) -> bool:  # an operator who calls a success on every 20th step asked
+        calls.append(None)
+        return len(calls) % 20 == 0
+
+    monkeypatch.setattr(SimulatedWorkcell, "missed_success", every_twentieth_step)
+    config = _config(tiny_gvf_dir, *blind_pair, steps=60, learning_starts=10, success_key=True, grasp_schedule=None)
+    train_policy(config, tmp_path / "run", progress=False)
+    with open(tmp_path / "run" / "episodes.csv") as file:
+        rows = list(csv.DictReader(file))
+    missed = [row for row in rows if row["review"] == "missed"]
+    assert len(missed) == 3 and all(row["success"] == "True" and row["ended_by"] == "success" for row in missed)
+    assert all(row["review"] == "" for row in rows if row not in missed)
+    images, inserted = load_labels([tmp_path / "run"], image_size=84)
+    assert images.shape == (3, 84, 84, 3) and inserted.all()
+    with pytest.raises(ValueError, match="success_key calls a success the robot's classifier pair missed"):
+        PolicyTrainConfig(gvf=str(tiny_gvf_dir), success_key=True)

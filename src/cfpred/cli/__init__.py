@@ -318,6 +318,7 @@ def eval_gvf(
 @config_option("--torque-thresholds", PolicyTrainConfig, "torque_thresholds", TORQUE_THRESHOLDS)
 @config_option("--success-frames", PolicyTrainConfig, "success_frames", click.IntRange(min=1))
 @config_option("--review-success", PolicyTrainConfig, "review_success", bool)
+@config_option("--success-key", PolicyTrainConfig, "success_key", bool)
 @config_option("--grasp-width", PolicyTrainConfig, "grasp_width", click.FloatRange(0.0, min_open=True))
 @config_option("--intervention", PolicyTrainConfig, "intervention", click.Choice(list(INTERVENTIONS)))
 @config_option("--operator-fraction", PolicyTrainConfig, "operator_fraction", click.FloatRange(0.0, 1.0, max_open=True))

@@ -63,10 +63,11 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | robot_fault | the driver's fault this step (a reflex; the episode is truncated), or None |
     | ended_by | what ended the episode (success, torque stop, joint N, workspace stop, reflex, overruled) |
     | reward_success | the success term of the reward |
-    | review | the reviewer's answer to the detector's success call this step (confirmed, overruled), or None |
+    | review | the answer to the detector's success call (confirmed, overruled), missed (a success it missed), or None |
     | frame_age_ms | how much older the image is than the state read with it (ms; negative: newer), or None |
 
-    On a step with a review, ``info["review_image"]`` is also the image the reviewer was shown.
+    On a step with a review, ``info["review_image"]`` is also the image the reviewer was shown (or, for a
+    missed success, the image of the step the operator called it on).
 
     Each image is paired with the state read just before it: a frame more than :data:`MAX_FRAME_AGE` older
     than that state is read again, up to :data:`FRAME_READS` times, then the step raises ``CameraFault``.
@@ -82,6 +83,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     has stopped and lifted), and by the time limit of the caller's ``TimeLimit`` wrapper. With a
     ``success_review``, each success the detector calls is first put to the reviewer with the arm held:
     confirmed, it ends the episode as success; overruled, as a failure (``truncated``, no success reward).
+    With ``missed_success``, it is asked at each step that the detector sees no success and no stop ended:
+    True ends the episode as success (the operator saw the peg in; review ``missed``).
 
     ## Arguments
 
@@ -100,6 +103,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | start_yaw_range | (-0.3, 0.3) | start yaw about the target's axis (rad) |
     | success_frames | 1 | frames in a row on which the detector must see success before it counts |
     | success_review | None | asked, with the image, whether the peg is in truth inserted when the detector says so |
+    | missed_success | None | asked at the other steps whether the operator called a success the detector missed |
 
     Raises:
         ValueError: a detector that reads another image size, bad ranges, or ``success_frames`` below 1.
@@ -124,6 +128,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         start_yaw_range: tuple[float, float] = (-0.3, 0.3),
         success_frames: int = 1,
         success_review: Callable[[np.ndarray], bool] | None = None,
+        missed_success: Callable[[], bool] | None = None,
     ) -> None:
         if success_detector.image_size not in (None, image_size):
             raise ValueError(
@@ -143,6 +148,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.success_detector = success_detector
         self.success_frames = success_frames
         self.success_review = success_review
+        self.missed_success = missed_success
         self._seen_success = 0  # frames in a row on which the detector saw success
         self._frame_age: float | None = None  # the last image's age against its state (s)
         self.image_size = image_size
@@ -219,6 +225,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             reading = self.driver.stop()  # held while the reviewer looks
             success = bool(self.success_review(observation["image"]))
             review = "confirmed" if success else "overruled"
+        elif self.missed_success is not None and stop is None and fault is None and self.missed_success():
+            success, review = True, "missed"
         truncated = stop is not None or fault is not None or review == "overruled"
         self._ended = success or truncated
         reward = self.success_reward if success else 0.0

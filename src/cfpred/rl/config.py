@@ -118,6 +118,10 @@ class PolicyTrainConfig:
             (``robot`` only): the operator on the Franka, the simulator's ground truth on the simulated
             workcell. An overruled call ends the episode as a failure; every answer is kept with its image
             in ``RUN/operator_labels`` for the pair's next training (:mod:`cfpred.robot.labels`).
+        success_key: Let the operator end an episode in success that the classifier pair does not call (a peg
+            the operator sees inserted: :mod:`cfpred.robot.success_key`, Ctrl+\\ on the Franka; on the
+            simulated workcell an operator who presses it the moment the peg is in), its image kept as a
+            success label (robot only).
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
@@ -189,6 +193,7 @@ class PolicyTrainConfig:
     torque_thresholds: tuple[float, ...] | None = None
     success_frames: int = 1
     review_success: bool = False
+    success_key: bool = False
     grasp_schedule: float | None = None
     grasp_width: float | None = None
     intervention: str | None = None
@@ -278,6 +283,8 @@ class PolicyTrainConfig:
             raise ValueError("review_success reviews the robot's success classifiers' calls (--robot)")
         elif self.slot_shift:
             raise ValueError("slot_shift moves the robot cell's slot (--robot); the simulator's is its env's draw")
+        if self.success_key and self.robot is None:
+            raise ValueError("success_key calls a success the robot's classifier pair missed: it needs --robot")
         if not (math.isfinite(self.slot_shift) and 0 <= self.slot_shift <= MAX_SLOT_SHIFT):
             raise ValueError(f"slot_shift must be a radius in [0, {MAX_SLOT_SHIFT}] m, got {self.slot_shift}")
         if isinstance(self.success_frames, bool) or not isinstance(self.success_frames, int) or self.success_frames < 1:

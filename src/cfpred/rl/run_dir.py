@@ -84,7 +84,8 @@ class EpisodeRow:
     ended_by: str | None = None
     """A robot run's: what ended it (success, torque stop, joint N, workspace stop, reflex, time limit, overruled)."""
     review: str | None = None
-    """With operator review: the reviewer's answer to a success call (confirmed, overruled), else None."""
+    """With operator review: the reviewer's answer to a success call (confirmed, overruled); with the success
+    key, missed (the operator called a success the pair did not); else None."""
     slot_shift_mm: float | None = None
     """With ``slot_shift``: how far the slot stood from where the target was taught (mm)."""
     overruns: int | None = None

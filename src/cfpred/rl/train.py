@@ -55,6 +55,7 @@ from cfpred.rl.run_dir import (
 )
 from cfpred.robot.abort import AbortKey
 from cfpred.robot.labels import record_label
+from cfpred.robot.success_key import SuccessKey
 from cfpred.seeding import stream_rng, stream_seed
 from cfpred.threads import claim_core, release_core, use_available_cores
 from cfpred.video import write_video
@@ -409,10 +410,9 @@ class PolicyTrainer:
             )
             self.steps += 1
             record_frame()
-            if "review_image" in step.info:  # the reviewer answered the pair's success call
-                record_label(
-                    self.run_dir, len(self.episodes), step.info["review_image"], step.info["review"] == "confirmed"
-                )
+            if "review_image" in step.info:  # the operator answered the pair's call, or called a success it missed
+                inserted = step.info["review"] in ("confirmed", "missed")
+                record_label(self.run_dir, len(self.episodes), step.info["review_image"], inserted)
             self._update()
             if self.vice is not None:
                 loss = self.vice.after_step(self.steps, replay_buffer(self.agent))
@@ -454,7 +454,7 @@ class PolicyTrainer:
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
                     **({"ended_by": episode.ending} if config.robot is not None else {}),
-                    **({"review": episode.review or ""} if config.review_success else {}),
+                    **({"review": episode.review or ""} if config.review_success or config.success_key else {}),
                     **({"slot_shift_mm": round(1000 * float(np.hypot(*shift[:2])), 1)} if shift is not None else {}),
                     **(self._control_loop() if config.robot == "franka" else {}),
                     **({"frame_age_ms": max(frame_ages, default="")} if config.robot == "franka" else {}),
@@ -607,7 +607,8 @@ def train_policy(
 
     On a robot, Ctrl+C is the abort key from the start (:class:`~cfpred.robot.abort.AbortKey`): the arm is
     brought to rest at the next step or reset and :class:`~cfpred.robot.abort.RunAborted` raised; ``--resume``
-    continues from the last checkpoint.
+    continues from the last checkpoint. With ``success_key``, Ctrl+\\ is the operator's success key
+    (:class:`~cfpred.robot.success_key.SuccessKey`).
 
     Raises:
         DirectoryLockedError: another process is training in ``run_dir`` (checked before anything is built).
@@ -617,5 +618,8 @@ def train_policy(
         claim_output(Path(run_dir), "run")
         if resume:
             check_resumable(Path(run_dir))
-        with AbortKey() if config.robot is not None else contextlib.nullcontext():
+        with (
+            AbortKey() if config.robot is not None else contextlib.nullcontext(),
+            SuccessKey() if config.success_key else contextlib.nullcontext(),
+        ):
             return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)

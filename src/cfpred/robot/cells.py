@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from cfpred.robot.driver import Camera, RobotDriver, RobotFault
+from cfpred.robot.success_key import success_key_pressed
 from cfpred.task import IMAGE_SIZE
 
 if TYPE_CHECKING:  # the simulated robot imports MuJoCo; the command line reads this module's names
@@ -72,6 +73,11 @@ class RobotCell(Protocol):
     def review_success(self, image: np.ndarray) -> bool:
         """Whether the peg is in truth inserted, asked with the arm held when the success detector says it is
         (``train-policy --review-success``); ``image`` is what the detector judged."""
+        ...
+
+    def missed_success(self) -> bool:
+        """Whether the operator called a success the detector did not, since last asked (``train-policy
+        --success-key``): asked at every step the detector sees none."""
         ...
 
     def close(self) -> None:
@@ -182,6 +188,11 @@ class FrankaCell:
     def review_success(self, image: np.ndarray) -> bool:
         """The operator's answer: is the peg inserted? (The arm is held; the operator looks at the slot.)"""
         return self._ask_yes_no("the success classifiers call this a success: is the peg inserted?")
+
+    def missed_success(self) -> bool:
+        """Whether the operator pressed the success key (Ctrl+\\, :mod:`cfpred.robot.success_key`) since
+        last asked."""
+        return success_key_pressed()
 
     def _set(self, grasp: Grasp) -> None:
         """The arm held, the operator sets ``grasp``: by hand, or by feeding the peg to the gripper.

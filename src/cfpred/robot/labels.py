@@ -4,7 +4,8 @@ overruled during a robot run, with the image the pair judged, kept to train the 
 HIL-SERL's operator labels the episodes its classifier gets wrong; here the operator answers the one
 question the pair's errors make costly, "is the peg in?", each time the pair ends an episode in success
 (``train-policy --robot ... --review-success``). An overruled call is a failure image the pair took for
-success (the kind of image a grasp it never saw produces); a confirmed one, a success image. Both go back
+success (the kind of image a grasp it never saw produces); a confirmed one, a success image, as is the image
+of a success the pair missed that the operator called with the success key (``--success-key``). All go back
 into the pair's training data with ``train-success-classifier --operator-labels RUN``.
 
 One file per training episode, ``RUN/operator_labels/episode_NNNNNN.npz`` (``image``: uint8 H x W x 3,

@@ -122,6 +122,11 @@ class SimulatedWorkcell:
         (:meth:`is_success`), an operator who never errs."""
         return self.is_success()
 
+    def missed_success(self) -> bool:
+        """The simulated operator's success key: pressed the moment the peg is in (:meth:`is_success`), as by
+        an operator who watches every step and never errs."""
+        return self.is_success()
+
     def insertion_depth(self) -> float:
         """Ground truth: how deep the peg's tip is in the hole (m; negative above its entrance)."""
         return float(self.world.ground_truth()["insertion_depth"])
