@@ -12,15 +12,14 @@ one come to nothing would expect.
 from __future__ import annotations
 
 import signal
-import sys
-import threading
 import time
-from types import FrameType, TracebackType
-from typing import Any, Self
+from types import FrameType
+from typing import Any, ClassVar
 
 import numpy as np
 
 from cfpred.robot.driver import RobotFault
+from cfpred.robot.keys import OperatorKey
 
 
 class RunAborted(RuntimeError):
@@ -38,11 +37,8 @@ REST_STOPS = 30
 ABORT_MESSAGE = "abort: the arm stops at the end of this control period (Ctrl+C again ends at once)"
 """What the first Ctrl+C prints (to stderr)."""
 
-_ENTERED: list[AbortKey] = []
-"""The abort keys entered in this process, innermost last."""
 
-
-class AbortKey:
+class AbortKey(OperatorKey):
     """While entered, the first SIGINT marks an abort as requested instead of raising; the second raises
     ``KeyboardInterrupt``. Outside the main thread (where Python delivers no signals) it only nests.
 
@@ -52,32 +48,14 @@ class AbortKey:
             run_the_robot_job()  # PegInHoleRealEnv calls check_abort(driver) at every step and reset
     """
 
-    def __init__(self) -> None:
-        self.requested = False
-        self._previous: Any = None
-        self._installed = False
+    signum = signal.SIGINT
+    message = ABORT_MESSAGE
+    entered: ClassVar[list[OperatorKey]] = []
 
-    def __enter__(self) -> Self:
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._on_interrupt)
-            self._installed = True
-        _ENTERED.append(self)
-        return self
-
-    def __exit__(
-        self, kind: type[BaseException] | None, error: BaseException | None, traceback: TracebackType | None
-    ) -> None:
-        _ENTERED.remove(self)
-        if self._installed:
-            signal.signal(signal.SIGINT, self._previous)
-            self._installed = False
-
-    def _on_interrupt(self, signum: int, frame: FrameType | None) -> None:
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
         if self.requested:
             raise KeyboardInterrupt
-        self.requested = True
-        # A print, not a log record: logging takes a lock that the interrupted code may hold.
-        print(ABORT_MESSAGE, file=sys.stderr, flush=True)
+        super()._on_signal(signum, frame)
 
 
 def arm_speed(driver: Any) -> float:
@@ -103,7 +81,7 @@ def check_abort(driver: Any) -> None:
         RobotFault: the arm could not be stopped under control (a reflex stopped it already), or is still
             moving after :data:`REST_STOPS` stops.
     """
-    if not any(key.requested for key in _ENTERED):
+    if not any(key.requested for key in AbortKey.entered):
         return
     for _ in range(REST_STOPS):
         driver.stop()

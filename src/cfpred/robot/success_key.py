@@ -12,19 +12,15 @@ default for it would end the process with a core dump); :func:`success_key_press
 from __future__ import annotations
 
 import signal
-import sys
-import threading
-from types import FrameType, TracebackType
-from typing import Any, Self
+from typing import ClassVar
+
+from cfpred.robot.keys import OperatorKey
 
 SUCCESS_MESSAGE = "success key: this episode ends in success at its next step"
 """What a press prints (to stderr)."""
 
-_ENTERED: list[SuccessKey] = []
-"""The success keys entered in this process, innermost last."""
 
-
-class SuccessKey:
+class SuccessKey(OperatorKey):
     """While entered, SIGQUIT (Ctrl+\\) marks a press instead of ending the process. Outside the main thread
     (where Python delivers no signals) it only nests.
 
@@ -34,36 +30,15 @@ class SuccessKey:
             run_the_robot_job()  # the cell's missed_success() takes the press (success_key_pressed)
     """
 
-    def __init__(self) -> None:
-        self.pressed = False
-        self._previous: Any = None
-        self._installed = False
-
-    def __enter__(self) -> Self:
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGQUIT, self._on_press)
-            self._installed = True
-        _ENTERED.append(self)
-        return self
-
-    def __exit__(
-        self, kind: type[BaseException] | None, error: BaseException | None, traceback: TracebackType | None
-    ) -> None:
-        _ENTERED.remove(self)
-        if self._installed:
-            signal.signal(signal.SIGQUIT, self._previous)
-            self._installed = False
-
-    def _on_press(self, signum: int, frame: FrameType | None) -> None:
-        self.pressed = True
-        # A print, not a log record: logging takes a lock that the interrupted code may hold.
-        print(SUCCESS_MESSAGE, file=sys.stderr, flush=True)
+    signum = signal.SIGQUIT
+    message = SUCCESS_MESSAGE
+    entered: ClassVar[list[OperatorKey]] = []
 
 
 def success_key_pressed() -> bool:
     """Whether the operator pressed the success key since the last call (a press is taken once); False
     outside a :class:`SuccessKey`."""
-    pressed = any(key.pressed for key in _ENTERED)
-    for key in _ENTERED:
-        key.pressed = False
+    pressed = any(key.requested for key in SuccessKey.entered)
+    for key in SuccessKey.entered:
+        key.requested = False
     return pressed
