@@ -60,3 +60,28 @@ def test_another_set_of_states_and_the_components_are_tabled(tmp_path: Path) -> 
         components_table(rows, 0.0)
     with pytest.raises(FileNotFoundError, match="seed_\\*/heldout.json"):
         load_seeds(tmp_path)
+
+
+def test_each_gvfs_figures_are_ranked_against_its_online_runs(tmp_path: Path) -> None:
+    from cfpred.experiments.gvf_seeds import outcomes_table
+
+    finals = {(1, "ir"): [0.3, 0.5], (2, "ir"): [0.6, 0.8], (3, "ir"): [0.9, 0.9], (3, "clip"): [0.2]}
+    for seed, r2 in {1: [0.5, -0.4], 2: [0.6, 0.1], 3: [0.9, 0.2]}.items():
+        folder = tmp_path / "scores" / f"seed_{seed}"
+        folder.mkdir(parents=True)
+        report = {"models": [_report("gvf_ir", "ir", r2), _report("gvf_clip", "ir", r2)]}
+        (folder / "heldout.json").write_text(json.dumps(report))
+        config = {"training": {"seed": seed}, "resampling": {"effective_sample_size": 0.01 * seed}}
+        (folder / "gvf_ir_config.json").write_text(json.dumps(config))
+    for (stage, arm), rates in finals.items():
+        for policy_seed, rate in enumerate(rates):
+            run = tmp_path / "online" / arm / f"offline_{stage}" / f"seed_{policy_seed}"
+            run.mkdir(parents=True)
+            (run / "summary.json").write_text(json.dumps({"final_success_rate_100": rate}))
+    rows = load_seeds(tmp_path / "scores")
+    text = outcomes_table(rows, [tmp_path / "online" / "ir"])  # the clip runs are not asked for
+    assert "| 2    |  ir |          2.0 % |         0.6 |           0.1 |    2 |             0.7 |" in text
+    ranks = "resampling ESS: rho +1.00 (p 0.00); R^2 gamma 0: rho +1.00 (p 0.00); R^2 gamma 0.9: rho +1.00 (p 0.00)"
+    assert text.endswith(f"over 3 GVFs: {ranks}")
+    with pytest.raises(ValueError, match="2 of the GVFs have online runs"):
+        outcomes_table([r for r in rows if r["seed"] != 3], [tmp_path / "online" / "ir"])

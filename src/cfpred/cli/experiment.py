@@ -425,17 +425,27 @@ def horizon_probe_command(
     help="Which scores: DIR/seed_*/STATES.json (heldout: the dataset's held-out states; or a policy's, named so).",
 )
 @click.option("--components", type=float, default=None, help="Also R^2 per pose component at this gamma.")
-def gvf_seeds_command(directory: Path, states: str, components: float | None) -> None:
+@click.option(
+    "--online",
+    "online_roots",
+    multiple=True,
+    type=_EXISTING_DIR,
+    help="Also each GVF's figures beside its online runs: a learning-benchmark root (ROOT/offline_S/seed_P) "
+    "named by the arm its runs read; repeatable.",
+)
+def gvf_seeds_command(directory: Path, states: str, components: float | None, online_roots: tuple[Path, ...]) -> None:
     """psi across offline stages: R^2 per gamma of each dataset seed's GVFs on one set of states (its own held-out
     states, or a policy's), the mean over seeds and the Monte-Carlo targets' noise ceiling, from
-    DIR/seed_*/STATES.json (eval-gvf --json)."""
-    from cfpred.experiments.gvf_seeds import components_table, load_seeds, seeds_table
+    DIR/seed_*/STATES.json (eval-gvf --json); with --online, whether those figures rank the GVFs' online runs."""
+    from cfpred.experiments.gvf_seeds import components_table, load_seeds, outcomes_table, seeds_table
 
     try:
         rows = load_seeds(directory, states)
         click.echo(seeds_table(rows))
         if components is not None:
             click.echo(components_table(rows, components))
+        if online_roots:
+            click.echo(outcomes_table(rows, list(online_roots)))
     except (FileNotFoundError, ValueError) as error:
         raise click.ClickException(str(error)) from error
 

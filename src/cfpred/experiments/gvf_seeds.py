@@ -118,3 +118,58 @@ def components_table(rows: list[dict[str, Any]], gamma: float, names: tuple[str,
         mean = np.mean([r["r2_components"][index] for r in chosen], axis=0)
         table.append([f"mean of {len(chosen)}", arm, *(round(float(v), 3) for v in mean)])
     return format_table(["seeds", "arm", *(f"R^2 {name}, gamma {gamma:g}" for name in names)], table)
+
+
+def outcomes_table(rows: list[dict[str, Any]], online_roots: list[Path]) -> str:
+    """Each GVF's own figures (resampling ESS, held-out R^2 per gamma) beside the online runs trained on it,
+    and Spearman's rank correlation of each figure with their mean final rate over the GVFs: whether what a
+    GVF shows before the online stage tells how its policies will fare (issue 27's check before the online
+    stage).
+
+    Args:
+        rows: :func:`load_seeds`'s rows (a GVF per seed and arm).
+        online_roots: Learning-benchmark roots laid out as ``ROOT/offline_S/seed_P/summary.json``, each
+            named by the arm whose GVFs its runs read (``results/x/clip`` holds the runs on arm ``clip``).
+
+    Raises:
+        FileNotFoundError: a root holds no summaries, or no GVF of ``rows`` has runs.
+        ValueError: fewer than 3 GVFs have runs (no rank correlation to speak of).
+    """
+    from scipy.stats import spearmanr
+
+    from cfpred.experiments.learning import stage_summaries
+
+    runs: dict[tuple[int, str], list[dict[str, Any]]] = {}
+    for root in online_roots:
+        for summary in stage_summaries(root):
+            runs.setdefault((summary["offline_seed"], Path(root).name), []).append(summary)
+    matched = [(r, runs[(r["seed"], r["arm"])]) for r in rows if (r["seed"], r["arm"]) in runs]
+    if len(matched) < 3:
+        raise ValueError(f"{len(matched)} of the GVFs have online runs under {[str(r) for r in online_roots]}: need 3")
+    gammas = matched[0][0]["gammas"]
+    finals = [float(np.mean([s["final_success_rate_100"] for s in summaries])) for _, summaries in matched]
+    table = [
+        [
+            row["seed"],
+            row["arm"],
+            "-" if row["ess"] is None else f"{100 * row['ess']:.1f} %",
+            *(round(v, 3) for v in row["r2"]),
+            len(summaries),
+            round(final, 3),
+        ]
+        for (row, summaries), final in zip(matched, finals, strict=True)
+    ]
+    headers = ["seed", "arm", "resampling ESS", *(f"R^2 gamma {g:g}" for g in gammas), "runs", "mean final rate"]
+    figures = {"resampling ESS": [r["ess"] for r, _ in matched]}
+    figures.update({f"R^2 gamma {g:g}": [r["r2"][i] for r, _ in matched] for i, g in enumerate(gammas)})
+    correlations = []
+    for name, values in figures.items():
+        if any(v is None for v in values):
+            continue
+        rho, p_value = spearmanr(values, finals)
+        correlations.append(f"{name}: rho {rho:+.2f} (p {p_value:.2f})")
+    return (
+        format_table(headers, table)
+        + f"\nSpearman's rank correlation with the mean final rate over {len(matched)} GVFs: "
+        + "; ".join(correlations)
+    )
