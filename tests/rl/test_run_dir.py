@@ -55,3 +55,12 @@ def test_the_writer_refuses_a_column_the_reader_does_not_know(tmp_path: Path) ->
     with pytest.raises(ValueError, match="colour"):
         write_logs(tmp_path, [_episode(100, colour="red")], [])
     assert not (tmp_path / "episodes.csv").exists()
+
+
+def test_where_a_run_computes_and_is_watched_is_not_part_of_its_identity() -> None:
+    from cfpred.rl.run_dir import comparable_config
+
+    base = {"config": {"steps": 100, "learner_address": None, "live_view": None}}
+    watched = {"config": {"steps": 100, "learner_address": "local", "live_view": 8080}}
+    longer = {"config": {"steps": 200, "learner_address": None, "live_view": None}}
+    assert comparable_config(base) == comparable_config(watched) != comparable_config(longer)

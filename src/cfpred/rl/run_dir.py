@@ -189,8 +189,9 @@ def read_run_config(run_dir: Path) -> PolicyTrainConfig:
     return PolicyTrainConfig(**json.loads((Path(run_dir) / CONFIG_FILE).read_text())["config"])
 
 
-_PLACEMENT_FIELDS = ("learner_address",)
-"""Config fields that say where a run computes, not what it computes: left out of its identity."""
+_PLACEMENT_FIELDS = ("learner_address", "live_view")
+"""Config fields that say where a run computes or where the operator watches it, not what it computes: left
+out of its identity (a run resumes with another learner address or live-view port)."""
 _PATH_FIELDS = ("gvf", "prior_data", "state_model")
 """Config fields that name inputs by path: compared resolved, so that ``runs/gvf`` and its absolute
 spelling are one input (the GVF's and the state model's contents are compared by their hashes)."""
