@@ -27,3 +27,8 @@ for s in 5 6 7; do
   done
   for arm in ir ln clip rec; do cp $d/gvf_$arm/config.json results/gvf_candidates/seed_$s/gvf_${arm}_config.json; done
 done
+# Seed 8 (2026-12-23, the same machine, from a snapshot of 46c9016): the ir and clip arms only, for the online
+# comparison of results/rho_clip_online (its commands.sh has the collection and training lines):
+d=runs/p27/seed_8
+cfpred eval-gvf --model $d/gvf_ir --compare $d/gvf_clip --dataset $d/dataset --json | tail -1 > results/gvf_candidates/seed_8/heldout.json
+for arm in ir clip; do cp $d/gvf_$arm/config.json results/gvf_candidates/seed_8/gvf_${arm}_config.json; done

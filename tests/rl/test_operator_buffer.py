@@ -27,7 +27,10 @@ def _fill(buffer: ReplayBuffer, steps: int, operator_steps: set[int]) -> None:
 
 
 def test_without_operator_steps_it_samples_as_sb3s_buffer() -> None:
-    plain, marked = ReplayBuffer(100, *SPACES, device="cpu"), OperatorReplayBuffer(100, *SPACES, device="cpu")
+    plain, marked = (
+        ReplayBuffer(100, *SPACES, device="cpu"),
+        OperatorReplayBuffer(100, *SPACES, device="cpu", operator_fraction=0.5),
+    )
     for buffer in (plain, marked):
         _fill(buffer, 60, set())
     np.random.seed(3)

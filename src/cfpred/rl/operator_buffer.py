@@ -17,8 +17,6 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
-from cfpred.rl.config import OPERATOR_FRACTION
-
 
 class OperatorReplayBuffer(ReplayBuffer):
     """SB3's replay buffer with each transition marked as the operator's or the policy's, and
@@ -32,7 +30,8 @@ class OperatorReplayBuffer(ReplayBuffer):
 
     Args:
         *args: SB3's ``ReplayBuffer`` arguments (``buffer_size``, the spaces, ...).
-        operator_fraction: The share of each sample from the operator's transitions, in [0, 1).
+        operator_fraction: The share of each sample from the operator's transitions, in [0, 1)
+            (``PolicyTrainConfig.operator_fraction``).
         **kwargs: SB3's ``ReplayBuffer`` keyword arguments.
 
     Raises:
@@ -40,7 +39,7 @@ class OperatorReplayBuffer(ReplayBuffer):
             that this buffer's does not know of).
     """
 
-    def __init__(self, *args: Any, operator_fraction: float = OPERATOR_FRACTION, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, operator_fraction: float, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         if not 0 <= operator_fraction < 1:
             raise ValueError(f"operator_fraction must be in [0, 1), got {operator_fraction!r}")

@@ -286,8 +286,8 @@ class PolicyTrainer:
         for transition in transitions:
             self.learner.add(transition)
         if self.vice is not None:
-            _, next_states, _, _, terminated, _ = zip(*transitions)
-            self.vice.set_success_examples(np.array(next_states)[np.array(terminated, dtype=bool)])
+            next_states = np.array([t.next_observation for t in transitions])
+            self.vice.set_success_examples(next_states[np.array([t.terminated for t in transitions], dtype=bool)])
 
     def _act(self, observation: np.ndarray) -> np.ndarray:
         """Uniform random actions before ``learning_starts``, then samples of the policy."""
