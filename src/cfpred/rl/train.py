@@ -389,14 +389,15 @@ class PolicyTrainer:
                 frames.append(self.env.get_wrapper_attr("last_observation")["image"])
 
         interventions = 0
-        frame_ages: list[float] = []
+        oldest_frame: float | str = ""  # the episode's largest frame_age_ms ("" where the camera has no clock)
 
         def learn(step: Step) -> None:
-            nonlocal evaluation_due, interventions
+            nonlocal evaluation_due, interventions, oldest_frame
             action = step.info.get("operator_action", step.action)  # the buffer keeps what the arm executed
             interventions += "operator_action" in step.info
-            if step.info.get("frame_age_ms") is not None:
-                frame_ages.append(step.info["frame_age_ms"])
+            age = step.info.get("frame_age_ms")
+            if age is not None:
+                oldest_frame = age if oldest_frame == "" else max(oldest_frame, age)
             self.learner.add(
                 Transition(
                     step.observation,
@@ -457,7 +458,7 @@ class PolicyTrainer:
                     **({"review": episode.review or ""} if config.review_success or config.success_key else {}),
                     **({"slot_shift_mm": round(1000 * float(np.hypot(*shift[:2])), 1)} if shift is not None else {}),
                     **(self._control_loop() if config.robot == "franka" else {}),
-                    **({"frame_age_ms": max(frame_ages, default="")} if config.robot == "franka" else {}),
+                    **({"frame_age_ms": oldest_frame} if config.robot == "franka" else {}),
                     **truth,
                     **({"interventions": interventions} if config.intervention is not None else {}),
                 }

@@ -67,6 +67,7 @@ class LiveView:
 
     def __init__(self, port: int = 0) -> None:
         self._lock = threading.Lock()
+        self._image: np.ndarray | None = None
         self._png: bytes | None = None
         self._caption = "waiting for the first frame"
         view = self
@@ -122,14 +123,20 @@ class LiveView:
         return f"http://{LIVE_VIEW_HOST}:{self.port}/"
 
     def show(self, image: np.ndarray, caption: str) -> None:
-        """Makes ``image`` (H, W, 3 uint8) and ``caption`` what the page shows next."""
-        png = png_bytes(image)
+        """Makes ``image`` (H, W, 3 uint8) and ``caption`` what the page shows next. Only a copy is kept: the
+        PNG is encoded when the page asks for it (every 100 ms, in the server's thread), not in the env's step.
+        """
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            raise ValueError(f"the live view shows (H, W, 3) uint8 images, got {image.shape} {image.dtype}")
         with self._lock:
-            self._png, self._caption = png, caption
+            self._image, self._png, self._caption = image.copy(), None, caption
 
     def latest(self) -> tuple[bytes | None, str]:
-        """The PNG and the caption the page shows now (no PNG before the first :meth:`show`)."""
+        """The PNG and the caption the page shows now (no PNG before the first :meth:`show`); the PNG of one
+        image is encoded once."""
         with self._lock:
+            if self._png is None and self._image is not None:
+                self._png = png_bytes(self._image)
             return self._png, self._caption
 
     def close(self) -> None:
