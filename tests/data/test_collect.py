@@ -224,9 +224,32 @@ def test_a_transition_budget_gives_each_controller_exactly_its_samples(tmp_path:
     assert list(resumed.episode_controllers) == list(dataset.episode_controllers)
 
 
+def test_handovers_within_a_budget_give_each_controller_exactly_its_actions(tmp_path: Path, monkeypatch) -> None:
+    config = CollectionConfig(
+        transitions_per_controller=80, seed=4, max_steps=20, handover_fraction=0.5, handover_steps=(3, 8)
+    )
+    dataset = load_dataset(collect(tmp_path / "budget", config, progress=False))
+    lengths = np.bincount(dataset.episode_index)
+    handovers = dataset.episode_handover_steps
+    handing_over = dataset.episode_controllers == "pbvs_then_random"
+    assert handing_over.sum() >= 2 and np.all((handovers[handing_over] >= 3) & (handovers[handing_over] <= 8))
+    assert np.all(handovers[~handing_over] == -1)
+    pbvs_before = np.minimum(handovers, lengths)[handing_over].sum()
+    assert lengths[dataset.episode_controllers == "pbvs"].sum() + pbvs_before == 80
+    assert lengths[dataset.episode_controllers == "random"].sum() + lengths[handing_over].sum() - pbvs_before == 80
+    # Interrupted after two episodes, the collection resumes to the very same plan and dataset.
+    with monkeypatch.context() as patch:
+        interrupt_collection_at(patch, 3)
+        with pytest.raises(KeyboardInterrupt):
+            collect(tmp_path / "resumed", config, progress=False)
+    resumed = load_dataset(collect(tmp_path / "resumed", config, progress=False))
+    assert np.array_equal(resumed.actions, dataset.actions)
+    assert np.array_equal(resumed.episode_handover_steps, handovers)
+
+
 def test_a_transition_budget_refuses_fractions_and_runs_alongside() -> None:
-    with pytest.raises(ValueError, match="leave pbvs_fraction and handover_fraction at their defaults"):
-        CollectionConfig(transitions_per_controller=100, handover_fraction=0.25)
+    with pytest.raises(ValueError, match="leave pbvs_fraction at its default 0.5, got 0.25"):
+        CollectionConfig(transitions_per_controller=100, pbvs_fraction=0.25)
     with pytest.raises(ValueError, match="transitions_per_controller must be >= 0"):
         CollectionConfig(transitions_per_controller=-1)
 

@@ -17,6 +17,7 @@ from cfpred.data import CollectionConfig, DatasetError
 from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, run_protocol
 from cfpred.experiments.protocol_report import protocol_report, protocol_table
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
+from cfpred.sim.world import CONTROL_DT
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
 TINY = dataclasses.replace(
@@ -58,6 +59,14 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert "| Fig. 7 nominal: how the trials ended" in table
     assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
     assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
+    # The paper's timeline: the offline stages' robot and compute time, the online stage's.
+    timeline = figures["timeline"]
+    assert set(timeline["robot_hours"]) == {"teach", "collection"} and timeline["online_wall_hours"] > 0
+    assert timeline["robot_hours"]["collection"] * 3600 >= dataset.num_transitions * CONTROL_DT - 2  # hours rounded
+    assert set(timeline["compute_hours"]) == {"gvf", "classifiers"}
+    offline = sum(timeline["robot_hours"].values()) + sum(timeline["compute_hours"].values())
+    assert re.search(rf"\| timeline: offline hours in all \(the paper: 4.5\) +\| +{offline:.2f} ", table)
+    assert re.search(r"\| timeline: hours in all, offline \+ online robot \(the paper: 13.2\) +\| +\d", table)
     policy_bytes = (out / "policy" / "policy.msgpack").read_bytes()
     results = tmp_path / "results"
     assert run_protocol(dataclasses.replace(job, results=results / "noisy")) == figures  # a rerun: nothing redone
@@ -77,6 +86,8 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert reseeded["policy_seed"] == 1 and figures["policy_seed"] == 0
     assert json.loads((again / "policy" / "config.json").read_text())["config"]["seed"] == 1
     assert reseeded["classifiers"] == figures["classifiers"]  # the same pair, measured the same
+    no_timeline = r"\| timeline: offline hours in all \(the paper: 4.5\) +\| +n/a "  # copied without timeline.json
+    assert re.search(no_timeline, protocol_table(reseeded))
     # A labelling round at drawn grasps trains the pair again; the online stage reads that pair.
     labelled = tmp_path / "labelled"
     shutil.copytree(again, labelled, ignore=shutil.ignore_patterns("policy"))

@@ -192,6 +192,12 @@ def fig4_recheck_command(run: Path, steps: int, out: Path) -> None:
     help="Replace the profile's offline mix: its 400 runs, this fraction of them PBVS handing over to random "
     "(half stay PBVS alone), instead of the paper profile's 20k transitions per controller.",
 )
+@click.option(
+    "--handover-within-budget",
+    is_flag=True,
+    help="With --handover-fraction on the paper profile: keep its 20k actions per controller, that fraction "
+    "of the episodes PBVS handing over to random within the budget.",
+)
 @config_option("--psi-gammas", PolicyTrainConfig, "psi_gammas", DISCOUNTS)
 @click.option("--steps", type=click.IntRange(min=1), default=None, help="Replace the profile's online steps per run.")
 def learning_command(
@@ -202,6 +208,7 @@ def learning_command(
     algo: str | None,
     image_shift: int | None,
     handover_fraction: float | None,
+    handover_within_budget: bool,
     psi_gammas: tuple[float, ...] | None,
     steps: int | None,
 ) -> None:
@@ -227,6 +234,7 @@ def learning_command(
             psi_gammas,
             steps,
             seed_list(offline_seeds, "--offline-seeds"),
+            handover_within_budget,
         )
     except ValueError as error:
         raise click.UsageError(str(error)) from error

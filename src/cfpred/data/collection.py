@@ -211,34 +211,76 @@ def check_fits_in_memory(config: CollectionConfig) -> None:
         )
 
 
-def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[tuple[int, ControllerName, int]]:
-    """(episode index, its controller, its step limit) of every episode to collect, in order.
+@dataclasses.dataclass(frozen=True)
+class PlannedEpisode:
+    """One episode of a collection's plan.
+
+    Attributes:
+        index: The episode's index (its env seed is the collection's seed plus it).
+        controller: The controller that drives it.
+        max_steps: Its step limit (a budget's last episodes are cut at what is left).
+        handover_step: Under a transition budget, the step at which PBVS hands over to the random controller
+            in a ``pbvs_then_random`` episode, drawn by the plan (so that the budgets can be kept); None when
+            the controller draws it itself or does not hand over.
+    """
+
+    index: int
+    controller: ControllerName
+    max_steps: int
+    handover_step: int | None = None
+
+    def make_controller(self, config: CollectionConfig) -> Controller:
+        """The episode's controller, with ``config``'s settings and the planned handover step."""
+        settings = config.controller_settings()
+        if self.handover_step is not None:
+            settings = dataclasses.replace(settings, handover_steps=(self.handover_step, self.handover_step))
+        return make_controller(self.controller, settings)
+
+
+def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[PlannedEpisode]:
+    """Every episode to collect, in order.
 
     With a transition budget (``config.by_transitions``) the next episode depends on the lengths of those
     before it, read from their shards: the caller writes each episode's shard before asking for the next,
-    and a resumed collection replays the same plan from the shards already on disk.
+    and a resumed collection replays the same plan from the shards already on disk. A handover episode
+    counts its steps before the handover to PBVS's budget and the rest to the random controller's, its
+    handover step and step limit chosen so that neither budget is overrun.
     """
     if not config.by_transitions:
         for index, name in enumerate(config.controller_names()):
-            yield index, name, config.max_steps
+            yield PlannedEpisode(index, name, config.max_steps)
         return
     left: dict[ControllerName, int] = dict.fromkeys(BUDGET_CONTROLLERS, config.transitions_per_controller)
     index = 0
     while open_names := [name for name, count in left.items() if count > 0]:
         draw = np.random.default_rng(stream_seed(config.seed, COLLECTION_ORDER, index))
-        name = open_names[int(draw.integers(len(open_names)))]
-        yield index, name, min(config.max_steps, left[name])
+        # Drawn only with a handover fraction, so that the paper's plan (none) is the same draw for draw.
+        if len(open_names) == 2 and config.handover_fraction > 0 and draw.random() < config.handover_fraction:
+            low, high = config.handover_steps
+            handover = min(int(draw.integers(low, high + 1)), left["pbvs"])
+            planned = PlannedEpisode(
+                index, "pbvs_then_random", min(config.max_steps, handover + left["random"]), handover
+            )
+        else:
+            name = open_names[int(draw.integers(len(open_names)))]
+            planned = PlannedEpisode(index, name, min(config.max_steps, left[name]))
+        yield planned
         shard = _read_shard(_shard_path(shards, index))
         if shard is None:
             raise RuntimeError(f"episode {index}'s shard was not written before the next episode was planned")
-        left[name] -= len(shard["actions"])
+        steps = len(shard["actions"])
+        if planned.handover_step is None:
+            left[planned.controller] -= steps
+        else:
+            left["pbvs"] -= min(planned.handover_step, steps)
+            left["random"] -= max(0, steps - planned.handover_step)
         index += 1
 
 
 def _assemble(
-    shards: Path, destination: Path, config: CollectionConfig, source: EpisodeSource, names: list[ControllerName]
+    shards: Path, destination: Path, config: CollectionConfig, source: EpisodeSource, plan: list[PlannedEpisode]
 ) -> None:
-    """Writes the shards of the episodes ``names`` drove into one Minari dataset at ``destination``.
+    """Writes the shards of the episodes of ``plan`` into one Minari dataset at ``destination``.
 
     The one place that calls Minari below its public API (``MinariStorage.new``, ``EpisodeBuffer`` and the
     storage's ``update_*`` methods), because the public ``minari.create_dataset_from_buffers`` writes only
@@ -265,7 +307,7 @@ def _assemble(
         env_spec=env_spec,
         jpeg_encoding=False,
     )
-    for index in range(len(names)):
+    for index in range(len(plan)):
         episode = _read_shard(_shard_path(shards, index))
         if episode is None:  # damaged since it was checked: the next run collects it again
             raise RuntimeError(f"{_shard_path(shards, index)} was damaged while the dataset was assembled: run again")
@@ -280,7 +322,14 @@ def _assemble(
             infos={k.split("/", 1)[1]: v for k, v in episode.items() if k.startswith("infos/")},
         )
         storage.update_episodes([buffer])
-    storage.update_episode_metadata([{"controller": name} for name in names], episode_indices=range(len(names)))
+    metadata = [
+        {
+            "controller": planned.controller,
+            **({} if planned.handover_step is None else {"handover_step": planned.handover_step}),
+        }
+        for planned in plan
+    ]
+    storage.update_episode_metadata(metadata, episode_indices=range(len(plan)))
     storage.update_metadata(
         {
             "dataset_id": "cfpred/peg-in-hole-offline-v0",
@@ -414,17 +463,19 @@ def _collect(out: Path, config: CollectionConfig, progress: bool, source: Episod
         )
     config_file.write_text(config_json)
 
-    names: list[ControllerName] = []
+    plan: list[PlannedEpisode] = []
     total = None if config.by_transitions else config.runs
     with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
-        for index, name, max_steps in _episode_plan(config, shards):
-            names.append(name)
-            if _read_shard(_shard_path(shards, index)) is None:
-                controller = make_controller(name, config.controller_settings())
-                episode = run_collection_episode(source, controller, config.seed + index, max_steps)
-                _write_shard(_shard_path(shards, index), episode)
+        for planned in _episode_plan(config, shards):
+            plan.append(planned)
+            path = _shard_path(shards, planned.index)
+            if _read_shard(path) is None:
+                controller = planned.make_controller(config)
+                _write_shard(
+                    path, run_collection_episode(source, controller, config.seed + planned.index, planned.max_steps)
+                )
             bar.update(1)
-    _assemble(shards, partial / "dataset", config, source, names)
+    _assemble(shards, partial / "dataset", config, source, plan)
     os.replace(partial / "dataset", out)
     shutil.rmtree(partial)
     return out

@@ -23,10 +23,11 @@ class CollectionConfig:
         pbvs_fraction: Fraction of episodes driven by PBVS alone.
         handover_fraction: Fraction of episodes in which PBVS hands over to the random controller at a step
             drawn from ``handover_steps``; the rest (``1 - pbvs_fraction - handover_fraction``) are random
-            alone. The default 0 is the paper's data (PBVS and random runs). PBVS comes within 3 cm of
-            the target by step 12 to 27 and within 1 cm by step 24 to 40 (10th to 90th percentile, the
-            default dataset's 200 PBVS runs; an ad-hoc count), so these runs add random-action data around
-            the hole, where
+            alone (under a transition budget, each episode's probability of a handover: see
+            ``transitions_per_controller``). The default 0 is the paper's data (PBVS and random runs). PBVS
+            comes within 3 cm of the target by step 12 to 27 and within 1 cm by step 24 to 40 (10th to 90th
+            percentile, the default dataset's 200 PBVS runs; an ad-hoc count), so these runs add random-action
+            data around the hole, where
             an online policy goes and where neither controller alone leaves many samples (the
             README's quick-profile section measures what that does to SAC).
         handover_steps: Inclusive range of the step at which PBVS hands over (a uniform draw per episode).
@@ -42,7 +43,11 @@ class CollectionConfig:
             PBVS and of the random controller (each episode's controller a seeded draw among those with budget
             left) until each controller has exactly this many transitions, the last episode of each cut at
             its budget (a truncation). The paper: 20k PBVS and 20k random samples. With a budget ``runs``
-            is not read, and ``pbvs_fraction`` and ``handover_fraction`` must keep their defaults.
+            and ``pbvs_fraction`` are not read (``pbvs_fraction`` must keep its default), and
+            ``handover_fraction`` is each episode's probability, while both budgets are open, of PBVS handing
+            over to the random controller: its actions before the handover count to PBVS's budget, the rest
+            to the random controller's, so each controller still chooses exactly this many actions (the
+            paper's 20k + 20k), the random ones partly from around the hole.
         image_size: Side of the stored eye-in-hand images.
         randomize_slot: Whether the slot pose changes per episode.
     """
@@ -81,13 +86,10 @@ class CollectionConfig:
                 f"transitions_per_controller must be >= 0 (0: collect runs), got {self.transitions_per_controller}"
             )
         defaults = CollectionConfig.__dataclass_fields__
-        if self.transitions_per_controller and (
-            self.pbvs_fraction != defaults["pbvs_fraction"].default
-            or self.handover_fraction != defaults["handover_fraction"].default
-        ):
+        if self.transitions_per_controller and self.pbvs_fraction != defaults["pbvs_fraction"].default:
             raise ValueError(
-                "a transition budget collects PBVS and random runs in equal measure: leave pbvs_fraction and "
-                f"handover_fraction at their defaults, got {self.pbvs_fraction} and {self.handover_fraction}"
+                "a transition budget collects PBVS and random actions in equal measure: leave pbvs_fraction at "
+                f"its default {defaults['pbvs_fraction'].default}, got {self.pbvs_fraction}"
             )
 
     @property

@@ -78,6 +78,9 @@ class OfflineDataset:
         episode_index: (N,) episode of each transition.
         episode_seeds: (E,) reset seed of each episode.
         episode_controllers: (E,) controller name of each episode.
+        episode_handover_steps: (E,) the step at which a budget's ``pbvs_then_random`` episode handed over
+            (its earlier actions are PBVS's, the rest the random controller's); -1 elsewhere (the
+            controller drew it, or the episode has one controller).
         metadata: The dataset's metadata (collection config, env config, code version).
     """
 
@@ -91,6 +94,7 @@ class OfflineDataset:
     episode_index: np.ndarray
     episode_seeds: np.ndarray
     episode_controllers: np.ndarray
+    episode_handover_steps: np.ndarray
     metadata: dict[str, Any]
 
     @property
@@ -272,5 +276,6 @@ def load_dataset(path: Path | str) -> OfflineDataset:
         episode_index=np.repeat(np.arange(len(parts)), lengths),
         episode_seeds=np.array([m.get("seed", -1) for m in episode_metadata]),
         episode_controllers=np.array([m.get("controller", "unknown") for m in episode_metadata]),
+        episode_handover_steps=np.array([m.get("handover_step", -1) for m in episode_metadata], dtype=np.int64),
         metadata=metadata,
     )

@@ -36,12 +36,15 @@ def learning_profile(
     handover_fraction: float | None = None,
     psi_gammas: tuple[float, ...] | None = None,
     policy_steps: int | None = None,
+    handover_within_budget: bool = False,
 ) -> PipelineProfile:
     """The named profile with one change to compare on it: ``algo`` replaces its learner
     (``PolicyTrainConfig.algo``), ``gvf_image_shift`` its GVF training's augmentation
     (``GVFTrainConfig.image_shift``), ``handover_fraction`` its offline mix (the profile's ``runs``,
     400 as in the paper, that fraction of them PBVS handing over to the random controller, instead of a
-    transition budget), ``psi_gammas`` the horizons of psi in the policy's state
+    transition budget; with ``handover_within_budget`` the profile's transition budget is kept and that
+    fraction of its episodes hand over within it, ``CollectionConfig.transitions_per_controller``),
+    ``psi_gammas`` the horizons of psi in the policy's state
     (``PolicyTrainConfig.psi_gammas``; the offline stage is unchanged) and ``policy_steps`` the online
     steps per run."""
     profile = PROFILES[profile_name]
@@ -53,8 +56,16 @@ def learning_profile(
     }
     gvf = profile.gvf if gvf_image_shift is None else dataclasses.replace(profile.gvf, image_shift=gvf_image_shift)
     collection = profile.collection
+    if handover_within_budget and (handover_fraction is None or not collection.by_transitions):
+        raise ValueError(
+            f"handing over within the transition budget needs a handover fraction and a profile with a budget "
+            f"(the paper profile); got {handover_fraction} on the {profile_name} profile"
+        )
     if handover_fraction is not None:
-        collection = dataclasses.replace(collection, transitions_per_controller=0, handover_fraction=handover_fraction)
+        budget = collection.transitions_per_controller if handover_within_budget else 0
+        collection = dataclasses.replace(
+            collection, transitions_per_controller=budget, handover_fraction=handover_fraction
+        )
     return dataclasses.replace(profile, collection=collection, gvf=gvf, policy=policy)
 
 
@@ -68,6 +79,7 @@ def run_learning_benchmark(
     psi_gammas: tuple[float, ...] | None = None,
     policy_steps: int | None = None,
     offline_seeds: tuple[int, ...] = (0,),
+    handover_within_budget: bool = False,
 ) -> list[dict[str, Any]]:
     """Runs (or resumes) every seed of :func:`learning_profile` on every offline stage; returns one summary
     per run, with its ``offline_seed`` and ``seed``.
@@ -76,7 +88,9 @@ def run_learning_benchmark(
     seed ``S`` on it trains in ``OUT/offline_O/seed_S/policy``. Stages run one after another, each with all
     its seeds, so an interrupted benchmark resumes where it stopped.
     """
-    profile = learning_profile(profile_name, algo, gvf_image_shift, handover_fraction, psi_gammas, policy_steps)
+    profile = learning_profile(
+        profile_name, algo, gvf_image_shift, handover_fraction, psi_gammas, policy_steps, handover_within_budget
+    )
     results, curves = [], {}
     for offline_seed in offline_seeds:
         offline = Path(out) / f"offline_{offline_seed}"

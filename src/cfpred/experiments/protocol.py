@@ -20,7 +20,9 @@ arm takes them:
 
 It ends with one table (``OUT/protocol.json``): robot hours to 84 % beside the paper's 6.8, the final rate
 (as the classifier pair called it, and by the simulator's ground truth), the classifier pair's error rates,
-and the scenarios' rates (:mod:`cfpred.experiments.protocol_report` prints it). With ``results``, the run's
+the scenarios' rates, and the paper's timeline (the offline stages' robot and compute hours, kept in
+``OUT/timeline.json`` across interruptions by :class:`~cfpred.experiments.timeline.StageTimes`, and the
+online stage's) (:mod:`cfpred.experiments.protocol_report` prints it). With ``results``, the run's
 small files are copied there (:data:`ARCHIVED_FILES`), and ``cfpred experiment protocol-report`` sets the
 archived runs side by side.
 """
@@ -35,6 +37,7 @@ from typing import Any
 
 from cfpred.experiments.grasp_labels import LABEL_EPISODES
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
+from cfpred.experiments.timeline import StageTimes
 from cfpred.files import atomic_path, directory_lock, write_json
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, read_episodes
@@ -45,6 +48,12 @@ GRASP_SCHEDULE = 0.84
 reached 84% after 6.8 hrs of training")."""
 PAPER_ROBOT_HOURS_TO_84 = 6.8
 """The paper's robot time to that rate (the same sentence)."""
+PAPER_COLLECTION_HOURS = 0.5
+"""The paper's robot time of the offline data, teaching included (Sec. V-B, "Offline training": "40K offline
+samples by 400 runs which took 0.5 hr including the human teaching time")."""
+PAPER_OFFLINE_HOURS, PAPER_ONLINE_HOURS = 4.5, 8.7
+"""The paper's offline and online training time (Sec. V-B: "about 13.2 hrs which contains 4.5 hrs offline and
+8.7 hrs online training")."""
 TORQUE_NOISE_STD = 0.3
 """Nm of white noise on F_t: cfpred's guess at a Franka's tau_ext_hat_filtered at rest (the paper gives none)."""
 TORQUE_BIAS = 0.5
@@ -85,7 +94,8 @@ class ProtocolJob:
         profile: The pipeline profile whose sizes it takes (its slot is fixed here whatever it says).
         seed: Seed of every stage (of the offline ones only, with ``policy_seed``).
         policy_seed: Seed of the online stage when not ``seed``: another online run on the same offline
-            stages (copy them into ``out`` first), to tell an online seed's luck from the setting's effect.
+            stages (copy them and ``timeline.json`` into ``out`` first), to tell an online seed's luck from
+            the setting's effect.
         policy_steps: Online steps (the profile's when None).
         classifier_steps: Training steps of each success classifier.
         trials: Trials per Fig. 7 scenario.
@@ -181,10 +191,12 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     fixed_slot = dataclasses.replace(job.profile.collection, randomize_slot=False)
     out, profile = Path(job.out), dataclasses.replace(job.profile, collection=fixed_slot)
     out.mkdir(parents=True, exist_ok=True)
+    times = StageTimes(out)
     target = out / "target.json"
     if not target.is_file():
         workcell = SimulatedWorkcell(seed=job.seed)
         workcell.teach().save(target)
+        times.add("robot_seconds", "teach", workcell.driver.elapsed)
         workcell.close()
     safety = SafetyLimits.with_torque_thresholds(job.torque_thresholds)
 
@@ -197,6 +209,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         try:
             collect_on_robot(path, config, workcell, TaughtTarget.load(target), safety)
         finally:
+            times.add("robot_seconds", "collection", workcell.driver.elapsed)  # this call's episodes
             workcell.close()
 
     dataset = dataset_stage(out, profile, job.seed, collect_with=collect_on_the_workcell)
@@ -219,15 +232,18 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
             f"{out / 'dataset'} was collected with the torque stop at {stopped_at} Nm, this protocol's online stage "
             f"stops at {list(safety.torque_thresholds)}: pass --torque-thresholds as collected, or remove it"
         )
-    gvf_stage(out, dataset, profile, job.seed)
+    gvf_manifest = read_manifest(out / "gvf") if (out / "gvf").is_dir() else None
+    with times.compute("gvf", done=gvf_manifest is not None and gvf_manifest["finished"]):
+        gvf_stage(out, dataset, profile, job.seed)
     classifiers = out / "classifiers"
     if (classifiers / FIGURES_FILE).is_file():
         classifier_figures = json.loads((classifiers / FIGURES_FILE).read_text())
     else:
-        classifier_figures = train_success_classifiers(
-            dataset, classifiers, job.classifier_steps, (job.seed, job.seed + 1), str(out / "dataset")
-        )
-    rounds, classifiers = _label_stage(job, out, dataset, classifiers, noise, safety)
+        with times.compute("classifiers", done=False):
+            classifier_figures = train_success_classifiers(
+                dataset, classifiers, job.classifier_steps, (job.seed, job.seed + 1), str(out / "dataset")
+            )
+    rounds, classifiers = _label_stage(job, out, dataset, classifiers, noise, safety, times)
     if rounds:  # the figures of the pair the online stage reads, the last one trained on the labels
         classifier_figures = json.loads((classifiers / FIGURES_FILE).read_text())
     policy = out / "policy"
@@ -269,19 +285,29 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,
+        "timeline": {
+            "robot_hours": times.hours("robot_seconds"),
+            "compute_hours": times.hours("compute_seconds"),
+            "online_wall_hours": round(summary["wall_seconds"] / 3600, 3),
+        },
     }
     write_json(out / FIGURES_NAME, figures)
     return figures
 
 
 def _label_stage(
-    job: ProtocolJob, out: Path, dataset: Any, classifiers: Path, noise: Any, safety: Any
+    job: ProtocolJob, out: Path, dataset: Any, classifiers: Path, noise: Any, safety: Any, times: StageTimes
 ) -> tuple[list[Any], Path]:
     """The labelling rounds (``job.label_rounds``, each resumed or skipped when done) and the pair each one's
-    labels train; returns the rounds' figures and the pair the online stage reads (``classifiers`` itself
-    without rounds)."""
+    labels train (its compute time in ``times``; the rounds keep their robot time); returns the rounds'
+    figures and the pair the online stage reads (``classifiers`` itself without rounds)."""
     from cfpred.experiments.grasp_labels import label_round
-    from cfpred.representations.success_classifiers import CLASSIFIER_DIRS, ClassifierPair, train_success_classifiers
+    from cfpred.representations.success_classifiers import (
+        CLASSIFIER_DIRS,
+        FIGURES_FILE,
+        ClassifierPair,
+        train_success_classifiers,
+    )
     from cfpred.robot.labels import load_labels
     from cfpred.robot.target import TaughtTarget
     from cfpred.robot.workcell import SimulatedWorkcell
@@ -312,13 +338,14 @@ def _label_stage(
         classifiers = out / f"classifiers_labelled_{index + 1}"
         labelled = [rounds_dir / f"round_{k}" for k in range(index + 1) if rounds[k].calls]
         labels = load_labels(labelled, dataset.observations["image"].shape[1]) if labelled else None
-        train_success_classifiers(  # a pair already trained on these labels and settings is not trained again
-            dataset,
-            classifiers,
-            job.classifier_steps,
-            (job.seed, job.seed + 1),
-            str(out / "dataset"),
-            operator_labels=labels,
-            label_fraction=job.label_fraction,
-        )
+        with times.compute("classifiers_labelled", done=(classifiers / FIGURES_FILE).is_file()):
+            train_success_classifiers(  # a pair already trained on these labels and settings is not trained again
+                dataset,
+                classifiers,
+                job.classifier_steps,
+                (job.seed, job.seed + 1),
+                str(out / "dataset"),
+                operator_labels=labels,
+                label_fraction=job.label_fraction,
+            )
     return rounds, classifiers

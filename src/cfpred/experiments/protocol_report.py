@@ -10,7 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from cfpred.experiments.protocol import FIGURES_NAME, GRASP_SCHEDULE, PAPER_ROBOT_HOURS_TO_84, inserted_before_switch
+from cfpred.experiments.protocol import (
+    FIGURES_NAME,
+    GRASP_SCHEDULE,
+    PAPER_COLLECTION_HOURS,
+    PAPER_OFFLINE_HOURS,
+    PAPER_ONLINE_HOURS,
+    PAPER_ROBOT_HOURS_TO_84,
+    inserted_before_switch,
+)
 from cfpred.experiments.scenarios import endings_text
 from cfpred.files import atomic_path
 from cfpred.rl.run_dir import SUCCESS_WINDOW, EpisodeRow, read_episodes
@@ -84,6 +92,45 @@ def _labelling_rows(rounds: list[dict[str, Any]]) -> list[list[object]]:
         ],
         ["labelling, each round: the pair's calls, overruled, insertions it missed", per_round or "-"],
         ["labelling: the operator's answers, robot hours", f"{sum(r['calls'] for r in rounds)}, {hours:.2f}"],
+    ]
+
+
+def timeline_rows(figures: dict[str, Any]) -> list[list[object]]:
+    """The paper's timeline (Sec. V-B) from a run's figures: the offline stages' robot hours (teaching,
+    collection, labelling) and compute hours (GVF, classifiers), the online stage's robot hours, and their
+    sums beside the paper's; ``n/a`` for a run from before the protocol kept them, or whose offline stages
+    were copied in without their ``timeline.json``."""
+    timeline = figures.get("timeline", {})
+    robot, compute = timeline.get("robot_hours", {}), timeline.get("compute_hours", {})
+    labelling = sum(r["robot_seconds"] for r in figures.get("label_rounds", [])) / 3600
+    online = figures["robot_hours"]
+    labels = [
+        f"timeline: offline robot hours, teaching + collection + labelling (the paper: {PAPER_COLLECTION_HOURS})",
+        "timeline: offline compute hours, GVF + classifiers (this machine)",
+        f"timeline: offline hours in all (the paper: {PAPER_OFFLINE_HOURS})",
+        f"timeline: online robot hours (the paper: {PAPER_ONLINE_HOURS}); the simulated run's compute hours",
+        f"timeline: hours in all, offline + online robot (the paper: {PAPER_OFFLINE_HOURS + PAPER_ONLINE_HOURS:g})",
+    ]
+    if "collection" not in robot or "gvf" not in compute:
+        return [
+            [labels[0], "n/a"],
+            [labels[1], "n/a"],
+            [labels[2], "n/a"],
+            [labels[3], f"{online:.2f}; n/a"],
+            [labels[4], "n/a"],
+        ]
+    offline_robot = robot.get("teach", 0.0) + robot["collection"] + labelling
+    offline_compute = sum(compute.values())
+    parts = ", ".join(f"{stage} {hours:.2f}" for stage, hours in compute.items())
+    return [
+        [
+            labels[0],
+            f"{offline_robot:.2f} ({robot.get('teach', 0.0):.2f} + {robot['collection']:.2f} + {labelling:.2f})",
+        ],
+        [labels[1], f"{offline_compute:.2f} ({parts})"],
+        [labels[2], f"{offline_robot + offline_compute:.2f}"],
+        [labels[3], f"{online:.2f}; {timeline['online_wall_hours']:.2f}"],
+        [labels[4], f"{offline_robot + offline_compute + online:.2f}"],
     ]
 
 
@@ -259,6 +306,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ["classifier pair: held-out false-negative rate", rate_text(pair["false_negative_rate"])],
     ]
     rows += _labelling_rows(figures.get("label_rounds", []))
+    rows += timeline_rows(figures)
     rows += [
         [
             f"Fig. 7 {row['scenario']} ({row['trials']} trials)",

@@ -89,5 +89,6 @@ class LinearGaussianProblem:
             episode_index=np.arange(transitions),
             episode_seeds=np.arange(transitions),
             episode_controllers=np.array(["behaviour"] * transitions),
+            episode_handover_steps=np.full(transitions, -1),
             metadata={"synthetic": json.dumps(dataclasses.asdict(self))},
         )
