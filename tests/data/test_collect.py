@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
-from cfpred.data.dataset import DIGESTS_KEY, episode_digest
+from cfpred.data.dataset import DIGESTS_KEY, OfflineDataset, episode_digest
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.sim.scene import SceneConfig
 from tests.data.interrupt import interrupt_collection_at
@@ -204,6 +204,15 @@ def test_a_dataset_of_another_env_version_or_format_is_refused(
         load_dataset(old)
 
 
+def collect_interrupted(out: Path, config: CollectionConfig, monkeypatch) -> OfflineDataset:
+    """The dataset of ``config`` collected into ``out`` by a run interrupted after two episodes, then resumed."""
+    with monkeypatch.context() as patch:
+        interrupt_collection_at(patch, 3)
+        with pytest.raises(KeyboardInterrupt):
+            collect(out, config, progress=False)
+    return load_dataset(collect(out, config, progress=False))
+
+
 def test_a_transition_budget_gives_each_controller_exactly_its_samples(tmp_path: Path, monkeypatch) -> None:
     config = CollectionConfig(transitions_per_controller=45, seed=2, max_steps=20)
     dataset = load_dataset(collect(tmp_path / "budget", config, progress=False))
@@ -214,12 +223,7 @@ def test_a_transition_budget_gives_each_controller_exactly_its_samples(tmp_path:
     assert sorted(random_lengths) == [5, 20, 20]  # the last random run is cut at the budget
     assert dataset.truncated.sum() >= 3 and dataset.num_episodes >= 5
 
-    # Interrupted after two episodes, the collection resumes to the very same dataset.
-    with monkeypatch.context() as patch:
-        interrupt_collection_at(patch, 3)
-        with pytest.raises(KeyboardInterrupt):
-            collect(tmp_path / "resumed", config, progress=False)
-    resumed = load_dataset(collect(tmp_path / "resumed", config, progress=False))
+    resumed = collect_interrupted(tmp_path / "resumed", config, monkeypatch)
     assert np.array_equal(resumed.actions, dataset.actions)
     assert list(resumed.episode_controllers) == list(dataset.episode_controllers)
 
@@ -237,12 +241,7 @@ def test_handovers_within_a_budget_give_each_controller_exactly_its_actions(tmp_
     pbvs_before = np.minimum(handovers, lengths)[handing_over].sum()
     assert lengths[dataset.episode_controllers == "pbvs"].sum() + pbvs_before == 80
     assert lengths[dataset.episode_controllers == "random"].sum() + lengths[handing_over].sum() - pbvs_before == 80
-    # Interrupted after two episodes, the collection resumes to the very same plan and dataset.
-    with monkeypatch.context() as patch:
-        interrupt_collection_at(patch, 3)
-        with pytest.raises(KeyboardInterrupt):
-            collect(tmp_path / "resumed", config, progress=False)
-    resumed = load_dataset(collect(tmp_path / "resumed", config, progress=False))
+    resumed = collect_interrupted(tmp_path / "resumed", config, monkeypatch)  # the same plan again
     assert np.array_equal(resumed.actions, dataset.actions)
     assert np.array_equal(resumed.episode_handover_steps, handovers)
 
