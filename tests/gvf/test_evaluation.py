@@ -135,6 +135,32 @@ def test_a_model_is_not_scored_on_a_dataset_it_was_not_trained_on(tiny_gvf_dir: 
     assert result.exit_code == 2 and "was trained on another dataset" in result.output
 
 
+def test_models_of_different_datasets_compare_on_a_test_collection_none_trained_on(
+    tiny_dataset_dir: Path, tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
+    from cfpred.data import CollectionConfig, collect
+
+    other = collect(tmp_path / "other", CollectionConfig(runs=5, seed=7, max_steps=10), progress=False)
+    trained = CliRunner().invoke(
+        cli, ["train-gvf", "--dataset", str(other), "--out", str(tmp_path / "gvf"), "--steps", "4", "--batch-size", "8"]
+    )
+    assert trained.exit_code == 0, trained.output
+    models = ["eval-gvf", "--model", str(tiny_gvf_dir), "--compare", str(tmp_path / "gvf")]
+    sizes = ["--states", "6", "--rollouts", "2", "--horizon", "5"]
+    held_out = CliRunner().invoke(cli, [*models, *sizes, "--dataset", str(tiny_dataset_dir)])
+    assert held_out.exit_code == 2 and "holds out other episodes" in held_out.output  # another dataset's model
+
+    test = collect(tmp_path / "test", CollectionConfig(runs=3, seed=50, max_steps=10), progress=False)
+    result = CliRunner().invoke(cli, [*models, *sizes, "--test-dataset", str(test), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output.strip().splitlines()[-1])
+    assert report["states"] == 6 and len(report["models"]) == 2 and "6 test states" in result.output
+    own = CliRunner().invoke(cli, [*models, *sizes, "--test-dataset", str(tiny_dataset_dir)])
+    assert own.exit_code == 2 and "was trained on this dataset" in own.output
+    both = CliRunner().invoke(cli, [*models, "--test-dataset", str(test), "--dataset", str(tiny_dataset_dir)])
+    assert both.exit_code == 2 and "exactly one of --dataset" in both.output
+
+
 def test_gvf_training_resumes_under_another_spelling_of_its_dataset(
     tiny_dataset_dir: Path, tmp_path: Path, monkeypatch
 ) -> None:

@@ -214,6 +214,14 @@ def train_representation_command(kind: RepresentationKind, dataset_dir: Path, ou
     help="Score on held-out states of this dataset (the model's own).",
 )
 @click.option(
+    "--test-dataset",
+    "test_dir",
+    type=DIRECTORY,
+    default=None,
+    help="Score on states of this dataset, one none of the models trained on (all its episodes; collect it with "
+    "a seed of its own): models trained on different datasets compare on the same states.",
+)
+@click.option(
     "--on-policy",
     "policy_run",
     type=DIRECTORY,
@@ -232,6 +240,7 @@ def train_representation_command(kind: RepresentationKind, dataset_dir: Path, ou
 def eval_gvf(
     model_dir: Path,
     dataset_dir: Path | None,
+    test_dir: Path | None,
     policy_run: Path | None,
     compare_dirs: tuple[Path, ...],
     states: int,
@@ -240,31 +249,37 @@ def eval_gvf(
     seed: int,
     as_json: bool,
 ) -> None:
-    """Score GVF models against Monte-Carlo demon returns on held-out states or a policy's states."""
+    """Score GVF models against Monte-Carlo demon returns on held-out states, a test collection's states or a
+    policy's states."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.experiments.policy_states import evaluate_on_policy_states
     from cfpred.gvf import GVFModelError
     from cfpred.gvf.evaluation import evaluate_models
     from cfpred.tables import format_table
 
-    if (dataset_dir is None) == (policy_run is None):
-        raise click.UsageError("give exactly one of --dataset (held-out states) and --on-policy (a policy's states)")
+    if sum(given is not None for given in (dataset_dir, test_dir, policy_run)) != 1:
+        raise click.UsageError(
+            "give exactly one of --dataset (held-out states), --test-dataset (a test collection's states) and "
+            "--on-policy (a policy's states)"
+        )
+    models = [model_dir, *compare_dirs]
     try:
         if policy_run is not None:
-            report = evaluate_on_policy_states([model_dir, *compare_dirs], policy_run, states, rollouts, horizon, seed)
+            report = evaluate_on_policy_states(models, policy_run, states, rollouts, horizon, seed)
         else:
-            dataset = load_dataset(dataset_dir)
-            report = evaluate_models([model_dir, *compare_dirs], dataset, states, rollouts, horizon, seed)
+            dataset = load_dataset(dataset_dir or test_dir)
+            unseen = test_dir is not None
+            report = evaluate_models(models, dataset, states, rollouts, horizon, seed, unseen=unseen)
     except (DatasetError, GVFModelError, FileNotFoundError, ValueError) as error:
         raise click.UsageError(str(error)) from error
+    kind = "policy" if policy_run else "test" if test_dir else "held-out"
     rows = [
         [m["model"], m["correction"], r["gamma"], r["r2"], r["nrmse"], r["mc_noise"], *r["r2_per_component"]]
         for m in report["models"]
         for r in m["per_gamma"]
     ]
     click.echo(
-        f"GVF vs Monte-Carlo demon returns: {report['states']} {'policy' if policy_run else 'held-out'} states, "
-        f"{rollouts} rollouts, horizon {horizon}"
+        f"GVF vs Monte-Carlo demon returns: {report['states']} {kind} states, {rollouts} rollouts, horizon {horizon}"
     )
     components = [f"R^2 {name}" for name in POSE_COMPONENTS]
     click.echo(format_table(["model", "correction", "gamma", "R^2", "NRMSE", "MC noise", *components], rows))

@@ -196,20 +196,39 @@ def evaluate_models(
     horizon: int = EVAL_HORIZON,
     seed: int = 0,
     progress: bool = True,
+    unseen: bool = False,
 ) -> dict[str, Any]:
     """Scores each model on the same held-out states and Monte-Carlo targets.
 
+    Args:
+        unseen: ``dataset`` is one that none of the models trained on (a test collection with a seed of its
+            own, whose episodes' reset seeds no training collection used): the states come from all of its
+            episodes, and models trained on different datasets (holding out different episodes) compare on
+            them. Otherwise the states are the first model's held-out episodes of its own dataset.
+
     Raises:
-        GVFModelError: the models answer different questions or hold out different episodes.
+        GVFModelError: the models answer different questions or (not ``unseen``) hold out different
+            episodes; the dataset is not the first model's own, or (``unseen``) is a model's own.
     """
-    configs, models = comparable_models(model_dirs, same_holdout=True)
-    trained_on = configs[0].get("dataset", {}).get("fingerprint")
-    if trained_on != dataset_fingerprint(dataset):
+    configs, models = comparable_models(model_dirs, same_holdout=not unseen)
+    fingerprint = dataset_fingerprint(dataset)
+    trained_on = [config.get("dataset", {}).get("fingerprint") for config in configs]
+    if unseen:
+        if fingerprint in trained_on:
+            raise GVFModelError(
+                f"{model_dirs[trained_on.index(fingerprint)]} was trained on this dataset: score on its held-out "
+                "states with --dataset, or give a test collection none of the models trained on"
+            )
+        holdout = np.arange(dataset.num_episodes)
+    elif trained_on[0] != fingerprint:
         raise GVFModelError(
-            f"{model_dirs[0]} was trained on another dataset (fingerprint {trained_on}): its held-out episodes "
-            "are only held out of its own; give --dataset the dataset it was trained on, or --on-policy a run"
+            f"{model_dirs[0]} was trained on another dataset (fingerprint {trained_on[0]}): its held-out episodes "
+            "are only held out of its own; give --dataset the dataset it was trained on, --test-dataset a "
+            "collection none of the models trained on, or --on-policy a run"
         )
-    rows = choose_states(dataset, np.array(configs[0]["holdout_episodes"]), states, seed)
+    else:
+        holdout = np.array(configs[0]["holdout_episodes"])
+    rows = choose_states(dataset, holdout, states, seed)
     targets = monte_carlo_targets(dataset, models[0].questions, rows, rollouts, horizon, seed, progress)
     observations: dict[str, np.ndarray] = {
         key: dataset.observations[key][rows]
