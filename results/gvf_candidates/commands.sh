@@ -1,4 +1,7 @@
 #!/bin/bash
+# Since the paper profile's offline mix hands over inside its budget (results/handover_budget), its
+# earlier PBVS-and-random mix, which these runs used (and `cfpred collect` still collects by default), is
+# `experiment learning --profile paper --handover-fraction 0 --handover-within-budget`.
 # Issue 27 items 1-2: candidates beside Algorithm 1's GVF training on three fresh paper-profile datasets
 # (seeds 5, 6, 7: 20k PBVS + 20k random transitions each), every arm 10k steps with the dataset's seed,
 # scored on the dataset's held-out states and on the states of two online policies (early: 5k steps;

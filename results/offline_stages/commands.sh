@@ -1,4 +1,7 @@
 #!/bin/bash
+# Since the paper profile's offline mix hands over inside its budget (results/handover_budget), its
+# earlier PBVS-and-random mix, which these runs used (and `cfpred collect` still collects by default), is
+# `experiment learning --profile paper --handover-fraction 0 --handover-within-budget`.
 # Issue 27 item 4: the paper profile's online stage (50k steps, synchronous, one core each) on offline stages
 # 0-4 (pipeline seeds, each its own dataset and GVF), policy seeds 0, 1, 2. Stage 0's runs are
 # results/horizons/all (the horizon ablation's `all` arm: the same configuration; offline_0 links there).

@@ -1,4 +1,7 @@
 #!/bin/bash
+# Since the paper profile's offline mix hands over inside its budget (results/handover_budget), its
+# earlier PBVS-and-random mix, which these runs used (and `cfpred collect` still collects by default), is
+# `experiment learning --profile paper --handover-fraction 0 --handover-within-budget`.
 # Issue 27: does the rho truncation (train-gvf --rho-clip 1, the only candidate with a consistent gain in
 # results/gvf_candidates) buy online steps? The paper profile's online stage (CrossQ on [psi, F] with the
 # auxiliary reward and the prior data, 30k steps, synchronous on one core each) on the Algorithm 1 GVF (ir)

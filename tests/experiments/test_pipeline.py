@@ -87,7 +87,7 @@ def test_profiles_are_sized_as_documented() -> None:
             "gradient_steps": 8,
         }
         assert profile.prior_data and profile.parallel
-    assert paper.collection.handover_fraction == 0.0  # the paper's data: PBVS runs and random runs
+    assert paper.collection.handover_fraction == 0.25  # 20k + 20k actions, a quarter of the runs handing over
     assert quick.collection.runs == 400 and quick.collection.handover_fraction == 0.25
     assert paper.collection.randomize_slot and quick.collection.randomize_slot
     assert (paper.gvf.steps, quick.gvf.steps) == (10_000, 5_000)

@@ -71,8 +71,9 @@ def test_the_handover_mix_replaces_the_paper_profiles_transition_budget_and_noth
         "pbvs_then_random": 100,
         "random": 100,
     }
-    within = learning_profile("paper", handover_fraction=0.25, handover_within_budget=True)
-    assert within.collection == dataclasses.replace(paper.collection, handover_fraction=0.25)
+    within = learning_profile("paper", handover_fraction=0.0, handover_within_budget=True)  # the runs before
+    assert within.collection == dataclasses.replace(paper.collection, handover_fraction=0.0)
+    assert within.collection.transitions_per_controller == 20_000
     with pytest.raises(ValueError, match="needs a handover fraction and a profile with a budget"):
         learning_profile("quick", handover_fraction=0.25, handover_within_budget=True)
     assert learning_profile("paper") == PROFILES["paper"]

@@ -88,12 +88,15 @@ PROFILES: dict[str, PipelineProfile] = {
         eval_horizon=60,
         prior_data=True,
     ),
-    # The paper's data: PBVS and random runs until each controller has contributed 20k samples (its Sec. V:
-    # "40K offline samples ... PBVS ... and a random action controller, with each contributed 20k samples";
-    # PBVS runs end at success, so it takes about 420 of them against the random controller's 200), and
-    # 100k online steps.
+    # The paper's data: PBVS and random actions until each controller has contributed 20k samples (its Sec. V:
+    # "40K offline samples ... PBVS ... and a random action controller, with each contributed 20k samples"),
+    # a quarter of the episodes PBVS handing over to the random controller after 10 to 40 steps, so that
+    # some random actions start where PBVS goes, around the hole (the paper does not say where its random
+    # runs start). On offline stages 5-8 x 3 policy seeds it took the share of runs at 90 % within 25k
+    # steps from 0 of 12 to 12 of 12 (docs/online_learning.md, results/handover_budget);
+    # --handover-fraction 0 collects PBVS and random runs as before. 100k online steps.
     "paper": PipelineProfile(
-        collection=CollectionConfig(transitions_per_controller=20_000),
+        collection=CollectionConfig(transitions_per_controller=20_000, handover_fraction=0.25),
         gvf=GVFTrainConfig(steps=10_000),
         policy={"steps": 100_000, **ONLINE_AGENT},
         eval_states=100,
