@@ -48,3 +48,18 @@ for s in 5 6 7 8; do
     mkdir -p $hand/seed_$p && cp $run/{config.json,episodes.csv,eval.csv,summary.json} $hand/seed_$p/
   done
 done
+# Stage 9, the fifth offline stage (2026-12-23, the hand arm only: its paper-mix GVFs were not trained), from a
+# snapshot of bc13d0f, whose paper profile hands over by itself; seeds 0 and 1/2 on the two cores:
+d=runs/p27/seed_9
+cfpred collect --out $d/dataset_hand --transitions-per-controller 20000 --handover-fraction 0.25 --seed 9
+cfpred train-gvf --dataset $d/dataset_hand --out $d/gvf_hand --seed 9
+mkdir -p runs/p27/late_hand/offline_9
+ln -sfn ../../seed_9/dataset_hand runs/p27/late_hand/offline_9/dataset
+ln -sfn ../../seed_9/gvf_hand runs/p27/late_hand/offline_9/gvf
+for p in 0 1 2; do
+  cfpred experiment learning --profile paper --out runs/p27/late_hand --offline-seeds 9, --seeds $p, --steps 30000
+done
+hand=results/handover_budget/hand/offline_9; mkdir -p $hand; cp $d/gvf_hand/config.json $hand/gvf_config.json
+for p in 0 1 2; do
+  mkdir -p $hand/seed_$p && cp runs/p27/late_hand/offline_9/seed_$p/policy/{config.json,episodes.csv,eval.csv,summary.json} $hand/seed_$p/
+done

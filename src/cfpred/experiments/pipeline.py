@@ -93,7 +93,7 @@ PROFILES: dict[str, PipelineProfile] = {
     # a quarter of the episodes PBVS handing over to the random controller after 10 to 40 steps, so that
     # some random actions start where PBVS goes, around the hole (the paper does not say where its random
     # runs start). On offline stages 5-8 x 3 policy seeds it took the share of runs at 90 % within 25k
-    # steps from 0 of 12 to 12 of 12 (docs/online_learning.md, results/handover_budget);
+    # steps from 0 of 12 to 12 of 12, and stage 9's 3 of 3 (docs/online_learning.md, results/handover_budget);
     # --handover-fraction 0 collects PBVS and random runs as before. 100k online steps.
     "paper": PipelineProfile(
         collection=CollectionConfig(transitions_per_controller=20_000, handover_fraction=0.25),
