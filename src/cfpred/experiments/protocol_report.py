@@ -112,26 +112,19 @@ def timeline_rows(figures: dict[str, Any]) -> list[list[object]]:
         f"timeline: hours in all, offline + online robot (the paper: {PAPER_OFFLINE_HOURS + PAPER_ONLINE_HOURS:g})",
     ]
     if "collection" not in robot or "gvf" not in compute:
-        return [
-            [labels[0], "n/a"],
-            [labels[1], "n/a"],
-            [labels[2], "n/a"],
-            [labels[3], f"{online:.2f}; n/a"],
-            [labels[4], "n/a"],
-        ]
-    offline_robot = robot.get("teach", 0.0) + robot["collection"] + labelling
-    offline_compute = sum(compute.values())
-    parts = ", ".join(f"{stage} {hours:.2f}" for stage, hours in compute.items())
-    return [
-        [
-            labels[0],
+        values = ["n/a", "n/a", "n/a", f"{online:.2f}; n/a", "n/a"]
+    else:
+        offline_robot = robot.get("teach", 0.0) + robot["collection"] + labelling
+        offline_compute = sum(compute.values())
+        parts = ", ".join(f"{stage} {hours:.2f}" for stage, hours in compute.items())
+        values = [
             f"{offline_robot:.2f} ({robot.get('teach', 0.0):.2f} + {robot['collection']:.2f} + {labelling:.2f})",
-        ],
-        [labels[1], f"{offline_compute:.2f} ({parts})"],
-        [labels[2], f"{offline_robot + offline_compute:.2f}"],
-        [labels[3], f"{online:.2f}; {timeline['online_wall_hours']:.2f}"],
-        [labels[4], f"{offline_robot + offline_compute + online:.2f}"],
-    ]
+            f"{offline_compute:.2f} ({parts})",
+            f"{offline_robot + offline_compute:.2f}",
+            f"{online:.2f}; {timeline['online_wall_hours']:.2f}",
+            f"{offline_robot + offline_compute + online:.2f}",
+        ]
+    return [[label, value] for label, value in zip(labels, values)]
 
 
 def _false_calls_text(scenarios: list[dict[str, Any]]) -> str:
