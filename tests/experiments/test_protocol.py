@@ -14,10 +14,11 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.data import CollectionConfig, DatasetError
-from cfpred.experiments.protocol import ARCHIVED_FILES, ProtocolJob, run_protocol
+from cfpred.experiments.protocol import ARCHIVED_FILES, LABEL_DEPTH, ProtocolJob, run_protocol
 from cfpred.experiments.protocol_report import protocol_report, protocol_table
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.sim.world import CONTROL_DT
+from cfpred.task import SUCCESS_DEPTH
 from tests.experiments.test_pipeline import TINY as PIPELINE_TINY
 
 TINY = dataclasses.replace(
@@ -40,11 +41,12 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     dataset = load_dataset(out / "dataset")
     assert "sim_state" not in dataset.infos  # collected through the robot's env
     noise = json.loads(dataset.metadata[ROBOT_KEY])["torque_noise"]  # the online stage's, offline too
+    assert json.loads(dataset.metadata[ROBOT_KEY])["label_depth"] == LABEL_DEPTH == figures["label_depth"]
     assert noise == {"std": job.torque_noise_std, "bias": [job.torque_bias]}
     config = json.loads((out / "policy" / "config.json").read_text())["config"]
     assert config["robot"] == "simulated" and config["grasp_schedule"] == 0.84 and config["torque_noise_std"] > 0
     assert figures["steps"] == 200 and figures["robot_hours"] > 0 and figures["robot_hours_to_84"] is None
-    assert figures["inserted_before_switch"] is None  # the grasp never changed
+    assert figures["inserted_before_switch"] is None and figures["after_switch"] is None  # the grasp never changed
     assert {row["scenario"] for row in figures["scenarios"]} >= {"random_grasp", "peg_moved", "slot_moved"}
     assert 0 <= figures["final_inserted_rate_100"] <= 1  # the simulator's ground truth beside the pair's calls
     assert all(0 <= row["inserted_rate"] <= 1 for row in figures["scenarios"])
@@ -57,6 +59,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert "| torque noise and bias on F_t (Nm)" in table and "the simulator's ground truth" in table
     assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +50, 50, 45, 45, 40, 35, 30 ", table)
     assert "| Fig. 7 nominal: how the trials ended" in table
+    assert re.search(r"\| depth of the offline runs' success labels \(mm; inserted from 20 mm\) +\| +25 ", table)
     assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
     assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
     # The paper's timeline: the offline stages' robot and compute time, the online stage's.
@@ -112,6 +115,11 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     example = dataclasses.replace(job, out=again, policy_seed=1, torque_thresholds=DEFAULT_TORQUE_THRESHOLDS)
     with pytest.raises(DatasetError, match=r"collected with the torque stop at \[50.0, .* stops at \[20.0, "):
         run_protocol(example)  # nor from another torque stop
+    at_the_task = dataclasses.replace(job, out=again, policy_seed=1, label_depth=SUCCESS_DEPTH)
+    with pytest.raises(DatasetError, match=r"labelled with success at 0.025 m, this protocol asks for 0.02 m"):
+        run_protocol(at_the_task)  # nor with success labels at another depth
+    with pytest.raises(ValueError, match=r"label_depth must be in \[SUCCESS_DEPTH = 0.02, the hole's depth 0.04\)"):
+        ProtocolJob(out=again, profile=TINY, label_depth=0.04)
 
     # The archived runs side by side, one column each; runs with other figures are refused.
     shutil.copytree(results / "noisy", results / "quiet")
@@ -168,3 +176,18 @@ def test_the_insertion_rate_before_the_switch_is_over_the_100_episodes_before_it
     assert switch == 872 and episodes[switch - 1].step == 49494
     expected = sum(bool(e.inserted) for e in episodes[switch - 100 : switch]) / 100
     assert inserted_before_switch(run) == expected == 0.67
+
+
+def test_from_the_switch_on_false_calls_are_counted_per_20k_steps_of_the_episodes_after_it() -> None:
+    """On the same committed run: its episodes from 873 on, which began at step 49,494."""
+    from cfpred.experiments.protocol import after_switch
+    from cfpred.rl.run_dir import read_episodes
+
+    run = Path(__file__).parents[2] / "results/protocol/no_noise_thresholds_2.5x/policy"
+    after = read_episodes(run)[872:]
+    false_calls = sum(e.success and not e.inserted for e in after)
+    assert after[-1].step == 99_976 and false_calls > 0  # the last logged episode's end
+    assert after_switch(run) == {
+        "false_calls_per_20k": round(false_calls * 20_000 / (99_976 - 49_494), 1),
+        "inserted_rate": round(sum(bool(e.inserted) for e in after) / len(after), 3),
+    }

@@ -60,9 +60,10 @@ def test_teach_collect_train_and_evaluate_on_franky_sim(
     _run("train-gvf", "--dataset", "data", "--out", "gvf", "--steps", "20")
 
     # The pair learns on the workcell, whose scene the mirrored camera renders: on franky-sim PBVS can stall at
-    # the hole's entrance (its seventh joint lags), so 4 runs there may hold no success to learn from.
+    # the hole's entrance (its seventh joint lags), so 4 runs there may hold no success to learn from. At the
+    # example torque thresholds the workcell stops most PBVS runs short of the labels' 25 mm: 10 runs hold 2.
     _run("robot", "teach", "--out", "workcell_target.json")
-    _run("robot", "collect", "--target", "workcell_target.json", "--out", "workcell_data", "--runs", "6")
+    _run("robot", "collect", "--target", "workcell_target.json", "--out", "workcell_data", "--runs", "10")
     _run("train-success-classifier", "--dataset", "workcell_data", "--out", "cls", "--steps", "20")
     training = (
         *("train-policy", "--gvf", "gvf", *arm, *camera, "--target", "target.json", "--success-classifiers", "cls"),

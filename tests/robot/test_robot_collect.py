@@ -19,10 +19,10 @@ from cfpred.data.collection import collect_on_robot
 from cfpred.data.dataset import ROBOT_KEY
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
-from cfpred.robot.success import KinematicSuccess
+from cfpred.robot.success import LABEL_DEPTH, KinematicSuccess
 from cfpred.robot.target import TargetError, TaughtTarget
 from cfpred.robot.workcell import SimulatedWorkcell
-from cfpred.task import PEG_IN_HOLE_REAL_ID
+from cfpred.task import PEG_IN_HOLE_REAL_ID, SUCCESS_DEPTH
 
 CONFIG = CollectionConfig(runs=4, seed=0, max_steps=60, randomize_slot=False)
 
@@ -51,6 +51,7 @@ def test_a_robot_dataset_holds_the_real_envs_readings_and_no_simulator_state(
     robot = json.loads(dataset.metadata[ROBOT_KEY])
     assert robot["robot"] == "simulated" and robot["target"] == target.pose.tolist()
     assert robot["safety"]["torque_thresholds"] == list(DEFAULT_TORQUE_THRESHOLDS)
+    assert robot["label_depth"] == LABEL_DEPTH
     with pytest.raises(DatasetError, match="collected on a robot"):
         dataset.sim_states("the Monte-Carlo evaluation")
     # Success labels are the episodes' terminations, and every episode ends exactly once.
@@ -60,24 +61,50 @@ def test_a_robot_dataset_holds_the_real_envs_readings_and_no_simulator_state(
     assert np.all(np.isfinite(dataset.infos["relative_pose"]))
 
 
-def test_the_kinematic_label_is_the_simulators_success_at_the_taught_slot_and_grasp() -> None:
-    cell = SimulatedWorkcell(seed=0)
-    target = cell.teach()
-    detector = KinematicSuccess(target)
-    env = PegInHoleRealEnv(cell.driver, cell.camera, target, detector)
-    labels, truths = [], []
-    for seed in range(6):
+def pbvs_steps(
+    cell: SimulatedWorkcell, target: TaughtTarget, depth: float, seeds: int
+) -> list[tuple[bool, bool, bool]]:
+    """Each step of ``seeds`` PBVS episodes on ``cell`` under kinematic labels at ``depth`` below ``target``:
+    whether the label called success, whether the simulator has the peg inserted at ``depth``, and at 20 mm."""
+    env = PegInHoleRealEnv(cell.driver, cell.camera, target, KinematicSuccess(target, depth=depth))
+    steps = []
+    for seed in range(seeds):
         controller = make_controller("pbvs", ControllerSettings())
         controller.reset(seed=seed)
         observation, info = env.reset(seed=seed)
         for _ in range(100):
             observation, _, terminated, truncated, info = env.step(controller.act(observation, info)[0])
-            labels.append(terminated)
-            truths.append(cell.is_success())
+            steps.append((terminated, cell.is_success(depth), cell.is_success()))
             if terminated or truncated:
                 break
+    return steps
+
+
+def test_the_kinematic_label_is_the_simulators_success_at_the_taught_slot_and_grasp() -> None:
+    cell = SimulatedWorkcell(seed=0)
+    steps = pbvs_steps(cell, cell.teach(), SUCCESS_DEPTH, seeds=6)
     cell.close()
+    labels, truths = [label for label, _, _ in steps], [truth for _, truth, _ in steps]
     assert labels == truths and any(labels)  # PBVS inserts in some of them
+
+
+def test_labels_5_mm_deeper_call_success_only_past_it_and_the_depth_is_part_of_the_datasets_identity(
+    tmp_path: Path,
+) -> None:
+    assert LABEL_DEPTH > SUCCESS_DEPTH
+    cell = SimulatedWorkcell(seed=0)
+    target = cell.teach()
+    steps = pbvs_steps(cell, target, LABEL_DEPTH, seeds=4)
+    try:
+        assert all(label == truth for label, truth, _ in steps) and any(label for label, _, _ in steps)
+        assert any(inserted and not label for label, _, inserted in steps)  # past 20 mm, short of the labels' 25
+        config = dataclasses.replace(CONFIG, runs=2)
+        collect_on_robot(tmp_path / "task", config, cell, target, progress=False, label_depth=SUCCESS_DEPTH)
+        assert "label_depth" not in json.loads(load_dataset(tmp_path / "task").metadata[ROBOT_KEY])  # as before it
+        with pytest.raises(FileExistsError):  # the same runs labelled at another depth are another dataset
+            collect_on_robot(tmp_path / "task", config, cell, target, progress=False)
+    finally:
+        cell.close()
 
 
 def test_rerunning_keeps_the_dataset_and_other_sources_are_refused(

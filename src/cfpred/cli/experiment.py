@@ -26,6 +26,8 @@ from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
 from cfpred.experiments.protocol import ProtocolJob
 from cfpred.rl.config import ALGORITHMS, MAX_SLOT_SHIFT, PolicyTrainConfig
+from cfpred.sim.scene import SceneConfig
+from cfpred.task import SUCCESS_DEPTH
 
 DIRECTORY = click.Path(file_okay=False, path_type=Path)
 """The type of every option of the command line that names a directory (to read or to write)."""
@@ -494,6 +496,12 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @config_option("--label-rounds", ProtocolJob, "label_rounds", click.IntRange(min=0))
 @config_option("--label-episodes", ProtocolJob, "label_episodes", click.IntRange(min=1))
 @config_option("--label-fraction", ProtocolJob, "label_fraction", click.FloatRange(0, 1, max_open=True))
+@config_option(
+    "--label-depth",
+    ProtocolJob,
+    "label_depth",
+    click.FloatRange(SUCCESS_DEPTH, SceneConfig.hole_depth, max_open=True),
+)
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""

@@ -30,7 +30,9 @@ from cfpred.robot.abort import AbortKey, RunAborted
 from cfpred.robot.cells import CELLS
 from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.safety import SafetyLimits
+from cfpred.robot.success import LABEL_DEPTH
 from cfpred.robot.target import TargetError, TaughtTarget
+from cfpred.task import SUCCESS_DEPTH
 
 if TYPE_CHECKING:
     from cfpred.data import OfflineDataset
@@ -136,6 +138,14 @@ def _joint_angles(text: str) -> np.ndarray:
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True, help="Dataset directory.")
 @cell_options
 @collection_options
+@click.option(
+    "--label-depth",
+    type=click.FloatRange(min=0, min_open=True),
+    default=LABEL_DEPTH,
+    show_default=True,
+    help=f"Depth beyond the taught target (m) at which the success labels call an insertion: past the task's "
+    f"{SUCCESS_DEPTH:g}, a margin for the classifiers trained on them; the hole must be deeper.",
+)
 @click.pass_context
 def collect(
     context: click.Context,
@@ -145,6 +155,7 @@ def collect(
     robot_host: str | None,
     camera: str,
     torque_thresholds: tuple[float, ...],
+    label_depth: float,
     **values: Any,
 ) -> None:
     """Collect the offline PBVS and random runs on the robot (resumable): the slot where the target was taught,
@@ -155,7 +166,7 @@ def collect(
     thresholds = torque_thresholds
     try:
         with AbortKey():  # Ctrl+C from here on: the arm at rest, the episodes collected so far kept
-            _collect_in_cell(out, config, robot_name, robot_host, camera, target_file, thresholds)
+            _collect_in_cell(out, config, robot_name, robot_host, camera, target_file, thresholds, label_depth)
     except RunAborted as error:
         raise click.ClickException(f"{error}; the same command continues the collection") from error
     except KeyboardInterrupt as error:  # Ctrl+C twice
@@ -178,13 +189,15 @@ def _collect_in_cell(
     camera: str,
     target_file: Path,
     thresholds: tuple[float, ...] | None,
+    label_depth: float,
 ) -> None:
-    """``robot collect``'s collection: the cell opened, the runs collected through it, the cell closed."""
+    """``robot collect``'s collection: the cell opened, the runs collected through it with success labels at
+    ``label_depth``, the cell closed."""
     from cfpred.data.collection import collect_on_robot
 
     cell, target, safety = _open_robot_cell(robot_name, config.image_size, host, camera, target_file, thresholds)
     try:
-        collect_on_robot(out, config, cell, target, safety)
+        collect_on_robot(out, config, cell, target, safety, label_depth=label_depth)
     finally:
         cell.close()
 

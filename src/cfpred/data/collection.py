@@ -56,8 +56,9 @@ from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, run_episode
 from cfpred.files import atomic_path, directory_lock
 from cfpred.manifest import claim_output, write_manifest
+from cfpred.robot.success import LABEL_DEPTH
 from cfpred.seeding import stream_seed
-from cfpred.task import PEG_IN_HOLE_REAL_ID
+from cfpred.task import PEG_IN_HOLE_REAL_ID, SUCCESS_DEPTH
 
 logger = logging.getLogger(__name__)
 
@@ -391,11 +392,14 @@ def collect_on_robot(
     target: TaughtTarget,
     safety: SafetyLimits | None = None,
     progress: bool = True,
+    label_depth: float = LABEL_DEPTH,
 ) -> Path:
     """:func:`collect` on a robot cell, through the real robot's env with ``target``, the safety limits
     ``safety`` (:class:`~cfpred.robot.safety.SafetyLimits`' defaults when None) and kinematic success labels
-    (the module docstring); resumes as :func:`collect` does. The cell is left open. A simulated workcell's
-    torque noise, when it has one, is part of the dataset's robot description (so of its identity).
+    (the module docstring) at ``label_depth`` beyond the target (m; :data:`~cfpred.robot.success.LABEL_DEPTH`);
+    resumes as :func:`collect` does. The cell is left open. A simulated workcell's torque noise, when it has
+    one, and a label depth other than ``SUCCESS_DEPTH`` are part of the dataset's robot description (so of its
+    identity; without one, a dataset was labelled at ``SUCCESS_DEPTH``, as every one before the option).
 
     Raises:
         ValueError: ``config`` randomises the slot (a cell's slot stays where the target was taught:
@@ -411,9 +415,11 @@ def collect_on_robot(
     limits = SafetyLimits() if safety is None else safety
 
     def robot_source() -> EpisodeSource:
-        detector = KinematicSuccess(target)
+        detector = KinematicSuccess(target, depth=label_depth)
         env = PegInHoleRealEnv(cell.driver, cell.camera, target, detector, config.image_size, safety=limits)
         robot = {"robot": target.robot, "target": target.pose.tolist(), "safety": dataclasses.asdict(limits)}
+        if label_depth != SUCCESS_DEPTH:
+            robot["label_depth"] = label_depth
         noise = getattr(cell.driver, "torque_noise", None)  # the simulated workcell's; a real arm's is its own
         if noise is not None and noise.enabled:
             robot["torque_noise"] = dataclasses.asdict(noise)

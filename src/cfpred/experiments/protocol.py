@@ -40,8 +40,11 @@ from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stag
 from cfpred.experiments.timeline import StageTimes
 from cfpred.files import atomic_path, directory_lock, write_json
 from cfpred.representations.config import RepresentationTrainConfig
-from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, read_episodes
+from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, EpisodeRow, read_episodes
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
+from cfpred.robot.success import LABEL_DEPTH
+from cfpred.sim.scene import SceneConfig
+from cfpred.task import SUCCESS_DEPTH
 
 GRASP_SCHEDULE = 0.84
 """The success rate at which the paper starts to randomise the grasp (Sec. V-B: "when the success rate
@@ -111,6 +114,10 @@ class ProtocolJob:
             kinematic labels of the taught grasp only.
         label_episodes: Episodes of each labelling round.
         label_fraction: Each classifier minibatch's share of the rounds' labels when they train the pair again.
+        label_depth: Depth beyond the taught target (m) at which the offline runs' kinematic labels, and so
+            the classifier pair trained on them, call success (:data:`~cfpred.robot.success.LABEL_DEPTH`);
+            ``SUCCESS_DEPTH``, the task's own, leaves the pair no margin for the pegs it misjudges at grasps
+            its images never showed.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -130,6 +137,7 @@ class ProtocolJob:
     label_rounds: int = 0
     label_episodes: int = LABEL_EPISODES
     label_fraction: float = RepresentationTrainConfig.label_fraction
+    label_depth: float = LABEL_DEPTH
     results: Path | None = None
 
     def __post_init__(self) -> None:
@@ -137,17 +145,47 @@ class ProtocolJob:
             raise ValueError(
                 f"label_rounds must be >= 0 and label_episodes >= 1, got {self.label_rounds} and {self.label_episodes}"
             )
+        if not SUCCESS_DEPTH <= self.label_depth < SceneConfig.hole_depth:
+            raise ValueError(
+                f"label_depth must be in [SUCCESS_DEPTH = {SUCCESS_DEPTH}, the hole's depth "
+                f"{SceneConfig.hole_depth}) m, got {self.label_depth!r}"
+            )
+
+
+def _grasp_switch(episodes: list[EpisodeRow]) -> int | None:
+    """The index of the first training episode at a changed grasp; None when the grasp never changed or the
+    run logs no ground truth (``inserted``)."""
+    switch = next((i for i, e in enumerate(episodes) if e.grasp_randomized), None)
+    return None if switch is None or episodes[0].inserted is None else switch
 
 
 def inserted_before_switch(policy_run: Path) -> float | None:
     """The simulator's insertion rate over the 100 training episodes of ``policy_run`` before the grasp began to
     change (what the pair's 84 % was in truth); None when it never changed or the run has no ground truth."""
     episodes = read_episodes(policy_run)
-    switch = next((i for i, e in enumerate(episodes) if e.grasp_randomized), None)
-    if switch is None or episodes[0].inserted is None:
+    switch = _grasp_switch(episodes)
+    if switch is None:
         return None
     window = episodes[max(0, switch - SUCCESS_WINDOW) : switch]
     return sum(bool(e.inserted) for e in window) / len(window)
+
+
+def after_switch(policy_run: Path, steps_per: int = 20_000) -> dict[str, float] | None:
+    """The training episodes of ``policy_run`` from the grasp switch on, by the simulator's ground truth: the
+    pair's calls of success without an insertion per ``steps_per`` online steps (``false_calls_per_20k``:
+    the reward the policy can game), and the insertion rate (``inserted_rate``); None when the grasp never
+    changed or the run has no ground truth."""
+    episodes = read_episodes(policy_run)
+    switch = _grasp_switch(episodes)
+    if switch is None:
+        return None
+    after = episodes[switch:]
+    steps = after[-1].step - (episodes[switch - 1].step if switch else 0)
+    false_calls = sum(e.success and not e.inserted for e in after)
+    return {
+        "false_calls_per_20k": round(false_calls * steps_per / steps, 1),
+        "inserted_rate": round(sum(bool(e.inserted) for e in after) / len(after), 3),
+    }
 
 
 def run_protocol(job: ProtocolJob) -> dict[str, Any]:
@@ -207,7 +245,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     def collect_on_the_workcell(path: Path, config: CollectionConfig) -> None:
         workcell = SimulatedWorkcell(torque_noise=noise, seed=job.seed)
         try:
-            collect_on_robot(path, config, workcell, TaughtTarget.load(target), safety)
+            collect_on_robot(path, config, workcell, TaughtTarget.load(target), safety, label_depth=job.label_depth)
         finally:
             times.add("robot_seconds", "collection", workcell.driver.elapsed)  # this call's episodes
             workcell.close()
@@ -231,6 +269,12 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         raise DatasetError(
             f"{out / 'dataset'} was collected with the torque stop at {stopped_at} Nm, this protocol's online stage "
             f"stops at {list(safety.torque_thresholds)}: pass --torque-thresholds as collected, or remove it"
+        )
+    labelled_at = collected_on.get("label_depth", SUCCESS_DEPTH)
+    if labelled_at != job.label_depth:
+        raise DatasetError(
+            f"{out / 'dataset'} was labelled with success at {labelled_at} m, this protocol asks for "
+            f"{job.label_depth} m: pass --label-depth as collected, or remove it"
         )
     gvf_manifest = read_manifest(out / "gvf") if (out / "gvf").is_dir() else None
     with times.compute("gvf", done=gvf_manifest is not None and gvf_manifest["finished"]):
@@ -275,6 +319,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "final_success_rate_100": summary["final_success_rate_100"],
         "final_inserted_rate_100": summary.get("final_inserted_rate_100"),
         "inserted_before_switch": inserted_before_switch(policy),
+        "after_switch": after_switch(policy),
         "steps": summary["steps"],
         "policy_seed": job.seed if job.policy_seed is None else job.policy_seed,
         "torque_noise_std": job.torque_noise_std,
@@ -282,6 +327,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "torque_thresholds": list(safety.torque_thresholds),
         "success_frames": job.success_frames,
         "slot_shift": job.slot_shift,
+        "label_depth": job.label_depth,
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,

@@ -17,6 +17,7 @@ from cfpred.experiments.protocol import (
     PAPER_OFFLINE_HOURS,
     PAPER_ONLINE_HOURS,
     PAPER_ROBOT_HOURS_TO_84,
+    after_switch,
     inserted_before_switch,
 )
 from cfpred.experiments.scenarios import endings_text
@@ -76,6 +77,21 @@ def protocol_report(results: Path, names: list[str] | None = None) -> str:
     )
     outcomes = [f"{run.name}:\n{training_outcomes(run / 'policy')}" for run in runs]
     return "\n\n".join([table, *outcomes])
+
+
+def _after_switch_rows(after: dict[str, float] | None) -> list[list[object]]:
+    """The rows of the training episodes from the grasp switch on (:func:`~cfpred.experiments.protocol.after_switch`:
+    None, n/a)."""
+    return [
+        [
+            "from the switch on: the pair's calls without an insertion, per 20k steps",
+            "n/a" if after is None else f"{after['false_calls_per_20k']:.1f}",
+        ],
+        [
+            "from the switch on: insertion rate (the simulator's ground truth)",
+            _two_decimals(None if after is None else after["inserted_rate"]),
+        ],
+    ]
 
 
 def _labelling_rows(rounds: list[dict[str, Any]]) -> list[list[object]]:
@@ -147,6 +163,8 @@ def _archived_figures(run: Path) -> dict[str, Any]:
     figures.setdefault("success_frames", config.get("success_frames", 1))  # 1 before it was a setting
     if "inserted_before_switch" not in figures:
         figures["inserted_before_switch"] = inserted_before_switch(run / "policy")
+    if "after_switch" not in figures:
+        figures["after_switch"] = after_switch(run / "policy")
     return figures
 
 
@@ -281,11 +299,16 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ],
         ["frames in a row the pair must agree on", figures.get("success_frames", 1)],
         ["radius of the training slot's random displacement (m; 0: fixed)", f"{figures.get('slot_shift', 0.0):g}"],
+        [
+            f"depth of the offline runs' success labels (mm; inserted from {1000 * SUCCESS_DEPTH:g} mm)",
+            f"{1000 * figures.get('label_depth', SUCCESS_DEPTH):g}",
+        ],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "insertion rate over the 100 episodes before it (the simulator's ground truth)",
             _two_decimals(figures.get("inserted_before_switch")),
         ],
+        *_after_switch_rows(figures.get("after_switch")),
         [
             "final success rate (last 100 episodes, as the classifier pair called it)",
             f"{figures['final_success_rate_100']:.2f}",
