@@ -399,7 +399,7 @@ def collect_on_robot(
     (the module docstring) at ``label_depth`` beyond the target (m; :data:`~cfpred.robot.success.LABEL_DEPTH`);
     resumes as :func:`collect` does. The cell is left open. A simulated workcell's torque noise, when it has
     one, and a label depth other than ``SUCCESS_DEPTH`` are part of the dataset's robot description (so of its
-    identity; without one, a dataset was labelled at ``SUCCESS_DEPTH``, as every one before the option).
+    identity; :func:`~cfpred.robot.success.recorded_label_depth` reads it back).
 
     Raises:
         ValueError: ``config`` randomises the slot (a cell's slot stays where the target was taught:

@@ -42,7 +42,7 @@ from cfpred.files import atomic_path, directory_lock, write_json
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, EpisodeRow, read_episodes
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
-from cfpred.robot.success import LABEL_DEPTH
+from cfpred.robot.success import LABEL_DEPTH, recorded_label_depth
 from cfpred.sim.scene import SceneConfig
 from cfpred.task import SUCCESS_DEPTH
 
@@ -72,6 +72,9 @@ control periods at 30 Hz). The pair, trained on the taught grasp, calls pegs sti
 the grasp changes; with one frame the 84 % that changes the grasp was 0.59 to 0.72 insertions, with 5 it was
 0.84 to 0.85 on 4 of 4 online seeds, and the last 100 episodes inserted 0.53 to 0.67 against 0.33 to 0.39
 (results/protocol, docs/real_robot.md). The paper counts one frame."""
+OUTCOME_STEPS = 20_000
+"""Online steps per row of a protocol run's training outcomes (``protocol-report``), and per which its calls
+without an insertion are counted."""
 CLASSIFIER_STEPS = 5_000
 """Training steps of each success classifier."""
 FIGURES_NAME = "protocol.json"
@@ -170,11 +173,11 @@ def inserted_before_switch(policy_run: Path) -> float | None:
     return sum(bool(e.inserted) for e in window) / len(window)
 
 
-def after_switch(policy_run: Path, steps_per: int = 20_000) -> dict[str, float] | None:
+def after_switch(policy_run: Path) -> dict[str, float] | None:
     """The training episodes of ``policy_run`` from the grasp switch on, by the simulator's ground truth: the
-    pair's calls of success without an insertion per ``steps_per`` online steps (``false_calls_per_20k``:
-    the reward the policy can game), and the insertion rate (``inserted_rate``); None when the grasp never
-    changed or the run has no ground truth."""
+    pair's calls of success without an insertion per :data:`OUTCOME_STEPS` online steps
+    (``false_calls_per_20k``: the reward the policy can game), and the insertion rate (``inserted_rate``);
+    None when the grasp never changed or the run has no ground truth."""
     episodes = read_episodes(policy_run)
     switch = _grasp_switch(episodes)
     if switch is None:
@@ -183,7 +186,7 @@ def after_switch(policy_run: Path, steps_per: int = 20_000) -> dict[str, float] 
     steps = after[-1].step - (episodes[switch - 1].step if switch else 0)
     false_calls = sum(e.success and not e.inserted for e in after)
     return {
-        "false_calls_per_20k": round(false_calls * steps_per / steps, 1),
+        "false_calls_per_20k": round(false_calls * OUTCOME_STEPS / steps, 1),
         "inserted_rate": round(sum(bool(e.inserted) for e in after) / len(after), 3),
     }
 
@@ -270,7 +273,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
             f"{out / 'dataset'} was collected with the torque stop at {stopped_at} Nm, this protocol's online stage "
             f"stops at {list(safety.torque_thresholds)}: pass --torque-thresholds as collected, or remove it"
         )
-    labelled_at = collected_on.get("label_depth", SUCCESS_DEPTH)
+    labelled_at = recorded_label_depth(collected_on)
     if labelled_at != job.label_depth:
         raise DatasetError(
             f"{out / 'dataset'} was labelled with success at {labelled_at} m, this protocol asks for "

@@ -13,6 +13,7 @@ import numpy as np
 from cfpred.experiments.protocol import (
     FIGURES_NAME,
     GRASP_SCHEDULE,
+    OUTCOME_STEPS,
     PAPER_COLLECTION_HOURS,
     PAPER_OFFLINE_HOURS,
     PAPER_ONLINE_HOURS,
@@ -24,6 +25,7 @@ from cfpred.experiments.scenarios import endings_text
 from cfpred.files import atomic_path
 from cfpred.rl.run_dir import SUCCESS_WINDOW, EpisodeRow, read_episodes
 from cfpred.robot.safety import SafetyLimits
+from cfpred.robot.success import recorded_label_depth
 from cfpred.tables import format_table, rate_text
 from cfpred.task import SUCCESS_DEPTH
 
@@ -80,8 +82,8 @@ def protocol_report(results: Path, names: list[str] | None = None) -> str:
 
 
 def _after_switch_rows(after: dict[str, float] | None) -> list[list[object]]:
-    """The rows of the training episodes from the grasp switch on (:func:`~cfpred.experiments.protocol.after_switch`:
-    None, n/a)."""
+    """The rows of the training episodes from the grasp switch on (``after``: what
+    :func:`~cfpred.experiments.protocol.after_switch` returns; n/a where it returned None)."""
     return [
         [
             "from the switch on: the pair's calls without an insertion, per 20k steps",
@@ -217,7 +219,7 @@ def _last_window_rate(outcomes: list[bool]) -> np.ndarray:
     return (counts[ends] - counts[starts]) / (ends - starts)
 
 
-def training_outcomes(policy_run: Path, window: int = 20_000) -> str:
+def training_outcomes(policy_run: Path, window: int = OUTCOME_STEPS) -> str:
     """How a protocol run's training episodes ended, per ``window`` online steps: the pair's calls of success,
     the simulator's insertions, where the two disagree, and the episodes that ended early without a call.
     Runs that log ``ended_by`` split those early ends into torque stops (with the joints that stopped most),
@@ -301,7 +303,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ["radius of the training slot's random displacement (m; 0: fixed)", f"{figures.get('slot_shift', 0.0):g}"],
         [
             f"depth of the offline runs' success labels (mm; inserted from {1000 * SUCCESS_DEPTH:g} mm)",
-            f"{1000 * figures.get('label_depth', SUCCESS_DEPTH):g}",
+            f"{1000 * recorded_label_depth(figures):g}",
         ],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [

@@ -14,7 +14,8 @@ collection's; online, where the grasp changes, the classifiers decide.
 
 from __future__ import annotations
 
-from typing import Protocol
+from collections.abc import Mapping
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -38,6 +39,13 @@ the pair called 0.3 to 3.0 successes per 20k steps without an insertion against 
 20 mm, 84 % came at 0.41 to 0.70 robot hours against 0.41 to 0.82, and the last 100 episodes inserted 0.63 to
 0.75 against 0.51 to 0.69 (results/protocol, docs/real_robot.md). The paper's labels are human. The hole must
 be deeper (the simulated scene's is 40 mm; PBVS drives to 35)."""
+
+
+def recorded_label_depth(record: Mapping[str, Any]) -> float:
+    """The labels' depth that a robot dataset's description or a protocol's figures record (``label_depth``);
+    ``SUCCESS_DEPTH`` where they record none: only other depths are written, so every record from before the
+    option, all labelled at ``SUCCESS_DEPTH``, keeps its identity."""
+    return float(record.get("label_depth", SUCCESS_DEPTH))
 
 
 class SuccessDetector(Protocol):
