@@ -17,3 +17,32 @@ arm label_depth_25mm label_depth_25mm 0.025
 # The section's tables and figure:
 cfpred experiment protocol-report --results results/protocol --plot docs/fig6_label_depth.png --runs \
     handover_mix_baseline,handover_mix_baseline_policy_seed1,handover_mix_baseline_policy_seed2,handover_mix_baseline_policy_seed3,label_depth_25mm,label_depth_25mm_policy_seed1,label_depth_25mm_policy_seed2,label_depth_25mm_policy_seed3
+
+# docs/real_robot.md, "Offline runs at drawn grasps; a GVF without the joints" (2026-12-24): OUT under runs/p31.
+# The labels at 25 mm on a second offline stage (seed 1), the comparison for the arms below at that seed:
+cfpred experiment protocol --out runs/p31/label_depth_25mm_seed1 --seed 1 --results results/protocol/label_depth_25mm_offline_seed1
+# Offline runs at drawn grasps (offline stage seed 0, as label_depth_25mm's), then another online seed on it (its OUT
+# holds a copy of runs/p31/drawn_grasps' target.json, dataset, gvf, classifiers and timeline.json first):
+cfpred experiment protocol --out runs/p31/drawn_grasps --seed 0 --drawn-grasps --results results/protocol/drawn_grasps
+cfpred experiment protocol --out runs/p31/drawn_grasps_policy_seed1 --seed 0 --policy-seed 1 --drawn-grasps \
+    --results results/protocol/drawn_grasps_policy_seed1
+# The GVF and prior data of drawn_grasps with label_depth_25mm's classifier pair (taught grasp): target.json, dataset,
+# gvf and timeline.json copied from runs/p31/drawn_grasps, classifiers from runs/p30/label_depth_25mm, into the OUT:
+cfpred experiment protocol --out runs/p31/drawn_gvf_taught_pair --seed 0 --drawn-grasps --results results/protocol/drawn_gvf_taught_pair
+cfpred experiment protocol --out runs/p31/drawn_gvf_taught_pair_policy_seed1 --seed 0 --policy-seed 1 --drawn-grasps \
+    --results results/protocol/drawn_gvf_taught_pair_policy_seed1  # its offline stages copied from the run above
+# A GVF that does not read the joints, on label_depth_25mm's dataset and pair (target.json, dataset and
+# classifiers copied from runs/p30/label_depth_25mm into the OUT first; its GVF is trained anew):
+cfpred experiment protocol --out runs/p31/gvf_no_joints --seed 0 --no-gvf-joints --results results/protocol/gvf_no_joints
+for seed in 1 2; do  # each OUT holds a copy of runs/p31/gvf_no_joints' offline stages first
+    cfpred experiment protocol --out runs/p31/gvf_no_joints_policy_seed$seed --seed 0 --policy-seed $seed \
+        --no-gvf-joints --results results/protocol/gvf_no_joints_policy_seed$seed
+done
+# How far each GVF's psi follows a slot moved 1 cm (results/slot_following/NAME.json, NAME the OUT's name):
+cfpred experiment slot-following --run runs/p30/label_depth_25mm --run runs/p31/gvf_no_joints --run runs/p31/drawn_grasps
+for run in runs/p30/label_depth_25mm runs/p31/gvf_no_joints runs/p31/drawn_grasps; do  # gvf_precision.txt
+    cfpred experiment gvf-precision $run/gvf $run/dataset
+done
+# The section's table:
+cfpred experiment protocol-report --results results/protocol --runs \
+    label_depth_25mm,label_depth_25mm_policy_seed1,label_depth_25mm_offline_seed1,drawn_grasps,drawn_grasps_policy_seed1,drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,gvf_no_joints,gvf_no_joints_policy_seed1,gvf_no_joints_policy_seed2

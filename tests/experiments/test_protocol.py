@@ -60,6 +60,8 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert re.search(r"\| safety monitor's torque stop thresholds \(Nm\) +\| +50, 50, 45, 45, 40, 35, 30 ", table)
     assert "| Fig. 7 nominal: how the trials ended" in table
     assert re.search(r"\| depth of the offline runs' success labels \(mm; inserted from 20 mm\) +\| +25 ", table)
+    assert re.search(r"\| the offline runs' grasps +\| +taught ", table) and "drawn_grasps" not in figures
+    assert re.search(r"\| the GVF reads the joint angles +\| +yes ", table) and "gvf_reads_joints" not in figures
     assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
     assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
     # The paper's timeline: the offline stages' robot and compute time, the online stage's.
@@ -120,6 +122,13 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
         run_protocol(at_the_task)  # nor with success labels at another depth
     with pytest.raises(ValueError, match=r"label_depth must be in \[SUCCESS_DEPTH = 0.02, the hole's depth 0.04\)"):
         ProtocolJob(out=again, profile=TINY, label_depth=0.04)
+    drawn = dataclasses.replace(job, out=again, policy_seed=1, drawn_grasps=True)
+    with pytest.raises(DatasetError, match=r"collected at the taught grasp, this protocol asks for drawn grasps"):
+        run_protocol(drawn)  # nor at other grasps
+    from cfpred.gvf import GVFModelError
+
+    with pytest.raises(GVFModelError, match=r"gvf reads the joints, unlike this run's GVF"):
+        run_protocol(dataclasses.replace(job, out=again, policy_seed=1, gvf_reads_joints=False))
 
     # The archived runs side by side, one column each; runs with other figures are refused.
     shutil.copytree(results / "noisy", results / "quiet")

@@ -235,6 +235,25 @@ def test_image_shift_augments_the_td_update_reproducibly(tiny_dataset_dir: Path,
         GVFTrainConfig(image_shift=-1)
 
 
+def test_a_gvf_without_joints_reads_the_pose_from_the_image_alone(tiny_dataset_dir: Path, tmp_path: Path) -> None:
+    dataset = load_dataset(tiny_dataset_dir)
+    config = GVFTrainConfig(
+        steps=4, batch_size=8, discriminator_warmup_steps=2, checkpoint_interval=10, read_joints=False
+    )
+    GVFLearner(dataset, tmp_path, config).train(progress=False)
+    loaded = load(tmp_path)
+    assert loaded.network_config.read_joints is False
+    observation = {key: dataset.observations[key][5] for key in ("image", "joints", "prev_action")}
+    moved = {**observation, "joints": observation["joints"] + 0.5}
+    np.testing.assert_array_equal(loaded.predict(moved), loaded.predict(observation))  # the joints do not enter
+    other = {**observation, "image": dataset.observations["image"][40]}
+    assert not np.array_equal(loaded.predict(other), loaded.predict(observation))  # the image does
+    with pytest.raises(ValueError, match="joints"):
+        loaded.predict({**observation, "joints": np.zeros(6)})  # still 7 of them, as the env gives
+    with pytest.raises(ValueError, match="reads no joints needs images"):
+        GVFLearner(PROBLEM.dataset(100, seed=3), tmp_path / "vectors", config, QUESTIONS)
+
+
 def test_separate_networks_per_gamma(tmp_path: Path) -> None:
     dataset = PROBLEM.dataset(500, seed=3)
     config = dataclasses.replace(SYNTHETIC_CONFIG, steps=5, separate_networks=True, checkpoint_interval=5)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -187,6 +188,19 @@ def test_the_gvf_the_classifier_pair_and_a_robot_run_learn_from_a_robot_dataset(
         grasp_schedule=0.84,
     )
     assert train_policy(config, tmp_path / "run", progress=False)["steps"] == 60
+    # How far that GVF's psi follows a moved slot, measured at its target, saved and tabled by the command.
+    results = tmp_path / "following"
+    measured = CliRunner().invoke(
+        cli, ["experiment", "slot-following", "--run", str(tmp_path), "--episodes", "1", "--results", str(results)]
+    )
+    assert measured.exit_code == 0, measured.output
+    figures = json.loads((results / f"{tmp_path.name}.json").read_text())
+    assert figures["gvf_reads_joints"] and figures["probes"] % 2 == 0 and figures["probes"] > 0  # x, then y
+    low, high = figures["quartiles"]
+    assert np.isfinite(figures["median"]) and low <= figures["median"] <= high
+    assert re.search(rf"\| {tmp_path.name} +\| +yes +\| +10 +\| +{figures['probes']} ", measured.output)
+    empty = CliRunner().invoke(cli, ["experiment", "slot-following", "--results", str(tmp_path / "none")])
+    assert empty.exit_code != 0 and "no figures in" in empty.output
 
 
 def test_the_command_collects_on_the_simulated_workcell_and_reports_each_controller(tmp_path: Path) -> None:
@@ -251,3 +265,67 @@ def test_the_collection_report_tells_safety_stops_from_budget_cuts(tmp_path: Pat
     assert "random: 2 episodes, 0 inserted, 0 stopped by the safety monitor, 0 by a reflex, 1 cut" in result.output
     assert f"pbvs: {dataset.num_episodes - 2} episodes" in result.output
     assert f"inserted, {int(stopped.sum())} stopped by the safety monitor" in result.output.split("pbvs:")[1]
+
+
+def test_a_target_moved_for_the_grasp_is_where_the_simulator_puts_that_pegs_target() -> None:
+    cell = SimulatedWorkcell(seed=0)
+    taught = cell.teach()
+    rng = np.random.default_rng(1)
+    try:
+        teaching_error = np.abs(cell.world.target_transform() - taught.pose).max()  # the IK's, at the taught grasp
+        assert teaching_error < 1e-4
+        np.testing.assert_allclose(cell.grasp_target(taught).pose, taught.pose)  # the taught grasp: unmoved
+        for _ in range(4):
+            layout = cell.regrasp(rng)
+            assert abs(layout.grasp_offset) > 0 and abs(layout.grasp_tilt) > 0
+            moved = cell.grasp_target(taught).pose
+            assert np.abs(moved - cell.world.target_transform()).max() < 1e-4  # the teaching error, no more
+            assert np.abs(moved - taught.pose).max() > 1e-2  # and it did move (turned, mostly)
+    finally:
+        cell.close()
+
+
+def test_at_a_drawn_grasp_labels_and_pbvs_follow_the_moved_target_and_not_the_taught_one() -> None:
+    cell = SimulatedWorkcell(seed=0)
+    taught = cell.teach()
+    rng = np.random.default_rng(3)
+    followed, unfollowed = [], []
+    try:
+        for steps, follow in ((followed, True), (unfollowed, False), (followed, True), (unfollowed, False)):
+            cell.regrasp(rng)
+            steps += pbvs_steps(cell, cell.grasp_target(taught) if follow else taught, SUCCESS_DEPTH, seeds=2)
+    finally:
+        cell.close()
+    assert all(label == truth for label, truth, _ in followed) and any(label for label, _, _ in followed)
+    assert unfollowed and not any(truth for _, truth, _ in unfollowed)  # aimed at the taught target: no insertion
+
+
+def test_a_collection_at_drawn_grasps_draws_one_per_run_from_its_seed_and_ends_at_the_taught_grasp(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from cfpred.data.collection import drawn_grasps_of
+
+    cell = SimulatedWorkcell(seed=0)
+    target = cell.teach()
+    grasps: list[tuple[float, float]] = []
+    regrasp = cell.regrasp
+
+    def recorded(rng: np.random.Generator):  # type: ignore[no-untyped-def]
+        layout = regrasp(rng)
+        grasps.append((layout.grasp_offset, layout.grasp_tilt))
+        return layout
+
+    monkeypatch.setattr(cell, "regrasp", recorded)
+    config = dataclasses.replace(CONFIG, runs=3)
+    try:
+        collect_on_robot(tmp_path / "drawn", config, cell, target, progress=False, drawn_grasps=True)
+        assert (cell.layout.grasp_offset, cell.layout.grasp_tilt) == (0.0, 0.0)  # the online stage starts there
+        first = list(grasps)
+        collect_on_robot(tmp_path / "again", config, cell, target, progress=False, drawn_grasps=True)
+        with pytest.raises(FileExistsError):  # the same runs at the taught grasp are another dataset
+            collect_on_robot(tmp_path / "drawn", config, cell, target, progress=False)
+    finally:
+        cell.close()
+    assert len(first) == 3 and len(set(first)) == 3 and grasps[3:] == first  # one per run, from its seed
+    robot = json.loads(load_dataset(tmp_path / "drawn").metadata[ROBOT_KEY])
+    assert drawn_grasps_of(robot) and not drawn_grasps_of(json.loads(json.dumps({"robot": "simulated"})))

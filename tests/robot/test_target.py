@@ -55,3 +55,25 @@ def test_a_pose_that_is_not_rigid_is_refused() -> None:
         TaughtTarget(np.diag([2.0, 1.0, 1.0, 1.0]), np.zeros(7), "simulated")
     with pytest.raises(TargetError, match="7 finite"):
         TaughtTarget(np.eye(4), np.zeros(6), "simulated")
+
+
+def test_a_franka_cell_moves_the_target_for_its_grasp_only_when_it_knows_the_pegs_geometry() -> None:
+    from cfpred.robot.cells import FrankaCell
+    from cfpred.robot.target import GraspGeometry
+    from cfpred.robot.workcell import SimulatedWorkcell
+
+    workcell = SimulatedWorkcell(seed=0)
+    taught = workcell.teach()
+    geometry = GraspGeometry(hold=0.0, tip=0.05)
+    try:
+        cell = FrankaCell(workcell.driver, workcell.camera, ask=lambda _: None, grasp_geometry=geometry)
+        grasp = cell.regrasp(np.random.default_rng(0))
+        moved = cell.grasp_target(taught)
+        np.testing.assert_allclose(moved.pose, taught.at_grasp(grasp.offset, grasp.tilt, geometry).pose)
+        # The peg's tip, as re-grasped, at the moved target is where the taught grasp's tip was at the taught one.
+        tip_now = moved.pose @ geometry.tip_in_end_effector(grasp.offset, grasp.tilt)
+        np.testing.assert_allclose(tip_now, taught.pose @ geometry.tip_in_end_effector(0.0, 0.0), atol=1e-12)
+        with pytest.raises(ValueError, match="does not know where the fingers hold the peg"):
+            FrankaCell(workcell.driver, workcell.camera, ask=lambda _: None).grasp_target(taught)
+    finally:
+        workcell.close()

@@ -502,6 +502,8 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
     "label_depth",
     click.FloatRange(SUCCESS_DEPTH, SceneConfig.hole_depth, max_open=True),
 )
+@config_option("--drawn-grasps/--taught-grasps", ProtocolJob, "drawn_grasps", bool)
+@config_option("--gvf-joints/--no-gvf-joints", ProtocolJob, "gvf_reads_joints", bool)
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
@@ -517,6 +519,32 @@ def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> Non
         click.echo(protocol_table(run_protocol(job)))
     except (DatasetError, GVFModelError, ValueError) as error:
         raise click.UsageError(str(error)) from error
+
+
+@experiment.command("slot-following")
+@click.option(
+    "--run",
+    "runs",
+    multiple=True,
+    type=_EXISTING_DIR,
+    help="A protocol directory (its gvf/ and target.json); repeatable. Its figures go to RESULTS/NAME.json.",
+)
+@click.option("--results", type=DIRECTORY, default=Path("results/slot_following"), show_default=True)
+@click.option("--episodes", type=click.IntRange(min=1), default=12, show_default=True, help="PBVS episodes per run.")
+@click.option("--shift", type=click.FloatRange(0, 0.05, min_open=True), default=0.01, show_default=True, help="m.")
+def slot_following_command(runs: tuple[Path, ...], results: Path, episodes: int, shift: float) -> None:
+    """How far each GVF's psi follows a slot moved by SHIFT at fixed joints (1: with it, 0: not at all), on
+    PBVS states of the simulated workcell; then the table of every run saved in RESULTS."""
+    from cfpred.experiments.slot_following import follow_ratios, report
+    from cfpred.files import write_json
+
+    results.mkdir(parents=True, exist_ok=True)
+    for run in runs:
+        write_json(results / f"{run.name}.json", follow_ratios(run, episodes, shift))
+    saved = sorted(results.glob("*.json"))
+    if not saved:
+        raise click.UsageError(f"no figures in {results}: measure a run with --run DIR")
+    click.echo(report(saved))
 
 
 @experiment.command("protocol-report")

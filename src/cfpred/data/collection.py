@@ -32,7 +32,7 @@ import os
 import shutil
 import subprocess
 import zipfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -72,6 +72,9 @@ if TYPE_CHECKING:
 INFO_KEYS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
 BUDGET_CONTROLLERS: tuple[ControllerName, ...] = ("pbvs", "random")
 """The controllers that share a transition budget (the paper's two)."""
+DRAWN_GRASPS_KEY = "drawn_grasps"
+"""The robot description's key of a collection whose runs drew their grasps, and the name of those draws'
+seed stream (:func:`collect_on_robot`)."""
 COLLECTION_ORDER = "collection-order"
 """The random stream (:mod:`cfpred.seeding`) of each episode's controller under a transition budget."""
 
@@ -102,12 +105,15 @@ class EpisodeSource:
         sim_state: The simulator's state now, saved after the reset and each step; None on a robot.
         robot: What the dataset stores as ``cfpred_robot`` (the cell and the taught target); None in the
             simulator.
+        prepare: Called with each episode's seed before it starts (a robot cell's grasp for it); None: nothing
+            to prepare.
     """
 
     env: gym.Env
     env_id: str
     sim_state: Callable[[], np.ndarray] | None = None
     robot: dict[str, Any] | None = None
+    prepare: Callable[[int], None] | None = None
 
     @property
     def info_keys(self) -> tuple[str, ...]:
@@ -126,6 +132,8 @@ def run_collection_episode(
     ended the episode, and terminated on success.
     """
     env, sim_state = source.env, source.sim_state
+    if source.prepare is not None:
+        source.prepare(seed)
     controller.reset(seed=seed)
     observations: list[dict[str, np.ndarray]] = []
     infos: list[dict[str, Any]] = []
@@ -393,13 +401,20 @@ def collect_on_robot(
     safety: SafetyLimits | None = None,
     progress: bool = True,
     label_depth: float = LABEL_DEPTH,
+    drawn_grasps: bool = False,
 ) -> Path:
     """:func:`collect` on a robot cell, through the real robot's env with ``target``, the safety limits
     ``safety`` (:class:`~cfpred.robot.safety.SafetyLimits`' defaults when None) and kinematic success labels
     (the module docstring) at ``label_depth`` beyond the target (m; :data:`~cfpred.robot.success.LABEL_DEPTH`);
-    resumes as :func:`collect` does. The cell is left open. A simulated workcell's torque noise, when it has
-    one, and a label depth other than ``SUCCESS_DEPTH`` are part of the dataset's robot description (so of its
-    identity; :func:`~cfpred.robot.success.recorded_label_depth` reads it back).
+    resumes as :func:`collect` does. The cell is left open, the peg in the taught grasp. A simulated
+    workcell's torque noise, when it has one, a label depth other than ``SUCCESS_DEPTH`` and drawn grasps are
+    part of the dataset's robot description (so of its identity; :func:`~cfpred.robot.success.recorded_label_depth`
+    reads the depth back, :func:`drawn_grasps_of` the grasps).
+
+    With ``drawn_grasps``, each run's peg is re-grasped first (``cell.regrasp``, from the run's seed: the
+    online stage's ranges after its grasp switch) and the env's target and kinematic labels follow that grasp
+    (``cell.grasp_target``), so that the pose cumulant, PBVS and the labels are the peg's at every grasp, and
+    the images show the grasps the policy will meet; the default keeps the taught grasp, the paper's.
 
     Raises:
         ValueError: ``config`` randomises the slot (a cell's slot stays where the target was taught:
@@ -423,9 +438,27 @@ def collect_on_robot(
         noise = getattr(cell.driver, "torque_noise", None)  # the simulated workcell's; a real arm's is its own
         if noise is not None and noise.enabled:
             robot["torque_noise"] = dataclasses.asdict(noise)
-        return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot)
+        if not drawn_grasps:
+            return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot)
+        robot[DRAWN_GRASPS_KEY] = True
 
-    return _collect_locked(out, config, progress, robot_source, close_env=False)
+        def regrasp(seed: int) -> None:
+            cell.regrasp(np.random.default_rng(stream_seed(seed, DRAWN_GRASPS_KEY)))
+            env.target = detector.target = cell.grasp_target(target)
+
+        return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot, prepare=regrasp)
+
+    try:
+        return _collect_locked(out, config, progress, robot_source, close_env=False)
+    finally:
+        if drawn_grasps:
+            cell.nominal_grasp()
+
+
+def drawn_grasps_of(robot: Mapping[str, Any]) -> bool:
+    """Whether a robot dataset's description (``cfpred_robot``) says its runs drew their grasps
+    (:func:`collect_on_robot`'s ``drawn_grasps``); only such datasets record it."""
+    return bool(robot.get(DRAWN_GRASPS_KEY, False))
 
 
 def _collect_locked(

@@ -149,16 +149,24 @@ def dataset_stage(
 
 
 def gvf_stage(out: Path, dataset, profile: PipelineProfile, seed: int):
-    """Loads ``out/gvf``, training (or resuming) it first if it is not complete."""
+    """Loads ``out/gvf``, training (or resuming) it first if it is not complete.
+
+    Raises:
+        GVFModelError: the finished model there reads other inputs than the profile's GVF (joints or none).
+    """
     from cfpred.gvf import GVFModelError, load, train_gvf
 
     path = out / "gvf"
     try:
-        return load(path)
+        model = load(path)
     except GVFModelError:
         steps = profile.gvf.steps
         config = dataclasses.replace(profile.gvf, seed=seed, checkpoint_interval=max(1, min(1000, steps // 3)))
         return train_gvf(dataset, path, config, dataset_path=str(out / "dataset")).eval()
+    if model.network_config.read_joints != profile.gvf.read_joints:
+        reads = "reads" if model.network_config.read_joints else "does not read"
+        raise GVFModelError(f"{path} {reads} the joints, unlike this run's GVF: remove it to train it again")
+    return model
 
 
 def profile_policy_config(

@@ -121,6 +121,13 @@ class ProtocolJob:
             the classifier pair trained on them, call success (:data:`~cfpred.robot.success.LABEL_DEPTH`);
             ``SUCCESS_DEPTH``, the task's own, leaves the pair no margin for the pegs it misjudges at grasps
             its images never showed.
+        drawn_grasps: Whether each offline run re-grasps the peg at a grasp drawn from the online stage's
+            ranges, its target and labels following the grasp (``collect_on_robot``'s ``drawn_grasps``), so
+            that the GVF, the classifier pair and the prior data have seen the grasps of the schedule's second
+            phase; False, the paper's, collects at the taught grasp.
+        gvf_reads_joints: Whether the GVF reads the joint angles (:attr:`~cfpred.gvf.config.GVFTrainConfig.read_joints`;
+            True, the paper's); without them psi must find the slot in the image, which a policy trained at a
+            fixed slot needs to follow a moved one.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -141,6 +148,8 @@ class ProtocolJob:
     label_episodes: int = LABEL_EPISODES
     label_fraction: float = RepresentationTrainConfig.label_fraction
     label_depth: float = LABEL_DEPTH
+    drawn_grasps: bool = False
+    gvf_reads_joints: bool = True
     results: Path | None = None
 
     def __post_init__(self) -> None:
@@ -153,6 +162,11 @@ class ProtocolJob:
                 f"label_depth must be in [SUCCESS_DEPTH = {SUCCESS_DEPTH}, the hole's depth "
                 f"{SceneConfig.hole_depth}) m, got {self.label_depth!r}"
             )
+
+
+def _grasps_name(drawn: bool) -> str:
+    """How a protocol's offline runs held the peg, in words."""
+    return "drawn grasps" if drawn else "the taught grasp"
 
 
 def _grasp_switch(episodes: list[EpisodeRow]) -> int | None:
@@ -216,7 +230,7 @@ def archive_protocol(out: Path, results: Path) -> None:
 def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     """:func:`run_protocol`'s stages, under its lock."""
     from cfpred.data import CollectionConfig, DatasetError
-    from cfpred.data.collection import collect_on_robot
+    from cfpred.data.collection import collect_on_robot, drawn_grasps_of
     from cfpred.data.dataset import ROBOT_KEY
     from cfpred.experiments.scenarios import evaluate_scenarios
     from cfpred.manifest import read_manifest
@@ -230,7 +244,8 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     from cfpred.task import PEG_IN_HOLE_REAL_ID
 
     fixed_slot = dataclasses.replace(job.profile.collection, randomize_slot=False)
-    out, profile = Path(job.out), dataclasses.replace(job.profile, collection=fixed_slot)
+    gvf = dataclasses.replace(job.profile.gvf, read_joints=job.gvf_reads_joints)
+    out, profile = Path(job.out), dataclasses.replace(job.profile, collection=fixed_slot, gvf=gvf)
     out.mkdir(parents=True, exist_ok=True)
     times = StageTimes(out)
     target = out / "target.json"
@@ -248,7 +263,15 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     def collect_on_the_workcell(path: Path, config: CollectionConfig) -> None:
         workcell = SimulatedWorkcell(torque_noise=noise, seed=job.seed)
         try:
-            collect_on_robot(path, config, workcell, TaughtTarget.load(target), safety, label_depth=job.label_depth)
+            collect_on_robot(
+                path,
+                config,
+                workcell,
+                TaughtTarget.load(target),
+                safety,
+                label_depth=job.label_depth,
+                drawn_grasps=job.drawn_grasps,
+            )
         finally:
             times.add("robot_seconds", "collection", workcell.driver.elapsed)  # this call's episodes
             workcell.close()
@@ -278,6 +301,11 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         raise DatasetError(
             f"{out / 'dataset'} was labelled with success at {labelled_at} m, this protocol asks for "
             f"{job.label_depth} m: pass --label-depth as collected, or remove it"
+        )
+    if drawn_grasps_of(collected_on) != job.drawn_grasps:
+        raise DatasetError(
+            f"{out / 'dataset'} was collected at {_grasps_name(drawn_grasps_of(collected_on))}, this protocol asks "
+            f"for {_grasps_name(job.drawn_grasps)}: pass --drawn-grasps/--taught-grasps as collected, or remove it"
         )
     gvf_manifest = read_manifest(out / "gvf") if (out / "gvf").is_dir() else None
     with times.compute("gvf", done=gvf_manifest is not None and gvf_manifest["finished"]):
@@ -331,6 +359,8 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "success_frames": job.success_frames,
         "slot_shift": job.slot_shift,
         "label_depth": job.label_depth,
+        **({"drawn_grasps": True} if job.drawn_grasps else {}),
+        **({} if job.gvf_reads_joints else {"gvf_reads_joints": False}),
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,

@@ -305,6 +305,8 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             f"depth of the offline runs' success labels (mm; inserted from {1000 * SUCCESS_DEPTH:g} mm)",
             f"{1000 * recorded_label_depth(figures):g}",
         ],
+        ["the offline runs' grasps", "drawn" if figures.get("drawn_grasps") else "taught"],
+        ["the GVF reads the joint angles", "yes" if figures.get("gvf_reads_joints", True) else "no"],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "insertion rate over the 100 episodes before it (the simulator's ground truth)",

@@ -51,6 +51,11 @@ class GVFTrainConfig:
         layer_norm: Layer normalisation after each hidden layer of the prediction head, as in RLPD's critics
             (Ball et al. 2023), where it bounds the values a network extrapolates to where no data lies.
         separate_networks: One network per gamma instead of one for all.
+        read_joints: Whether the networks read the joint angles beside the image and the previous action (the
+            paper's phi(I_t, J_t, a_{t-1})). With the slot fixed in the data the joints alone determine the
+            pose cumulant: on the protocol's data psi followed a slot moved 1 cm by 0.19 of the move with them
+            and by 0.92 without them, which must read the pose from the image (``cfpred experiment
+            slot-following``, docs/real_robot.md).
         holdout_fraction: Fraction of episodes (the last ones) kept out of training for evaluation.
         checkpoint_interval: Steps between checkpoints (resume points).
         log_interval: Steps between TensorBoard scalars.
@@ -75,6 +80,7 @@ class GVFTrainConfig:
     hidden_size: int = 256
     layer_norm: bool = False
     separate_networks: bool = False
+    read_joints: bool = True
     holdout_fraction: float = 0.1
     checkpoint_interval: int = 1_000
     log_interval: int = 100

@@ -188,6 +188,7 @@ class GVFLearner:
             num_outputs=questions.cumulant_dim if config.separate_networks else questions.num_outputs,
             hidden_size=config.hidden_size,
             layer_norm=config.layer_norm,
+            read_joints=config.read_joints,
         )
         self.model = GVFModel(questions, network, config.separate_networks).to(self.device)
         for net in self.model.gvf_networks:

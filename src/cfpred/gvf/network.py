@@ -23,6 +23,8 @@ class NetworkConfig:
         conv_channels: Channels of the three conv layers. Half the DQN trunk's (32, 64, 64) by default:
             3x cheaper to train on 2 CPU cores (20 vs 58 ms per forward and backward of 128 images) and as
             fast at batch 1.
+        read_joints: Whether the joint angles enter the MLP (the paper's phi(I_t, J_t, a_{t-1})); without
+            them the pose must come from the image (``joint_dim`` still checks the observations' shape).
     """
 
     image_size: int | None
@@ -32,6 +34,7 @@ class NetworkConfig:
     hidden_size: int = 256
     layer_norm: bool = False
     conv_channels: tuple[int, int, int] = (16, 32, 32)
+    read_joints: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "conv_channels", tuple(int(c) for c in self.conv_channels))
@@ -88,7 +91,9 @@ class GVFNetwork(nn.Module):
         self.config = config
         hidden = config.hidden_size
         self.encoder = ImageEncoder(config.image_size, hidden, config.conv_channels) if config.image_size else None
-        trunk_in = (hidden if self.encoder else 0) + config.joint_dim + config.action_dim
+        if not (config.read_joints or self.encoder):
+            raise ValueError("a GVF network that reads no joints needs images")
+        trunk_in = (hidden if self.encoder else 0) + (config.joint_dim if config.read_joints else 0) + config.action_dim
         self.head = nn.Sequential(
             *_hidden_layer(trunk_in, hidden, config.layer_norm),
             *_hidden_layer(hidden, hidden, config.layer_norm),
@@ -100,8 +105,11 @@ class GVFNetwork(nn.Module):
     def state_features(
         self, images: torch.Tensor | None, joints: torch.Tensor, prev_actions: torch.Tensor
     ) -> torch.Tensor:
-        """The concatenated input of the MLP: [image features, normalised joints, previous action]."""
-        parts = [(joints - self.joint_mean) / self.joint_std, prev_actions]
+        """The concatenated input of the MLP: [image features, normalised joints (unless the config reads
+        none), previous action]."""
+        parts = (
+            [(joints - self.joint_mean) / self.joint_std, prev_actions] if self.config.read_joints else [prev_actions]
+        )
         if self.encoder is not None:
             if images is None:
                 raise ValueError("this GVF network needs images")

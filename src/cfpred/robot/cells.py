@@ -25,6 +25,7 @@ from cfpred.task import IMAGE_SIZE
 if TYPE_CHECKING:  # the simulated robot imports MuJoCo; the command line reads this module's names
     from cfpred.robot.gripper import FrankaGripper
     from cfpred.robot.simulated import TorqueNoise
+    from cfpred.robot.target import GraspGeometry, TaughtTarget
 
 CELLS = ("simulated", "franka")
 """The ``--robot`` choices."""
@@ -63,6 +64,11 @@ class RobotCell(Protocol):
 
     def nominal_grasp(self) -> Any:
         """The peg back in the grasp the target was taught with."""
+        ...
+
+    def grasp_target(self, target: TaughtTarget) -> TaughtTarget:
+        """``target``, taught at the taught grasp, moved for the peg's grasp now (where that peg stands
+        aligned at the hole entrance)."""
         ...
 
     def move_slot(self, shift: np.ndarray) -> None:
@@ -142,6 +148,8 @@ class FrankaCell:
         gripper: The Franka Hand (:class:`~cfpred.robot.gripper.FrankaGripper`): a grasp change opens it, the
             operator feeds the peg and it grasps (asked again, up to :data:`GRASP_TRIES` times, while it
             closes on nothing); None: the operator re-seats the peg in the closed fingers by hand.
+        grasp_geometry: Where the fingers hold the user's peg (measured on it), for :meth:`grasp_target`;
+            None: unknown.
     """
 
     def __init__(
@@ -151,9 +159,10 @@ class FrankaCell:
         ask: Callable[[str], None] = ask_operator,
         ask_yes_no: Callable[[str], bool] = ask_operator_yes_no,
         gripper: FrankaGripper | None = None,
+        grasp_geometry: GraspGeometry | None = None,
     ) -> None:
         self.driver, self.camera, self._ask, self._ask_yes_no = driver, camera, ask, ask_yes_no
-        self.gripper = gripper
+        self.gripper, self.grasp_geometry = gripper, grasp_geometry
         self.grasp = NOMINAL_GRASP
         self.slot_shift = np.zeros(2)
 
@@ -169,6 +178,19 @@ class FrankaCell:
         if self.grasp != NOMINAL_GRASP:
             self._set(NOMINAL_GRASP)
         return self.grasp
+
+    def grasp_target(self, target: TaughtTarget) -> TaughtTarget:
+        """``target`` moved for the grasp the operator set (:meth:`TaughtTarget.at_grasp`).
+
+        Raises:
+            ValueError: the cell was given no :class:`GraspGeometry` of the peg.
+        """
+        if self.grasp_geometry is None:
+            raise ValueError(
+                "the Franka cell does not know where the fingers hold the peg: measure its GraspGeometry (hold: "
+                "end-effector to the held point, tip: that point to the peg's tip, m) and pass grasp_geometry"
+            )
+        return target.at_grasp(self.grasp.offset, self.grasp.tilt, self.grasp_geometry)
 
     def move_slot(self, shift: np.ndarray) -> None:
         """Has the operator move the slot by ``shift`` (x, y, m) from where the target was taught, unless it

@@ -26,6 +26,30 @@ class TargetError(ValueError):
     """A taught-target file is missing, damaged or not a pose."""
 
 
+@dataclasses.dataclass(frozen=True)
+class GraspGeometry:
+    """Where the hand holds the peg, in the end-effector frame (z along the approach axis, y the fingers'
+    closing axis), at the grasp the target was taught with.
+
+    A grasp change shifts the peg by ``offset`` along z and tilts it by ``tilt`` about y through the point the
+    fingers hold (:class:`~cfpred.robot.cells.Grasp`, the simulator's ``EpisodeLayout``).
+
+    Attributes:
+        hold: Distance (m) along z from the end-effector to the point the fingers hold.
+        tip: Distance (m) along the peg's axis from that point to the peg's tip.
+    """
+
+    hold: float
+    tip: float
+
+    def tip_in_end_effector(self, offset: float, tilt: float) -> np.ndarray:
+        """The 4x4 pose of the peg's tip (z along the peg, away from the hand) in the end-effector frame, with
+        the peg ``offset`` (m) along z from the taught grasp and tilted ``tilt`` (rad) about y."""
+        hold = transforms.homogeneous(np.array([0.0, 0.0, self.hold + offset]), np.eye(3))
+        turn = transforms.homogeneous(np.zeros(3), transforms.rotation_about_axis(np.array([0.0, 1.0, 0.0]), tilt))
+        return hold @ turn @ transforms.homogeneous(np.array([0.0, 0.0, self.tip]), np.eye(3))
+
+
 def _check_value(pose: list[list[float]], joints: list[float]) -> str:
     return hashlib.sha256(json.dumps([pose, joints]).encode()).hexdigest()
 
@@ -63,6 +87,18 @@ class TaughtTarget:
         """
         relative = transforms.invert(ee_pose) @ self.pose
         return np.concatenate([relative[:3, 3], transforms.rotation_to_rotvec(relative[:3, :3])])
+
+    def at_grasp(self, offset: float, tilt: float, geometry: GraspGeometry) -> TaughtTarget:
+        """The end-effector pose at which the peg, re-grasped ``offset`` (m) along its axis and tilted ``tilt``
+        (rad) from the taught grasp, stands where the taught grasp's peg stood: aligned at the hole entrance.
+
+        What the robot's kinematics and a known grasp give without teaching again: the taught pose times the
+        taught tip in the end-effector frame times the inverse of the new one (the joints stay the taught ones,
+        an IK seed).
+        """
+        taught_tip = geometry.tip_in_end_effector(0.0, 0.0)
+        pose = self.pose @ taught_tip @ transforms.invert(geometry.tip_in_end_effector(offset, tilt))
+        return TaughtTarget(pose, self.joints, self.robot)
 
     def require_robot(self, robot: str) -> TaughtTarget:
         """This target, if it was taught on ``robot``.

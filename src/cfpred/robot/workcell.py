@@ -14,10 +14,10 @@ import numpy as np
 
 from cfpred.robot.driver import RobotDriver, RobotReading
 from cfpred.robot.simulated import SimulatedCamera, SimulatedPanda, TorqueNoise
-from cfpred.robot.target import TaughtTarget
+from cfpred.robot.target import GraspGeometry, TaughtTarget
 from cfpred.sim.kinematics import solve_ik
 from cfpred.sim.scene import SceneConfig
-from cfpred.sim.world import EpisodeLayout, PegInHoleWorld
+from cfpred.sim.world import PEG_NOMINAL_OFFSET, EpisodeLayout, PegInHoleWorld
 from cfpred.task import (
     GRASP_OFFSET_RANGE,
     GRASP_TILT_RANGE,
@@ -67,6 +67,8 @@ class SimulatedWorkcell:
         seed: int = 0,
     ) -> None:
         self.world = PegInHoleWorld(scene, image_size)
+        ee_height = float(self.world.model.site_pos[self.world.ee_site][2])  # the end-effector site in the hand
+        self.grasp_geometry = GraspGeometry(hold=PEG_NOMINAL_OFFSET - ee_height, tip=scene.peg_length / 2)
         self.driver = SimulatedPanda(self.world, torque_noise, seed=seed)
         self.camera = SimulatedCamera(self.world, clock=lambda: self.driver.elapsed)
         self.layout = centre_layout()
@@ -92,6 +94,11 @@ class SimulatedWorkcell:
         layout = dataclasses.replace(self.layout, grasp_offset=0.0, grasp_tilt=0.0)
         self.set_layout(layout)
         return layout
+
+    def grasp_target(self, target: TaughtTarget) -> TaughtTarget:
+        """``target``, taught at the nominal grasp, moved for the peg's grasp now (:meth:`TaughtTarget.at_grasp`
+        with the scene's :attr:`grasp_geometry`): what a cell that knows the grasp it set can compute."""
+        return target.at_grasp(self.layout.grasp_offset, self.layout.grasp_tilt, self.grasp_geometry)
 
     def move_slot(self, shift: np.ndarray) -> None:
         """The slot moved by ``shift`` (x, y, m) from where it stood at the start (where targets are taught);
