@@ -201,6 +201,8 @@ def test_the_gvf_the_classifier_pair_and_a_robot_run_learn_from_a_robot_dataset(
     assert re.search(rf"\| {tmp_path.name} +\| +yes +\| +10 +\| +{figures['probes']} ", measured.output)
     empty = CliRunner().invoke(cli, ["experiment", "slot-following", "--results", str(tmp_path / "none")])
     assert empty.exit_code != 0 and "no figures in" in empty.output
+    no_gvf = CliRunner().invoke(cli, ["experiment", "slot-following", "--run", str(results), "--results", str(results)])
+    assert no_gvf.exit_code != 0 and f"--run {results}: " in no_gvf.output and "Traceback" not in no_gvf.output
 
 
 def test_the_command_collects_on_the_simulated_workcell_and_reports_each_controller(tmp_path: Path) -> None:
@@ -328,4 +330,4 @@ def test_a_collection_at_drawn_grasps_draws_one_per_run_from_its_seed_and_ends_a
         cell.close()
     assert len(first) == 3 and len(set(first)) == 3 and grasps[3:] == first  # one per run, from its seed
     robot = json.loads(load_dataset(tmp_path / "drawn").metadata[ROBOT_KEY])
-    assert drawn_grasps_of(robot) and not drawn_grasps_of(json.loads(json.dumps({"robot": "simulated"})))
+    assert drawn_grasps_of(robot) and not drawn_grasps_of({"robot": "simulated"})

@@ -537,10 +537,15 @@ def slot_following_command(runs: tuple[Path, ...], results: Path, episodes: int,
     PBVS states of the simulated workcell; then the table of every run saved in RESULTS."""
     from cfpred.experiments.slot_following import follow_ratios, report
     from cfpred.files import write_json
+    from cfpred.gvf import GVFModelError
+    from cfpred.robot.target import TargetError
 
     results.mkdir(parents=True, exist_ok=True)
     for run in runs:
-        write_json(results / f"{run.name}.json", follow_ratios(run, episodes, shift))
+        try:
+            write_json(results / f"{run.name}.json", follow_ratios(run, episodes, shift))
+        except (GVFModelError, TargetError, ValueError) as error:
+            raise click.UsageError(f"--run {run}: {error}") from error
     saved = sorted(results.glob("*.json"))
     if not saved:
         raise click.UsageError(f"no figures in {results}: measure a run with --run DIR")

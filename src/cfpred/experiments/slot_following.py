@@ -14,14 +14,18 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cfpred.tables import format_table
 
-PROBE_INTERVAL = 15
-"""Steps between two probes of one episode (the first at step 5, where PBVS is still approaching)."""
+if TYPE_CHECKING:
+    from cfpred.gvf.model import GVFModel
+    from cfpred.robot.workcell import SimulatedWorkcell
+
+PROBE_START, PROBE_INTERVAL = 5, 15
+"""The step of an episode's first probe (PBVS still approaching) and the steps between two probes."""
 EPISODE_STEPS = 60
 """Steps of each PBVS episode (the probes at 5, 20, 35 and 50: from the approach to the hole)."""
 
@@ -31,8 +35,12 @@ def follow_ratios(run: Path, episodes: int = 12, shift: float = 0.01, seed: int 
     protocol's directory), seeded ``seed`` to ``seed + episodes - 1``.
 
     Returns:
-        ``{"run", "shift_m", "probes", "median", "quartiles"}`` (the ratios' median and 25th and 75th
-        percentiles), and whether the GVF reads the joints (``gvf_reads_joints``).
+        ``{"run", "gvf_reads_joints", "shift_m", "probes", "median", "quartiles"}`` (the ratios' median and
+        25th and 75th percentiles).
+
+    Raises:
+        GVFModelError, TargetError: ``run`` holds no finished GVF or no taught target.
+        ValueError: the GVF reads no image (nothing of a moved slot could reach it).
     """
     from cfpred.controllers.factory import make_controller
     from cfpred.controllers.settings import ControllerSettings
@@ -43,9 +51,11 @@ def follow_ratios(run: Path, episodes: int = 12, shift: float = 0.01, seed: int 
     from cfpred.robot.workcell import SimulatedWorkcell
 
     model = load(run / "gvf")
+    if not model.image_size:
+        raise ValueError(f"the GVF in {run / 'gvf'} reads no image: a moved slot cannot change its predictions")
     target = TaughtTarget.load(run / "target.json")
-    cell = SimulatedWorkcell(image_size=model.image_size or 84, seed=seed)
-    env = PegInHoleRealEnv(cell.driver, cell.camera, target, KinematicSuccess(target), model.image_size or 84)
+    cell = SimulatedWorkcell(image_size=model.image_size, seed=seed)
+    env = PegInHoleRealEnv(cell.driver, cell.camera, target, KinematicSuccess(target), model.image_size)
     ratios = []
     try:
         for episode_seed in range(seed, seed + episodes):
@@ -53,7 +63,7 @@ def follow_ratios(run: Path, episodes: int = 12, shift: float = 0.01, seed: int 
             controller.reset(seed=episode_seed)
             observation, info = env.reset(seed=episode_seed)
             for step in range(EPISODE_STEPS):
-                if step % PROBE_INTERVAL == 5:
+                if step % PROBE_INTERVAL == PROBE_START:
                     ratios += [_probe(cell, model, observation, np.array(axis) * shift) for axis in ((1, 0), (0, 1))]
                 observation, _, terminated, truncated, info = env.step(controller.act(observation, info)[0])
                 if terminated or truncated:
@@ -71,7 +81,7 @@ def follow_ratios(run: Path, episodes: int = 12, shift: float = 0.01, seed: int 
     }
 
 
-def _probe(cell: Any, model: Any, observation: dict[str, np.ndarray], shift: np.ndarray) -> float:
+def _probe(cell: SimulatedWorkcell, model: GVFModel, observation: dict[str, np.ndarray], shift: np.ndarray) -> float:
     """One follow ratio: the slot moved by ``shift`` (x, y; m) with the arm held, then put back."""
     before = model.predict(observation)[:3]
     rotation = cell.driver.read().ee_pose[:3, :3]

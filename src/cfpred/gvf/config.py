@@ -54,7 +54,7 @@ class GVFTrainConfig:
         read_joints: Whether the networks read the joint angles beside the image and the previous action (the
             paper's phi(I_t, J_t, a_{t-1})). With the slot fixed in the data the joints alone determine the
             pose cumulant: on the protocol's data psi followed a slot moved 1 cm by 0.19 of the move with them
-            and by 0.92 without them, which must read the pose from the image (``cfpred experiment
+            and by 0.92 without them (one GVF each), which must read the pose from the image (``cfpred experiment
             slot-following``, docs/real_robot.md).
         holdout_fraction: Fraction of episodes (the last ones) kept out of training for evaluation.
         checkpoint_interval: Steps between checkpoints (resume points).

@@ -32,13 +32,13 @@ of teaching by hand."""
 LABEL_DEPTH = SUCCESS_DEPTH + 0.005
 """Depth beyond the taught target (m) at which the offline runs' kinematic labels call success (``cfpred robot
 collect``, ``experiment protocol``): 5 mm past the task's 20 mm. The classifier pair learns from images at the
-taught grasp only and misjudges pegs at other grasps by a millimetre or a few (with labels at 20 mm, the pegs
-it called after the grasp switch without an insertion were a median 17.6 to 18.8 mm deep); with the margin,
-such a call still finds the peg inserted. On the protocol (4 online seeds per depth), from the grasp switch on
-the pair called 0.3 to 3.0 successes per 20k steps without an insertion against 19.7 to 39.0 with labels at
-20 mm, 84 % came at 0.41 to 0.70 robot hours against 0.41 to 0.82, and the last 100 episodes inserted 0.63 to
-0.75 against 0.51 to 0.69 (results/protocol, docs/real_robot.md). The paper's labels are human. The hole must
-be deeper (the simulated scene's is 40 mm; PBVS drives to 35)."""
+taught grasp only and misjudges pegs at other grasps by a millimetre or a few (with labels at 20 mm, the pegs it
+called after the grasp switch without an insertion were a median 17.6 to 18.8 mm deep); with the margin, such a
+call still finds the peg inserted. On the protocol (one offline stage, 4 online seeds per depth), from the grasp
+switch on the pair called 0.3 to 3.0 successes per 20k steps without an insertion against 19.7 to 39.0 with labels
+at 20 mm, 84 % came at 0.41 to 0.70 robot hours against 0.41 to 0.82, and the last 100 episodes inserted 0.63 to
+0.75 against 0.51 to 0.69 (results/protocol, docs/real_robot.md). The paper's labels are human. The hole must be
+deeper (the simulated scene's is 40 mm; PBVS drives to 35)."""
 
 
 def recorded_label_depth(record: Mapping[str, Any]) -> float:

@@ -57,6 +57,9 @@ class SimulatedWorkcell:
         scene: Geometry and physics of the scene.
         torque_noise: Noise and bias of the driver's torque estimate.
         seed: Seed of the torque noise (the grasps' draws come from their caller's generator).
+
+    Attributes:
+        grasp_geometry: Where the hand holds the peg (from the scene), for :meth:`grasp_target`.
     """
 
     def __init__(
