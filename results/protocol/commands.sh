@@ -46,3 +46,27 @@ done
 # The section's table:
 cfpred experiment protocol-report --results results/protocol --runs \
     label_depth_25mm,label_depth_25mm_policy_seed1,label_depth_25mm_offline_seed1,drawn_grasps,drawn_grasps_policy_seed1,drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,gvf_no_joints,gvf_no_joints_policy_seed1,gvf_no_joints_policy_seed2
+
+# docs/real_robot.md, "The re-grasp by the workcell's fingers; a GVF without the joints at drawn grasps" (2026-12-24):
+# OUT under runs/p32. The grasp changes of the online stage by the workcell's fingers, on label_depth_25mm's offline
+# stages (target.json, dataset, gvf, classifiers and timeline.json copied from runs/p30/label_depth_25mm first):
+cfpred experiment protocol --out runs/p32/gripper_grasps --seed 0 --gripper-grasps --results results/protocol/gripper_grasps
+cfpred experiment protocol --out runs/p32/gripper_grasps_policy_seed1 --seed 0 --policy-seed 1 --gripper-grasps \
+    --results results/protocol/gripper_grasps_policy_seed1  # label_depth_25mm's offline stages copied, as above
+# drawn_gvf_taught_pair's online seeds 2 and 3 (each OUT holds a copy of runs/p31/drawn_gvf_taught_pair's offline stages):
+for seed in 2 3; do
+    cfpred experiment protocol --out runs/p31/drawn_gvf_taught_pair_policy_seed$seed --seed 0 --policy-seed $seed \
+        --drawn-grasps --results results/protocol/drawn_gvf_taught_pair_policy_seed$seed
+done
+# A GVF without the joints trained on drawn_grasps' dataset (target.json and dataset copied from runs/p31/drawn_grasps),
+# with label_depth_25mm's classifier pair (taught grasp; copied from runs/p30/label_depth_25mm):
+cfpred experiment protocol --out runs/p32/drawn_no_joints --seed 0 --drawn-grasps --no-gvf-joints \
+    --results results/protocol/drawn_no_joints
+cfpred experiment protocol --out runs/p32/drawn_no_joints_policy_seed1 --seed 0 --policy-seed 1 --drawn-grasps \
+    --no-gvf-joints --results results/protocol/drawn_no_joints_policy_seed1  # drawn_no_joints' offline stages copied
+# Its GVF's slot-following and precision (results/slot_following/drawn_no_joints.json; appended to gvf_precision.txt):
+cfpred experiment slot-following --run runs/p32/drawn_no_joints
+cfpred experiment gvf-precision runs/p32/drawn_no_joints/gvf runs/p32/drawn_no_joints/dataset
+# The section's figures:
+cfpred experiment protocol-report --results results/protocol --runs \
+    label_depth_25mm,label_depth_25mm_policy_seed1,gripper_grasps,gripper_grasps_policy_seed1,drawn_no_joints,drawn_no_joints_policy_seed1,drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,drawn_gvf_taught_pair_policy_seed2,drawn_gvf_taught_pair_policy_seed3

@@ -62,6 +62,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert re.search(r"\| depth of the offline runs' success labels \(mm; inserted from 20 mm\) +\| +25 ", table)
     assert re.search(r"\| the offline runs' grasps +\| +taught ", table) and "drawn_grasps" not in figures
     assert re.search(r"\| the GVF reads the joint angles +\| +yes ", table) and "gvf_reads_joints" not in figures
+    assert re.search(r"\| the grasp changes +\| +placed ", table) and "gripper_grasps" not in figures
     assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
     assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
     # The paper's timeline: the offline stages' robot and compute time, the online stage's.
@@ -80,16 +81,19 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
         assert (results / "noisy" / name).read_bytes() == (out / name).read_bytes(), name
     assert not (results / "noisy" / "policy" / "checkpoint").exists()  # small files only
 
-    # Another online seed on the same offline stages: only the policy is trained anew.
+    # Another online seed on the same offline stages, its grasps changed by the gripper: only the policy is
+    # trained anew.
     again = tmp_path / "again"
     again.mkdir()
     for name in ("target.json", "dataset", "gvf", "classifiers"):
         (shutil.copytree if (out / name).is_dir() else shutil.copyfile)(out / name, again / name)
     offline = {path: path.stat().st_mtime_ns for path in again.rglob("*") if path.is_file()}
-    reseeded = run_protocol(dataclasses.replace(job, out=again, policy_seed=1))
+    reseeded = run_protocol(dataclasses.replace(job, out=again, policy_seed=1, gripper_grasps=True))
     assert all(path.stat().st_mtime_ns == mtime for path, mtime in offline.items())  # none written again
     assert reseeded["policy_seed"] == 1 and figures["policy_seed"] == 0
-    assert json.loads((again / "policy" / "config.json").read_text())["config"]["seed"] == 1
+    config = json.loads((again / "policy" / "config.json").read_text())["config"]
+    assert config["seed"] == 1 and config["grasp_width"] == 0.02 and reseeded["gripper_grasps"] is True
+    assert re.search(r"\| the grasp changes +\| +by the gripper ", protocol_table(reseeded))
     assert reseeded["classifiers"] == figures["classifiers"]  # the same pair, measured the same
     no_timeline = r"\| timeline: offline hours in all \(the paper: 4.5\) +\| +n/a "  # copied without timeline.json
     assert re.search(no_timeline, protocol_table(reseeded))

@@ -207,5 +207,5 @@ def test_a_grasp_change_on_the_franka_cell_feeds_the_peg_to_the_open_hand(driver
         gripper.close()
     with pytest.raises(ValueError, match="the peg's width must lie between 0 and the hand's opening"):
         FrankaGripper(server.host, 0.2)
-    with pytest.raises(ValueError, match="a grasp width is for the Franka's gripper"):
-        open_cell("simulated", grasp_width=0.02)
+    with pytest.raises(ValueError, match="the peg's width must lie between 0 and the hand's opening"):
+        open_cell("simulated", grasp_width=0.2)  # the simulated workcell's fingers are the same hand's

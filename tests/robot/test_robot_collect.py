@@ -21,7 +21,7 @@ from cfpred.data.dataset import ROBOT_KEY
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.robot.success import LABEL_DEPTH, KinematicSuccess
-from cfpred.robot.target import TargetError, TaughtTarget
+from cfpred.robot.target import GraspGeometry, TargetError, TaughtTarget
 from cfpred.robot.workcell import SimulatedWorkcell
 from cfpred.task import PEG_IN_HOLE_REAL_ID, SUCCESS_DEPTH
 
@@ -205,13 +205,19 @@ def test_the_gvf_the_classifier_pair_and_a_robot_run_learn_from_a_robot_dataset(
     assert no_gvf.exit_code != 0 and f"--run {results}: " in no_gvf.output and "Traceback" not in no_gvf.output
 
 
+def _taught_and_collect_args(tmp_path: Path) -> tuple[Path, list[str]]:
+    """A target taught on the simulated workcell (``robot teach``), and ``robot collect``'s arguments for 2
+    PBVS runs at it, ``--out`` last, for the dataset's directory."""
+    target = tmp_path / "target.json"
+    assert CliRunner().invoke(cli, ["robot", "teach", "--out", str(target)]).exit_code == 0
+    return target, ["robot", "collect", "--target", str(target), "--runs", "2", "--pbvs-fraction", "1", "--out"]
+
+
 def test_the_command_collects_on_the_simulated_workcell_and_reports_each_controller(tmp_path: Path) -> None:
     runner = CliRunner()
-    target = tmp_path / "target.json"
-    assert runner.invoke(cli, ["robot", "teach", "--out", str(target)]).exit_code == 0
+    target, args = _taught_and_collect_args(tmp_path)
     out = tmp_path / "dataset"
-    args = ["robot", "collect", "--out", str(out), "--target", str(target), "--runs", "2", "--pbvs-fraction", "1"]
-    result = runner.invoke(cli, args)
+    result = runner.invoke(cli, [*args, str(out)])
     assert result.exit_code == 0, result.output
     assert "pbvs: 2 episodes" in result.output and f"dataset written to {out}" in result.output
     franka_target = tmp_path / "franka.json"
@@ -221,6 +227,25 @@ def test_the_command_collects_on_the_simulated_workcell_and_reports_each_control
     assert refused.exit_code != 0 and "taught on the franka robot" in refused.output
     with pytest.raises(TargetError, match="not the franka"):
         taught.require_robot("franka")
+
+
+def test_the_command_collects_at_drawn_grasps_grasped_by_the_workcells_fingers(tmp_path: Path) -> None:
+    from cfpred.data.collection import drawn_grasps_of
+
+    runner = CliRunner()
+    _, args = _taught_and_collect_args(tmp_path)
+    result = runner.invoke(cli, [*args, str(tmp_path / "drawn"), "--drawn-grasps", "--grasp-width", "0.02"])
+    assert result.exit_code == 0, result.output
+    assert drawn_grasps_of(json.loads(load_dataset(tmp_path / "drawn").metadata[ROBOT_KEY]))
+    # Where the fingers hold the peg is the scene's on the simulated workcell; the Franka must be told.
+    refused = runner.invoke(cli, [*args, str(tmp_path / "x"), "--grasp-geometry", "0.0", "0.05"])
+    assert refused.exit_code != 0 and "the simulated workcell's grasp geometry is its scene's" in refused.output
+    franka = ["--robot", "franka", "--host", "127.0.0.1", "--drawn-grasps"]
+    refused = runner.invoke(cli, [*args, str(tmp_path / "y"), *franka])
+    assert refused.exit_code != 0 and "--drawn-grasps on the Franka needs --grasp-geometry HOLD TIP" in refused.output
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()  # refused before anything moved
+    with pytest.raises(ValueError, match=r"its tip beyond the held point \(tip > 0 m\): got hold 0.0, tip nan"):
+        GraspGeometry(0.0, float("nan"))
 
 
 def test_the_safety_study_counts_how_pbvs_episodes_end_at_each_threshold(tmp_path: Path) -> None:

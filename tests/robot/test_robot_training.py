@@ -174,6 +174,23 @@ def test_after_the_schedules_rate_the_workcell_regrasps_each_episode(
         trainer.close()
 
 
+def test_with_a_grasp_width_the_workcells_fingers_grasp_the_peg_at_each_grasp_change(
+    robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path
+) -> None:
+    from cfpred.rl.train import PolicyTrainer
+
+    trainer = PolicyTrainer(_config(tiny_gvf_dir, *robot_inputs, grasp_width=0.02), tmp_path / "run")
+    try:
+        workcell = trainer.env.get_wrapper_attr("workcell")
+        trainer.episodes = [{"step": i, "episode": i, "success": True, "success_rate_100": 0.9} for i in range(1, 101)]
+        trainer._apply_grasp_schedule()
+        assert workcell.gripper is not None and workcell.gripper.outcome is not None
+        grasp = (workcell.layout.grasp_offset, workcell.layout.grasp_tilt)
+        assert grasp != workcell.drawn_grasp and grasp == pytest.approx(workcell.drawn_grasp, abs=0.03)
+    finally:
+        trainer.close()
+
+
 def test_slot_shifts_move_the_slot_each_training_episode_and_back_for_evaluations(
     robot_inputs: tuple[Path, Path], tiny_gvf_dir: Path, tmp_path: Path, monkeypatch
 ) -> None:

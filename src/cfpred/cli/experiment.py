@@ -504,6 +504,7 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 )
 @config_option("--drawn-grasps/--taught-grasps", ProtocolJob, "drawn_grasps", bool)
 @config_option("--gvf-joints/--no-gvf-joints", ProtocolJob, "gvf_reads_joints", bool)
+@config_option("--gripper-grasps/--placed-grasps", ProtocolJob, "gripper_grasps", bool)
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
@@ -550,6 +551,17 @@ def slot_following_command(runs: tuple[Path, ...], results: Path, episodes: int,
     if not saved:
         raise click.UsageError(f"no figures in {results}: measure a run with --run DIR")
     click.echo(report(saved))
+
+
+@experiment.command("grasp-study")
+@click.option("--draws", type=click.IntRange(min=1), default=200, show_default=True, help="Pegs fed and grasped.")
+@click.option("--seed", type=int, default=0, show_default=True)
+def grasp_study_command(draws: int, seed: int) -> None:
+    """What the simulated workcell's fingers do to the pegs it feeds them: the held grasp against the drawn
+    one, what of the peg's pose a layout cannot hold, and the time a grasp takes."""
+    from cfpred.experiments.grasp_study import grasp_study, grasp_study_table
+
+    click.echo(grasp_study_table(grasp_study(draws, seed)))
 
 
 @experiment.command("protocol-report")

@@ -36,6 +36,7 @@ from cfpred.task import SUCCESS_DEPTH
 
 if TYPE_CHECKING:
     from cfpred.data import OfflineDataset
+    from cfpred.robot.target import GraspGeometry
 
 RobotName = Literal["simulated", "franka"]
 
@@ -146,6 +147,28 @@ def _joint_angles(text: str) -> np.ndarray:
     help=f"Depth beyond the taught target (m) at which the success labels call an insertion: past the task's "
     f"{SUCCESS_DEPTH:g}, a margin for the classifiers trained on them; the hole must be deeper.",
 )
+@click.option(
+    "--drawn-grasps/--taught-grasps",
+    default=False,
+    show_default=True,
+    help="Re-grasp the peg before each run at a grasp drawn from the online ranges, the target and the labels "
+    "following it (on the Franka the operator sets it, and --grasp-geometry says where the fingers hold the peg).",
+)
+@click.option(
+    "--grasp-geometry",
+    type=(float, float),
+    default=None,
+    metavar="HOLD TIP",
+    help="Franka only, for --drawn-grasps: m from the end-effector to the point the fingers hold, and from there "
+    "to the peg's tip, measured on the peg at the taught grasp.",
+)
+@click.option(
+    "--grasp-width",
+    type=click.FloatRange(0.0, min_open=True),
+    default=None,
+    help="The peg's width (m): each re-grasp is a grasp by the hand on the fed peg (the Franka Hand on the peg "
+    "the operator feeds, or the simulated workcell's fingers); without it the peg is re-seated or placed.",
+)
 @click.pass_context
 def collect(
     context: click.Context,
@@ -156,17 +179,27 @@ def collect(
     camera: str,
     torque_thresholds: tuple[float, ...],
     label_depth: float,
+    drawn_grasps: bool,
+    grasp_geometry: tuple[float, float] | None,
+    grasp_width: float | None,
     **values: Any,
 ) -> None:
     """Collect the offline PBVS and random runs on the robot (resumable): the slot where the target was taught,
     success labels from the arm's pose, every step under the safety monitor."""
     from cfpred.data import DatasetError, load_dataset
+    from cfpred.robot.target import GraspGeometry
 
     config = collection_config(context, randomize_slot=False, **values)
-    thresholds = torque_thresholds
+    if drawn_grasps and robot_name == "franka" and grasp_geometry is None:
+        raise click.UsageError(
+            "--drawn-grasps on the Franka needs --grasp-geometry HOLD TIP (where the fingers hold the peg), so that "
+            "the target and the labels can follow each grasp"
+        )
+    cell = (robot_name, robot_host, camera, target_file, torque_thresholds)
     try:
+        geometry = None if grasp_geometry is None else GraspGeometry(*grasp_geometry)
         with AbortKey():  # Ctrl+C from here on: the arm at rest, the episodes collected so far kept
-            _collect_in_cell(out, config, robot_name, robot_host, camera, target_file, thresholds, label_depth)
+            _collect_in_cell(out, config, *cell, label_depth, drawn_grasps, grasp_width, geometry)
     except RunAborted as error:
         raise click.ClickException(f"{error}; the same command continues the collection") from error
     except KeyboardInterrupt as error:  # Ctrl+C twice
@@ -190,14 +223,27 @@ def _collect_in_cell(
     target_file: Path,
     thresholds: tuple[float, ...] | None,
     label_depth: float,
+    drawn_grasps: bool,
+    grasp_width: float | None,
+    grasp_geometry: GraspGeometry | None,
 ) -> None:
-    """``robot collect``'s collection: the cell opened, the runs collected through it with success labels at
-    ``label_depth``, the cell closed."""
+    """``robot collect``'s collection: the cell opened (with the hand at ``grasp_width`` and the peg's
+    ``grasp_geometry`` when given), the runs collected through it with success labels at ``label_depth``, at
+    drawn grasps with ``drawn_grasps``, the cell closed."""
     from cfpred.data.collection import collect_on_robot
 
-    cell, target, safety = _open_robot_cell(robot_name, config.image_size, host, camera, target_file, thresholds)
+    cell, target, safety = _open_robot_cell(
+        robot_name,
+        config.image_size,
+        host,
+        camera,
+        target_file,
+        thresholds,
+        grasp_width=grasp_width,
+        grasp_geometry=grasp_geometry,
+    )
     try:
-        collect_on_robot(out, config, cell, target, safety, label_depth=label_depth)
+        collect_on_robot(out, config, cell, target, safety, label_depth=label_depth, drawn_grasps=drawn_grasps)
     finally:
         cell.close()
 
@@ -209,9 +255,12 @@ def _open_robot_cell(
     camera: str,
     target_file: Path,
     thresholds: tuple[float, ...] | None,
+    grasp_width: float | None = None,
+    grasp_geometry: GraspGeometry | None = None,
 ) -> tuple[Any, TaughtTarget, SafetyLimits]:
-    """The cell a robot command drives, the taught target (refused unless taught on that robot) and the safety
-    limits at ``thresholds``, the Franka's own reflex set from them (:func:`cfpred.robot.cells.open_cell`)."""
+    """The cell a robot command drives (its hand and the peg's grasp geometry as given), the taught target
+    (refused unless taught on that robot) and the safety limits at ``thresholds``, the Franka's own reflex set
+    from them (:func:`cfpred.robot.cells.open_cell`)."""
     from cfpred.robot.cells import open_cell
 
     safety = SafetyLimits.with_torque_thresholds(thresholds)
@@ -222,6 +271,8 @@ def _open_robot_cell(
         host=host if robot_name == "franka" else None,
         camera=camera,
         torque_thresholds=safety.torque_thresholds,
+        grasp_width=grasp_width,
+        grasp_geometry=grasp_geometry,
     )
     return cell, target, safety
 

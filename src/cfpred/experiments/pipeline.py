@@ -69,9 +69,9 @@ class PipelineProfile:
 ONLINE_AGENT: dict[str, Any] = {"algo": "crossq", "train_freq": 4, "gradient_steps": 8}
 
 DEFAULT_PROFILE: ProfileName = "quick"
+"""What ``make demo`` and ``cfpred pipeline`` run when no profile is named."""
 EVALUATION_FILE = "report/gvf_evaluation.json"
 """The pipeline's GVF evaluation, reused by a rerun when its manifest vouches for it."""
-"""What ``make demo`` and ``cfpred pipeline`` run when no profile is named."""
 
 PROFILES: dict[str, PipelineProfile] = {
     # About 12 minutes on 2 idle cores (collecting, the GVF, 80k online steps with the learner on the second

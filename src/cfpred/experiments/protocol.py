@@ -128,6 +128,10 @@ class ProtocolJob:
         gvf_reads_joints: Whether the GVF reads the joint angles (:attr:`~cfpred.gvf.config.GVFTrainConfig.read_joints`;
             True, the paper's); without them psi must find the slot in the image, which a policy trained at a
             fixed slot needs to follow a moved one.
+        gripper_grasps: Whether the online stage's grasp changes are grasps: the workcell feeds the peg at the
+            drawn grasp between the open fingers of its :class:`~cfpred.robot.workcell.SimulatedGripper`,
+            which hold it where they close (``PolicyTrainConfig.grasp_width``, the scene's peg width); False
+            places the peg at the drawn grasp.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -150,6 +154,7 @@ class ProtocolJob:
     label_depth: float = LABEL_DEPTH
     drawn_grasps: bool = False
     gvf_reads_joints: bool = True
+    gripper_grasps: bool = False
     results: Path | None = None
 
     def __post_init__(self) -> None:
@@ -337,6 +342,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         success_frames=job.success_frames,
         slot_shift=job.slot_shift,
         grasp_schedule=GRASP_SCHEDULE,
+        grasp_width=SceneConfig().peg_width if job.gripper_grasps else None,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
     summary = finished_summary(policy)
@@ -361,6 +367,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "label_depth": job.label_depth,
         **({"drawn_grasps": True} if job.drawn_grasps else {}),
         **({} if job.gvf_reads_joints else {"gvf_reads_joints": False}),
+        **({"gripper_grasps": True} if job.gripper_grasps else {}),
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,

@@ -307,6 +307,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         ],
         ["the offline runs' grasps", "drawn" if figures.get("drawn_grasps") else "taught"],
         ["the GVF reads the joint angles", "yes" if figures.get("gvf_reads_joints", True) else "no"],
+        ["the grasp changes", "by the gripper" if figures.get("gripper_grasps") else "placed"],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "insertion rate over the 100 episodes before it (the simulator's ground truth)",

@@ -125,9 +125,10 @@ class PolicyTrainConfig:
         grasp_schedule: The success rate of the last 100 training episodes at which the grasp, held at the
             nominal grasp until then, starts to be drawn from the env's ranges (the paper's real-world
             protocol: 0.84); None draws it from the ranges from the first episode.
-        grasp_width: The peg's width (m) at which the Franka Hand grasps it at each grasp change, after the
-            operator feeds it between the open fingers (``franka`` only; :mod:`cfpred.robot.gripper`); None:
-            the operator re-seats the peg by hand and the gripper is not used.
+        grasp_width: The peg's width (m) at which the hand grasps it at each grasp change, after it is fed
+            between the open fingers (``robot`` only; :mod:`cfpred.robot.gripper`): by the operator on the
+            Franka, by the simulated workcell itself on its own fingers; None: the peg is re-seated by hand
+            (Franka) or placed (simulated workcell), and no gripper is used.
         intervention: The operator's input device for corrections during training (``robot`` only;
             :mod:`cfpred.robot.interventions`): ``spacemouse``; while it is moved, its twist replaces the
             policy's action and the replay buffer stores the operator's action. None: no interventions.
@@ -296,10 +297,10 @@ class PolicyTrainConfig:
             object.__setattr__(self, "torque_thresholds", limits.torque_thresholds)
         if self.robot != "franka" and self.robot_host is not None:
             raise ValueError("--host names a Franka: it goes with --robot franka")
-        if self.grasp_width is not None and (self.robot != "franka" or not 0 < self.grasp_width < HAND_OPENING):
+        if self.grasp_width is not None and (self.robot is None or not 0 < self.grasp_width < HAND_OPENING):
             raise ValueError(
-                f"grasp_width is the peg's width (m, under the Franka Hand's {HAND_OPENING} m opening) for the "
-                f"Franka's gripper (--robot franka), got {self.grasp_width} with robot {self.robot}"
+                f"grasp_width is the peg's width (m, under the Franka Hand's {HAND_OPENING} m opening) for a "
+                f"robot cell's gripper (--robot), got {self.grasp_width} with robot {self.robot}"
             )
         if self.intervention is not None and (self.robot is None or self.intervention not in INTERVENTIONS):
             raise ValueError(

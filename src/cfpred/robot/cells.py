@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from cfpred.robot.driver import Camera, RobotDriver, RobotFault
+from cfpred.robot.driver import Camera, RobotDriver
+from cfpred.robot.gripper import grasp_fed_peg
 from cfpred.robot.success_key import success_key_pressed
 from cfpred.task import IMAGE_SIZE
 
@@ -118,8 +119,6 @@ class Grasp:
 
 
 NOMINAL_GRASP = Grasp(0.0, 0.0)
-GRASP_TRIES = 3
-"""Times the Franka cell asks the operator to feed the peg before a grasp that closes on nothing is a fault."""
 
 
 def ask_operator(message: str) -> None:
@@ -146,8 +145,8 @@ class FrankaCell:
         ask: Shows an instruction and returns once the operator has carried it out (:func:`ask_operator`).
         ask_yes_no: Asks the operator a question and returns the answer (:func:`ask_operator_yes_no`).
         gripper: The Franka Hand (:class:`~cfpred.robot.gripper.FrankaGripper`): a grasp change opens it, the
-            operator feeds the peg and it grasps (asked again, up to :data:`GRASP_TRIES` times, while it
-            closes on nothing); None: the operator re-seats the peg in the closed fingers by hand.
+            operator feeds the peg and it grasps (:func:`~cfpred.robot.gripper.grasp_fed_peg`: asked again while
+            it closes on nothing); None: the operator re-seats the peg in the closed fingers by hand.
         grasp_geometry: Where the fingers hold the user's peg (measured on it), for :meth:`grasp_target`;
             None: unknown.
     """
@@ -220,23 +219,15 @@ class FrankaCell:
         """The arm held, the operator sets ``grasp``: by hand, or by feeding the peg to the gripper.
 
         Raises:
-            RobotFault: the gripper closed on nothing :data:`GRASP_TRIES` times, or failed.
+            RobotFault: the gripper closed on nothing :data:`~cfpred.robot.gripper.GRASP_TRIES` times, or failed.
         """
         self.driver.stop()
         if self.gripper is None:
             self._ask(grasp.instruction() if grasp != NOMINAL_GRASP else "put the peg back in the taught grasp")
             self.grasp = grasp
             return
-        for _ in range(GRASP_TRIES):
-            self.gripper.open()
-            self._ask(grasp.feeding_instruction())
-            if self.gripper.grasp():
-                self.grasp = grasp
-                return
-        raise RobotFault(
-            f"the gripper closed on nothing {GRASP_TRIES} times (fingers at {1000 * self.gripper.finger_width:.1f} "
-            f"mm, the peg is {1000 * self.gripper.width:.1f} mm): check the peg's width (--grasp-width)"
-        )
+        grasp_fed_peg(self.gripper, lambda: self._ask(grasp.feeding_instruction()))
+        self.grasp = grasp
 
     def close(self) -> None:
         """Stops the arm and releases the camera and the gripper (each may have been closed already)."""
@@ -281,27 +272,34 @@ def open_cell(
     torque_thresholds: tuple[float, ...] | None = None,
     seed: int = 0,
     grasp_width: float | None = None,
+    grasp_geometry: GraspGeometry | None = None,
 ) -> RobotCell:
     """The cell ``robot`` names: the simulated workcell (with ``torque_noise`` on its estimate, none when
     None, seeded by ``seed``) or the Franka at ``host`` with the wrist ``camera``, whose own collision
     reflex is set to :data:`~cfpred.robot.franka.REFLEX_FACTOR` times the safety monitor's
-    ``torque_thresholds`` (the monitor's defaults when None), so that the monitor's stop comes first, and,
-    with ``grasp_width`` (the peg's width, m), its Franka Hand grasping the peg the operator feeds it.
+    ``torque_thresholds`` (the monitor's defaults when None), so that the monitor's stop comes first. With
+    ``grasp_width`` (the peg's width, m) a grasp change is a grasp: the Franka Hand closing on the peg the
+    operator feeds it, or the simulated workcell's fingers on the peg it feeds (:class:`~cfpred.robot.
+    workcell.SimulatedGripper`). ``grasp_geometry`` says where the Franka's fingers hold the peg
+    (:meth:`FrankaCell.grasp_target`); the simulated workcell's is its scene's.
 
     Raises:
         ValueError: an unknown robot, a Franka without a host, torque noise asked of a real arm (its noise is
-            its own), a grasp width for the simulated workcell (it has no fingers), or an unknown camera.
+            its own), a grasp width the hand cannot close on, a grasp geometry for the simulated workcell, or an
+            unknown camera.
         ImportError: the ``robot`` extra is not installed (Franka only).
         RobotFault: no Franka takes commands at ``host``.
         CameraFault: the wrist camera does not open.
     """
-    if robot == "simulated" and grasp_width is not None:
-        raise ValueError("the simulated workcell seats the peg itself: a grasp width is for the Franka's gripper")
+    if robot == "simulated" and grasp_geometry is not None:
+        raise ValueError("the simulated workcell's grasp geometry is its scene's: --grasp-geometry is the Franka's")
     if robot == "simulated":
         from cfpred.robot.simulated import TorqueNoise
         from cfpred.robot.workcell import SimulatedWorkcell
 
-        return SimulatedWorkcell(image_size, torque_noise=torque_noise or TorqueNoise(), seed=seed)
+        return SimulatedWorkcell(
+            image_size, torque_noise=torque_noise or TorqueNoise(), seed=seed, grasp_width=grasp_width
+        )
     if robot != "franka":
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(CELLS)}")
     if not host:
@@ -326,4 +324,4 @@ def open_cell(
         driver.close()
         lens.close()
         raise
-    return FrankaCell(driver, lens, gripper=gripper)
+    return FrankaCell(driver, lens, gripper=gripper, grasp_geometry=grasp_geometry)

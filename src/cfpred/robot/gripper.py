@@ -1,17 +1,22 @@
-"""The Franka Hand at a grasp change: open for the operator to feed the peg, then a grasp that must hold it.
+"""The hand at a grasp change: open for the peg to be fed, then a grasp that must hold it.
 
 The paper's continuous testing (Fig. 5: "human randomly feeding the peg, robot grasping the peg, and
 inserting the peg") and its grasp change at 84 % have a person hand the peg to the robot, which grasps it.
-On the Franka cell (:class:`~cfpred.robot.cells.FrankaCell`) a grasp change with a :class:`FrankaGripper`
-opens the fingers, asks the operator to hold the peg between them at the drawn grasp, and closes them with
-franky's ``Gripper.grasp``, which reports whether the fingers stopped on an object of the peg's width; an
-empty or a wrong grasp is asked again. Without one the operator re-seats the peg by hand, as before.
+A cell with a gripper changes the grasp by :func:`grasp_fed_peg`: it opens the fingers, has the peg fed
+between them at the drawn grasp, and closes them; the grasp counts when the fingers stopped within
+:data:`GRASP_EPSILON` of the peg's width (franky's ``Gripper.grasp`` reports the same), else it is fed again.
+On the Franka cell (:class:`~cfpred.robot.cells.FrankaCell`) that is the Franka Hand (:class:`FrankaGripper`)
+and an operator at the terminal; on the simulated workcell it is
+:class:`~cfpred.robot.workcell.SimulatedGripper`, the fingers of :class:`~cfpred.sim.grasping.GraspBench`
+closing on a peg the cell feeds, whose grasp is what they leave.
+Without a gripper the peg is re-seated by hand (the Franka's operator) or placed (the simulated workcell).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from types import ModuleType
-from typing import Any
+from typing import Any, Protocol
 
 from cfpred.robot.driver import RobotFault
 
@@ -27,6 +32,45 @@ GRASP_FORCE = 40.0
 GRASP_EPSILON = 0.005
 """m: how far from the commanded width the fingers may stop and still count as grasping (libfranka's
 default ``epsilon_inner`` and ``epsilon_outer``)."""
+GRASP_TRIES = 3
+"""Times a cell has the peg fed before a grasp that closes on nothing is a fault."""
+
+
+class Gripper(Protocol):
+    """What a cell uses of its hand at a grasp change."""
+
+    width: float
+    """The peg's width (m): the width a grasp must stop at."""
+
+    def open(self) -> None:
+        """Opens the fingers fully."""
+        ...
+
+    def grasp(self) -> bool:
+        """Closes the fingers; whether they stopped within :data:`GRASP_EPSILON` of :attr:`width`."""
+        ...
+
+    @property
+    def finger_width(self) -> float:
+        """How far apart the fingers stand now (m)."""
+        ...
+
+
+def grasp_fed_peg(gripper: Gripper, feed: Callable[[], None]) -> None:
+    """Opens ``gripper``, has the peg fed (``feed()``) and grasps, up to :data:`GRASP_TRIES` times.
+
+    Raises:
+        RobotFault: the fingers closed on nothing :data:`GRASP_TRIES` times (the gripper's own faults pass).
+    """
+    for _ in range(GRASP_TRIES):
+        gripper.open()
+        feed()
+        if gripper.grasp():
+            return
+    raise RobotFault(
+        f"the gripper closed on nothing {GRASP_TRIES} times (fingers at {1000 * gripper.finger_width:.1f} "
+        f"mm, the peg is {1000 * gripper.width:.1f} mm): check the peg's width (--grasp-width)"
+    )
 
 
 class FrankaGripper:

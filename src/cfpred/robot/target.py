@@ -42,6 +42,13 @@ class GraspGeometry:
     hold: float
     tip: float
 
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.hold) and np.isfinite(self.tip) and self.tip > 0):
+            raise ValueError(
+                f"a grasp geometry is finite, its tip beyond the held point (tip > 0 m): got hold {self.hold!r}, "
+                f"tip {self.tip!r}"
+            )
+
     def tip_in_end_effector(self, offset: float, tilt: float) -> np.ndarray:
         """The 4x4 pose of the peg's tip (z along the peg, away from the hand) in the end-effector frame, with
         the peg ``offset`` (m) along z from the taught grasp and tilted ``tilt`` (rad) about y."""

@@ -29,8 +29,8 @@ _ENV_CONTYPE, _ENV_CONAFFINITY = 1, 2
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 2, 1
 # Stiff, nearly inelastic contacts so that a peg driven at full torque does not sink into the walls
 # (solref time constant >= 2 timesteps, as MuJoCo's documentation requires for stability).
-_CONTACT_SOLREF = (0.005, 1.0)
-_CONTACT_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
+CONTACT_SOLREF = (0.005, 1.0)
+CONTACT_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,8 +140,8 @@ def _add_box(
         friction=[friction, 0.005, 0.0001],  # MuJoCo's default torsional and rolling friction
         contype=_ENV_CONTYPE,
         conaffinity=_ENV_CONAFFINITY,
-        solref=list(_CONTACT_SOLREF),
-        solimp=list(_CONTACT_SOLIMP),
+        solref=list(CONTACT_SOLREF),
+        solimp=list(CONTACT_SOLIMP),
     )
 
 
@@ -229,8 +229,8 @@ def _add_peg(hand: mujoco.MjsBody, config: SceneConfig) -> None:
         friction=[config.friction, 0.005, 0.0001],
         contype=_ROBOT_CONTYPE,
         conaffinity=_ROBOT_CONAFFINITY,
-        solref=list(_CONTACT_SOLREF),
-        solimp=list(_CONTACT_SOLIMP),
+        solref=list(CONTACT_SOLREF),
+        solimp=list(CONTACT_SOLIMP),
     )
     peg.gravcomp = 1.0
     peg.add_site(name="peg_tip", pos=[0, 0, config.peg_length / 2], size=[0.004, 0, 0], rgba=[1, 0, 1, 1], group=4)
