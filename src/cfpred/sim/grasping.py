@@ -7,7 +7,7 @@ the robot grasps it. :class:`GraspBench` simulates that moment in a MuJoCo model
 approach axis down, its two fingers on slide joints coupled as the Franka Hand's are (one motor, both move),
 closing at a set speed until they press with a set force; the peg a free body of the scene's size, mass and
 friction, floating where it was fed (the feeder's hand holds it) until the fingers have closed, then let go
-under gravity. The pads square the peg up (its rotation about the approach axis and about the pads' normal
+under gravity. The pads square the peg up (its rotations about the approach axis and about the pads' width axis
 vanish, it is centred between them); what friction keeps is where along its axis it is held and its
 rotation about the closing axis, the two numbers of a layout's grasp, read from the peg's pose in the hand.
 
