@@ -51,8 +51,10 @@ cfpred experiment protocol-report --results results/protocol --runs \
 # OUT under runs/p32. The grasp changes of the online stage by the workcell's fingers, on label_depth_25mm's offline
 # stages (target.json, dataset, gvf, classifiers and timeline.json copied from runs/p30/label_depth_25mm first):
 cfpred experiment protocol --out runs/p32/gripper_grasps --seed 0 --gripper-grasps --results results/protocol/gripper_grasps
-cfpred experiment protocol --out runs/p32/gripper_grasps_policy_seed1 --seed 0 --policy-seed 1 --gripper-grasps \
-    --results results/protocol/gripper_grasps_policy_seed1  # label_depth_25mm's offline stages copied, as above
+for seed in 1 2 3; do  # label_depth_25mm's offline stages copied into each OUT, as above
+    cfpred experiment protocol --out runs/p32/gripper_grasps_policy_seed$seed --seed 0 --policy-seed $seed \
+        --gripper-grasps --results results/protocol/gripper_grasps_policy_seed$seed
+done
 # drawn_gvf_taught_pair's online seeds 2 and 3 (each OUT holds a copy of runs/p31/drawn_gvf_taught_pair's offline stages):
 for seed in 2 3; do
     cfpred experiment protocol --out runs/p31/drawn_gvf_taught_pair_policy_seed$seed --seed 0 --policy-seed $seed \
@@ -69,4 +71,4 @@ cfpred experiment slot-following --run runs/p32/drawn_no_joints
 cfpred experiment gvf-precision runs/p32/drawn_no_joints/gvf runs/p32/drawn_no_joints/dataset
 # The section's figures:
 cfpred experiment protocol-report --results results/protocol --runs \
-    label_depth_25mm,label_depth_25mm_policy_seed1,gripper_grasps,gripper_grasps_policy_seed1,drawn_no_joints,drawn_no_joints_policy_seed1,drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,drawn_gvf_taught_pair_policy_seed2,drawn_gvf_taught_pair_policy_seed3
+    label_depth_25mm,label_depth_25mm_policy_seed1,label_depth_25mm_policy_seed2,label_depth_25mm_policy_seed3,gripper_grasps,gripper_grasps_policy_seed1,gripper_grasps_policy_seed2,gripper_grasps_policy_seed3,drawn_no_joints,drawn_no_joints_policy_seed1,drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,drawn_gvf_taught_pair_policy_seed2,drawn_gvf_taught_pair_policy_seed3
