@@ -36,6 +36,16 @@ GRASP_TRIES = 3
 """Times a cell has the peg fed before a grasp that closes on nothing is a fault."""
 
 
+def check_peg_width(width: float) -> None:
+    """Refuses a peg ``width`` (m) the hand cannot close on.
+
+    Raises:
+        ValueError: ``width`` does not lie between 0 and :data:`HAND_OPENING`.
+    """
+    if not 0 < width < HAND_OPENING:
+        raise ValueError(f"the peg's width must lie between 0 and the hand's opening ({HAND_OPENING} m), got {width}")
+
+
 class Gripper(Protocol):
     """What a cell uses of its hand at a grasp change."""
 
@@ -89,10 +99,7 @@ class FrankaGripper:
     def __init__(self, host: str, width: float, franky_module: ModuleType | Any | None = None) -> None:
         from cfpred.robot.franka import import_franky
 
-        if not 0 < width < HAND_OPENING:
-            raise ValueError(
-                f"the peg's width must lie between 0 and the hand's opening ({HAND_OPENING} m), got {width}"
-            )
+        check_peg_width(width)
         self._franky = franky = import_franky() if franky_module is None else franky_module
         try:
             self._gripper: Any = franky.Gripper(host)

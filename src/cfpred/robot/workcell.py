@@ -14,7 +14,14 @@ from collections.abc import Callable
 import numpy as np
 
 from cfpred.robot.driver import RobotDriver, RobotReading
-from cfpred.robot.gripper import GRASP_EPSILON, GRASP_FORCE, GRASP_SPEED, HAND_OPENING, grasp_fed_peg
+from cfpred.robot.gripper import (
+    GRASP_EPSILON,
+    GRASP_FORCE,
+    GRASP_SPEED,
+    HAND_OPENING,
+    check_peg_width,
+    grasp_fed_peg,
+)
 from cfpred.robot.simulated import SimulatedCamera, SimulatedPanda, TorqueNoise
 from cfpred.robot.target import GraspGeometry, TaughtTarget
 from cfpred.sim.grasping import FedPeg, GraspBench, GraspOutcome
@@ -88,10 +95,7 @@ class SimulatedGripper:
     """
 
     def __init__(self, scene: SceneConfig, width: float) -> None:
-        if not 0 < width < HAND_OPENING:
-            raise ValueError(
-                f"the peg's width must lie between 0 and the hand's opening ({HAND_OPENING} m), got {width}"
-            )
+        check_peg_width(width)
         self.width = width
         self._bench = GraspBench(scene, HAND_OPENING, GRASP_SPEED, GRASP_FORCE)
         self._fed: FedPeg | None = None
