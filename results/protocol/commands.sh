@@ -72,3 +72,36 @@ cfpred experiment gvf-precision runs/p32/drawn_no_joints/gvf runs/p32/drawn_no_j
 # The section's figures:
 cfpred experiment protocol-report --results results/protocol --runs \
     label_depth_25mm,label_depth_25mm_policy_seed1,label_depth_25mm_policy_seed2,label_depth_25mm_policy_seed3,gripper_grasps,gripper_grasps_policy_seed1,gripper_grasps_policy_seed2,gripper_grasps_policy_seed3,drawn_no_joints,drawn_no_joints_policy_seed1,drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,drawn_gvf_taught_pair_policy_seed2,drawn_gvf_taught_pair_policy_seed3
+
+# docs/real_robot.md, "Offline runs at moved slots; the pair's own runs; a lower entropy target" (2026-12-24):
+# OUT under runs/p33. Offline runs with the slot moved by up to 15 mm, the target moved with it (the GVF reads the
+# joints; the online stage at the taught slot), on offline stage 0, and another online seed on it (its target.json,
+# dataset, gvf, classifiers and timeline.json copied into the OUT first):
+cfpred experiment protocol --out runs/p33/offline_slot_15mm_o0 --seed 0 --offline-slot-shift 0.015 \
+    --results results/protocol/offline_slot_15mm
+cfpred experiment protocol --out runs/p33/offline_slot_15mm_o0_policy_seed1 --seed 0 --policy-seed 1 \
+    --offline-slot-shift 0.015 --results results/protocol/offline_slot_15mm_policy_seed1
+# The same offline stage (target.json, dataset, gvf and timeline.json of runs/p33/offline_slot_15mm_o0 copied into the
+# OUT) with the pair on its own runs at the taught grasp and slot; seeds 1 and 2's OUTs also hold seed 0's
+# pair_dataset, classifiers and timeline.json:
+cfpred experiment protocol --out runs/p33/offline_slot_15mm_taught_pair --seed 0 --offline-slot-shift 0.015 \
+    --pair-runs taught --results results/protocol/offline_slot_15mm_taught_pair
+for seed in 1 2; do
+    cfpred experiment protocol --out runs/p33/offline_slot_15mm_taught_pair_policy_seed$seed --seed 0 --policy-seed $seed \
+        --offline-slot-shift 0.015 --pair-runs taught \
+        --results results/protocol/offline_slot_15mm_taught_pair_policy_seed$seed
+done
+# The whole design on offline stage 1, one job:
+cfpred experiment protocol --out runs/p33/offline_slot_15mm_taught_pair_o1 --seed 1 --offline-slot-shift 0.015 \
+    --pair-runs taught --results results/protocol/offline_slot_15mm_taught_pair_offline_seed1
+# The GVF's slot-following and precision (results/slot_following/offline_slot_15mm.json, the OUT's name shortened;
+# appended to gvf_precision.txt):
+cfpred experiment slot-following --run runs/p33/offline_slot_15mm_o0
+cfpred experiment gvf-precision runs/p33/offline_slot_15mm_o0/gvf runs/p33/offline_slot_15mm_o0/dataset
+# drawn_gvf_taught_pair's offline stages (runs/p31/drawn_gvf_taught_pair's target.json, dataset, gvf, classifiers and
+# timeline.json copied into each OUT) with the policy's entropy target at -14 (the default: -7), 2 online seeds:
+for seed in 0 1; do
+    cfpred experiment protocol --out runs/p33/drawn_pair_entropy14_policy_seed$seed --seed 0 --policy-seed $seed \
+        --drawn-grasps --target-entropy -14 \
+        --results results/protocol/drawn_gvf_taught_pair_entropy_14$([ $seed = 0 ] || echo _policy_seed$seed)
+done

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from cfpred.cli import cli
 from cfpred.data import CollectionConfig, DatasetError
-from cfpred.experiments.protocol import ARCHIVED_FILES, LABEL_DEPTH, ProtocolJob, run_protocol
+from cfpred.experiments.protocol import ARCHIVED_FILES, LABEL_DEPTH, PAIR_DATASET, ProtocolJob, run_protocol
 from cfpred.experiments.protocol_report import protocol_report, protocol_table
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.sim.world import CONTROL_DT
@@ -61,6 +61,8 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert "| Fig. 7 nominal: how the trials ended" in table
     assert re.search(r"\| depth of the offline runs' success labels \(mm; inserted from 20 mm\) +\| +25 ", table)
     assert re.search(r"\| the offline runs' grasps +\| +taught ", table) and "drawn_grasps" not in figures
+    moved_row = r"\| radius of the offline runs' slot displacement \(m; 0: where the target was taught\) +\| +0 "
+    assert re.search(moved_row, table) and "offline_slot_shift" not in figures
     assert re.search(r"\| the GVF reads the joint angles +\| +yes ", table) and "gvf_reads_joints" not in figures
     assert re.search(r"\| the grasp changes +\| +placed ", table) and "gripper_grasps" not in figures
     assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
@@ -115,20 +117,25 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
 
     quiet = dataclasses.replace(job, out=again, policy_seed=1, torque_noise_std=0.0, torque_bias=0.0)
     with pytest.raises(
-        DatasetError, match=r"collected with torque noise \{'bias': \[0.5\], 'std': 0.3\}, .* reads None"
+        DatasetError, match=r"collected with torque noise \{'bias': \[0.5\], 'std': 0.3\}, this protocol asks for None"
     ):
         run_protocol(quiet)  # offline data from another torque estimate than the online stage's
     example = dataclasses.replace(job, out=again, policy_seed=1, torque_thresholds=DEFAULT_TORQUE_THRESHOLDS)
-    with pytest.raises(DatasetError, match=r"collected with the torque stop at \[50.0, .* stops at \[20.0, "):
+    with pytest.raises(DatasetError, match=r"collected with the torque stop \(Nm\) \[50.0, .* asks for \[20.0, "):
         run_protocol(example)  # nor from another torque stop
     at_the_task = dataclasses.replace(job, out=again, policy_seed=1, label_depth=SUCCESS_DEPTH)
-    with pytest.raises(DatasetError, match=r"labelled with success at 0.025 m, this protocol asks for 0.02 m"):
+    with pytest.raises(
+        DatasetError, match=r"success labels at \(m\) 0.025, this protocol asks for 0.02: pass --label-d"
+    ):
         run_protocol(at_the_task)  # nor with success labels at another depth
     with pytest.raises(ValueError, match=r"label_depth must be in \[SUCCESS_DEPTH = 0.02, the hole's depth 0.04\)"):
         ProtocolJob(out=again, profile=TINY, label_depth=0.04)
     drawn = dataclasses.replace(job, out=again, policy_seed=1, drawn_grasps=True)
-    with pytest.raises(DatasetError, match=r"collected at the taught grasp, this protocol asks for drawn grasps"):
+    with pytest.raises(DatasetError, match=r"with the grasps the taught grasp, this protocol asks for drawn grasps"):
         run_protocol(drawn)  # nor at other grasps
+    moved = dataclasses.replace(job, out=again, policy_seed=1, offline_slot_shift=0.01)
+    with pytest.raises(DatasetError, match=r"displacement radius \(m\) 0.0, this protocol asks for 0.01: pass --offl"):
+        run_protocol(moved)  # nor at other slots
     from cfpred.gvf import GVFModelError
 
     with pytest.raises(GVFModelError, match=r"gvf reads the joints, unlike this run's GVF"):
@@ -163,6 +170,42 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
         protocol_report(results)
     with pytest.raises(FileNotFoundError, match="no archived protocol run"):
         protocol_report(tmp_path / "nothing")
+
+
+def test_offline_runs_at_drawn_grasps_and_moved_slots_can_leave_the_pair_runs_of_its_own_at_the_taught_ones(
+    tmp_path: Path,
+) -> None:
+    from cfpred.data import load_dataset
+    from cfpred.data.collection import drawn_grasps_of, slot_shift_of
+    from cfpred.data.dataset import ROBOT_KEY
+
+    out = tmp_path / "paired"
+    job = ProtocolJob(out=out, profile=TINY, classifier_steps=10, trials=1, drawn_grasps=True, offline_slot_shift=0.01)
+    figures = run_protocol(dataclasses.replace(job, pair_runs="taught"))
+    robot, pair_robot = (json.loads(load_dataset(out / name).metadata[ROBOT_KEY]) for name in ("dataset", PAIR_DATASET))
+    assert drawn_grasps_of(robot) and slot_shift_of(robot) == 0.01 == figures["offline_slot_shift"]
+    assert not drawn_grasps_of(pair_robot) and slot_shift_of(pair_robot) == 0.0  # the taught grasp and slot
+    for classifier in ("first", "second"):
+        trained_on = json.loads((out / "classifiers" / classifier / "config.json").read_text())["dataset"]
+        assert Path(trained_on).name == PAIR_DATASET and figures["pair_runs"] == "taught"
+    config = json.loads((out / "policy" / "config.json").read_text())["config"]
+    assert Path(config["prior_data"]).name == "dataset"  # psi and the prior data keep the drawn grasps
+    robot_hours = figures["timeline"]["robot_hours"]
+    assert set(robot_hours) == {"teach", "collection", "pair_collection"}
+    offline = robot_hours["teach"] + robot_hours["collection"] + robot_hours["pair_collection"]
+    both = rf"\| +{offline:.2f} \({robot_hours['teach']:.2f} \+ {offline - robot_hours['teach']:.2f} \+ 0.00\) "
+    assert re.search(both, protocol_table(figures))  # both collections counted
+    table = protocol_table(figures)
+    assert re.search(r"\| the classifier pair's offline runs +\| +its own, at the taught grasp and slot ", table)
+    assert re.search(
+        r"\| radius of the offline runs' slot displacement \(m; 0: where the target was taught\) +\| +0.01 ", table
+    )
+    with pytest.raises(ValueError, match="the offline runs here are already at the taught grasp and slot"):
+        ProtocolJob(out=out, profile=TINY, pair_runs="taught")
+    with pytest.raises(ValueError, match="pair_runs must be one of shared, taught, got 'own'"):
+        ProtocolJob(out=out, profile=TINY, pair_runs="own")  # type: ignore[arg-type]
+    refused = CliRunner().invoke(cli, ["experiment", "protocol", "--out", str(tmp_path / "x"), "--pair-runs", "taught"])
+    assert refused.exit_code == 2 and "already at the taught grasp and slot" in refused.output
 
 
 def test_the_insertion_curve_is_computed_as_the_trainer_computes_its_success_rate() -> None:

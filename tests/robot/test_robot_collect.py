@@ -116,7 +116,10 @@ def test_rerunning_keeps_the_dataset_and_other_sources_are_refused(
     cell = SimulatedWorkcell(seed=0)
     try:
         collect_on_robot(directory, CONFIG, cell, target, progress=False)  # the same command's finished work
-        with pytest.raises(ValueError, match="fixed slot"):
+        with pytest.raises(
+            ValueError,
+            match="the slot moves by slot_shift, not by the simulator.s draw: collect with randomize_slot=False",
+        ):
             collect_on_robot(tmp_path / "other", CollectionConfig(runs=2), cell, target, progress=False)
     finally:
         cell.close()
@@ -356,3 +359,69 @@ def test_a_collection_at_drawn_grasps_draws_one_per_run_from_its_seed_and_ends_a
     assert len(first) == 3 and len(set(first)) == 3 and grasps[3:] == first  # one per run, from its seed
     robot = json.loads(load_dataset(tmp_path / "drawn").metadata[ROBOT_KEY])
     assert drawn_grasps_of(robot) and not drawn_grasps_of({"robot": "simulated"})
+
+
+def test_a_target_moved_with_the_slot_is_where_teaching_there_puts_it() -> None:
+    cell = SimulatedWorkcell(seed=0)
+    taught = cell.teach()
+    try:
+        for shift in (np.array([0.01, 0.0]), np.array([-0.007, 0.012, 0.0])):
+            cell.move_slot(shift)
+            assert np.abs(taught.moved_by(shift).pose - cell.teach().pose).max() < 1e-5  # the IK's error
+        cell.move_slot(np.zeros(2))
+        np.testing.assert_allclose(cell.teach().pose, taught.pose, atol=1e-9)
+    finally:
+        cell.close()
+    with pytest.raises(TargetError, match=r"a slot displacement is 2 or 3 finite numbers \(x, y\[, 0\]; m\)"):
+        taught.moved_by(np.array([0.01, np.nan]))
+
+
+def test_a_collection_at_moved_slots_moves_each_run_from_its_seed_the_labels_follow_and_it_ends_at_the_taught_slot(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from cfpred.data.collection import slot_shift_of
+
+    cell = SimulatedWorkcell(seed=0)
+    target = cell.teach()
+    taught_slot = cell.layout.slot_position.copy()
+    shifts: list[tuple[float, ...]] = []
+    move_slot = cell.move_slot
+
+    def recorded(shift: np.ndarray) -> None:
+        shifts.append(tuple(np.asarray(shift)[:2]))
+        move_slot(shift)
+
+    monkeypatch.setattr(cell, "move_slot", recorded)
+    config = dataclasses.replace(CONFIG, runs=3)
+    try:
+        collect_on_robot(tmp_path / "moved", config, cell, target, progress=False, slot_shift=0.015)
+        np.testing.assert_array_equal(cell.layout.slot_position, taught_slot)  # the online stage starts there
+        first = list(shifts)
+        collect_on_robot(tmp_path / "again", config, cell, target, progress=False, slot_shift=0.015)
+        with pytest.raises(FileExistsError):  # the same runs at the taught slot are another dataset
+            collect_on_robot(tmp_path / "moved", config, cell, target, progress=False)
+        with pytest.raises(ValueError, match=r"slot_shift must be a radius in \[0, 0.05\] m, got -0.01"):
+            collect_on_robot(tmp_path / "x", config, cell, target, progress=False, slot_shift=-0.01)
+        # At a moved slot, PBVS aims at the moved target and the labels are the simulator's success there.
+        cell.move_slot(np.array([0.008, -0.006]))
+        steps = pbvs_steps(cell, target.moved_by(np.array([0.008, -0.006])), SUCCESS_DEPTH, seeds=3)
+    finally:
+        cell.close()
+    moves, puts_back = first[:-1], first[-1]
+    assert len(moves) == 3 and len(set(moves)) == 3 and puts_back == (0.0, 0.0)  # one per run, then back
+    assert all(0 < np.hypot(*shift) <= 0.015 for shift in moves) and shifts[4:8] == first  # from the runs' seeds
+    assert all(label == truth for label, truth, _ in steps) and any(label for label, _, _ in steps)
+    assert slot_shift_of(json.loads(load_dataset(tmp_path / "moved").metadata[ROBOT_KEY])) == 0.015
+    assert slot_shift_of({"robot": "simulated"}) == 0.0
+    assert not (tmp_path / "x").exists()  # refused before anything moved
+
+
+def test_the_command_collects_at_moved_slots(tmp_path: Path) -> None:
+    from cfpred.data.collection import slot_shift_of
+
+    _, args = _taught_and_collect_args(tmp_path)
+    result = CliRunner().invoke(cli, [*args, str(tmp_path / "moved"), "--slot-shift", "0.01"])
+    assert result.exit_code == 0, result.output
+    assert slot_shift_of(json.loads(load_dataset(tmp_path / "moved").metadata[ROBOT_KEY])) == 0.01
+    refused = CliRunner().invoke(cli, [*args, str(tmp_path / "x"), "--slot-shift", "0.1"])
+    assert refused.exit_code != 0 and "0.1 is not in the range 0.0<=x<=0.05" in refused.output

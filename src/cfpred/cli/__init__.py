@@ -28,10 +28,11 @@ from cfpred.experiments.pipeline import DEFAULT_PROFILE, PROFILES
 from cfpred.experiments.scenarios import SWEEP, TRIALS
 from cfpred.gvf.config import BEHAVIOURS, CORRECTIONS, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
-from cfpred.rl.config import ALGORITHMS, MAX_SLOT_SHIFT, ROBOTS, PolicyTrainConfig
+from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
 from cfpred.robot.abort import RunAborted
+from cfpred.robot.cells import MAX_SLOT_SHIFT
 from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.interventions import INTERVENTIONS
 from cfpred.tables import json_line

@@ -24,8 +24,9 @@ from cfpred.experiments.learning import TARGET_STEPS, run_learning_benchmark, wi
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
-from cfpred.experiments.protocol import ProtocolJob
-from cfpred.rl.config import ALGORITHMS, MAX_SLOT_SHIFT, PolicyTrainConfig
+from cfpred.experiments.protocol import PAIR_RUNS, ProtocolJob
+from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
+from cfpred.robot.cells import MAX_SLOT_SHIFT
 from cfpred.sim.scene import SceneConfig
 from cfpred.task import SUCCESS_DEPTH
 
@@ -503,8 +504,11 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
     click.FloatRange(SUCCESS_DEPTH, SceneConfig.hole_depth, max_open=True),
 )
 @config_option("--drawn-grasps/--taught-grasps", ProtocolJob, "drawn_grasps", bool)
+@config_option("--offline-slot-shift", ProtocolJob, "offline_slot_shift", click.FloatRange(0.0, MAX_SLOT_SHIFT))
 @config_option("--gvf-joints/--no-gvf-joints", ProtocolJob, "gvf_reads_joints", bool)
 @config_option("--gripper-grasps/--placed-grasps", ProtocolJob, "gripper_grasps", bool)
+@config_option("--pair-runs", ProtocolJob, "pair_runs", click.Choice(PAIR_RUNS))
+@config_option("--target-entropy", ProtocolJob, "target_entropy", float)
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""
@@ -515,8 +519,8 @@ def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> Non
     from cfpred.threads import use_available_cores
 
     use_available_cores()
-    job = ProtocolJob(out=out, profile=PROFILES[profile], seed=seed, **settings)
     try:
+        job = ProtocolJob(out=out, profile=PROFILES[profile], seed=seed, **settings)
         click.echo(protocol_table(run_protocol(job)))
     except (DatasetError, GVFModelError, ValueError) as error:
         raise click.UsageError(str(error)) from error

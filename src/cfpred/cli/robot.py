@@ -27,7 +27,7 @@ from cfpred.experiments.safety_study import SCALES
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.robot.abort import AbortKey, RunAborted
-from cfpred.robot.cells import CELLS
+from cfpred.robot.cells import CELLS, MAX_SLOT_SHIFT
 from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.success import LABEL_DEPTH
@@ -169,6 +169,14 @@ def _joint_angles(text: str) -> np.ndarray:
     help="The peg's width (m): each re-grasp is a grasp by the hand on the fed peg (the Franka Hand on the peg "
     "the operator feeds, or the simulated workcell's fingers); without it the peg is re-seated or placed.",
 )
+@click.option(
+    "--slot-shift",
+    type=click.FloatRange(0.0, MAX_SLOT_SHIFT),
+    default=0.0,
+    show_default=True,
+    help="Radius (m) of each run's random slot displacement, the target and the labels moved with the slot (on "
+    "the Franka the operator moves it by the displacement asked); 0 keeps it where the target was taught.",
+)
 @click.pass_context
 def collect(
     context: click.Context,
@@ -182,10 +190,11 @@ def collect(
     drawn_grasps: bool,
     grasp_geometry: tuple[float, float] | None,
     grasp_width: float | None,
+    slot_shift: float,
     **values: Any,
 ) -> None:
-    """Collect the offline PBVS and random runs on the robot (resumable): the slot where the target was taught,
-    success labels from the arm's pose, every step under the safety monitor."""
+    """Collect the offline PBVS and random runs on the robot (resumable): the slot where the target was taught
+    (or moved by up to --slot-shift), success labels from the arm's pose, every step under the safety monitor."""
     from cfpred.data import DatasetError, load_dataset
     from cfpred.robot.target import GraspGeometry
 
@@ -199,7 +208,16 @@ def collect(
     try:
         geometry = None if grasp_geometry is None else GraspGeometry(*grasp_geometry)
         with AbortKey():  # Ctrl+C from here on: the arm at rest, the episodes collected so far kept
-            _collect_in_cell(out, config, *cell, label_depth, drawn_grasps, grasp_width, geometry)
+            _collect_in_cell(
+                out,
+                config,
+                *cell,
+                grasp_width,
+                geometry,
+                label_depth=label_depth,
+                drawn_grasps=drawn_grasps,
+                slot_shift=slot_shift,
+            )
     except RunAborted as error:
         raise click.ClickException(f"{error}; the same command continues the collection") from error
     except KeyboardInterrupt as error:  # Ctrl+C twice
@@ -222,14 +240,13 @@ def _collect_in_cell(
     camera: str,
     target_file: Path,
     thresholds: tuple[float, ...] | None,
-    label_depth: float,
-    drawn_grasps: bool,
     grasp_width: float | None,
     grasp_geometry: GraspGeometry | None,
+    **runs: Any,
 ) -> None:
     """``robot collect``'s collection: the cell opened (with the hand at ``grasp_width`` and the peg's
-    ``grasp_geometry`` when given), the runs collected through it with success labels at ``label_depth``, at
-    drawn grasps with ``drawn_grasps``, the cell closed."""
+    ``grasp_geometry`` when given), the runs collected through it as ``runs`` (``collect_on_robot``'s label
+    depth, grasps and slot displacement) say, the cell closed."""
     from cfpred.data.collection import collect_on_robot
 
     cell, target, safety = _open_robot_cell(
@@ -243,7 +260,7 @@ def _collect_in_cell(
         grasp_geometry=grasp_geometry,
     )
     try:
-        collect_on_robot(out, config, cell, target, safety, label_depth=label_depth, drawn_grasps=drawn_grasps)
+        collect_on_robot(out, config, cell, target, safety, **runs)
     finally:
         cell.close()
 

@@ -56,6 +56,7 @@ from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, run_episode
 from cfpred.files import atomic_path, directory_lock
 from cfpred.manifest import claim_output, write_manifest
+from cfpred.robot.cells import MAX_SLOT_SHIFT, slot_displacement
 from cfpred.robot.success import LABEL_DEPTH
 from cfpred.seeding import stream_seed
 from cfpred.task import PEG_IN_HOLE_REAL_ID, SUCCESS_DEPTH
@@ -75,6 +76,9 @@ BUDGET_CONTROLLERS: tuple[ControllerName, ...] = ("pbvs", "random")
 DRAWN_GRASPS_KEY = "drawn_grasps"
 """The robot description's key of a collection whose runs drew their grasps, and the name of those draws'
 seed stream (:func:`collect_on_robot`)."""
+SLOT_SHIFT_KEY = "slot_shift"
+"""The robot description's key of the radius by which a collection's runs moved the slot, and the name of
+those displacements' seed stream (:func:`collect_on_robot`)."""
 COLLECTION_ORDER = "collection-order"
 """The random stream (:mod:`cfpred.seeding`) of each episode's controller under a transition budget."""
 
@@ -402,6 +406,7 @@ def collect_on_robot(
     progress: bool = True,
     label_depth: float = LABEL_DEPTH,
     drawn_grasps: bool = False,
+    slot_shift: float = 0.0,
 ) -> Path:
     """:func:`collect` on a robot cell, through the real robot's env with ``target``, the safety limits
     ``safety`` (:class:`~cfpred.robot.safety.SafetyLimits`' defaults when None) and kinematic success labels
@@ -416,9 +421,17 @@ def collect_on_robot(
     (``cell.grasp_target``), so that the pose cumulant, PBVS and the labels are the peg's at every grasp, and
     the images show the grasps the policy will meet; the default keeps the taught grasp, the paper's.
 
+    With ``slot_shift`` (m), each run's slot is first moved by a displacement drawn uniformly over the disc of
+    that radius (``cell.move_slot``, from the run's seed), and the target moves with it
+    (:meth:`~cfpred.robot.target.TaughtTarget.moved_by`: on a real cell the slot goes to known places, as on a
+    fixture plate), so that the cumulant is not a function of the joints alone and the GVF must find the slot
+    in the image; the slot is put back after. 0, the paper's, keeps it where the target was taught.
+
     Raises:
-        ValueError: ``config`` randomises the slot (a cell's slot stays where the target was taught:
-            ``randomize_slot=False``), or a partial collection was started with another configuration.
+        ValueError: ``config`` randomises the slot (a cell's slot moves by ``slot_shift``, not by the
+            simulator's draw: ``randomize_slot=False``), ``slot_shift`` is not a radius in [0,
+            :data:`~cfpred.robot.cells.MAX_SLOT_SHIFT`], or a partial collection was started with another
+            configuration.
         FileExistsError, DirectoryLockedError: as for :func:`collect`.
     """
     from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
@@ -426,7 +439,11 @@ def collect_on_robot(
     from cfpred.robot.success import KinematicSuccess
 
     if config.randomize_slot:
-        raise ValueError("on a robot the slot stays where the target was taught: collect with a fixed slot")
+        raise ValueError(
+            "on a robot the slot moves by slot_shift, not by the simulator's draw: collect with randomize_slot=False"
+        )
+    if not (np.isfinite(slot_shift) and 0.0 <= slot_shift <= MAX_SLOT_SHIFT):
+        raise ValueError(f"slot_shift must be a radius in [0, {MAX_SLOT_SHIFT}] m, got {slot_shift!r}")
     limits = SafetyLimits() if safety is None else safety
 
     def robot_source() -> EpisodeSource:
@@ -438,27 +455,45 @@ def collect_on_robot(
         noise = getattr(cell.driver, "torque_noise", None)  # the simulated workcell's; a real arm's is its own
         if noise is not None and noise.enabled:
             robot["torque_noise"] = dataclasses.asdict(noise)
-        if not drawn_grasps:
+        if drawn_grasps:
+            robot[DRAWN_GRASPS_KEY] = True
+        if slot_shift:
+            robot[SLOT_SHIFT_KEY] = slot_shift
+        if not (drawn_grasps or slot_shift):
             return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot)
-        robot[DRAWN_GRASPS_KEY] = True
 
-        def regrasp(seed: int) -> None:
-            cell.regrasp(np.random.default_rng(stream_seed(seed, DRAWN_GRASPS_KEY)))
-            env.target = detector.target = cell.grasp_target(target)
+        def prepare(seed: int) -> None:
+            run_target = target
+            if drawn_grasps:
+                cell.regrasp(np.random.default_rng(stream_seed(seed, DRAWN_GRASPS_KEY)))
+                run_target = cell.grasp_target(target)
+            if slot_shift:
+                shift = slot_displacement(slot_shift, np.random.default_rng(stream_seed(seed, SLOT_SHIFT_KEY)))
+                cell.move_slot(shift)
+                run_target = run_target.moved_by(shift)
+            env.target = detector.target = run_target
 
-        return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot, prepare=regrasp)
+        return EpisodeSource(env, PEG_IN_HOLE_REAL_ID, robot=robot, prepare=prepare)
 
     try:
         return _collect_locked(out, config, progress, robot_source, close_env=False)
     finally:
         if drawn_grasps:
             cell.nominal_grasp()
+        if slot_shift:
+            cell.move_slot(np.zeros(2))
 
 
 def drawn_grasps_of(robot: Mapping[str, Any]) -> bool:
     """Whether a robot dataset's description (``cfpred_robot``) says its runs drew their grasps
     (:func:`collect_on_robot`'s ``drawn_grasps``); only such datasets record it."""
     return bool(robot.get(DRAWN_GRASPS_KEY, False))
+
+
+def slot_shift_of(robot: Mapping[str, Any]) -> float:
+    """The radius (m) of the slot's displacement in a robot dataset's runs (:func:`collect_on_robot`'s
+    ``slot_shift``; 0 where its description, ``cfpred_robot``, records none: the slot stayed)."""
+    return float(robot.get(SLOT_SHIFT_KEY, 0.0))
 
 
 def _collect_locked(

@@ -117,18 +117,22 @@ def _stage(name: str, durations: dict[str, float]) -> Iterator[None]:
 
 
 def dataset_stage(
-    out: Path, profile: PipelineProfile, seed: int, collect_with: Callable[[Path, Any], Any] | None = None
+    out: Path,
+    profile: PipelineProfile,
+    seed: int,
+    collect_with: Callable[[Path, Any], Any] | None = None,
+    name: str = "dataset",
 ):
-    """Loads ``out/dataset``, collecting it first if it is missing: with ``collect_with(path, config)`` when
+    """Loads ``out/NAME``, collecting it first if it is missing: with ``collect_with(path, config)`` when
     given (the protocol's collection on the robot cell), else in the simulator (:func:`cfpred.data.collect`).
 
     Raises:
-        DatasetError: ``out/dataset`` is unreadable, or was collected with another configuration than this
+        DatasetError: ``out/NAME`` is unreadable, or was collected with another configuration than this
             profile and seed ask for (an older profile, say): the later stages would silently train on it.
     """
     from cfpred.data import DatasetError, collect, load_dataset
 
-    path = out / "dataset"
+    path = out / name
     config = dataclasses.replace(profile.collection, seed=seed)
     if not path.exists():
         (collect if collect_with is None else collect_with)(path, config)

@@ -7,12 +7,14 @@ arm takes them:
 2. ``dataset``: the profile's offline PBVS and random runs through the real robot's env
    (``cfpred robot collect``): the slot where the target was taught (the paper trains with it fixed),
    kinematic success labels, the safety monitor, the online stage's torque noise and bias, no simulator
-   state;
+   state; optionally at drawn grasps (``drawn_grasps``) or with the slot moved before each run
+   (``offline_slot_shift``), and then optionally ``pair_dataset``, the same runs at the taught grasp and slot
+   for the classifier pair alone (``pair_runs``);
 3. ``gvf``: the GVFs on it;
-4. ``classifiers``: two success classifiers (``cfpred train-success-classifier``) and their held-out error
-   rates; with ``label_rounds``, rounds of operator labels at drawn grasps (``grasp_labels/round_R``,
-   :mod:`cfpred.experiments.grasp_labels`), each followed by the pair trained again on them
-   (``classifiers_labelled_R``), the last of which the online stage reads;
+4. ``classifiers``: two success classifiers (``cfpred train-success-classifier``; on ``pair_dataset`` when
+   there is one) and their held-out error rates; with ``label_rounds``, rounds of operator labels at drawn
+   grasps (``grasp_labels/round_R``, :mod:`cfpred.experiments.grasp_labels`), each followed by the pair
+   trained again on them (``classifiers_labelled_R``), the last of which the online stage reads;
 5. ``policy``: online RL on the real robot's env (``train-policy --robot simulated``): success from the
    classifier pair, the grasp nominal until the last 100 episodes reach 84 % and then drawn per episode,
    torque noise and bias on F_t, the safety monitor;
@@ -33,13 +35,14 @@ import dataclasses
 import json
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from cfpred.experiments.grasp_labels import LABEL_EPISODES
 from cfpred.experiments.pipeline import PipelineProfile, dataset_stage, gvf_stage, profile_policy_config
 from cfpred.experiments.timeline import StageTimes
 from cfpred.files import atomic_path, directory_lock, write_json
 from cfpred.representations.config import RepresentationTrainConfig
+from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, EpisodeRow, read_episodes
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.robot.success import LABEL_DEPTH, recorded_label_depth
@@ -77,6 +80,11 @@ OUTCOME_STEPS = 20_000
 without an insertion are counted."""
 CLASSIFIER_STEPS = 5_000
 """Training steps of each success classifier."""
+PairRuns = Literal["shared", "taught"]
+PAIR_RUNS: tuple[PairRuns, ...] = ("shared", "taught")
+"""The classifier pair's offline runs (:attr:`ProtocolJob.pair_runs`)."""
+PAIR_DATASET = "pair_dataset"
+"""The directory (in ``OUT``) of the pair's own runs at the taught grasp and slot, with ``pair_runs='taught'``."""
 FIGURES_NAME = "protocol.json"
 ARCHIVED_FILES = (
     "target.json",
@@ -125,6 +133,10 @@ class ProtocolJob:
             ranges, its target and labels following the grasp (``collect_on_robot``'s ``drawn_grasps``), so
             that the GVF, the classifier pair and the prior data have seen the grasps of the schedule's second
             phase; False, the paper's, collects at the taught grasp.
+        offline_slot_shift: Radius (m) of each offline run's random slot displacement, the target moved with
+            the slot (``collect_on_robot``'s ``slot_shift``), so that psi must find the slot in the image while
+            the GVF still reads the joints; 0, the paper's, collects at the taught slot. The online stage's
+            slot stays fixed (``slot_shift``).
         gvf_reads_joints: Whether the GVF reads the joint angles (:attr:`~cfpred.gvf.config.GVFTrainConfig.read_joints`;
             True, the paper's); without them psi must find the slot in the image, which a policy trained at a
             fixed slot needs to follow a moved one.
@@ -132,6 +144,14 @@ class ProtocolJob:
             drawn grasp between the open fingers of its :class:`~cfpred.robot.workcell.SimulatedGripper`,
             which hold it where they close (``PolicyTrainConfig.grasp_width``, the scene's peg width); False
             places the peg at the drawn grasp.
+        pair_runs: Which offline runs train the classifier pair: ``shared``, the paper's, the GVF's own;
+            ``taught``, a second collection of the profile's runs at the taught grasp and slot
+            (``OUT/pair_dataset``, one more offline stage of robot time), for runs at drawn grasps or moved
+            slots (``drawn_grasps``, ``offline_slot_shift``): where the grasp varies, the image does not tell
+            the peg's depth to the millimetre, at the taught grasp it does, while psi and the prior data keep
+            the grasps and slots the policy will meet.
+        target_entropy: The policy's entropy target (``PolicyTrainConfig.target_entropy``; None, the
+            default, is -dim(actions)): lower, the training episodes' actions are less noisy.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -153,11 +173,21 @@ class ProtocolJob:
     label_fraction: float = RepresentationTrainConfig.label_fraction
     label_depth: float = LABEL_DEPTH
     drawn_grasps: bool = False
+    offline_slot_shift: float = 0.0
     gvf_reads_joints: bool = True
     gripper_grasps: bool = False
+    pair_runs: PairRuns = "shared"
+    target_entropy: float | None = PolicyTrainConfig.target_entropy
     results: Path | None = None
 
     def __post_init__(self) -> None:
+        if self.pair_runs not in PAIR_RUNS:
+            raise ValueError(f"pair_runs must be one of {', '.join(PAIR_RUNS)}, got {self.pair_runs!r}")
+        if self.pair_runs == "taught" and not (self.drawn_grasps or self.offline_slot_shift):
+            raise ValueError(
+                "pair_runs='taught' collects the pair's runs apart from offline runs at drawn grasps or moved "
+                "slots; the offline runs here are already at the taught grasp and slot"
+            )
         if self.label_rounds < 0 or self.label_episodes < 1:
             raise ValueError(
                 f"label_rounds must be >= 0 and label_episodes >= 1, got {self.label_rounds} and {self.label_episodes}"
@@ -232,11 +262,65 @@ def archive_protocol(out: Path, results: Path) -> None:
             shutil.copyfile(out / name, staged)
 
 
+def _check_collection(
+    path: Path, dataset: Any, job: ProtocolJob, noise: Any, safety: Any, drawn_grasps: bool, slot_shift: float
+) -> None:
+    """Refuses the dataset at ``path`` unless it was collected on the workcell as ``job`` collects: the online
+    stage's torque noise and stop, the label depth, and the grasps and slot displacement asked for.
+
+    Raises:
+        DatasetError: it was collected otherwise (the message names the setting and how to proceed).
+    """
+    from cfpred.data import DatasetError
+    from cfpred.data.collection import drawn_grasps_of, slot_shift_of
+    from cfpred.data.dataset import ROBOT_KEY
+    from cfpred.task import PEG_IN_HOLE_REAL_ID
+
+    if dataset.metadata.get("cfpred_env_id") != PEG_IN_HOLE_REAL_ID:
+        raise DatasetError(
+            f"{path} was collected with the simulator's env (an older protocol's): remove it to collect it on the "
+            "workcell"
+        )
+    collected_on = json.loads(dataset.metadata.get(ROBOT_KEY, "{}"))
+    wanted_noise = json.loads(json.dumps(dataclasses.asdict(noise))) if noise.enabled else None
+    checks = (  # (what, as collected, as asked, what to do)
+        ("torque noise", collected_on.get("torque_noise"), wanted_noise, "remove it to collect it again"),
+        (
+            "the torque stop (Nm)",
+            collected_on.get("safety", {}).get("torque_thresholds"),
+            list(safety.torque_thresholds),
+            "pass --torque-thresholds as collected, or remove it",
+        ),
+        (
+            "success labels at (m)",
+            recorded_label_depth(collected_on),
+            job.label_depth,
+            "pass --label-depth as collected, or remove it",
+        ),
+        (
+            "the grasps",
+            _grasps_name(drawn_grasps_of(collected_on)),
+            _grasps_name(drawn_grasps),
+            "pass --drawn-grasps/--taught-grasps as collected, or remove it",
+        ),
+        (
+            "the slot's displacement radius (m)",
+            slot_shift_of(collected_on),
+            slot_shift,
+            "pass --offline-slot-shift as collected, or remove it",
+        ),
+    )
+    for what, collected, asked, remedy in checks:
+        if collected != asked:
+            raise DatasetError(
+                f"{path} was collected with {what} {collected}, this protocol asks for {asked}: {remedy}"
+            )
+
+
 def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     """:func:`run_protocol`'s stages, under its lock."""
-    from cfpred.data import CollectionConfig, DatasetError
-    from cfpred.data.collection import collect_on_robot, drawn_grasps_of
-    from cfpred.data.dataset import ROBOT_KEY
+    from cfpred.data import CollectionConfig
+    from cfpred.data.collection import collect_on_robot
     from cfpred.experiments.scenarios import evaluate_scenarios
     from cfpred.manifest import read_manifest
     from cfpred.representations.success_classifiers import FIGURES_FILE, train_success_classifiers
@@ -246,7 +330,6 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     from cfpred.robot.simulated import TorqueNoise
     from cfpred.robot.target import TaughtTarget
     from cfpred.robot.workcell import SimulatedWorkcell
-    from cfpred.task import PEG_IN_HOLE_REAL_ID
 
     fixed_slot = dataclasses.replace(job.profile.collection, randomize_slot=False)
     gvf = dataclasses.replace(job.profile.gvf, read_joints=job.gvf_reads_joints)
@@ -265,53 +348,33 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     # without the noise and bias gave states that no online state resembles (docs/real_robot.md).
     noise = TorqueNoise(job.torque_noise_std, (job.torque_bias,))
 
-    def collect_on_the_workcell(path: Path, config: CollectionConfig) -> None:
-        workcell = SimulatedWorkcell(torque_noise=noise, seed=job.seed)
-        try:
-            collect_on_robot(
-                path,
-                config,
-                workcell,
-                TaughtTarget.load(target),
-                safety,
-                label_depth=job.label_depth,
-                drawn_grasps=job.drawn_grasps,
-            )
-        finally:
-            times.add("robot_seconds", "collection", workcell.driver.elapsed)  # this call's episodes
-            workcell.close()
+    def offline_stage(name: str, drawn_grasps: bool, slot_shift: float, stage: str) -> Any:
+        """``OUT/name``, collected on the workcell first if missing (its robot time under ``stage``), checked."""
 
-    dataset = dataset_stage(out, profile, job.seed, collect_with=collect_on_the_workcell)
-    if dataset.metadata.get("cfpred_env_id") != PEG_IN_HOLE_REAL_ID:
-        raise DatasetError(
-            f"{out / 'dataset'} was collected with the simulator's env (an older protocol's): remove it to collect "
-            "it on the workcell"
-        )
-    collected_on = json.loads(dataset.metadata.get(ROBOT_KEY, "{}"))
-    collected_with = collected_on.get("torque_noise")
-    wanted = json.loads(json.dumps(dataclasses.asdict(noise))) if noise.enabled else None
-    if collected_with != wanted:
-        raise DatasetError(
-            f"{out / 'dataset'} was collected with torque noise {collected_with}, this protocol's online stage "
-            f"reads {wanted}: remove it to collect it again"
-        )
-    stopped_at = collected_on.get("safety", {}).get("torque_thresholds")
-    if stopped_at != list(safety.torque_thresholds):
-        raise DatasetError(
-            f"{out / 'dataset'} was collected with the torque stop at {stopped_at} Nm, this protocol's online stage "
-            f"stops at {list(safety.torque_thresholds)}: pass --torque-thresholds as collected, or remove it"
-        )
-    labelled_at = recorded_label_depth(collected_on)
-    if labelled_at != job.label_depth:
-        raise DatasetError(
-            f"{out / 'dataset'} was labelled with success at {labelled_at} m, this protocol asks for "
-            f"{job.label_depth} m: pass --label-depth as collected, or remove it"
-        )
-    if drawn_grasps_of(collected_on) != job.drawn_grasps:
-        raise DatasetError(
-            f"{out / 'dataset'} was collected at {_grasps_name(drawn_grasps_of(collected_on))}, this protocol asks "
-            f"for {_grasps_name(job.drawn_grasps)}: pass --drawn-grasps/--taught-grasps as collected, or remove it"
-        )
+        def collect_on_the_workcell(path: Path, config: CollectionConfig) -> None:
+            workcell = SimulatedWorkcell(torque_noise=noise, seed=job.seed)
+            try:
+                collect_on_robot(
+                    path,
+                    config,
+                    workcell,
+                    TaughtTarget.load(target),
+                    safety,
+                    label_depth=job.label_depth,
+                    drawn_grasps=drawn_grasps,
+                    slot_shift=slot_shift,
+                )
+            finally:
+                times.add("robot_seconds", stage, workcell.driver.elapsed)  # this call's episodes
+                workcell.close()
+
+        collected = dataset_stage(out, profile, job.seed, collect_with=collect_on_the_workcell, name=name)
+        _check_collection(out / name, collected, job, noise, safety, drawn_grasps, slot_shift)
+        return collected
+
+    dataset = offline_stage("dataset", job.drawn_grasps, job.offline_slot_shift, "collection")
+    pair_name = PAIR_DATASET if job.pair_runs == "taught" else "dataset"
+    pair_dataset = dataset if pair_name == "dataset" else offline_stage(pair_name, False, 0.0, "pair_collection")
     gvf_manifest = read_manifest(out / "gvf") if (out / "gvf").is_dir() else None
     with times.compute("gvf", done=gvf_manifest is not None and gvf_manifest["finished"]):
         gvf_stage(out, dataset, profile, job.seed)
@@ -321,9 +384,9 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     else:
         with times.compute("classifiers", done=False):
             classifier_figures = train_success_classifiers(
-                dataset, classifiers, job.classifier_steps, (job.seed, job.seed + 1), str(out / "dataset")
+                pair_dataset, classifiers, job.classifier_steps, (job.seed, job.seed + 1), str(out / pair_name)
             )
-    rounds, classifiers = _label_stage(job, out, dataset, classifiers, noise, safety, times)
+    rounds, classifiers = _label_stage(job, out, pair_name, pair_dataset, classifiers, noise, safety, times)
     if rounds:  # the figures of the pair the online stage reads, the last one trained on the labels
         classifier_figures = json.loads((classifiers / FIGURES_FILE).read_text())
     policy = out / "policy"
@@ -343,6 +406,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         slot_shift=job.slot_shift,
         grasp_schedule=GRASP_SCHEDULE,
         grasp_width=SceneConfig().peg_width if job.gripper_grasps else None,
+        target_entropy=job.target_entropy,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
     summary = finished_summary(policy)
@@ -366,8 +430,11 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "slot_shift": job.slot_shift,
         "label_depth": job.label_depth,
         **({"drawn_grasps": True} if job.drawn_grasps else {}),
+        **({"offline_slot_shift": job.offline_slot_shift} if job.offline_slot_shift else {}),
         **({} if job.gvf_reads_joints else {"gvf_reads_joints": False}),
         **({"gripper_grasps": True} if job.gripper_grasps else {}),
+        **({"pair_runs": job.pair_runs} if job.pair_runs != "shared" else {}),
+        **({"target_entropy": job.target_entropy} if job.target_entropy is not None else {}),
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,
@@ -382,11 +449,19 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
 
 
 def _label_stage(
-    job: ProtocolJob, out: Path, dataset: Any, classifiers: Path, noise: Any, safety: Any, times: StageTimes
+    job: ProtocolJob,
+    out: Path,
+    pair_name: str,
+    dataset: Any,
+    classifiers: Path,
+    noise: Any,
+    safety: Any,
+    times: StageTimes,
 ) -> tuple[list[Any], Path]:
     """The labelling rounds (``job.label_rounds``, each resumed or skipped when done) and the pair each one's
-    labels train (its compute time in ``times``; the rounds keep their robot time); returns the rounds'
-    figures and the pair the online stage reads (``classifiers`` itself without rounds)."""
+    labels train beside the pair's offline runs ``dataset`` (``OUT/pair_name``; its compute time in ``times``;
+    the rounds keep their robot time); returns the rounds' figures and the pair the online stage reads
+    (``classifiers`` itself without rounds)."""
     from cfpred.experiments.grasp_labels import label_round
     from cfpred.representations.success_classifiers import (
         CLASSIFIER_DIRS,
@@ -430,7 +505,7 @@ def _label_stage(
                 classifiers,
                 job.classifier_steps,
                 (job.seed, job.seed + 1),
-                str(out / "dataset"),
+                str(out / pair_name),
                 operator_labels=labels,
                 label_fraction=job.label_fraction,
             )

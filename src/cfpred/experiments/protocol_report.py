@@ -115,9 +115,9 @@ def _labelling_rows(rounds: list[dict[str, Any]]) -> list[list[object]]:
 
 def timeline_rows(figures: dict[str, Any]) -> list[list[object]]:
     """The paper's timeline (Sec. V-B) from a run's figures: the offline stages' robot hours (teaching,
-    collection, labelling) and compute hours (GVF, classifiers), the online stage's robot hours, and their
-    sums beside the paper's; ``n/a`` for a run from before the protocol kept them, or whose offline stages
-    were copied in without their ``timeline.json``."""
+    collection with the pair's own runs where it has them, labelling) and compute hours (GVF, classifiers),
+    the online stage's robot hours, and their sums beside the paper's; ``n/a`` for a run from before the
+    protocol kept them, or whose offline stages were copied in without their ``timeline.json``."""
     timeline = figures.get("timeline", {})
     robot, compute = timeline.get("robot_hours", {}), timeline.get("compute_hours", {})
     labelling = sum(r["robot_seconds"] for r in figures.get("label_rounds", [])) / 3600
@@ -132,11 +132,12 @@ def timeline_rows(figures: dict[str, Any]) -> list[list[object]]:
     if "collection" not in robot or "gvf" not in compute:
         values = ["n/a", "n/a", "n/a", f"{online:.2f}; n/a", "n/a"]
     else:
-        offline_robot = robot.get("teach", 0.0) + robot["collection"] + labelling
+        collection = robot["collection"] + robot.get("pair_collection", 0.0)  # the pair's own runs, if any
+        offline_robot = robot.get("teach", 0.0) + collection + labelling
         offline_compute = sum(compute.values())
         parts = ", ".join(f"{stage} {hours:.2f}" for stage, hours in compute.items())
         values = [
-            f"{offline_robot:.2f} ({robot.get('teach', 0.0):.2f} + {robot['collection']:.2f} + {labelling:.2f})",
+            f"{offline_robot:.2f} ({robot.get('teach', 0.0):.2f} + {collection:.2f} + {labelling:.2f})",
             f"{offline_compute:.2f} ({parts})",
             f"{offline_robot + offline_compute:.2f}",
             f"{online:.2f}; {timeline['online_wall_hours']:.2f}",
@@ -306,8 +307,17 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             f"{1000 * recorded_label_depth(figures):g}",
         ],
         ["the offline runs' grasps", "drawn" if figures.get("drawn_grasps") else "taught"],
+        [
+            "radius of the offline runs' slot displacement (m; 0: where the target was taught)",
+            f"{figures.get('offline_slot_shift', 0.0):g}",
+        ],
         ["the GVF reads the joint angles", "yes" if figures.get("gvf_reads_joints", True) else "no"],
         ["the grasp changes", "by the gripper" if figures.get("gripper_grasps") else "placed"],
+        [
+            "the classifier pair's offline runs",
+            "its own, at the taught grasp and slot" if figures.get("pair_runs") == "taught" else "the GVF's",
+        ],
+        ["the policy's entropy target (default: -dim(actions))", f"{figures.get('target_entropy', 'default')}"],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "insertion rate over the 100 episodes before it (the simulator's ground truth)",

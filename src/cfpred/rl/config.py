@@ -13,6 +13,7 @@ from typing import Any, Literal
 from cfpred.devices import DEFAULT_DEVICE, check_device_name
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
+from cfpred.robot.cells import MAX_SLOT_SHIFT
 from cfpred.robot.gripper import HAND_OPENING
 from cfpred.robot.interventions import INTERVENTIONS
 
@@ -28,9 +29,6 @@ RobotName = Literal["simulated", "franka"]
 ROBOTS: tuple[RobotName, ...] = ("simulated", "franka")
 """The robots ``train-policy`` can train on through the real-robot env (``PegInHoleRealEnv``); the same names
 as :data:`cfpred.robot.cells.CELLS`."""
-MAX_SLOT_SHIFT = 0.05
-"""m: the largest ``slot_shift`` accepted, five times the displacement the paper calls its policy robust to
-(< 1 cm, Sec. V); a larger value is more likely centimetres given for metres."""
 
 
 @dataclasses.dataclass(frozen=True)

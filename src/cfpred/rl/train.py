@@ -54,6 +54,7 @@ from cfpred.rl.run_dir import (
     write_logs,
 )
 from cfpred.robot.abort import AbortKey
+from cfpred.robot.cells import slot_displacement
 from cfpred.robot.labels import record_label
 from cfpred.robot.success_key import SuccessKey
 from cfpred.seeding import stream_rng, stream_seed
@@ -370,8 +371,7 @@ class PolicyTrainer:
         """The coming training episode's slot displacement (x, y, 0; m): drawn uniformly over the disc of radius
         ``config.slot_shift`` from the episode's own stream, so that a resumed run moves it the same way."""
         rng = np.random.default_rng(stream_seed(self.config.seed, SLOT_SHIFTS, len(self.episodes)))
-        radius, angle = self.config.slot_shift * np.sqrt(rng.uniform()), rng.uniform(-np.pi, np.pi)
-        return np.array([radius * np.cos(angle), radius * np.sin(angle), 0.0])
+        return slot_displacement(self.config.slot_shift, rng)
 
     def _run_episode(self, window: collections.deque, bar: Any) -> None:
         """Plays training episode ``len(self.episodes)`` (or until ``config.steps``), learning as it goes."""

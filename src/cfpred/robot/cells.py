@@ -92,6 +92,20 @@ class RobotCell(Protocol):
         ...
 
 
+MAX_SLOT_SHIFT = 0.05
+"""m: the largest slot displacement radius accepted (``slot_shift``, online and offline), five times the
+displacement the paper calls its policy robust to (< 1 cm, Sec. V); a larger value is more likely centimetres
+given for metres."""
+
+
+def slot_displacement(radius: float, rng: np.random.Generator) -> np.ndarray:
+    """A slot displacement (x, y, 0; m, the robot's base frame) drawn uniformly over the disc of ``radius``
+    (:meth:`RobotCell.move_slot`'s argument): the training episodes' (``train-policy --slot-shift``) and the
+    offline runs' (``robot collect --slot-shift``)."""
+    distance, angle = radius * np.sqrt(rng.uniform()), rng.uniform(-np.pi, np.pi)
+    return np.array([distance * np.cos(angle), distance * np.sin(angle), 0.0])
+
+
 @dataclasses.dataclass(frozen=True)
 class Grasp:
     """A grasp the operator sets: the peg ``offset`` (m) along its axis from the taught grasp, ``tilt`` (rad)

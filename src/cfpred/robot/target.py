@@ -107,6 +107,17 @@ class TaughtTarget:
         pose = self.pose @ taught_tip @ transforms.invert(geometry.tip_in_end_effector(offset, tilt))
         return TaughtTarget(pose, self.joints, self.robot)
 
+    def moved_by(self, shift: np.ndarray) -> TaughtTarget:
+        """The target of the slot moved by ``shift`` (x, y in the robot's base frame, m; a z entry is ignored):
+        the taught pose translated with it, as a slot moved on the table to a known place (a fixture's
+        offsets, or the simulated workcell's own move) leaves it; the joints stay the taught ones, an IK seed."""
+        shift = np.asarray(shift, dtype=np.float64)
+        if shift.shape not in ((2,), (3,)) or not np.all(np.isfinite(shift)):
+            raise TargetError(f"a slot displacement is 2 or 3 finite numbers (x, y[, 0]; m), got {shift!r}")
+        pose = self.pose.copy()
+        pose[:2, 3] += shift[:2]
+        return TaughtTarget(pose, self.joints, self.robot)
+
     def require_robot(self, robot: str) -> TaughtTarget:
         """This target, if it was taught on ``robot``.
 
