@@ -105,3 +105,8 @@ for seed in 0 1; do
         --drawn-grasps --target-entropy -14 \
         --results results/protocol/drawn_gvf_taught_pair_entropy_14$([ $seed = 0 ] || echo _policy_seed$seed)
 done
+# The section's figures (and each run's per-20k table, for the torque stops):
+cfpred experiment protocol-report --results results/protocol --runs \
+    offline_slot_15mm,offline_slot_15mm_policy_seed1,offline_slot_15mm_taught_pair,offline_slot_15mm_taught_pair_policy_seed1,offline_slot_15mm_taught_pair_policy_seed2,offline_slot_15mm_taught_pair_offline_seed1
+cfpred experiment protocol-report --results results/protocol --runs \
+    drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,drawn_gvf_taught_pair_entropy_14,drawn_gvf_taught_pair_entropy_14_policy_seed1
