@@ -202,6 +202,8 @@ def test_offline_runs_at_drawn_grasps_and_moved_slots_can_leave_the_pair_runs_of
     )
     with pytest.raises(ValueError, match="the offline runs here are already at the taught grasp and slot"):
         ProtocolJob(out=out, profile=TINY, pair_runs="taught")
+    with pytest.raises(ValueError, match=r"offline_slot_shift must be a radius in \[0, 0.05\] m, got 0.1"):
+        ProtocolJob(out=out, profile=TINY, offline_slot_shift=0.1)  # refused before anything is collected
     with pytest.raises(ValueError, match="pair_runs must be one of shared, taught, got 'own'"):
         ProtocolJob(out=out, profile=TINY, pair_runs="own")  # type: ignore[arg-type]
     refused = CliRunner().invoke(cli, ["experiment", "protocol", "--out", str(tmp_path / "x"), "--pair-runs", "taught"])

@@ -56,7 +56,7 @@ from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.episodes import Step, run_episode
 from cfpred.files import atomic_path, directory_lock
 from cfpred.manifest import claim_output, write_manifest
-from cfpred.robot.cells import MAX_SLOT_SHIFT, slot_displacement
+from cfpred.robot.cells import check_slot_shift, slot_displacement
 from cfpred.robot.success import LABEL_DEPTH
 from cfpred.seeding import stream_seed
 from cfpred.task import PEG_IN_HOLE_REAL_ID, SUCCESS_DEPTH
@@ -442,8 +442,7 @@ def collect_on_robot(
         raise ValueError(
             "on a robot the slot moves by slot_shift, not by the simulator's draw: collect with randomize_slot=False"
         )
-    if not (np.isfinite(slot_shift) and 0.0 <= slot_shift <= MAX_SLOT_SHIFT):
-        raise ValueError(f"slot_shift must be a radius in [0, {MAX_SLOT_SHIFT}] m, got {slot_shift!r}")
+    check_slot_shift(slot_shift)
     limits = SafetyLimits() if safety is None else safety
 
     def robot_source() -> EpisodeSource:

@@ -44,6 +44,7 @@ from cfpred.files import atomic_path, directory_lock, write_json
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, EpisodeRow, read_episodes
+from cfpred.robot.cells import check_slot_shift
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.robot.success import LABEL_DEPTH, recorded_label_depth
 from cfpred.sim.scene import SceneConfig
@@ -181,6 +182,8 @@ class ProtocolJob:
     results: Path | None = None
 
     def __post_init__(self) -> None:
+        check_slot_shift(self.slot_shift)
+        check_slot_shift(self.offline_slot_shift, "offline_slot_shift")  # refused before any stage runs
         if self.pair_runs not in PAIR_RUNS:
             raise ValueError(f"pair_runs must be one of {', '.join(PAIR_RUNS)}, got {self.pair_runs!r}")
         if self.pair_runs == "taught" and not (self.drawn_grasps or self.offline_slot_shift):

@@ -13,7 +13,7 @@ from typing import Any, Literal
 from cfpred.devices import DEFAULT_DEVICE, check_device_name
 from cfpred.rl.rewards import REWARDS
 from cfpred.rl.states import STATES
-from cfpred.robot.cells import MAX_SLOT_SHIFT
+from cfpred.robot.cells import check_slot_shift
 from cfpred.robot.gripper import HAND_OPENING
 from cfpred.robot.interventions import INTERVENTIONS
 
@@ -284,8 +284,7 @@ class PolicyTrainConfig:
             raise ValueError("slot_shift moves the robot cell's slot (--robot); the simulator's is its env's draw")
         if self.success_key and self.robot is None:
             raise ValueError("success_key calls a success the robot's classifier pair missed: it needs --robot")
-        if not (math.isfinite(self.slot_shift) and 0 <= self.slot_shift <= MAX_SLOT_SHIFT):
-            raise ValueError(f"slot_shift must be a radius in [0, {MAX_SLOT_SHIFT}] m, got {self.slot_shift}")
+        check_slot_shift(self.slot_shift)
         if isinstance(self.success_frames, bool) or not isinstance(self.success_frames, int) or self.success_frames < 1:
             raise ValueError(f"success_frames must be a whole number >= 1, got {self.success_frames!r}")
         if self.torque_thresholds is not None:

@@ -13,6 +13,7 @@ the slot by a given displacement, so that the changes stay seeded and logged on 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -96,6 +97,17 @@ MAX_SLOT_SHIFT = 0.05
 """m: the largest slot displacement radius accepted (``slot_shift``, online and offline), five times the
 displacement the paper calls its policy robust to (< 1 cm, Sec. V); a larger value is more likely centimetres
 given for metres."""
+
+
+def check_slot_shift(radius: float, name: str = "slot_shift") -> None:
+    """Refuses a slot displacement radius (m) outside [0, :data:`MAX_SLOT_SHIFT`] (or not finite); ``name`` is the
+    setting's, for the message.
+
+    Raises:
+        ValueError: it is not such a radius.
+    """
+    if not (math.isfinite(radius) and 0.0 <= radius <= MAX_SLOT_SHIFT):
+        raise ValueError(f"{name} must be a radius in [0, {MAX_SLOT_SHIFT}] m, got {radius!r}")
 
 
 def slot_displacement(radius: float, rng: np.random.Generator) -> np.ndarray:
