@@ -65,6 +65,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert re.search(moved_row, table) and "offline_slot_shift" not in figures
     assert re.search(r"\| the GVF reads the joint angles +\| +yes ", table) and "gvf_reads_joints" not in figures
     assert re.search(r"\| the grasp changes +\| +placed ", table) and "gripper_grasps" not in figures
+    assert re.search(r"\| a safety stop or reflex in the learning +\| +a truncation ", table)
     assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
     assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
     # The paper's timeline: the offline stages' robot and compute time, the online stage's.
@@ -181,7 +182,7 @@ def test_offline_runs_at_drawn_grasps_and_moved_slots_can_leave_the_pair_runs_of
 
     out = tmp_path / "paired"
     job = ProtocolJob(out=out, profile=TINY, classifier_steps=10, trials=1, drawn_grasps=True, offline_slot_shift=0.01)
-    figures = run_protocol(dataclasses.replace(job, pair_runs="taught"))
+    figures = run_protocol(dataclasses.replace(job, pair_runs="taught", stop_penalty=4.0))
     robot, pair_robot = (json.loads(load_dataset(out / name).metadata[ROBOT_KEY]) for name in ("dataset", PAIR_DATASET))
     assert drawn_grasps_of(robot) and slot_shift_of(robot) == 0.01 == figures["offline_slot_shift"]
     assert not drawn_grasps_of(pair_robot) and slot_shift_of(pair_robot) == 0.0  # the taught grasp and slot
@@ -190,6 +191,7 @@ def test_offline_runs_at_drawn_grasps_and_moved_slots_can_leave_the_pair_runs_of
         assert Path(trained_on).name == PAIR_DATASET and figures["pair_runs"] == "taught"
     config = json.loads((out / "policy" / "config.json").read_text())["config"]
     assert Path(config["prior_data"]).name == "dataset"  # psi and the prior data keep the drawn grasps
+    assert config["stop_penalty"] == 4.0 == figures["stop_penalty"]
     robot_hours = figures["timeline"]["robot_hours"]
     assert set(robot_hours) == {"teach", "collection", "pair_collection"}
     offline = robot_hours["teach"] + robot_hours["collection"] + robot_hours["pair_collection"]
@@ -197,6 +199,7 @@ def test_offline_runs_at_drawn_grasps_and_moved_slots_can_leave_the_pair_runs_of
     assert re.search(both, protocol_table(figures))  # both collections counted
     table = protocol_table(figures)
     assert re.search(r"\| the classifier pair's offline runs +\| +its own, at the taught grasp and slot ", table)
+    assert re.search(r"\| a safety stop or reflex in the learning +\| +a failure, reward -4 ", table)
     assert re.search(
         r"\| radius of the offline runs' slot displacement \(m; 0: where the target was taught\) +\| +0.01 ", table
     )

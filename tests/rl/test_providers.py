@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cfpred.rl.config import PolicyTrainConfig
-from cfpred.rl.rewards import REWARDS, OracleReward, TerminalReward, build_reward
+from cfpred.rl.rewards import REWARDS, OracleReward, TerminalReward, build_reward, stops_as_failures
 from cfpred.rl.states import STATES, TruePoseState, build_state
 
 
@@ -33,6 +33,31 @@ def test_the_terminal_reward_is_the_papers_plus_and_minus_ten() -> None:
     truncated = np.array([False, True, False, True])
     np.testing.assert_array_equal(reward.rewards({"is_success": success}, truncated), [10, -10, 0, 10])
     assert reward.rewards({"is_success": np.bool_(False)}, np.bool_(True)) == -10
+
+
+def test_a_stop_made_a_failure_is_terminal_with_the_penalty_and_a_success_stays_one() -> None:
+    # Steps: plain; a stop; a stop on the step the detector also called success; a time limit without a stop.
+    rewards = np.array([-0.2, -0.3, 10.0, -0.4])
+    terminated = np.array([False, False, True, False])
+    truncated = np.array([False, True, True, True])
+    stopped = np.array([False, True, True, False])
+    new_rewards, new_terminated, new_truncated = stops_as_failures(rewards, terminated, truncated, stopped, 10.0)
+    np.testing.assert_array_equal(new_rewards, [-0.2, -10.0, 10.0, -0.4])
+    np.testing.assert_array_equal(new_terminated, [False, True, True, False])
+    np.testing.assert_array_equal(new_truncated, [False, False, True, True])
+    np.testing.assert_array_equal(rewards, [-0.2, -0.3, 10.0, -0.4])  # the inputs are left as they were
+
+
+def test_a_stop_penalty_is_refused_off_the_robot_with_vice_and_below_zero(tiny_gvf_dir) -> None:
+    with pytest.raises(ValueError, match="the robot's safety stops \\(--robot\\); the simulator has none"):
+        PolicyTrainConfig(state="true_pose", reward="oracle", stop_penalty=10.0)
+    robot = {"gvf": str(tiny_gvf_dir), "robot": "simulated", "target": "t.json", "success_classifiers": "pair"}
+    with pytest.raises(ValueError, match="reward 'vice' takes the terminal transitions for successes"):
+        PolicyTrainConfig(**robot, reward="vice", prior_data="d", stop_penalty=10.0)
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="stop_penalty must be a non-negative number or None"):
+            PolicyTrainConfig(**robot, stop_penalty=bad)
+    assert PolicyTrainConfig(**robot, stop_penalty=0.0).stop_penalty == 0.0
 
 
 def _oracle_info(lateral: float, depth: float, tilt: float = 0.0, success: bool = False) -> dict[str, np.ndarray]:

@@ -13,6 +13,7 @@ from cfpred.cli import cli
 from cfpred.envs.peg_in_hole_real import PegInHoleRealEnv
 from cfpred.representations.model import RepresentationError
 from cfpred.representations.success_classifiers import ClassifierPair
+from cfpred.rl.wrappers import StopPenaltyWrapper
 from cfpred.robot.driver import CameraFault, RobotFault
 from cfpred.robot.safety import SafetyLimits
 from cfpred.robot.simulated import SimulatedPanda, TorqueNoise
@@ -102,6 +103,23 @@ def test_pushing_into_the_slot_stops_the_arm_lifts_it_and_truncates(workcell: Si
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(7))
     env.reset()
+
+
+def test_a_penalised_stop_ends_the_episode_as_a_terminal_failure(workcell: SimulatedWorkcell) -> None:
+    """The same push as above through ``StopPenaltyWrapper``: reward -penalty and terminated, not truncated;
+    the steps before it keep the env's own reward."""
+    env = StopPenaltyWrapper(_env(workcell), penalty=10.0)
+    observation, _ = env.reset(seed=1)
+    rewards = []
+    for _ in range(100):
+        action = _move_ee(env.unwrapped, observation, np.array([0, 0, -0.5, 0, 0, 0]))
+        observation, reward, terminated, truncated, info = env.step(action)
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    assert terminated and not truncated and info["ended_by"].startswith("torque stop")
+    assert rewards[-1] == -10.0 and set(rewards[:-1]) == {0.0} and len(rewards) > 1
+    assert not info["is_success"]
 
 
 def test_a_command_towards_a_wall_of_the_workspace_box_is_clipped_before_it_is_sent(

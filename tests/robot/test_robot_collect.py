@@ -279,7 +279,7 @@ def test_torque_thresholds_are_checked_where_they_are_given(tmp_path: Path) -> N
     assert refused.exit_code != 0 and "the robot's (--robot)" in refused.output
 
 
-def test_the_collection_report_tells_safety_stops_from_budget_cuts(tmp_path: Path) -> None:
+def test_the_collection_report_tells_safety_stops_from_budget_cuts(tmp_path: Path, tiny_gvf_dir: Path) -> None:
     runner = CliRunner()
     target = tmp_path / "target.json"
     runner.invoke(cli, ["robot", "teach", "--out", str(target)])
@@ -295,6 +295,41 @@ def test_the_collection_report_tells_safety_stops_from_budget_cuts(tmp_path: Pat
     assert "random: 2 episodes, 0 inserted, 0 stopped by the safety monitor, 0 by a reflex, 1 cut" in result.output
     assert f"pbvs: {dataset.num_episodes - 2} episodes" in result.output
     assert f"inserted, {int(stopped.sum())} stopped by the safety monitor" in result.output.split("pbvs:")[1]
+
+    # A robot run's prior data with a stop penalty: the transitions into those stops are terminal failures.
+    from cfpred.gvf import load as load_gvf
+    from cfpred.rl.config import PolicyTrainConfig
+    from cfpred.rl.prior import prior_transitions
+    from cfpred.rl.wrappers import make_online_env
+    from tests.robot.classifiers import constant_classifier
+
+    for index, name in enumerate(("first", "second")):
+        constant_classifier(tmp_path / "pair" / name, bias=-5.0, seed=index)
+    robot = {"gvf": str(tiny_gvf_dir), "robot": "simulated", "target": str(target)}
+    runs = {
+        penalty: PolicyTrainConfig(**robot, success_classifiers=str(tmp_path / "pair"), stop_penalty=penalty)
+        for penalty in (None, 7.0)
+    }
+    kept = np.abs(dataset.actions / runs[None].action_scale).max(axis=1) <= 1.0
+    into_stop = stopped[kept]
+    assert into_stop.any()  # PBVS at the entrance is slow enough for the policy to express
+    read = {}
+    for penalty, config in runs.items():
+        env = make_online_env(config, load_gvf(tiny_gvf_dir))
+        try:
+            read[penalty] = prior_transitions(out, env, config)
+        finally:
+            env.close()
+    for plain, penalised, stop in zip(read[None], read[7.0], into_stop, strict=True):
+        if stop:
+            assert plain.truncated and not plain.terminated and plain.reward != -7.0
+            assert penalised.terminated and not penalised.truncated and penalised.reward == -7.0
+        else:
+            assert (penalised.reward, penalised.terminated, penalised.truncated) == (
+                plain.reward,
+                plain.terminated,
+                plain.truncated,
+            )
 
 
 def test_a_target_moved_for_the_grasp_is_where_the_simulator_puts_that_pegs_target() -> None:

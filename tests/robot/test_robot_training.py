@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
+from cfpred.cli import cli
 from cfpred.gvf import load as load_gvf
 from cfpred.rl.config import PolicyTrainConfig
 from cfpred.rl.train import train_policy
@@ -261,3 +263,31 @@ def test_the_scenarios_move_the_workcells_slot_and_put_it_back(
     play_scenario(env, agent, Scenario("random_grasp", random_grasp=True), 1, seed=0)
     assert workcell.layout.grasp_offset == 0.0  # back at the nominal grasp
     env.close()
+
+    # The same run's policy replayed for where it meets the safety monitor: seeded, so twice the same.
+    from cfpred.experiments.policy_stops import replay_stops, stops_table
+
+    rows = replay_stops(tmp_path / "run", episodes=2, sample=False, drawn_grasps=True)
+    assert rows == replay_stops(tmp_path / "run", episodes=2, sample=False, drawn_grasps=True)
+    for row in rows:
+        assert row["ending"] in ("success", "workspace stop", "reflex", "time limit") or "torque" in row["ending"]
+        assert 1 <= row["steps"] <= 100 and np.isfinite(row["depth_before_end"]) and row["torque_before_end"] >= 0
+    assert "| ending " in stops_table(rows) and "speed arriving at the entrance (mm/s)" in stops_table(rows)
+    result = CliRunner().invoke(cli, ["experiment", "policy-stops", str(tmp_path), "--episodes", "1"])
+    assert result.exit_code != 0 and "Traceback" not in result.output  # not a run directory
+
+
+def test_the_stop_figures_read_the_step_before_the_stop_and_the_arrival_at_the_entrance() -> None:
+    from cfpred.experiments.policy_stops import episode_figures
+    from cfpred.sim.world import CONTROL_DT
+
+    # The peg comes down 10 mm per step from 20 mm above the entrance, 2 mm off the axis, meets 60 Nm at the
+    # entrance, and the stop lifts it 40 mm (the last reading).
+    depths = [-20.0, -10.0, -4.0, -40.0]
+    readings = [{"depth": d, "lateral": 2.0, "torque": t} for d, t in zip(depths, [0.1, 0.2, 0.3, 0.0])]
+    figures = episode_figures(readings, "torque stop, joint 2")
+    assert figures["depth_before_end"] == -4.0 and figures["torque_before_end"] == 0.3
+    assert figures["arrival_speed"] == pytest.approx(6.0 / CONTROL_DT) and figures["arrival_lateral"] == 2.0
+    assert figures["steps"] == 4 and figures["ending"] == "torque stop, joint 2"
+    never = episode_figures([{"depth": -30.0, "lateral": 5.0, "torque": 0.0}] * 3, "time limit")
+    assert never["arrival_speed"] is None and never["arrival_lateral"] is None

@@ -303,6 +303,7 @@ def eval_gvf(
 @config_option("--success-reward", PolicyTrainConfig, "success_reward", float)
 @config_option("--vice-interval", PolicyTrainConfig, "vice_interval", click.IntRange(min=1))
 @config_option("--alpha-offset", PolicyTrainConfig, "alpha_offset", float)
+@config_option("--stop-penalty", PolicyTrainConfig, "stop_penalty", click.FloatRange(min=0))
 @config_option("--force/--no-force", PolicyTrainConfig, "include_force", bool)
 @config_option("--action-scale", PolicyTrainConfig, "action_scale", click.FloatRange(min=0, max=1, min_open=True))
 @config_option("--target-entropy", PolicyTrainConfig, "target_entropy", float)

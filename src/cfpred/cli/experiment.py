@@ -24,6 +24,7 @@ from cfpred.experiments.learning import TARGET_STEPS, run_learning_benchmark, wi
 from cfpred.experiments.panels import PANEL_LETTERS, PANEL_STEPS
 from cfpred.experiments.pipeline import PROFILES
 from cfpred.experiments.policy_replay import replay_policy
+from cfpred.experiments.policy_stops import replay_stops
 from cfpred.experiments.protocol import PAIR_RUNS, ProtocolJob
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
 from cfpred.robot.cells import MAX_SLOT_SHIFT
@@ -302,6 +303,37 @@ def success_windows_command(runs: tuple[Path, ...], window: int) -> None:
         raise click.UsageError(str(error)) from error
 
 
+@experiment.command("policy-stops")
+@click.argument("run_dir", type=_EXISTING_DIR)
+@click.option(
+    "--episodes", type=click.IntRange(min=1), default=_default_of(replay_stops, "episodes"), show_default=True
+)
+@click.option("--seed", type=click.IntRange(min=0), default=_default_of(replay_stops, "seed"), show_default=True)
+@click.option(
+    "--sample/--deterministic",
+    default=_default_of(replay_stops, "sample"),
+    show_default=True,
+    help="Sample the policy's actions as training does, or take its mean action as the scenarios do.",
+)
+@click.option(
+    "--drawn-grasps/--taught-grasp",
+    default=_default_of(replay_stops, "drawn_grasps"),
+    show_default=True,
+    help="A grasp drawn for each episode (as training's after the grasp change), or the taught one.",
+)
+def policy_stops_command(run_dir: Path, episodes: int, seed: int, sample: bool, drawn_grasps: bool) -> None:
+    """Where a robot run's policy meets the safety monitor: depth, offset and torque before each stop, and how
+    fast each episode's peg arrived at the entrance (the simulated workcell's ground truth; ~1 s per episode)."""
+    from cfpred.experiments.policy_stops import stops_table
+    from cfpred.threads import use_available_cores
+
+    use_available_cores()
+    try:
+        click.echo(stops_table(replay_stops(run_dir, episodes, seed, sample, drawn_grasps)))
+    except (FileNotFoundError, ValueError) as error:
+        raise click.UsageError(str(error)) from error
+
+
 @experiment.command("policy-replay")
 @click.argument("run_dir", type=_EXISTING_DIR)
 @click.option(
@@ -509,6 +541,7 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @config_option("--gripper-grasps/--placed-grasps", ProtocolJob, "gripper_grasps", bool)
 @config_option("--pair-runs", ProtocolJob, "pair_runs", click.Choice(PAIR_RUNS))
 @config_option("--target-entropy", ProtocolJob, "target_entropy", float)
+@config_option("--stop-penalty", ProtocolJob, "stop_penalty", click.FloatRange(min=0))
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""

@@ -153,6 +153,8 @@ class ProtocolJob:
             the grasps and slots the policy will meet.
         target_entropy: The policy's entropy target (``PolicyTrainConfig.target_entropy``; None, the
             default, is -dim(actions)): lower, the training episodes' actions are less noisy.
+        stop_penalty: A safety stop or reflex in the online stage and the prior data as a failure with this
+            penalty (``PolicyTrainConfig.stop_penalty``); None, the default, keeps a stop a truncation.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -179,6 +181,7 @@ class ProtocolJob:
     gripper_grasps: bool = False
     pair_runs: PairRuns = "shared"
     target_entropy: float | None = PolicyTrainConfig.target_entropy
+    stop_penalty: float | None = PolicyTrainConfig.stop_penalty
     results: Path | None = None
 
     def __post_init__(self) -> None:
@@ -410,6 +413,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         grasp_schedule=GRASP_SCHEDULE,
         grasp_width=SceneConfig().peg_width if job.gripper_grasps else None,
         target_entropy=job.target_entropy,
+        stop_penalty=job.stop_penalty,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
     summary = finished_summary(policy)
@@ -438,6 +442,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         **({"gripper_grasps": True} if job.gripper_grasps else {}),
         **({"pair_runs": job.pair_runs} if job.pair_runs != "shared" else {}),
         **({"target_entropy": job.target_entropy} if job.target_entropy is not None else {}),
+        **({"stop_penalty": job.stop_penalty} if job.stop_penalty is not None else {}),
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,

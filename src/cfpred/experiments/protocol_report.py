@@ -318,6 +318,10 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             "its own, at the taught grasp and slot" if figures.get("pair_runs") == "taught" else "the GVF's",
         ],
         ["the policy's entropy target (default: -dim(actions))", f"{figures.get('target_entropy', 'default')}"],
+        [
+            "a safety stop or reflex in the learning",
+            f"a failure, reward -{figures['stop_penalty']:g}" if "stop_penalty" in figures else "a truncation",
+        ],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "insertion rate over the 100 episodes before it (the simulator's ground truth)",

@@ -56,6 +56,10 @@ class PolicyTrainConfig:
             replay buffer (``--reward vice``; ``cfpred.rl.vice``).
         alpha_offset: Subtracted from alpha on steps without success (see ``AuxiliaryReward``); 0 is the
             paper's literal auxiliary reward.
+        stop_penalty: On a robot run, a safety stop or a reflex ends the episode as a failure: reward
+            -stop_penalty and a terminal transition, online and in the prior data (``StopPenaltyWrapper``).
+            None keeps a stop a truncation, bootstrapped from the retracted arm's state with the reward's own
+            value (the paper does not say how its arm's stops entered the learning).
         action_scale: The policy's unit action as a fraction of the env's (1 rad/s); see
             ``ScaledActionWrapper``. The agent's early, nearly uniform actions at full scale carry the arm out
             of the offline data's states within a few steps, where psi says nothing.
@@ -160,6 +164,7 @@ class PolicyTrainConfig:
     success_reward: float = 10.0
     vice_interval: int = 1000
     alpha_offset: float = 1.0
+    stop_penalty: float | None = None
     action_scale: float = 0.3
     include_force: bool = True
     pixel_shift: int = 2
@@ -252,6 +257,16 @@ class PolicyTrainConfig:
             raise ValueError(f"action_scale must be in (0, 1], got {self.action_scale}")
         if self.target_entropy is not None and not math.isfinite(self.target_entropy):
             raise ValueError(f"target_entropy must be finite or None, got {self.target_entropy}")
+        if self.stop_penalty is not None:
+            if not (math.isfinite(self.stop_penalty) and self.stop_penalty >= 0):
+                raise ValueError(f"stop_penalty must be a non-negative number or None, got {self.stop_penalty}")
+            if self.robot is None:
+                raise ValueError("stop_penalty penalises the robot's safety stops (--robot); the simulator has none")
+            if REWARDS[self.reward].learns_online:
+                raise ValueError(
+                    f"reward {self.reward!r} takes the terminal transitions for successes: it cannot go with "
+                    "stop_penalty, which makes a stop terminal"
+                )
         if self.robot is not None:
             if self.robot not in ROBOTS:
                 raise ValueError(f"unknown robot {self.robot!r}; choose one of {', '.join(ROBOTS)}")

@@ -8,6 +8,9 @@ from its saved simulator states, the action divided by the policy's action scale
 the policy cannot express (a joint velocity beyond ``action_scale``, as PBVS's fast approach moves are) is
 left out, so every stored action is one the policy could have taken. A dataset episode cut by its step
 limit ends in a failure, as an online one cut by the time limit does (the terminal reward's -success_reward).
+With ``stop_penalty``, a transition into an observation where the safety monitor or a reflex stopped the arm
+(a robot dataset's ``safety_stop`` and ``robot_fault`` infos) is a terminal failure, as online
+(:class:`~cfpred.rl.wrappers.StopPenaltyWrapper`).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cfpred.rl.learners import Transition
+from cfpred.rl.rewards import stops_as_failures
 
 if TYPE_CHECKING:
     import gymnasium as gym
@@ -66,6 +70,10 @@ def prior_transitions(dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig
         infos["policy_state"] = states
     next_rows = dataset.next_obs_index
     rewards = reward.rewards({key: value[next_rows] for key, value in infos.items()}, dataset.truncated)
+    terminated, truncated = dataset.terminated, dataset.truncated
+    if config.stop_penalty is not None:
+        stopped = _stopped_arm(dataset)[next_rows]
+        rewards, terminated, truncated = stops_as_failures(rewards, terminated, truncated, stopped, config.stop_penalty)
     actions = (dataset.actions / config.action_scale).astype(np.float32)
     expressible = np.abs(actions).max(axis=1) <= 1.0
     return [
@@ -74,8 +82,20 @@ def prior_transitions(dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig
             states[next_rows[i]],
             actions[i],
             float(rewards[i]),
-            bool(dataset.terminated[i]),
-            bool(dataset.truncated[i]),
+            bool(terminated[i]),
+            bool(truncated[i]),
         )
         for i in np.flatnonzero(expressible)
     ]
+
+
+def _stopped_arm(dataset: OfflineDataset) -> np.ndarray:
+    """Per observation, whether the safety monitor or a reflex stopped the arm there: a robot dataset's
+    infos; all False for the simulator's, which has no safety monitor."""
+    from cfpred.data.dataset import ROBOT_STOP_KEYS
+
+    stopped = np.zeros(len(dataset.observations["joints"]), bool)
+    for key in ROBOT_STOP_KEYS:
+        if key in dataset.infos:
+            stopped = stopped | np.asarray(dataset.infos[key], bool)
+    return stopped

@@ -145,6 +145,23 @@ class TerminalReward(SuccessRewardOnly):
         return np.where(success, self.success_reward, np.where(truncated, -self.success_reward, 0.0))
 
 
+def stops_as_failures(
+    rewards: np.ndarray, terminated: np.ndarray, truncated: np.ndarray, stopped: np.ndarray, penalty: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps where the robot's safety monitor or a reflex stopped the arm, made failures: reward -``penalty``,
+    terminal, not truncated (``PolicyTrainConfig.stop_penalty``); a step that is also a success stays one.
+
+    One rule for the online steps (:class:`~cfpred.rl.wrappers.StopPenaltyWrapper`) and the prior data's
+    (:func:`cfpred.rl.prior.prior_transitions`), element-wise over arrays of one shape.
+
+    Returns:
+        The rewards, terminated and truncated flags, with the stops changed.
+    """
+    ended = np.asarray(terminated, bool)
+    failed = np.asarray(stopped, bool) & ~ended
+    return np.where(failed, -penalty, rewards), ended | failed, np.asarray(truncated, bool) & ~failed
+
+
 # The stages of Lee et al. 2019 ("Making sense of vision and touch: self-supervised learning of multimodal
 # representations for contact-rich tasks", ICRA 2019, arXiv:1810.10191; the paper's oracle reward):
 # reaching, alignment above the hole, insertion, completion, each worth more than the one before. Lee et al.

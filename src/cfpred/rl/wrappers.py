@@ -6,8 +6,9 @@ The online env is ``TimeLimit(PegInHoleEnv)``, then:
    (I_t, J_t, a_{t-1}) and puts psi_t into ``info["psi"]``, the observation passing through;
 2. :class:`StateWrapper`: the policy's observation [features, F_t] from a :mod:`cfpred.rl.states` provider;
 3. :class:`RewardWrapper`: the reward of a :mod:`cfpred.rl.rewards` provider;
-4. :class:`ScaledActionWrapper`: the policy's unit action as a fraction of the env's;
-5. :class:`InterventionWrapper` (a robot run with ``--intervention``): the operator's correction in place of
+4. :class:`StopPenaltyWrapper` (a robot run with ``--stop-penalty``): a safety stop or reflex as a failure;
+5. :class:`ScaledActionWrapper`: the policy's unit action as a fraction of the env's;
+6. :class:`InterventionWrapper` (a robot run with ``--intervention``): the operator's correction in place of
    the policy's action while the operator moves the input device.
 
 :func:`make_online_env` builds that chain for a :class:`~cfpred.rl.config.PolicyTrainConfig`; its default
@@ -25,7 +26,7 @@ from gymnasium import spaces
 
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf.model import GVFModel, GVFModelError
-from cfpred.rl.rewards import RewardProvider, build_reward
+from cfpred.rl.rewards import RewardProvider, build_reward, stops_as_failures
 from cfpred.rl.states import StateProvider, build_state
 from cfpred.robot import interventions
 from cfpred.robot.interventions import twist_to_joint_velocities
@@ -156,6 +157,37 @@ class RewardWrapper(gym.Wrapper):
             raise RuntimeError(f"{type(provider).__name__} needs info {missing}: wrap the env in a PsiWrapper")
         info.update({name: float(value) for name, value in provider.terms(info).items()})
         return observation, float(provider.rewards(info, np.asarray(truncated))), terminated, truncated, info
+
+
+STOP_INFOS = ("safety_stop", "robot_fault")
+"""The robot env's infos that name why the arm was stopped this step (None when it was not)."""
+
+
+class StopPenaltyWrapper(gym.Wrapper):
+    """Makes a robot's safety stop or reflex a failure: reward -``penalty`` and a terminal step.
+
+    The robot env truncates an episode at a stop, after the arm has lifted out of contact, so a learner
+    bootstraps from the lifted arm's state: the stop costs the policy only the way back. A terminal step with
+    a penalty says instead that the contact which tripped the stop is what failed, as the paper's terminal
+    reward says of an episode that runs out of time (-10). A step that is also a success stays a success.
+
+    Args:
+        env: The robot's policy env, after :class:`RewardWrapper`.
+        penalty: The failure's cost, >= 0 (``PolicyTrainConfig.stop_penalty``).
+    """
+
+    def __init__(self, env: gym.Env, penalty: float) -> None:
+        super().__init__(env)
+        self.penalty = penalty
+
+    def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Steps; a stop without success becomes a failure (:func:`~cfpred.rl.rewards.stops_as_failures`)."""
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        stopped = any(info.get(key) is not None for key in STOP_INFOS)
+        new_reward, new_terminated, new_truncated = stops_as_failures(
+            np.asarray(reward, float), np.asarray(terminated), np.asarray(truncated), np.asarray(stopped), self.penalty
+        )
+        return observation, float(new_reward), bool(new_terminated), bool(new_truncated), info
 
 
 class ScaledActionWrapper(gym.ActionWrapper):
@@ -319,7 +351,7 @@ def _take_data_env_settings(options: dict[str, Any], data_env_kwargs: Mapping[st
 
 def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwargs: Any) -> gym.Env:
     """The policy's env of a run: peg-in-hole with its time limit -> psi (if needed) -> state -> reward ->
-    action scale.
+    stop penalty (if set) -> action scale.
 
     The env renders images only when the state or the reward needs them (through psi or directly).
 
@@ -363,6 +395,8 @@ def make_online_env(config: PolicyTrainConfig, gvf: GVFModel | None, **env_kwarg
     if psi_model is not None:
         env = PsiWrapper(env, psi_model)
     env = RewardWrapper(StateWrapper(env, state, config.include_force), reward)
+    if config.stop_penalty is not None:
+        env = StopPenaltyWrapper(env, config.stop_penalty)
     env = ScaledActionWrapper(env, config.action_scale)
     if config.intervention is None:
         return env

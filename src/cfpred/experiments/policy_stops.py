@@ -1,0 +1,146 @@
+"""Where a robot run's policy meets the safety monitor: the peg's place and speed before each stop.
+
+Replays a finished ``train-policy --robot simulated`` run (the protocol's ``OUT/policy``) on its own
+simulated workcell, on fresh seeded episodes, and reads the simulator's ground truth after every step: the
+peg tip's depth below the hole's entrance, its distance from the hole's axis, its speed along the axis, and
+the largest external joint torque the driver reads. Per episode it keeps
+
+- the step before the episode's end (for a torque stop or reflex: the last reading before the arm was
+  stopped and lifted, whose torque says whether force built up or came in one control period), and
+- the step at which the tip first came within :data:`ENTRANCE_BAND` of the entrance (depth above
+  ``-ENTRANCE_BAND``): how fast and how far off the axis the peg arrived there, on the same footing for
+  the episodes that inserted and those that were stopped.
+
+The policy acts as in training (sampled actions, ``sample=True``) or as in the scenarios (deterministic),
+with the peg at the taught grasp or at a grasp drawn for each episode (``drawn_grasps``: as the protocol's
+training episodes after the grasp change).
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import statistics
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cfpred.episodes import Policy, Step, deterministic, run_episode
+from cfpred.progress import Progress
+from cfpred.seeding import stream_seed
+from cfpred.sim.world import CONTROL_DT
+from cfpred.tables import format_table
+
+logger = logging.getLogger(__name__)
+
+ENTRANCE_BAND = 0.005
+"""m: the tip counts as arriving at the entrance once it is less than this far above it."""
+STOP_EPISODES = "stop-episodes"
+"""The random stream (:mod:`cfpred.seeding`) of the replay's episode resets: apart from training's."""
+STOP_GRASPS = "stop-grasps"
+"""The random stream of the replay's drawn grasps."""
+
+
+def _reading(cell: Any) -> dict[str, float]:
+    """The ground truth and the driver's torques now, in mm and Nm."""
+    truth = cell.world.ground_truth()
+    return {
+        "depth": 1000 * float(truth["insertion_depth"]),
+        "lateral": 1000 * float(truth["lateral_error"]),
+        "torque": float(np.max(np.abs(cell.driver.read().external_torques))),
+    }
+
+
+def episode_figures(readings: list[dict[str, float]], ending: str) -> dict[str, Any]:
+    """One episode's figures from its per-step readings (the last one after the stop's lift, if any)."""
+    before = readings[-2] if len(readings) > 1 else readings[-1]
+    speeds = [(b["depth"] - a["depth"]) / CONTROL_DT for a, b in itertools.pairwise(readings)]
+    arrival = next((i for i, r in enumerate(readings) if r["depth"] > -1000 * ENTRANCE_BAND), None)
+    return {
+        "ending": ending,
+        "steps": len(readings),
+        "depth_before_end": before["depth"],
+        "lateral_before_end": before["lateral"],
+        "torque_before_end": before["torque"],
+        "arrival_speed": speeds[arrival - 1] if arrival else None,  # mm/s along the axis, + downwards
+        "arrival_lateral": readings[arrival]["lateral"] if arrival is not None else None,
+    }
+
+
+def _replay_episode(env: Any, cell: Any, policy: Policy, seed: int) -> tuple[str, list[dict[str, float]]]:
+    """One seeded episode: what ended it (``time limit`` when nothing else did) and its per-step readings."""
+    readings: list[dict[str, float]] = []
+
+    def read(_: Step) -> None:
+        readings.append(_reading(cell))
+
+    played = run_episode(env, policy, seed, on_step=read)
+    return played.ending or "time limit", readings
+
+
+def replay_stops(
+    run_dir: Path, episodes: int = 40, seed: int = 0, sample: bool = True, drawn_grasps: bool = False
+) -> list[dict[str, Any]]:
+    """One row per replayed episode of the run's final policy on its simulated workcell.
+
+    Raises:
+        FileNotFoundError: the run has not been trained to the end.
+        ValueError: the run is not on the simulated workcell (a real arm has no ground truth to read).
+    """
+    from cfpred.rl.train import load_finished_run
+
+    config, env, agent = load_finished_run(Path(run_dir))
+    try:
+        if config.robot != "simulated":
+            raise ValueError(f"{run_dir} ran on robot {config.robot!r}: only the simulated workcell's truth is known")
+        cell = env.get_wrapper_attr("workcell")
+        policy = (lambda observation, _: agent.predict(observation, deterministic=False)[0]) if sample else None
+        rows = []
+        progress = Progress(logger, episodes, "episodes")
+        for episode in range(episodes):
+            if drawn_grasps:
+                cell.regrasp(np.random.default_rng(stream_seed(seed, STOP_GRASPS, episode)))
+            ending, readings = _replay_episode(
+                env, cell, policy or deterministic(agent), stream_seed(seed, STOP_EPISODES, episode)
+            )
+            rows.append(episode_figures(readings, ending))
+            progress.step(f"episode {episode}: {rows[-1]['ending']}")
+        cell.nominal_grasp()
+    finally:
+        env.close()
+    return rows
+
+
+def _kind(ending: str) -> str:
+    """``torque stop`` for any joint's, else the ending itself."""
+    return "torque stop" if ending.startswith("torque stop") else ending
+
+
+def _median(values: list[float | None]) -> float | str:
+    """The median of the known values; ``-`` where none is (no episode of the group reached the entrance)."""
+    known = [v for v in values if v is not None]
+    return statistics.median(known) if known else "-"
+
+
+def stops_table(rows: list[dict[str, Any]]) -> str:
+    """Per ending: episodes, and medians of the step before the end and of the arrival at the entrance."""
+    kinds = sorted({_kind(r["ending"]) for r in rows}, key=lambda k: (k != "success", k))
+    body = []
+    for kind in kinds:
+        group = [r for r in rows if _kind(r["ending"]) == kind]
+        body.append(
+            [
+                kind,
+                len(group),
+                _median([r["depth_before_end"] for r in group]),
+                _median([r["lateral_before_end"] for r in group]),
+                _median([r["torque_before_end"] for r in group]),
+                _median([r["arrival_speed"] for r in group]),
+                _median([r["arrival_lateral"] for r in group]),
+            ]
+        )
+    headers = ["ending", "episodes", "depth before the end (mm)", "off axis before the end (mm)"]
+    headers += ["largest torque before the end (Nm)", "speed arriving at the entrance (mm/s)"]
+    headers += ["off axis arriving (mm)"]
+    return format_table(headers, body)
