@@ -110,3 +110,37 @@ cfpred experiment protocol-report --results results/protocol --runs \
     offline_slot_15mm,offline_slot_15mm_policy_seed1,offline_slot_15mm_taught_pair,offline_slot_15mm_taught_pair_policy_seed1,offline_slot_15mm_taught_pair_policy_seed2,offline_slot_15mm_taught_pair_offline_seed1
 cfpred experiment protocol-report --results results/protocol --runs \
     drawn_gvf_taught_pair,drawn_gvf_taught_pair_policy_seed1,drawn_gvf_taught_pair_entropy_14,drawn_gvf_taught_pair_entropy_14_policy_seed1
+
+# docs/real_robot.md, "Drawn grasps and moved slots in one job; a safety stop as a failure" (2026-12-24):
+# OUT under runs/p34. Offline runs at drawn grasps with the slot moved by up to 15 mm, the pair on its own runs at
+# the taught grasp and slot (its pair_dataset, classifiers, target.json and their timeline entries hard-linked from
+# runs/p33/offline_slot_15mm_taught_pair and runs/p33/offline_slot_15mm_taught_pair_o1 first), on offline stages 0
+# and 1; then more online seeds on stage 0 (target.json, timeline.json, dataset, gvf, pair_dataset and classifiers of
+# runs/p34/combo_o0 linked into each OUT):
+cfpred experiment protocol --out runs/p34/combo_o0 --seed 0 --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught \
+    --results results/protocol/drawn_slot_15mm_taught_pair
+cfpred experiment protocol --out runs/p34/combo_o1 --seed 1 --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught \
+    --results results/protocol/drawn_slot_15mm_taught_pair_offline_seed1
+for seed in 1 2; do
+    cfpred experiment protocol --out runs/p34/combo_o0_policy_seed$seed --seed 0 --policy-seed $seed --drawn-grasps \
+        --offline-slot-shift 0.015 --pair-runs taught --results results/protocol/drawn_slot_15mm_taught_pair_policy_seed$seed
+done
+# The same offline stages (linked as above) with a safety stop or reflex as a failure, reward -10:
+cfpred experiment protocol --out runs/p34/combo_o0_stop10_policy_seed0 --seed 0 --policy-seed 0 --drawn-grasps \
+    --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 --results results/protocol/drawn_slot_15mm_taught_pair_stop10
+cfpred experiment protocol --out runs/p34/combo_o1_stop10_policy_seed0 --seed 1 --policy-seed 0 --drawn-grasps \
+    --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 \
+    --results results/protocol/drawn_slot_15mm_taught_pair_stop10_offline_seed1
+for seed in 1 2; do
+    cfpred experiment protocol --out runs/p34/combo_o0_stop10_policy_seed$seed --seed 0 --policy-seed $seed --drawn-grasps \
+        --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 \
+        --results results/protocol/drawn_slot_15mm_taught_pair_stop10_policy_seed$seed
+done
+# The section's figures (and each run's per-20k table, for the torque stops):
+cfpred experiment protocol-report --results results/protocol --runs \
+    drawn_slot_15mm_taught_pair,drawn_slot_15mm_taught_pair_policy_seed1,drawn_slot_15mm_taught_pair_policy_seed2,drawn_slot_15mm_taught_pair_offline_seed1,drawn_slot_15mm_taught_pair_stop10,drawn_slot_15mm_taught_pair_stop10_policy_seed1,drawn_slot_15mm_taught_pair_stop10_policy_seed2,drawn_slot_15mm_taught_pair_stop10_offline_seed1
+# Where the policies meet the safety monitor (results/policy_stops/tables.md):
+cfpred experiment policy-stops runs/p33/offline_slot_15mm_taught_pair/policy
+for run in runs/p31/drawn_gvf_taught_pair runs/p33/offline_slot_15mm_taught_pair runs/p34/combo_o0 runs/p34/combo_o0_stop10_policy_seed0; do
+    cfpred experiment policy-stops $run/policy --drawn-grasps
+done
