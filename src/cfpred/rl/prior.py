@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cfpred.data.dataset import ROBOT_STOP_KEYS
 from cfpred.rl.learners import Transition
 from cfpred.rl.rewards import stops_as_failures
 
@@ -92,8 +93,6 @@ def prior_transitions(dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig
 def _stopped_arm(dataset: OfflineDataset) -> np.ndarray:
     """Per observation, whether the safety monitor or a reflex stopped the arm there: a robot dataset's
     infos; all False for the simulator's, which has no safety monitor."""
-    from cfpred.data.dataset import ROBOT_STOP_KEYS
-
     stopped = np.zeros(len(dataset.observations["joints"]), bool)
     for key in ROBOT_STOP_KEYS:
         if key in dataset.infos:

@@ -24,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from cfpred.data.dataset import ROBOT_STOP_KEYS
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.gvf.model import GVFModel, GVFModelError
 from cfpred.rl.rewards import RewardProvider, build_reward, stops_as_failures
@@ -159,10 +160,6 @@ class RewardWrapper(gym.Wrapper):
         return observation, float(provider.rewards(info, np.asarray(truncated))), terminated, truncated, info
 
 
-STOP_INFOS = ("safety_stop", "robot_fault")
-"""The robot env's infos that name why the arm was stopped this step (None when it was not)."""
-
-
 class StopPenaltyWrapper(gym.Wrapper):
     """Makes a robot's safety stop or reflex a failure: reward -``penalty`` and a terminal step.
 
@@ -183,7 +180,7 @@ class StopPenaltyWrapper(gym.Wrapper):
     def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         """Steps; a stop without success becomes a failure (:func:`~cfpred.rl.rewards.stops_as_failures`)."""
         observation, reward, terminated, truncated, info = self.env.step(action)
-        stopped = any(info.get(key) is not None for key in STOP_INFOS)
+        stopped = any(info.get(key) is not None for key in ROBOT_STOP_KEYS)  # the env's reason, or None
         new_reward, new_terminated, new_truncated = stops_as_failures(
             np.asarray(reward, float), np.asarray(terminated), np.asarray(truncated), np.asarray(stopped), self.penalty
         )
