@@ -144,3 +144,11 @@ cfpred experiment policy-stops runs/p33/offline_slot_15mm_taught_pair/policy
 for run in runs/p31/drawn_gvf_taught_pair runs/p33/offline_slot_15mm_taught_pair runs/p34/combo_o0 runs/p34/combo_o0_stop10_policy_seed0; do
     cfpred experiment policy-stops $run/policy --drawn-grasps
 done
+# Offline stage 1's other online seed each way (runs/p34/combo_o1's stages linked in), so that every run has its pair:
+cfpred experiment protocol --out runs/p34/combo_o1_policy_seed0 --seed 1 --policy-seed 0 --drawn-grasps \
+    --offline-slot-shift 0.015 --pair-runs taught --results results/protocol/drawn_slot_15mm_taught_pair_offline_seed1_policy_seed0
+cfpred experiment protocol --out runs/p34/combo_o1_stop10_policy_seed1 --seed 1 --policy-seed 1 --drawn-grasps \
+    --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 \
+    --results results/protocol/drawn_slot_15mm_taught_pair_stop10_offline_seed1_policy_seed1
+cfpred experiment protocol-report --results results/protocol --runs \
+    drawn_slot_15mm_taught_pair_offline_seed1,drawn_slot_15mm_taught_pair_stop10_offline_seed1_policy_seed1,drawn_slot_15mm_taught_pair_offline_seed1_policy_seed0,drawn_slot_15mm_taught_pair_stop10_offline_seed1
