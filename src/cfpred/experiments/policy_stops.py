@@ -95,15 +95,14 @@ def replay_stops(
         if config.robot != "simulated":
             raise ValueError(f"{run_dir} ran on robot {config.robot!r}: only the simulated workcell's truth is known")
         cell = env.get_wrapper_attr("workcell")
-        policy = (lambda observation, _: agent.predict(observation, deterministic=False)[0]) if sample else None
+        sampled: Policy = lambda observation, _: agent.predict(observation, deterministic=False)[0]
+        policy = sampled if sample else deterministic(agent)
         rows = []
         progress = Progress(logger, episodes, "episodes")
         for episode in range(episodes):
             if drawn_grasps:
                 cell.regrasp(np.random.default_rng(stream_seed(seed, STOP_GRASPS, episode)))
-            ending, readings = _replay_episode(
-                env, cell, policy or deterministic(agent), stream_seed(seed, STOP_EPISODES, episode)
-            )
+            ending, readings = _replay_episode(env, cell, policy, stream_seed(seed, STOP_EPISODES, episode))
             rows.append(episode_figures(readings, ending))
             progress.step(f"episode {episode}: {rows[-1]['ending']}")
         cell.nominal_grasp()
