@@ -125,11 +125,31 @@ def test_classifier_features_are_the_policys_state(classifier_dir: Path, tiny_gv
     image = env.get_wrapper_attr("last_observation")["image"]
     model, _ = load(classifier_dir)
     assert observation.shape == (31,)
-    np.testing.assert_allclose(observation[:24], model.features_of(image), rtol=1e-5, atol=1e-6)
+    scaled = model.features_of(image) / model.feature_scale.numpy()
+    np.testing.assert_allclose(observation[:24], scaled, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(model.features_of(image[None])[0], model.features_of(image), rtol=1e-5, atol=1e-6)
     # With the auxiliary reward the GVF runs too: both must see the same images.
     both = PolicyTrainConfig(gvf=str(tiny_gvf_dir), state="classifier_features", state_model=str(classifier_dir))
     assert make_online_env(both, load_gvf(tiny_gvf_dir)).reset(seed=0)[0].shape == (31,)
+
+
+def test_the_states_features_have_unit_spread_on_the_training_images(
+    classifier_dir: Path, success_dataset: Path
+) -> None:
+    from cfpred.gvf.learner import holdout_episodes
+    from cfpred.rl.states import ClassifierFeatures
+
+    dataset = load_dataset(success_dataset)
+    training = np.setdiff1d(np.arange(dataset.num_episodes), holdout_episodes(dataset, 0.34))
+    rows = train_module._rows(dataset, training)
+    assert len(rows) <= train_module.SCALE_IMAGES  # the scale is measured on all of them
+    state = ClassifierFeatures(str(classifier_dir))
+    images = dataset.observations["image"][rows]
+    spread = np.stack([state.features({"image": image}, {}) for image in images]).std(axis=0)
+    live = spread > 0
+    assert live.any()
+    np.testing.assert_allclose(spread[live], 1.0, rtol=1e-3)
+    np.testing.assert_array_equal(state.scale[~live], 1.0)  # units that never fire keep scale 1
 
 
 def test_a_state_model_of_another_image_size_than_the_gvf_is_refused(tiny_gvf_dir: Path, tmp_path: Path) -> None:

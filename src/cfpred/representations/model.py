@@ -19,7 +19,7 @@ from cfpred.gvf.network import ImageEncoder
 from cfpred.manifest import ManifestError, check_manifest, write_manifest
 from cfpred.representations.config import KINDS, RepresentationKind
 
-FORMAT_VERSION = 2  # 2: the weights' digest in config.json
+FORMAT_VERSION = 3  # 2: the weights' digest in config.json; 3: the features' scale in the weights
 WEIGHTS_FILE, CONFIG_FILE = "model.pt", "config.json"
 
 
@@ -55,10 +55,13 @@ class RepresentationNet(nn.Module):
     """image -> encoder -> ReLU(Linear(., feature_dim)) = the features -> Linear(., outputs) = the head.
 
     ``pose_scale`` (a buffer) is what the pose head's targets were divided by, so that
-    :meth:`predict_pose` answers in metres and radians.
+    :meth:`predict_pose` answers in metres and radians. ``feature_scale`` (a buffer) is each feature's
+    standard deviation over training images (1 for a unit that never varies), which a policy's state divides
+    the features by, so that they are of order one as psi is (:class:`cfpred.rl.states.ImageModelFeatures`).
     """
 
     pose_scale: torch.Tensor
+    feature_scale: torch.Tensor
 
     def __init__(self, config: RepresentationNetConfig) -> None:
         super().__init__()
@@ -67,6 +70,7 @@ class RepresentationNet(nn.Module):
         self.feature_layer = nn.Sequential(nn.Linear(config.hidden_size, config.feature_dim), nn.ReLU())
         self.head = nn.Linear(config.feature_dim, KINDS[config.kind])
         self.register_buffer("pose_scale", torch.ones(6))
+        self.register_buffer("feature_scale", torch.ones(config.feature_dim))
 
     def features(self, images: torch.Tensor) -> torch.Tensor:
         """The second-to-last layer (B, feature_dim) of uint8 images (B, H, W, 3)."""

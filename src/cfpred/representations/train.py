@@ -4,8 +4,10 @@ The held-out episodes are the dataset's last ``holdout_fraction`` (as for the GV
 from minibatches with a fixed share of success images (``positive_fraction``; they are about 1 in 200
 observations), and reports its accuracy on held-out success and failure images and their mean (balanced
 accuracy); the pose regressor learns the relative pose divided by its per-component spread, and reports its
-held-out RMSE in mm and degrees beside that of always answering the training mean. Training checkpoints
-every ``checkpoint_interval`` steps and a rerun resumes exactly.
+held-out RMSE in mm and degrees beside that of always answering the training mean. Once trained, each
+feature's spread over (up to :data:`SCALE_IMAGES`) training images is kept with the model, the scale a
+policy's state divides the features by. Training checkpoints every ``checkpoint_interval`` steps and a rerun
+resumes exactly.
 """
 
 from __future__ import annotations
@@ -26,8 +28,14 @@ from cfpred.gvf.learner import TrainingDivergedError, dataset_fingerprint, holdo
 from cfpred.manifest import claim_output
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.representations.model import RepresentationNet, RepresentationNetConfig, save
+from cfpred.seeding import stream_rng
 
 CHECKPOINT_FILE = "checkpoint.pt"
+SCALE_IMAGES = 5_000
+"""Training images the features' spread is measured on (a sample, drawn by the training's seed, when there
+are more): enough for a standard deviation to about 1 %, at a few seconds of forward passes."""
+MIN_FEATURE_STD = 1e-6
+"""A feature whose spread is below this never varies (a ReLU unit that never fires): its scale is 1."""
 
 
 def _rows(dataset: OfflineDataset, episodes: np.ndarray) -> np.ndarray:
@@ -221,10 +229,26 @@ def _train(
                 torch.save(state, buffer)
                 write_sealed(checkpoint, buffer.getvalue())
     model.cpu().eval()
+    model.feature_scale.copy_(feature_scale(model, images[_scale_rows(train_rows, config.seed)]))
     figures = _held_out_figures(model, images[test_rows], targets[test_rows], train_mean)
     save(model, out, {**run_config, "held_out": figures})
     checkpoint.unlink(missing_ok=True)
     return figures
+
+
+def _scale_rows(train_rows: np.ndarray, seed: int) -> np.ndarray:
+    """At most :data:`SCALE_IMAGES` training rows, drawn without replacement by a generator of ``seed``."""
+    if len(train_rows) <= SCALE_IMAGES:
+        return train_rows
+    chosen = stream_rng(seed, "feature-scale").choice(len(train_rows), SCALE_IMAGES, replace=False)
+    return np.sort(train_rows[chosen])
+
+
+def feature_scale(model: RepresentationNet, images: np.ndarray) -> torch.Tensor:
+    """Each feature's standard deviation over ``images``, 1 where it is below :data:`MIN_FEATURE_STD` (a unit
+    that never fires), as float32 (feature_dim,)."""
+    spread = model.features_of(images).std(axis=0)
+    return torch.from_numpy(np.where(spread < MIN_FEATURE_STD, 1.0, spread).astype(np.float32))
 
 
 def describe(figures: dict[str, Any]) -> str:

@@ -10,8 +10,8 @@ makes that the policy's observation. The same method maps a whole dataset in one
 |------|----------|-------|
 | ``psi`` | the GVF's counterfactual predictions psi_t / their output scale (24-D; 6 per kept gamma) | the GVF, images |
 | ``true_pose`` | the simulator's relative pose / (0.1 m, 0.3 rad) (6-D) | nothing: the upper bound, no image |
-| ``classifier_features`` | a success classifier's second-to-last layer (24-D) | its model (``state_model``) |
-| ``pose_features`` | a pose regressor's second-to-last layer (24-D) | its model (``state_model``) |
+| ``classifier_features`` | a success classifier's last hidden layer / its spread (24-D) | its model, ``state_model`` |
+| ``pose_features`` | a pose regressor's last hidden layer / its spread (24-D) | its model, ``state_model`` |
 | ``end_to_end`` | the image at 28 x 28, for a CNN encoder the RL losses train (:mod:`cfpred.rl.pixels`) | images |
 
 A new representation is one subclass of :class:`StateProvider`, one entry in :data:`STATES` and one test.
@@ -157,7 +157,9 @@ class TruePoseState(StateProvider):
 
 
 class ImageModelFeatures(StateProvider):
-    """The second-to-last layer of a representation network trained offline (:mod:`cfpred.representations`).
+    """The second-to-last layer of a representation network trained offline (:mod:`cfpred.representations`),
+    each feature divided by its standard deviation over the training images (the model's ``feature_scale``),
+    so that the baselines' states are of order one as psi's is.
 
     Args:
         model_dir: The model's directory (``cfpred train-representation``), of kind :attr:`kind`.
@@ -172,6 +174,7 @@ class ImageModelFeatures(StateProvider):
 
         self.model, _ = load(model_dir, self.kind)
         self.image_size = self.model.config.image_size
+        self.scale = self.model.feature_scale.numpy()
 
     @classmethod
     def build(cls, config: StateSettings, gvf: GVFModel | None) -> ImageModelFeatures:
@@ -186,8 +189,8 @@ class ImageModelFeatures(StateProvider):
         return self.model.config.feature_dim
 
     def features(self, observation: Mapping[str, np.ndarray], info: Mapping[str, np.ndarray]) -> np.ndarray:
-        """The feature layer's activations on the image."""
-        return self.model.features_of(observation["image"])
+        """The feature layer's activations on the image / their scale."""
+        return self.model.features_of(observation["image"]) / self.scale
 
 
 class ClassifierFeatures(ImageModelFeatures):
