@@ -31,7 +31,7 @@ def offline(tiny_gvf_dir: Path, tiny_dataset_dir: Path, tmp_path: Path) -> Path:
 
 def test_bad_input_is_refused_before_any_run(offline: Path, tmp_path: Path) -> None:
     job = PanelJob(panel="B", out=tmp_path / "runs", results=tmp_path / "results", offline=offline, steps=100)
-    with pytest.raises(ValueError, match="unknown panel 'E'; choose one of A, B, C, D"):
+    with pytest.raises(ValueError, match="unknown panel 'E'; choose one of A, B, B_sac, C, D"):
         run_panel(PanelJob(**{**job.__dict__, "panel": "E"}))
     with pytest.raises(ValueError, match="no arm 'nonsense'"):
         run_panel(PanelJob(**{**job.__dict__, "arms": ("nonsense",)}))
@@ -140,8 +140,11 @@ def test_a_run_is_described_by_its_settings_and_input_contents_not_by_path_spell
     assert not describes_run(stored, run_identity(PolicyTrainConfig(gvf="gvf", steps=100, seed=3, include_force=False)))
 
 
-def _fake_run(root: Path, arm: Arm, seed: int, successes: list[bool], steps: int = 1000, **config) -> None:
-    """A run directory as the runner archives it, with the given episode outcomes (10 steps each)."""
+def _fake_run(
+    root: Path, arm: Arm, seed: int, successes: list[bool], steps: int = 1000, gvf_hash: str | None = None, **config
+) -> None:
+    """A run directory as the runner archives it, with the given episode outcomes (10 steps each), on a GVF of
+    hash ``gvf_hash`` (None: a run without a GVF)."""
     run = root / arm.name / f"seed_{seed}"
     run.mkdir(parents=True)
     window, rows = [], []
@@ -151,8 +154,15 @@ def _fake_run(root: Path, arm: Arm, seed: int, successes: list[bool], steps: int
         rows.append({**row, "success_rate_100": np.mean(window)})
     write_logs(run, rows, [])
     full = {"steps": steps, "seed": seed, "gvf": f"/machine/{seed}", "lam": 0.3, **arm.overrides, **config}
-    (run / "config.json").write_text(json.dumps({"config": full}))
-    summary = {"final_success_rate_100": float(np.mean(successes[-100:])), "steps_to_50": None, "steps_to_80": None}
+    provenance = {} if gvf_hash is None else {"gvf_model_hash": gvf_hash}
+    (run / "config.json").write_text(json.dumps({"config": full, **provenance}))
+    summary = {
+        "final_success_rate_100": float(np.mean(successes[-100:])),
+        "steps_to_50": None,
+        "steps_to_80": None,
+        "policy_sha256": f"{arm.name}/{seed}/{sum(successes)}",  # the same arm, seed and outcomes: the same run
+        "wall_seconds": 900.0,
+    }
     (run / "summary.json").write_text(json.dumps(summary))
 
 
@@ -208,14 +218,24 @@ def test_the_overview_reports_every_panel_and_draws_them_side_by_side(tmp_path: 
         "agrees",
         "2",
     ]
+    compute = report.split("Compute per panel\n")[1].splitlines()
+    assert [[cell.strip() for cell in row.split("|")[1:-1]] for row in compute[2:]] == [
+        ["X", "4", "4", "1.0"],
+        ["Y", "2", "0", "0.0"],  # Y's runs are X's
+    ]
     for figure in ("panels.png", "panel_X/panel.png", "panel_Y/panel.png"):
         assert (tmp_path / figure).stat().st_size > 0
     shutil.rmtree(tmp_path / "panel_X" / "bad" / "seed_1")  # one seed of an arm: no verdict
     claim = overview_report(panels, tmp_path, steps=1000).split("Every claim\n")[1].splitlines()[0]
     assert claim.startswith("X: good beats bad: not resolved at 1 seed (") and claim.endswith("1 seed)")
-    shutil.rmtree(tmp_path / "panel_Y")
+    shutil.rmtree(tmp_path / "panel_Y")  # a panel not run in this design: named and left out
+    report = overview_report(panels, tmp_path, steps=1000)
+    assert f"Panel Y: no runs under {tmp_path / 'panel_Y'}" in report and "Y: good matches" not in report
+    (tmp_path / "panel_Y").mkdir()
     with pytest.raises(ValueError, match="holds no finished run"):
         overview_report(panels, tmp_path, steps=1000)
+    with pytest.raises(ValueError, match="holds no panel_X directory of the panels X, Y"):
+        overview_report(panels, tmp_path / "nowhere", steps=1000)
 
 
 def test_an_arm_with_a_cut_budget_is_compared_over_the_shorter_budget(tmp_path: Path) -> None:
@@ -319,3 +339,49 @@ def test_with_an_offline_stage_per_seed_each_seeds_runs_learn_on_their_own_stage
     shared = fig4.offline_stages(dataclasses.replace(job, offline=offline))
     assert shared == {0: (offline / "gvf", offline / "dataset"), 2: (offline / "gvf", offline / "dataset")}
     assert len(built) == 2  # a given stage is read, not built
+
+
+def test_panel_b_sac_is_panel_b_with_sac_in_place_of_crossq(offline: Path, tmp_path: Path) -> None:
+    from cfpred.experiments import fig4
+
+    assert [arm.name for arm in PANELS["B_sac"].arms] == [arm.name for arm in PANELS["B"].arms]
+    assert PANELS["B_sac"].claims == PANELS["B"].claims
+    job = PanelJob(panel="B", out=tmp_path / "runs", results=tmp_path / "results", offline=offline, steps=100)
+    stages = fig4.offline_stages(job)
+    crossq = fig4.run_configs(job, PANELS["B"].arms, stages)
+    sac = fig4.run_configs(dataclasses.replace(job, panel="B_sac"), PANELS["B_sac"].arms, stages)
+    for key, config in crossq.items():
+        assert config.algo == "crossq" and sac[key].algo == "sac"
+        assert dataclasses.replace(sac[key], algo="crossq") == config
+
+
+def test_panel_a_runs_psi_on_the_end_to_end_arms_learner_and_budget(offline: Path, tmp_path: Path) -> None:
+    """The like-for-like arm differs from the end-to-end arm in its state only, from psi in learner and budget."""
+    from cfpred.experiments import fig4
+
+    panel = PANELS["A"]
+    job = PanelJob(panel="A", out=tmp_path / "runs", results=tmp_path / "results", offline=offline, steps=100_000)
+    arms = tuple(panel.arm(name) for name in ("psi", "end_to_end", "psi_end_to_end_learner"))
+    configs = fig4.run_configs(job, arms, fig4.offline_stages(job))
+    psi, pixels, matched = (configs[(arm.name, 0)] for arm in arms)
+    for field in ("algo", "batch_size", "steps", "reward"):
+        assert getattr(matched, field) == getattr(pixels, field), field
+    assert dataclasses.replace(matched, algo=psi.algo, batch_size=psi.batch_size, steps=psi.steps) == psi
+    assert Claim("psi_end_to_end_learner", "beats", "end_to_end") in panel.claims
+
+
+def test_a_panel_whose_arms_of_one_seed_learned_on_different_gvfs_is_refused(tmp_path: Path) -> None:
+    good, bad, blind = Arm("good", "good", {}), Arm("bad", "bad", {}), Arm("blind", "blind", {})
+    panel = Panel("test", (good, bad, blind), (Claim("good", "beats", "bad"),))
+    for seed in range(2):  # one stage per seed, and a run without a GVF: accepted
+        _fake_run(tmp_path / "staged", good, seed, [True] * 100, gvf_hash=f"stage{seed}")
+        _fake_run(tmp_path / "staged", bad, seed, [False] * 100, gvf_hash=f"stage{seed}")
+        _fake_run(tmp_path / "staged", blind, seed, [False] * 100)
+    assert "good beats bad: agrees" in panel_report(panel, tmp_path / "staged", steps=1000)
+    shutil.copytree(tmp_path / "staged", tmp_path / "mixed")
+    shutil.rmtree(tmp_path / "mixed" / "bad" / "seed_1")
+    _fake_run(tmp_path / "mixed", bad, 1, [False] * 100, gvf_hash="rebuilt")
+    with pytest.raises(
+        ValueError, match="seed 1's arms learned on different GVFs .good on GVF stage1; bad on GVF rebuilt"
+    ):
+        panel_report(panel, tmp_path / "mixed", steps=1000)

@@ -130,7 +130,7 @@ def fig4_command(panel: str, seeds: str, arms: str | None, **options: Any) -> No
     "--panel",
     type=click.Choice([*PANEL_LETTERS, "all"]),
     required=True,
-    help="Fig. 4's panel, or all: the four side by side in RESULTS/panels.png, then every claim's verdict.",
+    help="Fig. 4's panel, or all: every panel with runs side by side in RESULTS/panels.png, then every verdict.",
 )
 @_STEPS
 @_RESULTS

@@ -36,13 +36,15 @@ _RUN_SPECIFIC = ("seed", "gvf", "prior_data", "state_model")
 
 @dataclasses.dataclass(frozen=True)
 class ArmRuns:
-    """One arm's finished runs: seeds, their budget, episodes and summaries."""
+    """One arm's finished runs: seeds, their budget, episodes, summaries and the hash of each run's GVF (None
+    for a run without one)."""
 
     arm: Arm
     seeds: tuple[int, ...]
     budget: int
     episodes: tuple[list[EpisodeRow], ...]
     summaries: tuple[dict[str, Any], ...]
+    gvf_hashes: tuple[str | None, ...]
 
     def grid(self, horizon: int | None = None) -> np.ndarray:
         """:data:`CURVE_POINTS` steps from 0 to ``horizon`` (default: the arm's budget)."""
@@ -77,10 +79,11 @@ def load_arm(root: Path, arm: Arm, steps: int) -> ArmRuns | None:
     if not runs:
         return None
     budget = arm.budget(steps)
-    seeds, episodes, summaries, reference = [], [], [], None
+    seeds, episodes, summaries, gvf_hashes, reference = [], [], [], [], None
     for summary_file in runs:
         run = summary_file.parent
-        config = json.loads((run / "config.json").read_text())["config"]
+        record = json.loads((run / "config.json").read_text())
+        config = record["config"]
         wrong = {key: config.get(key) for key, value in arm.overrides.items() if config.get(key) != value}
         if config["steps"] != budget or wrong:
             raise ValueError(
@@ -97,7 +100,8 @@ def load_arm(root: Path, arm: Arm, steps: int) -> ArmRuns | None:
         seeds.append(int(config["seed"]))
         episodes.append(read_episodes(run))
         summaries.append(json.loads(summary_file.read_text()))
-    return ArmRuns(arm, tuple(seeds), budget, tuple(episodes), tuple(summaries))
+        gvf_hashes.append(record.get("gvf_model_hash"))
+    return ArmRuns(arm, tuple(seeds), budget, tuple(episodes), tuple(summaries), tuple(gvf_hashes))
 
 
 def _steps_to_text(summaries: tuple[dict[str, Any], ...], key: str) -> str:
@@ -262,12 +266,35 @@ def load_panel(panel: Panel, root: Path, steps: int) -> dict[str, ArmRuns]:
     """The finished runs under ``root`` of each of ``panel``'s arms that has any, by arm name.
 
     Raises:
-        ValueError: no finished run at all, or a run of a mismatched config (:func:`load_arm`).
+        ValueError: no finished run at all, a run of a mismatched config (:func:`load_arm`), or arms of one seed
+            that learned on different GVFs (:func:`check_one_stage_per_seed`).
     """
     runs = {arm.name: loaded for arm in panel.arms if (loaded := load_arm(Path(root), arm, steps)) is not None}
     if not runs:
         raise ValueError(f"{root} holds no finished run of this panel's arms ({', '.join(a.name for a in panel.arms)})")
+    check_one_stage_per_seed(runs, root)
     return runs
+
+
+def check_one_stage_per_seed(runs: dict[str, ArmRuns], root: Path) -> None:
+    """Refuses a panel whose arms of one seed learned on different GVFs: a seed's arms share its offline stage
+    (one stage for every seed, or stage S for seed S), so that a difference between arms is the arms'.
+
+    Raises:
+        ValueError: naming the seed and which arms used which GVF hash.
+    """
+    by_seed: dict[int, dict[str, list[str]]] = {}
+    for name, arm_runs in runs.items():
+        for seed, digest in zip(arm_runs.seeds, arm_runs.gvf_hashes, strict=True):
+            if digest is not None:
+                by_seed.setdefault(seed, {}).setdefault(digest, []).append(name)
+    for seed, digests in sorted(by_seed.items()):
+        if len(digests) > 1:
+            uses = "; ".join(f"{', '.join(names)} on GVF {digest}" for digest, names in digests.items())
+            raise ValueError(
+                f"{root}: seed {seed}'s arms learned on different GVFs ({uses}); a seed's arms must share its "
+                "offline stage: rerun the odd ones on it"
+            )
 
 
 def panel_report(panel: Panel, root: Path, steps: int, plot: Path | None = None) -> str:
@@ -308,14 +335,37 @@ def claims_table(loaded: dict[str, tuple[Panel, dict[str, ArmRuns]]], seed: int 
     return format_table(["panel", "claim", "mean success", "difference", "P(improvement)", "verdict", "seeds"], rows)
 
 
+def compute_table(loaded: dict[str, tuple[Panel, dict[str, ArmRuns]]]) -> str:
+    """One row per panel: its finished runs, those first met in it (a run archived by an earlier panel, the
+    same policy by ``policy_sha256``, is counted there: D's runs with force are B's) and their compute in
+    core-hours, the sum of their ``wall_seconds`` (each run trains on one core)."""
+    seen: set[str] = set()
+    rows = []
+    for letter, (_, runs) in loaded.items():
+        summaries = [summary for arm_runs in runs.values() for summary in arm_runs.summaries]
+        new = [summary for summary in summaries if summary["policy_sha256"] not in seen]
+        seen.update(summary["policy_sha256"] for summary in summaries)
+        hours = sum(summary["wall_seconds"] for summary in new) / 3600
+        rows.append([letter, len(summaries), len(new), f"{hours:.1f}"])
+    return format_table(["panel", "runs", "runs first met here", "core-hours of those"], rows)
+
+
 def overview_report(panels: dict[str, Panel], root: Path, steps: int, plot: Path | None = None) -> str:
     """Every panel's report from ``root/panel_X`` (and each one's plot there), then every claim's verdict by
-    panel and the claims' table (:func:`claims_table`); ``plot``: all the panels side by side in one figure.
+    panel, the claims' table (:func:`claims_table`) and the compute per panel (:func:`compute_table`);
+    ``plot``: all the panels side by side in one figure.
+    A panel without a directory under ``root`` (not run in this design, e.g. ``B_sac`` beside the first
+    panels) is named in one line and left out.
 
     Raises:
-        ValueError: a panel has no finished run, or a run of a mismatched config (:func:`load_arm`).
+        ValueError: no panel has a directory, a panel's directory has no finished run, or a run of a mismatched
+            config (:func:`load_arm`).
     """
-    loaded = {letter: (panel, load_panel(panel, root / f"panel_{letter}", steps)) for letter, panel in panels.items()}
+    present = {letter: panel for letter, panel in panels.items() if (root / f"panel_{letter}").is_dir()}
+    if not present:
+        raise ValueError(f"{root} holds no panel_X directory of the panels {', '.join(panels)}")
+    loaded = {letter: (panel, load_panel(panel, root / f"panel_{letter}", steps)) for letter, panel in present.items()}
+    absent = [f"Panel {letter}: no runs under {root / f'panel_{letter}'}" for letter in panels if letter not in present]
     if plot is not None:
         plot_panels(list(loaded.values()), steps, plot)
     reports: list[str] = []
@@ -325,7 +375,15 @@ def overview_report(panels: dict[str, Panel], root: Path, steps: int, plot: Path
         lines = verdicts(panel, runs)
         reports.append("\n".join([f"Panel {letter}: {panel.title}", panel_table(runs), *lines]))
         claims.extend(f"{letter}: {line}" for line in lines)
-    return "\n\n".join([*reports, "\n".join(["Every claim", *claims]), "The claims\n" + claims_table(loaded)])
+    return "\n\n".join(
+        [
+            *reports,
+            *absent,
+            "\n".join(["Every claim", *claims]),
+            "The claims\n" + claims_table(loaded),
+            "Compute per panel\n" + compute_table(loaded),
+        ]
+    )
 
 
 def plot_sweep(root: Path, destination: Path) -> None:

@@ -13,6 +13,11 @@ above -:data:`MATCH_MARGIN` (the method is at most that much worse). The paper's
 - C: the same on [success-classifier features, F];
 - D: force feedback improves learning, under the oracle and under the auxiliary reward.
 
+The paper trains with SAC; cfpred's panels with the paper profile's CrossQ, and ``B_sac`` repeats panel B with
+SAC. Within a panel the arms share learner, batch and budget, or the difference is an arm of its own: panel A's
+end-to-end CNN runs SAC at a cut budget and batch (:data:`END_TO_END_STEPS`), so psi runs on that learner and
+budget too (``psi_end_to_end_learner``), and the claim between those two is the like-for-like one.
+
 Arms whose state or reward is not in the registries yet (:data:`cfpred.rl.states.STATES`,
 :data:`cfpred.rl.rewards.REWARDS`) are listed by :func:`missing_providers`; a panel runs only the arms that
 exist, chosen with ``--arms``, and its verdicts say which claims lack an arm.
@@ -94,18 +99,18 @@ class Panel:
         raise ValueError(f"the panel has no arm {name!r}; its arms: {', '.join(a.name for a in self.arms)}")
 
 
-def _rewards_on(state: str) -> tuple[Arm, ...]:
-    """The reward arms of panels B and C on ``state``."""
+def _rewards_on(state: str, **learner: Any) -> tuple[Arm, ...]:
+    """The reward arms of panels B and C on ``state``, with the ``learner`` fields (e.g. ``algo``) on each."""
     return (
-        Arm("auxiliary", "auxiliary (alpha - 1, cfpred's)", {"state": state, "reward": "auxiliary"}),
+        Arm("auxiliary", "auxiliary (alpha - 1, cfpred's)", {"state": state, "reward": "auxiliary", **learner}),
         Arm(
             "auxiliary_literal",
             "auxiliary, literal (alpha, the paper's)",
-            {"state": state, "reward": "auxiliary", "alpha_offset": 0.0},
+            {"state": state, "reward": "auxiliary", "alpha_offset": 0.0, **learner},
         ),
-        Arm("oracle", "oracle (staged, true poses)", {"state": state, "reward": "oracle"}),
-        Arm("vice", "VICE", {"state": state, "reward": "vice"}),
-        Arm("terminal", "terminal (+-10)", {"state": state, "reward": "terminal"}),
+        Arm("oracle", "oracle (staged, true poses)", {"state": state, "reward": "oracle", **learner}),
+        Arm("vice", "VICE", {"state": state, "reward": "vice", **learner}),
+        Arm("terminal", "terminal (+-10)", {"state": state, "reward": "terminal", **learner}),
     )
 
 
@@ -135,10 +140,23 @@ PANELS: dict[str, Panel] = {
                 steps=END_TO_END_STEPS,
             ),
             Arm("true_pose", "true pose (upper bound, not in the paper)", {"state": "true_pose", "reward": "oracle"}),
+            Arm(
+                "psi_end_to_end_learner",
+                f"psi on the end-to-end arm's learner ({END_TO_END_ALGO.upper()}, batch {END_TO_END_BATCH}, "
+                f"{END_TO_END_STEPS // 1000}k steps)",
+                {"state": "psi", "reward": "oracle", "batch_size": END_TO_END_BATCH, "algo": END_TO_END_ALGO},
+                steps=END_TO_END_STEPS,
+            ),
         ),
-        tuple(Claim("psi", "beats", baseline) for baseline in ("classifier", "pose_regression", "end_to_end")),
+        (
+            *(Claim("psi", "beats", baseline) for baseline in ("classifier", "pose_regression", "end_to_end")),
+            Claim("psi_end_to_end_learner", "beats", "end_to_end"),
+        ),
     ),
     "B": Panel("Rewards on [psi, F]", _rewards_on("psi"), REWARD_CLAIMS),
+    "B_sac": Panel(
+        "Rewards on [psi, F], with SAC (the paper's learner)", _rewards_on("psi", algo="sac"), REWARD_CLAIMS
+    ),
     "C": Panel("Rewards on [success-classifier features, F]", _rewards_on("classifier_features"), REWARD_CLAIMS),
     "D": Panel(
         "With and without force",
@@ -151,7 +169,9 @@ PANELS: dict[str, Panel] = {
         (Claim("oracle_force", "beats", "oracle_no_force"), Claim("auxiliary_force", "beats", "auxiliary_no_force")),
     ),
 }
-"""The four panels by their letter in ``--panel``."""
+"""The four panels by their letter in ``--panel``, and panel B again with the paper's learner, SAC (``B_sac``:
+the profile's CrossQ learner replaced by SBX's SAC with its target networks, every other setting the same),
+so that B's verdicts are seen not to hinge on CrossQ."""
 PANEL_LETTERS = tuple(PANELS)
 
 
