@@ -1,0 +1,23 @@
+#!/bin/bash
+# Issue 28: Fig. 4 with an offline stage per seed. Seed S of every arm learns on pipeline seed S's own
+# offline stage (the paper profile's dataset, GVF and, for the arms that read one, representation models,
+# built once in OUT/offline_S and shared by that seed's arms), so that the intervals hold the offline
+# stage's variance; the committed results/fig4 (every seed on one stage) stay as they are.
+# Each seed's panels run one after another on one core (two seeds side by side on the 2-core machine),
+# synchronous, one torch and one XLA thread, from a snapshot of the code (2026-12-24: the code of e6ccf87,
+# panel B and D of seeds 0 and 1 first).
+# Table, verdicts, plots and compute per panel: cfpred experiment fig4-report --panel all --results results/fig4_stages
+# A seed's arms must share its GVF: fig4-report refuses a panel whose arms of one seed carry different
+# gvf_model_hash values (a stage rebuilt on another machine may differ; then run that seed's arms again on one).
+export OMP_NUM_THREADS=1 CFPRED_THREADS=1 MUJOCO_GL=egl
+chain() {  # chain CORE SEED PANELS...: one seed's panels on one core
+  local core=$1 seed=$2; shift 2
+  for panel in "$@"; do
+    taskset -c "$core" cfpred experiment fig4 --panel "$panel" --seeds "$seed", --offline-per-seed \
+      --out runs/f28/core"$core" --results results/fig4_stages --num-cpus 1
+  done
+}
+chain 0 0 B D A C B_sac &
+chain 1 1 B D A C B_sac &
+wait
+# Seeds 2-4 the same way (chain 0 2 ..., chain 1 3 ..., then chain 0 4 ...).
