@@ -4,8 +4,8 @@
 # built once in OUT/offline_S and shared by that seed's arms), so that the intervals hold the offline
 # stage's variance; the committed results/fig4 (every seed on one stage) stay as they are.
 # Each seed's panels run one after another on one core (two seeds side by side on the 2-core machine),
-# synchronous, one torch and one XLA thread, from a snapshot of the code (2026-12-24: the code of e6ccf87,
-# panel B and D of seeds 0 and 1 first).
+# synchronous, one torch and one XLA thread, from a snapshot of the code (2026-12-24: for panels B and D the
+# code of e6ccf87, taken before its panel-A arm, report and lint edits; panels B and D of seeds 0 and 1 first).
 # Table, verdicts, plots and compute per panel: cfpred experiment fig4-report --panel all --results results/fig4_stages
 # A seed's arms must share its GVF: fig4-report refuses a panel whose arms of one seed carry different
 # gvf_model_hash values (a stage rebuilt on another machine may differ; then run that seed's arms again on one).
