@@ -17,6 +17,11 @@ chain() {  # chain CORE SEED PANELS...: one seed's panels on one core
       --out runs/f28/core"$core" --results results/fig4_stages --num-cpus 1
   done
 }
+# Each stage's GVF scored as the paper pipeline scores it (its held-out states; offline_S_gvf.txt):
+for s in 0 1; do
+  cfpred eval-gvf --model runs/f28/core$s/offline_$s/gvf --dataset runs/f28/core$s/offline_$s/dataset \
+    --states 100 --rollouts 16 --horizon 100 --seed $s --json > results/fig4_stages/offline_${s}_gvf.txt
+done
 chain 0 0 B D A C B_sac &
 chain 1 1 B D A C B_sac &
 wait
