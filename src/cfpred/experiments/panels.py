@@ -46,6 +46,8 @@ END_TO_END_BATCH = 128
 END_TO_END_ALGO = "sac"
 """The end-to-end arm's learner: SAC with DrQ's image shifts (``cfpred.rl.pixels``), the field's recipe for
 pixels; CrossQ without shifts, the other arms' learner, did not stay stable on pixels (docs/fig4.md)."""
+END_TO_END_LEARNER = {"batch_size": END_TO_END_BATCH, "algo": END_TO_END_ALGO}
+"""The end-to-end arm's learner settings, which panel A's like-for-like psi arm shares."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,17 +103,14 @@ class Panel:
 
 def _rewards_on(state: str, **learner: Any) -> tuple[Arm, ...]:
     """The reward arms of panels B and C on ``state``, with the ``learner`` fields (e.g. ``algo``) on each."""
-    return (
-        Arm("auxiliary", "auxiliary (alpha - 1, cfpred's)", {"state": state, "reward": "auxiliary", **learner}),
-        Arm(
-            "auxiliary_literal",
-            "auxiliary, literal (alpha, the paper's)",
-            {"state": state, "reward": "auxiliary", "alpha_offset": 0.0, **learner},
-        ),
-        Arm("oracle", "oracle (staged, true poses)", {"state": state, "reward": "oracle", **learner}),
-        Arm("vice", "VICE", {"state": state, "reward": "vice", **learner}),
-        Arm("terminal", "terminal (+-10)", {"state": state, "reward": "terminal", **learner}),
+    rewards = (
+        ("auxiliary", "auxiliary (alpha - 1, cfpred's)", {"reward": "auxiliary"}),
+        ("auxiliary_literal", "auxiliary, literal (alpha, the paper's)", {"reward": "auxiliary", "alpha_offset": 0.0}),
+        ("oracle", "oracle (staged, true poses)", {"reward": "oracle"}),
+        ("vice", "VICE", {"reward": "vice"}),
+        ("terminal", "terminal (+-10)", {"reward": "terminal"}),
     )
+    return tuple(Arm(name, label, {"state": state, **reward, **learner}) for name, label, reward in rewards)
 
 
 REWARD_CLAIMS = (
@@ -136,7 +135,7 @@ PANELS: dict[str, Panel] = {
             Arm(
                 "end_to_end",
                 f"end-to-end CNN ({END_TO_END_SIDE} x {END_TO_END_SIDE}, {END_TO_END_STEPS // 1000}k steps)",
-                {"state": "end_to_end", "reward": "oracle", "batch_size": END_TO_END_BATCH, "algo": END_TO_END_ALGO},
+                {"state": "end_to_end", "reward": "oracle", **END_TO_END_LEARNER},
                 steps=END_TO_END_STEPS,
             ),
             Arm("true_pose", "true pose (upper bound, not in the paper)", {"state": "true_pose", "reward": "oracle"}),
@@ -144,7 +143,7 @@ PANELS: dict[str, Panel] = {
                 "psi_end_to_end_learner",
                 f"psi on the end-to-end arm's learner ({END_TO_END_ALGO.upper()}, batch {END_TO_END_BATCH}, "
                 f"{END_TO_END_STEPS // 1000}k steps)",
-                {"state": "psi", "reward": "oracle", "batch_size": END_TO_END_BATCH, "algo": END_TO_END_ALGO},
+                {"state": "psi", "reward": "oracle", **END_TO_END_LEARNER},
                 steps=END_TO_END_STEPS,
             ),
         ),
