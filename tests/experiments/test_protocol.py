@@ -252,3 +252,35 @@ def test_from_the_switch_on_false_calls_are_counted_per_20k_steps_of_the_episode
         "false_calls_per_20k": round(false_calls * 20_000 / (99_976 - 49_494), 1),
         "inserted_rate": round(sum(bool(e.inserted) for e in after) / len(after), 3),
     }
+
+
+def test_a_review_of_the_doubtful_calls_counts_what_it_would_have_asked_from_the_switch_on(tmp_path: Path) -> None:
+    """A log written as the trainer writes it: two episodes before the switch (not counted), then four calls at
+    confidences 0.95 (not inserted), 0.995, 0.9999 (not inserted) and 1.0 and a torque stop, over 500 steps and
+    0.01 robot hours; every bound counts the calls below it, and which of them had no insertion."""
+    from cfpred.experiments.protocol_report import doubtful_call_review
+    from cfpred.rl.run_dir import write_logs
+
+    def row(step: int, switched: bool, confidence: float | str, inserted: bool, seconds: float) -> dict:
+        ended = "success" if confidence != "" else "torque stop, joint 2"
+        success = confidence != ""
+        return {
+            "step": step, "episode": step // 100, "success": success, "return": 0.0, "length": 100,
+            "success_rate_100": 0.5, "grasp_randomized": switched, "robot_seconds": seconds, "ended_by": ended,
+            "call_confidence": confidence, "inserted": inserted, "insertion_depth_mm": 21.0 if inserted else 19.0,
+        }  # fmt: skip
+
+    rows = [row(100, False, 0.5, False, 3.6), row(200, False, "", False, 7.2)]
+    rows += [row(300, True, 0.95, False, 14.4), row(400, True, 0.995, True, 21.6), row(500, True, 0.9999, False, 28.8)]
+    rows += [row(600, True, 1.0, True, 36.0), row(700, True, "", False, 43.2)]
+    write_logs(tmp_path, rows, [])
+    text = doubtful_call_review(tmp_path)
+    assert text is not None and text.startswith("from the grasp switch on (500 steps, 4 calls, 2 without an insertion")
+    table = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in text.splitlines()[3:]}
+    assert table["below 0.9"] == ["0.0", "0", "0 of 2", "80.0"]  # 2 calls in 500 steps: 80 per 20k
+    assert table["below 0.99"] == ["40.0", f"{1 / 0.01:.0f}", "1 of 2", "40.0"]  # 36 s - 7.2 s of robot time
+    assert table["below 0.9999"] == ["80.0", f"{2 / 0.01:.0f}", "1 of 2", "40.0"]
+    assert table["every call"] == ["160.0", f"{4 / 0.01:.0f}", "2 of 2", "0.0"]
+    unswitched = [{**r, "grasp_randomized": False} for r in rows]
+    write_logs(tmp_path, unswitched, [])
+    assert doubtful_call_review(tmp_path) is None

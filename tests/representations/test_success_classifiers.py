@@ -20,6 +20,7 @@ from cfpred.representations.success_classifiers import (
     train_success_classifiers,
 )
 from tests.manifests import reseal
+from tests.robot.classifiers import constant_classifier
 
 
 def test_error_rates_count_each_kind_of_mistake() -> None:
@@ -96,3 +97,14 @@ def test_the_command_prints_the_table(success_dataset: Path, tmp_path: Path) -> 
     assert bad.exit_code == 2 and "two integers" in bad.output
     share = CliRunner().invoke(cli, [*arguments, "--positive-fraction", "1"])
     assert share.exit_code == 2 and "--positive-fraction" in share.output
+
+
+def test_the_pairs_confidence_is_its_less_sure_classifier(tmp_path: Path) -> None:
+    """Classifiers that always answer with logits 5 and 2 (both say success), then 5 and -1 (one does not):
+    the pair's confidence is the smaller probability, and its call is both saying success."""
+    image = np.zeros((84, 84, 3), dtype=np.uint8)
+    sure = constant_classifier(tmp_path / "sure", bias=5.0, seed=0)
+    for bias, says in ((2.0, True), (-1.0, False)):
+        pair = ClassifierPair(sure, constant_classifier(tmp_path / f"other_{bias}", bias=bias, seed=1))
+        called, confidence = pair.judge(image)
+        assert (called, pair(image)) == (says, says) and confidence == pytest.approx(1 / (1 + np.exp(-bias)))

@@ -273,6 +273,33 @@ class _Seen:
         return self.pattern[(self.calls - 1) % len(self.pattern)]
 
 
+class _Scored(_Seen):
+    """A scored detector (a :class:`~cfpred.robot.success.ScoredDetector`) that sees success on every frame,
+    with the confidences ``confidences`` says, in turn."""
+
+    def __init__(self, confidences: list[float]) -> None:
+        super().__init__([True])
+        self.confidences = confidences
+
+    def judge(self, image: np.ndarray, reading: object) -> tuple[bool, float]:
+        return self(image, reading), self.confidences[(self.calls - 1) % len(self.confidences)]
+
+
+def test_a_call_logs_the_scored_detectors_least_confidence_over_its_frames(workcell: SimulatedWorkcell) -> None:
+    """Three frames in a row at 0.9 (the reset's), 0.7 and 0.95: the call says 0.7; a detector without a
+    score logs none."""
+    env = PegInHoleRealEnv(
+        workcell.driver, workcell.camera, workcell.teach(), _Scored([0.9, 0.7, 0.95]), success_frames=3
+    )
+    _, info = env.reset(seed=0)
+    first, second = env.step(np.zeros(7))[-1], env.step(np.zeros(7))[-1]
+    assert "call_confidence" not in info and "call_confidence" not in first
+    assert second["is_success"] and second["call_confidence"] == 0.7
+    plain = PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), _Seen([True]))
+    _, info = plain.reset(seed=0)
+    assert info["is_success"] and "call_confidence" not in info
+
+
 def test_success_frames_ask_the_detector_for_that_many_frames_in_a_row(workcell: SimulatedWorkcell) -> None:
     """Three frames in a row: a detector that always sees success ends the episode at the second step (the
     reset's frame is the first); one that sees it every other frame never does."""

@@ -54,6 +54,8 @@ def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_ea
     # The pair calls success on the first image of every episode; the peg starts 5 to 20 cm from the hole.
     assert len(rows) == 30 and summary["final_success_rate_100"] == 0.0
     assert {(row["ended_by"], row["review"], row["success"]) for row in rows} == {("overruled", "overruled", "False")}
+    eager = float(1 / (1 + np.exp(np.float32(-5.0))))  # both classifiers' probability on every image
+    assert all(float(row["call_confidence"]) == pytest.approx(eager) for row in rows)
     images, inserted = load_labels([tmp_path / "run"], image_size=84)
     assert images.shape == (30, 84, 84, 3) and not inserted.any()
     videos = sorted(path.name for path in (tmp_path / "run" / "videos").iterdir())
@@ -65,7 +67,9 @@ def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_ea
     without = _config(tiny_gvf_dir, *eager_pair, steps=5, learning_starts=10, grasp_schedule=None)
     train_policy(without, tmp_path / "unreviewed", progress=False)
     with open(tmp_path / "unreviewed" / "episodes.csv") as file:
-        assert {row["ended_by"] for row in csv.DictReader(file)} == {"success"}
+        unreviewed = list(csv.DictReader(file))
+    assert {row["ended_by"] for row in unreviewed} == {"success"}
+    assert all(float(row["call_confidence"]) == pytest.approx(eager) for row in unreviewed)
     assert not (tmp_path / "unreviewed" / LABELS_DIR).exists()
     with pytest.raises(ValueError, match="reviews the robot's success classifiers' calls"):
         type(config)(gvf=str(tiny_gvf_dir), review_success=True)

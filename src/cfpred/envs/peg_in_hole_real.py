@@ -20,7 +20,7 @@ from cfpred.envs.interface import action_space, clipped_action, draw_approach, o
 from cfpred.robot.abort import check_abort
 from cfpred.robot.driver import Camera, CameraFault, RobotDriver, RobotFault, RobotReading
 from cfpred.robot.safety import SafetyLimits, SafetyMonitor, Violation
-from cfpred.robot.success import SuccessDetector
+from cfpred.robot.success import ScoredDetector, SuccessDetector
 from cfpred.robot.target import TaughtTarget
 from cfpred.sim.kinematics import ARM_DOF, PandaKinematics
 from cfpred.sim.robot import JOINT_VELOCITY_LIMITS
@@ -67,7 +67,9 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | frame_age_ms | how much older the image is than the state read with it (ms; negative: newer), or None |
 
     On a step with a review, ``info["review_image"]`` is also the image the reviewer was shown (or, for a
-    missed success, the image of the step the operator called it on).
+    missed success, the image of the step the operator called it on). On a step where a detector that scores
+    its judgement (:class:`~cfpred.robot.success.ScoredDetector`: the classifier pair) calls success,
+    ``info["call_confidence"]`` is its least confidence over the call's ``success_frames`` frames.
 
     Each image is paired with the state read just before it: a frame more than :data:`MAX_FRAME_AGE` older
     than that state is read again, up to :data:`FRAME_READS` times, then the step raises ``CameraFault``.
@@ -150,6 +152,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.success_review = success_review
         self.missed_success = missed_success
         self._seen_success = 0  # frames in a row on which the detector saw success
+        self._scored = isinstance(success_detector, ScoredDetector)
+        self._streak_confidence = 1.0  # the scored detector's least confidence over those frames
         self._frame_age: float | None = None  # the last image's age against its state (s)
         self.image_size = image_size
         self.velocity_scale = np.minimum(max_joint_velocity, JOINT_VELOCITY_LIMITS)
@@ -190,7 +194,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._started, self._ended = True, False
         self._seen_success = 0
         observation, success = self._observe(reading)
-        return observation, self._info(reading, success, None, None)
+        return observation, self._info(reading, success, None, None, called=success)
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Sends one safety-limited joint-velocity command for one control period.
@@ -219,7 +223,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             reading = self.driver.read()
         if (stop is not None or fault is not None) and movable:
             reading = self._retract(self.driver.stop())
-        observation, success = self._observe(reading)
+        observation, called = self._observe(reading)
+        success = called
         review: str | None = None
         if success and self.success_review is not None:
             reading = self.driver.stop()  # held while the reviewer looks
@@ -231,7 +236,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._ended = success or truncated
         reward = self.success_reward if success else 0.0
         self._reading = reading
-        info = self._info(reading, success, stop, fault, review, observation["image"])
+        info = self._info(reading, success, stop, fault, review, observation["image"], called)
         return observation, reward, success, truncated, info
 
     def hold(self) -> RobotReading:
@@ -258,7 +263,12 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "torques": reading.external_torques.astype(np.float32),
             "prev_action": self._prev_action.copy(),
         }
-        self._seen_success = self._seen_success + 1 if self.success_detector(image, reading) else 0
+        if self._scored:
+            seen, confidence = self.success_detector.judge(image, reading)  # type: ignore[attr-defined]
+        else:
+            seen, confidence = self.success_detector(image, reading), 1.0
+        self._streak_confidence = min(self._streak_confidence, confidence) if self._seen_success else confidence
+        self._seen_success = self._seen_success + 1 if seen else 0
         return observation, self._seen_success >= self.success_frames
 
     def _frame_for(self, reading: RobotReading) -> np.ndarray:
@@ -292,7 +302,10 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         fault: str | None,
         review: str | None = None,
         image: np.ndarray | None = None,
+        called: bool = False,
     ) -> dict[str, Any]:
+        """The step's info (the class docstring's table); ``called``: the detector called success this step
+        (before any review)."""
         if success:
             ended_by: str | None = "success"
         elif stop is not None:
@@ -313,6 +326,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         }
         if review is not None:
             info["review_image"] = image
+        if called and self._scored:
+            info["call_confidence"] = self._streak_confidence
         return info
 
     def _retract(self, reading: RobotReading) -> RobotReading:

@@ -78,7 +78,8 @@ def protocol_report(results: Path, names: list[str] | None = None) -> str:
         [[label, *(rows[i][1] for rows in columns)] for i, label in enumerate(labels)],
     )
     outcomes = [f"{run.name}:\n{training_outcomes(run / 'policy')}" for run in runs]
-    return "\n\n".join([table, *outcomes])
+    reviews = [f"{run.name}:\n{text}" for run in runs if (text := doubtful_call_review(run / "policy")) is not None]
+    return "\n\n".join([table, *outcomes, *reviews])
 
 
 def _after_switch_rows(after: dict[str, float] | None) -> list[list[object]]:
@@ -261,6 +262,51 @@ def training_outcomes(policy_run: Path, window: int = OUTCOME_STEPS) -> str:
     else:
         headers.append("ended early, not called")
     return format_table(headers, rows)
+
+
+REVIEW_BELOW = (0.9, 0.99, 0.999, 0.9999)
+"""Confidences of the pair (the smaller of its two probabilities) below which :func:`doubtful_call_review`
+counts what a review of those calls only would have asked."""
+
+
+def doubtful_call_review(policy_run: Path) -> str | None:
+    """What a review of the pair's doubtful calls only would have asked of the operator from the grasp switch
+    on, from the run's log: per confidence bound (:data:`REVIEW_BELOW`, and every call), the calls below it
+    (per 20k steps and per robot hour) and how many of the calls without an insertion are among them. A count
+    on the run as it went (an overruled call would have changed what the policy learned after it). None for
+    a run that logs no confidences (a run from before ``call_confidence``) or whose grasp never switched.
+    """
+    logged = read_episodes(policy_run)
+    switch = next((index for index, e in enumerate(logged) if e.grasp_randomized), len(logged))
+    episodes = logged[switch:]
+    calls = [e for e in episodes if e.call_confidence is not None]
+    if not calls:
+        return None
+    before = logged[switch - 1] if switch else None  # the switch came where this episode ended
+    steps = episodes[-1].step - (before.step if before else 0)
+    hours = ((episodes[-1].robot_seconds or 0.0) - ((before.robot_seconds or 0.0) if before else 0.0)) / 3600
+    wrong = [e for e in calls if not e.inserted]
+    rows = []
+    for bound in (*REVIEW_BELOW, None):
+        asked = [e for e in calls if bound is None or (e.call_confidence or 0.0) < bound]
+        caught = sum(not e.inserted for e in asked)
+        rows.append(
+            [
+                "every call" if bound is None else f"below {bound:g}",
+                f"{len(asked) * OUTCOME_STEPS / steps:.1f}",
+                f"{len(asked) / hours:.0f}" if hours > 0 else "n/a",
+                f"{caught} of {len(wrong)}",
+                f"{(len(wrong) - caught) * OUTCOME_STEPS / steps:.1f}",
+            ]
+        )
+    headers = ["review the calls", f"calls asked per {OUTCOME_STEPS // 1000}k steps", "labels per robot hour"]
+    headers += ["calls without an insertion among them", f"left unasked per {OUTCOME_STEPS // 1000}k steps"]
+    median = np.median([e.call_confidence for e in wrong]) if wrong else float("nan")
+    lead = (
+        f"from the grasp switch on ({steps} steps, {len(calls)} calls, {len(wrong)} without an insertion; the "
+        f"pair's confidence in those: median {median:.4f})"
+    )
+    return f"{lead}\n{format_table(headers, rows)}"
 
 
 def _false_calls(chunk: list[EpisodeRow], called: list[bool], inserted: list[bool], with_depth: bool) -> object:

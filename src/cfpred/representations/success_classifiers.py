@@ -68,13 +68,24 @@ class ClassifierPair:
             logits = torch.cat([self._first(batch), self._second(batch)], dim=1)
         return torch.sigmoid(logits).numpy()
 
-    def __call__(self, image: np.ndarray, reading: RobotReading | None = None) -> bool:
-        """Whether both classifiers see success in ``image`` (``reading`` is not read)."""
+    def judge(self, image: np.ndarray, reading: RobotReading | None = None) -> tuple[bool, float]:
+        """Whether both classifiers see success in ``image``, and the pair's confidence in it: the smaller of
+        the two probabilities, above :data:`DECISION_THRESHOLD` exactly when both are (``reading`` is not
+        read; a :class:`~cfpred.robot.success.ScoredDetector`).
+
+        Raises:
+            ValueError: ``image`` is not of the classifiers' size.
+        """
         if image.shape != (self.image_size, self.image_size, 3):
             raise ValueError(
                 f"the classifiers read {self.image_size}x{self.image_size} RGB images, got shape {image.shape}"
             )
-        return bool(np.all(self.probabilities(image[None])[0] > DECISION_THRESHOLD))
+        confidence = float(np.min(self.probabilities(image[None])[0]))
+        return confidence > DECISION_THRESHOLD, confidence
+
+    def __call__(self, image: np.ndarray, reading: RobotReading | None = None) -> bool:
+        """Whether both classifiers see success in ``image`` (:meth:`judge`'s call)."""
+        return self.judge(image, reading)[0]
 
 
 DEPTH_BINS = (-np.inf, -0.05, 0.0, 0.01, 0.02, np.inf)

@@ -86,6 +86,11 @@ class EpisodeRow:
     review: str | None = None
     """With operator review: the reviewer's answer to a success call (confirmed, overruled); with the success
     key, missed (the operator called a success the pair did not); else None."""
+    call_confidence: float | None = None
+    """A robot run's episode that ended at a call of the classifier pair (confirmed, overruled or unreviewed):
+    the pair's least confidence in it over the call's frames (the smaller of its two probabilities); None for
+    the other episodes. What a review of the doubtful calls only would have asked (``experiment
+    protocol-report``)."""
     slot_shift_mm: float | None = None
     """With ``slot_shift``: how far the slot stood from where the target was taught (mm)."""
     overruns: int | None = None

@@ -454,7 +454,11 @@ class PolicyTrainer:
                     "success_rate_100": rate,
                     **({"grasp_randomized": self.grasp_randomized} if config.grasp_schedule is not None else {}),
                     **({"robot_seconds": round(self._driver().elapsed, 3)} if config.robot is not None else {}),
-                    **({"ended_by": episode.ending} if config.robot is not None else {}),
+                    **(
+                        {"ended_by": episode.ending, "call_confidence": episode.info.get("call_confidence", "")}
+                        if config.robot is not None
+                        else {}
+                    ),
                     **({"review": episode.review or ""} if config.review_success or config.success_key else {}),
                     **({"slot_shift_mm": round(1000 * float(np.hypot(*shift[:2])), 1)} if shift is not None else {}),
                     **(self._control_loop() if config.robot == "franka" else {}),

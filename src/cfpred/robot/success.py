@@ -15,7 +15,7 @@ collection's; online, where the grasp changes, the classifiers decide.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -58,6 +58,17 @@ class SuccessDetector(Protocol):
 
     def __call__(self, image: np.ndarray, reading: RobotReading) -> bool:
         """Whether the peg is inserted, given ``image`` (H, W, 3) uint8 and ``reading``."""
+        ...
+
+
+@runtime_checkable
+class ScoredDetector(SuccessDetector, Protocol):
+    """A detector that also says how sure it is of success: the env logs the least sure frame of each call
+    (``info["call_confidence"]``), so that a run's log shows which calls a review of the doubtful ones would
+    have put to the operator."""
+
+    def judge(self, image: np.ndarray, reading: RobotReading | None = None) -> tuple[bool, float]:
+        """Whether the peg is inserted, and the detector's confidence in success on [0, 1]."""
         ...
 
 
