@@ -258,7 +258,8 @@ def test_a_review_of_the_doubtful_calls_counts_what_it_would_have_asked_from_the
     """A log written as the trainer writes it: two episodes before the switch (not counted), then four calls at
     confidences 0.95 (not inserted), 0.995, 0.9999 (not inserted) and 1.0 and a torque stop, over 500 steps and
     0.01 robot hours; every bound counts the calls below it, and which of them had no insertion."""
-    from cfpred.experiments.protocol_report import doubtful_call_review
+    from cfpred.experiments.protocol import operator_review
+    from cfpred.experiments.protocol_report import _review_text, doubtful_call_review
     from cfpred.rl.run_dir import write_logs
 
     def row(step: int, switched: bool, confidence: float | str, inserted: bool, seconds: float) -> dict:
@@ -281,6 +282,12 @@ def test_a_review_of_the_doubtful_calls_counts_what_it_would_have_asked_from_the
     assert table["below 0.99"] == ["40.0", f"{1 / 0.01:.0f}", "1 of 2", "40.0"]  # 36 s - 7.2 s of robot time
     assert table["below 0.9999"] == ["80.0", f"{2 / 0.01:.0f}", "1 of 2", "40.0"]
     assert table["every call"] == ["160.0", f"{4 / 0.01:.0f}", "2 of 2", "0.0"]
+    review = [{**r, "review": "overruled" if r["call_confidence"] == 0.95 else ""} for r in rows]
+    write_logs(tmp_path, review, [])
+    answers = operator_review(tmp_path, 0.99)
+    assert answers == {"review_below": 0.99, "answers": 1, "overruled": 1, "answers_per_robot_hour": 83.3}
+    assert _review_text(answers) == "calls below 0.99: 1 answers (1 overruled), 83 per robot hour"
+    assert _review_text(None) == "none"
     unswitched = [{**r, "grasp_randomized": False} for r in rows]
     write_logs(tmp_path, unswitched, [])
     assert doubtful_call_review(tmp_path) is None

@@ -300,6 +300,33 @@ def test_a_call_logs_the_scored_detectors_least_confidence_over_its_frames(workc
     assert info["is_success"] and "call_confidence" not in info
 
 
+def test_review_below_puts_only_the_doubtful_calls_to_the_reviewer(workcell: SimulatedWorkcell) -> None:
+    """Calls at 0.7 (reviewed: overruled here) and at 0.9 (not asked: success) under review_below = 0.8; the
+    option without a review, or with a detector that gives no confidence, is refused."""
+    asked: list[np.ndarray] = []
+
+    def overrule(image: np.ndarray) -> bool:
+        asked.append(image)
+        return False
+
+    for confidence, ending in ((0.7, "overruled"), (0.9, "success")):
+        env = PegInHoleRealEnv(
+            workcell.driver, workcell.camera, workcell.teach(), _Scored([confidence]), success_frames=2,
+            success_review=overrule, review_below=0.8,
+        )  # fmt: skip
+        env.reset(seed=0)
+        info = env.step(np.zeros(7))[-1]
+        assert info["ended_by"] == ending and info["call_confidence"] == confidence
+    assert len(asked) == 1
+    with pytest.raises(ValueError, match="review_below picks the calls to review by the detector's confidence"):
+        PegInHoleRealEnv(workcell.driver, workcell.camera, workcell.teach(), _Scored([0.7]), review_below=0.8)
+    with pytest.raises(ValueError, match="a detector that scores its calls"):
+        PegInHoleRealEnv(
+            workcell.driver, workcell.camera, workcell.teach(), _Seen([True]), success_review=overrule,
+            review_below=0.8,
+        )  # fmt: skip
+
+
 def test_success_frames_ask_the_detector_for_that_many_frames_in_a_row(workcell: SimulatedWorkcell) -> None:
     """Three frames in a row: a detector that always sees success ends the episode at the second step (the
     reset's frame is the first); one that sees it every other frame never does."""

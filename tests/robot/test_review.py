@@ -5,6 +5,7 @@ the success key (``--success-key``) for a success the pair missed."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -71,6 +72,20 @@ def test_the_simulated_reviewer_overrules_every_call_without_an_insertion_and_ea
     assert {row["ended_by"] for row in unreviewed} == {"success"}
     assert all(float(row["call_confidence"]) == pytest.approx(eager) for row in unreviewed)
     assert not (tmp_path / "unreviewed" / LABELS_DIR).exists()
+    # Reviewing only the calls the pair is less sure of than 0.99 asks none of these (0.9933 each) ...
+    sure = _config(tiny_gvf_dir, *eager_pair, steps=5, learning_starts=10, grasp_schedule=None, review_success=True)
+    train_policy(dataclasses.replace(sure, review_below=0.99), tmp_path / "sure", progress=False)
+    with open(tmp_path / "sure" / "episodes.csv") as file:
+        assert {(row["ended_by"], row["review"]) for row in csv.DictReader(file)} == {("success", "")}
+    assert not (tmp_path / "sure" / LABELS_DIR).exists()
+    # ... and below 0.999 every one of them, which the simulator's ground truth overrules.
+    train_policy(dataclasses.replace(sure, review_below=0.999), tmp_path / "doubtful", progress=False)
+    with open(tmp_path / "doubtful" / "episodes.csv") as file:
+        assert {(row["ended_by"], row["review"]) for row in csv.DictReader(file)} == {("overruled", "overruled")}
+    with pytest.raises(ValueError, match=r"it needs review_success and a confidence in \(0.5, 1\]"):
+        dataclasses.replace(sure, review_success=False, review_below=0.99)
+    with pytest.raises(ValueError, match=r"a confidence in \(0.5, 1\] .* got 0.4"):
+        dataclasses.replace(sure, review_below=0.4)
     with pytest.raises(ValueError, match="reviews the robot's success classifiers' calls"):
         type(config)(gvf=str(tiny_gvf_dir), review_success=True)
     with pytest.raises(ValueError, match="renders no images: no video to write"):

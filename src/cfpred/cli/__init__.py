@@ -336,6 +336,7 @@ def eval_gvf(
 @config_option("--torque-thresholds", PolicyTrainConfig, "torque_thresholds", TORQUE_THRESHOLDS)
 @config_option("--success-frames", PolicyTrainConfig, "success_frames", click.IntRange(min=1))
 @config_option("--review-success", PolicyTrainConfig, "review_success", bool)
+@config_option("--review-below", PolicyTrainConfig, "review_below", click.FloatRange(0.5, 1.0, min_open=True))
 @config_option("--success-key", PolicyTrainConfig, "success_key", bool)
 @config_option("--grasp-width", PolicyTrainConfig, "grasp_width", click.FloatRange(0.0, min_open=True))
 @config_option("--intervention", PolicyTrainConfig, "intervention", click.Choice(list(INTERVENTIONS)))

@@ -542,6 +542,7 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @config_option("--pair-runs", ProtocolJob, "pair_runs", click.Choice(PAIR_RUNS))
 @config_option("--target-entropy", ProtocolJob, "target_entropy", float)
 @config_option("--stop-penalty", ProtocolJob, "stop_penalty", click.FloatRange(min=0))
+@config_option("--review-below", ProtocolJob, "review_below", click.FloatRange(0.5, 1.0, min_open=True))
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""

@@ -84,9 +84,10 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     ``terminated`` on detected success; ``truncated`` on a safety stop or a robot fault (after the arm
     has stopped and lifted), and by the time limit of the caller's ``TimeLimit`` wrapper. With a
     ``success_review``, each success the detector calls is first put to the reviewer with the arm held:
-    confirmed, it ends the episode as success; overruled, as a failure (``truncated``, no success reward).
-    With ``missed_success``, it is asked at each step that the detector sees no success and no stop ended:
-    True ends the episode as success (the operator saw the peg in; review ``missed``).
+    confirmed, it ends the episode as success; overruled, as a failure (``truncated``, no success reward);
+    with ``review_below``, only the calls whose ``call_confidence`` is below it are put (the rest end in
+    success unasked). With ``missed_success``, it is asked at each step that the detector sees no success
+    and no stop ended: True ends the episode as success (the operator saw the peg in; review ``missed``).
 
     ## Arguments
 
@@ -106,9 +107,11 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     | success_frames | 1 | frames in a row on which the detector must see success before it counts |
     | success_review | None | asked, with the image, whether the peg is in truth inserted when the detector says so |
     | missed_success | None | asked at the other steps whether the operator called a success the detector missed |
+    | review_below | None | with ``success_review``: ask only of the calls a scored detector is less sure of than this |
 
     Raises:
-        ValueError: a detector that reads another image size, bad ranges, or ``success_frames`` below 1.
+        ValueError: a detector that reads another image size, bad ranges, ``success_frames`` below 1, or
+            ``review_below`` without a review or a detector that scores its calls.
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "render_fps": 30}  # noqa: RUF012
@@ -131,6 +134,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         success_frames: int = 1,
         success_review: Callable[[np.ndarray], bool] | None = None,
         missed_success: Callable[[], bool] | None = None,
+        review_below: float | None = None,
     ) -> None:
         if success_detector.image_size not in (None, image_size):
             raise ValueError(
@@ -153,6 +157,12 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.missed_success = missed_success
         self._seen_success = 0  # frames in a row on which the detector saw success
         self._scored = isinstance(success_detector, ScoredDetector)
+        if review_below is not None and (success_review is None or not self._scored):
+            raise ValueError(
+                "review_below picks the calls to review by the detector's confidence: it needs a success_review "
+                "and a detector that scores its calls (a ScoredDetector, such as the classifier pair)"
+            )
+        self.review_below = review_below
         self._streak_confidence = 1.0  # the scored detector's least confidence over those frames
         self._frame_age: float | None = None  # the last image's age against its state (s)
         self.image_size = image_size
@@ -226,7 +236,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         observation, called = self._observe(reading)
         success = called
         review: str | None = None
-        if success and self.success_review is not None:
+        doubtful = self.review_below is None or self._streak_confidence < self.review_below
+        if success and self.success_review is not None and doubtful:
             reading = self.driver.stop()  # held while the reviewer looks
             success = bool(self.success_review(observation["image"]))
             review = "confirmed" if success else "overruled"

@@ -155,6 +155,9 @@ class ProtocolJob:
             default, is -dim(actions)): lower, the training episodes' actions are less noisy.
         stop_penalty: A safety stop or reflex in the online stage and the prior data as a failure with this
             penalty (``PolicyTrainConfig.stop_penalty``); None, the default, keeps a stop a truncation.
+        review_below: The online stage puts the pair's calls whose confidence is below this to the operator
+            (``PolicyTrainConfig.review_success`` with ``review_below``; on the simulated workcell the
+            simulator's ground truth answers), an overruled call a failure; None, the paper's, reviews none.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -182,6 +185,7 @@ class ProtocolJob:
     pair_runs: PairRuns = "shared"
     target_entropy: float | None = PolicyTrainConfig.target_entropy
     stop_penalty: float | None = PolicyTrainConfig.stop_penalty
+    review_below: float | None = None
     results: Path | None = None
 
     def __post_init__(self) -> None:
@@ -210,7 +214,7 @@ def _grasps_name(drawn: bool) -> str:
     return "drawn grasps" if drawn else "the taught grasp"
 
 
-def _grasp_switch(episodes: list[EpisodeRow]) -> int | None:
+def grasp_switch_index(episodes: list[EpisodeRow]) -> int | None:
     """The index of the first training episode at a changed grasp; None when the grasp never changed or the
     run logs no ground truth (``inserted``)."""
     switch = next((i for i, e in enumerate(episodes) if e.grasp_randomized), None)
@@ -221,7 +225,7 @@ def inserted_before_switch(policy_run: Path) -> float | None:
     """The simulator's insertion rate over the 100 training episodes of ``policy_run`` before the grasp began to
     change (what the pair's 84 % was in truth); None when it never changed or the run has no ground truth."""
     episodes = read_episodes(policy_run)
-    switch = _grasp_switch(episodes)
+    switch = grasp_switch_index(episodes)
     if switch is None:
         return None
     window = episodes[max(0, switch - SUCCESS_WINDOW) : switch]
@@ -234,7 +238,7 @@ def after_switch(policy_run: Path) -> dict[str, float] | None:
     (``false_calls_per_20k``: the reward the policy can game), and the insertion rate (``inserted_rate``);
     None when the grasp never changed or the run has no ground truth."""
     episodes = read_episodes(policy_run)
-    switch = _grasp_switch(episodes)
+    switch = grasp_switch_index(episodes)
     if switch is None:
         return None
     after = episodes[switch:]
@@ -243,6 +247,21 @@ def after_switch(policy_run: Path) -> dict[str, float] | None:
     return {
         "false_calls_per_20k": round(false_calls * OUTCOME_STEPS / steps, 1),
         "inserted_rate": round(sum(bool(e.inserted) for e in after) / len(after), 3),
+    }
+
+
+def operator_review(policy_run: Path, review_below: float) -> dict[str, Any]:
+    """The operator's answers to the pair's doubtful calls in a run trained with ``review_below``: how many
+    calls were put (``answers``), how many of those were overruled, and the answers per robot hour of the
+    run (the labelling effort)."""
+    episodes = read_episodes(policy_run)
+    answers = [e.review for e in episodes if e.review in ("confirmed", "overruled")]
+    hours = (episodes[-1].robot_seconds or 0.0) / 3600 if episodes else 0.0
+    return {
+        "review_below": review_below,
+        "answers": len(answers),
+        "overruled": answers.count("overruled"),
+        "answers_per_robot_hour": round(len(answers) / hours, 1) if hours else None,
     }
 
 
@@ -414,6 +433,8 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         grasp_width=SceneConfig().peg_width if job.gripper_grasps else None,
         target_entropy=job.target_entropy,
         stop_penalty=job.stop_penalty,
+        review_success=job.review_below is not None,
+        review_below=job.review_below,
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
     summary = finished_summary(policy)
@@ -443,6 +464,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         **({"pair_runs": job.pair_runs} if job.pair_runs != "shared" else {}),
         **({"target_entropy": job.target_entropy} if job.target_entropy is not None else {}),
         **({"stop_penalty": job.stop_penalty} if job.stop_penalty is not None else {}),
+        **({"review": operator_review(policy, job.review_below)} if job.review_below is not None else {}),
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         "scenarios": scenarios,

@@ -19,6 +19,7 @@ from cfpred.experiments.protocol import (
     PAPER_ONLINE_HOURS,
     PAPER_ROBOT_HOURS_TO_84,
     after_switch,
+    grasp_switch_index,
     inserted_before_switch,
 )
 from cfpred.experiments.scenarios import endings_text
@@ -145,6 +146,17 @@ def timeline_rows(figures: dict[str, Any]) -> list[list[object]]:
             f"{offline_robot + offline_compute + online:.2f}",
         ]
     return [[label, value] for label, value in zip(labels, values)]
+
+
+def _review_text(review: dict[str, Any] | None) -> str:
+    """The online stage's review of the pair's doubtful calls (``protocol --review-below``) in words."""
+    if review is None:
+        return "none"
+    per_hour = review["answers_per_robot_hour"]
+    return (
+        f"calls below {review['review_below']:g}: {review['answers']} answers ({review['overruled']} overruled), "
+        f"{'n/a' if per_hour is None else f'{per_hour:.0f}'} per robot hour"
+    )
 
 
 def _false_calls_text(scenarios: list[dict[str, Any]]) -> str:
@@ -277,8 +289,8 @@ def doubtful_call_review(policy_run: Path) -> str | None:
     a run that logs no confidences (a run from before ``call_confidence``) or whose grasp never switched.
     """
     logged = read_episodes(policy_run)
-    switch = next((index for index, e in enumerate(logged) if e.grasp_randomized), len(logged))
-    episodes = logged[switch:]
+    switch = grasp_switch_index(logged)
+    episodes = [] if switch is None else logged[switch:]
     calls = [e for e in episodes if e.call_confidence is not None]
     if not calls:
         return None
@@ -368,6 +380,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             "a safety stop or reflex in the learning",
             f"a failure, reward -{figures['stop_penalty']:g}" if "stop_penalty" in figures else "a truncation",
         ],
+        ["the operator's review of the pair's calls in training", _review_text(figures.get("review"))],
         ["step at which the grasp began to change", figures["grasp_switch_step"] or "never"],
         [
             "insertion rate over the 100 episodes before it (the simulator's ground truth)",

@@ -120,6 +120,9 @@ class PolicyTrainConfig:
             (``robot`` only): the operator on the Franka, the simulator's ground truth on the simulated
             workcell. An overruled call ends the episode as a failure; every answer is kept with its image
             in ``RUN/operator_labels`` for the pair's next training (:mod:`cfpred.robot.labels`).
+        review_below: With ``review_success``, put only the doubtful calls to the reviewer: those whose
+            confidence (the pair's smaller probability, least over the call's frames; ``call_confidence`` in
+            episodes.csv) is below this; the others end in success unasked. None reviews every call.
         success_key: Let the operator end an episode in success that the classifier pair does not call (a peg
             the operator sees inserted: :mod:`cfpred.robot.success_key`, Ctrl+\\ on the Franka; on the
             simulated workcell an operator who presses it the moment the peg is in), its image kept as a
@@ -197,6 +200,7 @@ class PolicyTrainConfig:
     torque_thresholds: tuple[float, ...] | None = None
     success_frames: int = 1
     review_success: bool = False
+    review_below: float | None = None
     success_key: bool = False
     grasp_schedule: float | None = None
     grasp_width: float | None = None
@@ -299,6 +303,12 @@ class PolicyTrainConfig:
             raise ValueError("slot_shift moves the robot cell's slot (--robot); the simulator's is its env's draw")
         if self.success_key and self.robot is None:
             raise ValueError("success_key calls a success the robot's classifier pair missed: it needs --robot")
+        if self.review_below is not None and not (self.review_success and 0.5 < self.review_below <= 1):
+            raise ValueError(
+                "review_below bounds which of the pair's calls --review-success puts to the reviewer: it needs "
+                f"review_success and a confidence in (0.5, 1] (the pair calls above 0.5), got {self.review_below!r} "
+                f"with review_success {self.review_success}"
+            )
         check_slot_shift(self.slot_shift)
         if isinstance(self.success_frames, bool) or not isinstance(self.success_frames, int) or self.success_frames < 1:
             raise ValueError(f"success_frames must be a whole number >= 1, got {self.success_frames!r}")

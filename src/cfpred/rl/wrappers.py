@@ -318,6 +318,7 @@ def robot_env(config: PolicyTrainConfig, image_size: int, needs: set[str]) -> gy
         safety=safety,
         success_frames=config.success_frames,
         success_review=cell.review_success if config.review_success else None,
+        review_below=config.review_below,
         missed_success=cell.missed_success if config.success_key else None,
     )
     if config.live_view is not None:
