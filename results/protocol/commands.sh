@@ -152,3 +152,15 @@ cfpred experiment protocol --out runs/p34/combo_o1_stop10_policy_seed1 --seed 1 
     --results results/protocol/drawn_slot_15mm_taught_pair_stop10_offline_seed1_policy_seed1
 cfpred experiment protocol-report --results results/protocol --runs \
     drawn_slot_15mm_taught_pair_offline_seed1,drawn_slot_15mm_taught_pair_stop10_offline_seed1_policy_seed1,drawn_slot_15mm_taught_pair_offline_seed1_policy_seed0,drawn_slot_15mm_taught_pair_stop10_offline_seed1
+
+# docs/real_robot.md, "Labels at 30 mm; the pair's confidence in its calls" (2026-12-24): the design above with
+# a safety stop as a failure and the offline runs' success labels at 30 mm (--label-depth 0.03; 25 mm above), offline
+# stage 0 (OUT under runs/p29), online seeds 0-3 (seeds 1-3 on seed 0's target.json, timeline.json, dataset, gvf,
+# pair_dataset and classifiers, hard-linked into each OUT). Seeds 1-3 ran with the code that logs call_confidence.
+cfpred experiment protocol --out runs/p29/label30_o0_stop10 --seed 0 --drawn-grasps --offline-slot-shift 0.015 \
+    --pair-runs taught --stop-penalty 10 --label-depth 0.03 --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30
+for seed in 1 2 3; do
+    cfpred experiment protocol --out runs/p29/label30_o0_stop10_policy_seed$seed --seed 0 --policy-seed $seed \
+        --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 --label-depth 0.03 \
+        --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_policy_seed$seed
+done
