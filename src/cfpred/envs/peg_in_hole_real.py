@@ -156,8 +156,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.success_review = success_review
         self.missed_success = missed_success
         self._seen_success = 0  # frames in a row on which the detector saw success
-        self._scored = isinstance(success_detector, ScoredDetector)
-        if review_below is not None and (success_review is None or not self._scored):
+        self._scorer = success_detector if isinstance(success_detector, ScoredDetector) else None
+        if review_below is not None and (success_review is None or self._scorer is None):
             raise ValueError(
                 "review_below picks the calls to review by the detector's confidence: it needs a success_review "
                 "and a detector that scores its calls (a ScoredDetector, such as the classifier pair)"
@@ -274,8 +274,8 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "torques": reading.external_torques.astype(np.float32),
             "prev_action": self._prev_action.copy(),
         }
-        if self._scored:
-            seen, confidence = self.success_detector.judge(image, reading)  # type: ignore[attr-defined]
+        if self._scorer is not None:
+            seen, confidence = self._scorer.judge(image, reading)
         else:
             seen, confidence = self.success_detector(image, reading), 1.0
         self._streak_confidence = min(self._streak_confidence, confidence) if self._seen_success else confidence
@@ -337,7 +337,7 @@ class PegInHoleRealEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         }
         if review is not None:
             info["review_image"] = image
-        if called and self._scored:
+        if called and self._scorer is not None:
             info["call_confidence"] = self._streak_confidence
         return info
 
