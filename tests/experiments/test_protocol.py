@@ -277,6 +277,7 @@ def test_a_review_of_the_doubtful_calls_counts_what_it_would_have_asked_from_the
     write_logs(tmp_path, rows, [])
     text = doubtful_call_review(tmp_path)
     assert text is not None and text.startswith("from the grasp switch on (500 steps, 4 calls, 2 without an insertion")
+    assert "median 0.9749; quartiles of the confidence of every call: 0.9838, 0.9974, 0.9999)" in text
     table = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in text.splitlines()[3:]}
     assert table["below 0.9"] == ["0.0", "0", "0 of 2", "80.0"]  # 2 calls in 500 steps: 80 per 20k
     assert table["below 0.99"] == ["40.0", f"{1 / 0.01:.0f}", "1 of 2", "40.0"]  # 36 s - 7.2 s of robot time
