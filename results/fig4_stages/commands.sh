@@ -26,3 +26,6 @@ chain 0 0 B D A C B_sac &
 chain 1 1 B D A C B_sac &
 wait
 # Seeds 2-4 the same way (chain 0 2 ..., chain 1 3 ..., then chain 0 4 ...).
+# 2026-12-24, a second session on the same machine (the stages still in runs/f28): panel A's other arms on stage 0
+# (chain 0 0 A, from a snapshot of the code of 7ea8d73: psi taken from panel B's oracle, classifier, pose_regression,
+# end_to_end, true_pose); panel A on stage 1 begun at the session's end (its out runs/f28/core1, where stage 1 is).
