@@ -95,13 +95,14 @@ def test_profiles_are_sized_as_documented() -> None:
         run_pipeline(Path("unused"), "huge")  # type: ignore[arg-type]
 
 
-def test_a_gvf_worse_than_a_constant_is_flagged_before_the_online_stage() -> None:
+def test_the_horizons_where_psi_is_worse_than_a_constant_are_named_before_the_online_stage() -> None:
     from cfpred.experiments.pipeline import psi_check
 
     good = [{"gamma": 0.0, "r2": 0.9}, {"gamma": 0.95, "r2": 0.7}]
     assert psi_check(good) == "psi on held-out states: R^2 0.90 at gamma 0, 0.70 at gamma 0.95"
     poor = psi_check([{"gamma": 0.0, "r2": 0.9}, {"gamma": 0.9, "r2": -0.04}, {"gamma": 0.95, "r2": -0.21}])
-    assert "Warning: worse than a constant at gamma 0.9, 0.95" in poor
+    assert "worse than a constant at gamma 0.9, 0.95" in poor
+    assert "not been found to predict" in poor  # a report, not a forecast of slow learning
 
 
 def test_the_report_is_titled_from_the_runs_config() -> None:

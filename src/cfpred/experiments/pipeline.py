@@ -219,16 +219,22 @@ def run_title(config: dict[str, Any]) -> str:
 
 
 def psi_check(per_gamma: list[dict[str, Any]]) -> str:
-    """One line of the GVF's held-out R^2 per gamma, with a warning where psi is worse than a constant
-    (R^2 below 0): such a GVF's predictions carry no information at that horizon, and the online stage
-    learns more slowly on such offline stages (docs/online_learning.md, psi across offline stages)."""
+    """One line of the GVF's held-out R^2 per gamma, naming the horizons where psi is worse than a constant.
+
+    The line reports; it does not forecast. Over 8 paper-profile GVFs the held-out R^2 did not rank their
+    policies' final success rates (Spearman -0.14 to +0.12 per gamma), and offline stages worse than a
+    constant at gammas 0.9 and 0.95 reached 90 % within 25k steps (docs/online_learning.md, "A GVF's own
+    figures do not tell its policies' fate"; docs/fig4.md): the held-out states are PBVS's, not where the
+    policy goes. So no warning promises slow learning.
+    """
     scores = ", ".join(f"{entry['r2']:.2f} at gamma {entry['gamma']:g}" for entry in per_gamma)
     poor = [f"{entry['gamma']:g}" for entry in per_gamma if entry["r2"] < 0]
     if not poor:
         return f"psi on held-out states: R^2 {scores}"
     return (
-        f"psi on held-out states: R^2 {scores}. Warning: worse than a constant at gamma {', '.join(poor)}; "
-        "the online stage may learn slowly on this offline stage"
+        f"psi on held-out states: R^2 {scores}; worse than a constant at gamma {', '.join(poor)} on these "
+        "dataset states, which has not been found to predict how fast the online stage learns "
+        "(docs/online_learning.md)"
     )
 
 
