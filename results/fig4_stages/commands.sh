@@ -8,7 +8,8 @@
 # code of e6ccf87, taken before its panel-A arm, report and lint edits; panels B and D of seeds 0 and 1 first).
 # Table, verdicts, plots and compute per panel: cfpred experiment fig4-report --panel all --results results/fig4_stages
 # A seed's arms must share its GVF: fig4-report refuses a panel whose arms of one seed carry different
-# gvf_model_hash values (a stage rebuilt on another machine may differ; then run that seed's arms again on one).
+# gvf_model_hash values. A stage rebuilt on a fresh machine of this kind gave the same GVF hash (stage 0,
+# 2026-12-24: b3fc61b30a262817), so a seed's arms may span sessions; on another kind of machine, check the hash.
 export OMP_NUM_THREADS=1 CFPRED_THREADS=1 MUJOCO_GL=egl
 chain() {  # chain CORE SEED PANELS...: one seed's panels on one core
   local core=$1 seed=$2; shift 2
