@@ -164,3 +164,6 @@ for seed in 1 2 3; do
         --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 --label-depth 0.03 \
         --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_policy_seed$seed
 done
+# The same design on offline stage 1 (online seed 1; 2026-12-24, on a fresh machine):
+cfpred experiment protocol --out runs/p29/label30_o1_stop10 --seed 1 --drawn-grasps --offline-slot-shift 0.015 \
+    --pair-runs taught --stop-penalty 10 --label-depth 0.03 --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_offline_seed1
