@@ -159,6 +159,11 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     torque_stops = int(cells["torque stop (by joint)"].split()[0])
     endings = [cells[name] for name in ("called success", "workspace stop", "reflex", "time limit")]
     assert sum(map(int, endings)) + torque_stops == episodes  # each episode ends one way
+    targets = CliRunner().invoke(cli, ["experiment", "protocol-report", "--results", str(results), "--targets"])
+    assert targets.exit_code == 0, targets.output
+    target_header = [cell.strip() for cell in targets.output.splitlines()[0].strip("|").split("|")]
+    assert target_header == ["target", "noisy", "quiet", "met"]
+    assert targets.output.splitlines()[-1].startswith("| every target ")
     chosen = CliRunner().invoke(cli, ["experiment", "protocol-report", "--results", str(results), "--runs", "quiet"])
     assert chosen.exit_code == 0 and chosen.output.splitlines()[0].split("|")[2].strip() == "quiet", chosen.output
     with pytest.raises(

@@ -606,13 +606,16 @@ def grasp_study_command(draws: int, seed: int) -> None:
 @click.option("--results", type=DIRECTORY, default=Path("results/protocol"), show_default=True)
 @click.option("--runs", "names_text", default=None, help="Comma-separated run names to show (default: all).")
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None, help="Fig. 6 as a PNG here.")
-def protocol_report_command(results: Path, names_text: str | None, plot: Path | None) -> None:
+@click.option(
+    "--targets", is_flag=True, help="Only the protocol's open targets: each run's figure, met or not, on how many."
+)
+def protocol_report_command(results: Path, names_text: str | None, plot: Path | None, targets: bool) -> None:
     """The archived protocol runs (``protocol --results``) side by side: one column each."""
-    from cfpred.experiments.protocol_report import plot_training, protocol_report
+    from cfpred.experiments.protocol_report import plot_training, protocol_report, protocol_targets_report
 
     names = None if names_text is None else [name.strip() for name in names_text.split(",") if name.strip()]
     try:
-        click.echo(protocol_report(results, names))
+        click.echo(protocol_targets_report(results, names) if targets else protocol_report(results, names))
         if plot is not None:
             plot_training(results, plot, names)
     except (FileNotFoundError, ValueError) as error:

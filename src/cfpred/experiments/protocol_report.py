@@ -31,6 +31,19 @@ from cfpred.tables import format_table, rate_text
 from cfpred.task import SUCCESS_DEPTH
 
 
+def protocol_targets_report(results: Path, names: list[str] | None = None) -> str:
+    """The protocol's open targets (:data:`~cfpred.experiments.protocol_targets.TARGETS`) for the archived
+    runs under ``results`` (all, or those of ``names``): each run's figure, whether it meets each, on how many.
+
+    Raises:
+        FileNotFoundError: no such archived run.
+    """
+    from cfpred.experiments.protocol_targets import targets_table
+
+    runs = archived_runs(results, names)
+    return targets_table(runs, [_archived_figures(run) for run in runs])
+
+
 def _two_decimals(rate: float | None) -> str:
     """A rate as the table prints it; ``n/a`` for one that a protocol run from before it was measured lacks."""
     return "n/a" if rate is None else f"{rate:.2f}"
