@@ -167,3 +167,17 @@ done
 # The same design on offline stage 1 (online seed 1; 2026-12-24, on a fresh machine):
 cfpred experiment protocol --out runs/p29/label30_o1_stop10 --seed 1 --drawn-grasps --offline-slot-shift 0.015 \
     --pair-runs taught --stop-penalty 10 --label-depth 0.03 --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_offline_seed1
+# docs/real_robot.md, "A harder stop penalty; a lower entropy target at 30 mm" (2026-12-24): the 30 mm design with
+# the stop at reward -20 (offline stage 0, online seed 0, its offline stages built again: GVF hash efad75e571a24f28
+# as the stop-10 run's; offline stage 1, online seed 1, on runs/p29/label30_o1_stop10's offline stages, hard-linked),
+# and at -10 with --target-entropy -14 (offline stage 0, online seeds 0-3, on the rebuilt stage 0, hard-linked):
+cfpred experiment protocol --out runs/p29/label30_o0_stop20_policy_seed0 --seed 0 --drawn-grasps --offline-slot-shift 0.015 \
+    --pair-runs taught --stop-penalty 20 --label-depth 0.03 --results results/protocol/drawn_slot_15mm_taught_pair_stop20_label30
+cfpred experiment protocol --out runs/p29/label30_o1_stop20_policy_seed1 --seed 1 --policy-seed 1 --drawn-grasps \
+    --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 20 --label-depth 0.03 \
+    --results results/protocol/drawn_slot_15mm_taught_pair_stop20_label30_offline_seed1
+for seed in 0 1 2 3; do
+    cfpred experiment protocol --out runs/p29/label30_o0_stop10_e14_policy_seed$seed --seed 0 --policy-seed $seed \
+        --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 --label-depth 0.03 \
+        --target-entropy -14 --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_entropy_14$( [ $seed != 0 ] && echo _policy_seed$seed)
+done
