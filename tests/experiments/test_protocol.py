@@ -7,6 +7,7 @@ import dataclasses
 import json
 import re
 import shutil
+import warnings
 from pathlib import Path
 
 import pytest
@@ -294,6 +295,12 @@ def test_a_review_of_the_doubtful_calls_counts_what_it_would_have_asked_from_the
     assert answers == {"review_below": 0.99, "answers": 1, "overruled": 1, "answers_per_robot_hour": 83.3}
     assert _review_text(answers) == "calls below 0.99: 1 answers (1 overruled), 83 per robot hour"
     assert _review_text(None) == "none"
+    every_call_right = [{**r, "inserted": r["success"]} for r in rows]
+    write_logs(tmp_path, every_call_right, [])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no median of an empty list where no call was wrong
+        text = doubtful_call_review(tmp_path)
+    assert text is not None and "4 calls, 0 without an insertion; quartiles" in text
     unswitched = [{**r, "grasp_randomized": False} for r in rows]
     write_logs(tmp_path, unswitched, [])
     assert doubtful_call_review(tmp_path) is None

@@ -326,10 +326,12 @@ def doubtful_call_review(policy_run: Path) -> str | None:
         )
     headers = ["review the calls", f"calls asked per {OUTCOME_STEPS // 1000}k steps", "labels per robot hour"]
     headers += ["calls without an insertion among them", f"left unasked per {OUTCOME_STEPS // 1000}k steps"]
-    confidence = f"; the pair's confidence in those: median {np.median([e.call_confidence for e in wrong]):.4f}"
+    confidence = (
+        f"; the pair's confidence in those: median {np.median([e.call_confidence for e in wrong]):.4f}" if wrong else ""
+    )
     lead = (
         f"from the grasp switch on ({steps} steps, {len(calls)} calls, {len(wrong)} without an insertion"
-        f"{confidence if wrong else ''}; quartiles of the confidence of every call: "
+        f"{confidence}; quartiles of the confidence of every call: "
         f"{', '.join(f'{q:.4f}' for q in np.quantile([e.call_confidence for e in calls], (0.25, 0.5, 0.75)))})"
     )
     return f"{lead}\n{format_table(headers, rows)}"
