@@ -30,3 +30,11 @@ wait
 # 2026-12-24, a second session on the same machine (the stages still in runs/f28): panel A's other arms on stage 0
 # (chain 0 0 A, from a snapshot of the code of 7ea8d73: psi taken from panel B's oracle, classifier, pose_regression,
 # end_to_end, true_pose); panel A on stage 1 begun at the session's end (its out runs/f28/core1, where stage 1 is).
+# 2026-12-24, a third session on a fresh machine (nothing of runs/ left): stage 0 rebuilt (same GVF and classifier
+# hashes), then panel C on it, two jobs side by side (the oracle arm is panel A's classifier run, its twin):
+taskset -c 0 cfpred experiment fig4 --panel C --arms oracle,auxiliary,terminal --seeds 0, --offline-per-seed \
+  --offline runs/f28/core0 --out runs/f28/core0 --results results/fig4_stages --num-cpus 1 &
+taskset -c 1 cfpred experiment fig4 --panel C --arms vice,auxiliary_literal --seeds 0, --offline-per-seed \
+  --offline runs/f28/core0 --out runs/f28/core0c --results results/fig4_stages --num-cpus 1 &
+wait
+# and panel B_sac's auxiliary and oracle arms on stage 0 the same way (--panel B_sac --arms auxiliary / oracle).
