@@ -38,3 +38,8 @@ taskset -c 1 cfpred experiment fig4 --panel C --arms vice,auxiliary_literal --se
   --offline runs/f28/core0 --out runs/f28/core0c --results results/fig4_stages --num-cpus 1 &
 wait
 # and panel B_sac's auxiliary and oracle arms on stage 0 the same way (--panel B_sac --arms auxiliary / oracle).
+taskset -c 0 cfpred experiment fig4 --panel B_sac --arms auxiliary --seeds 0, --offline-per-seed \
+  --offline runs/f28/core0 --out runs/f28/core0 --results results/fig4_stages --num-cpus 1 &
+taskset -c 1 cfpred experiment fig4 --panel B_sac --arms oracle --seeds 0, --offline-per-seed \
+  --offline runs/f28/core0 --out runs/f28/core0c --results results/fig4_stages --num-cpus 1 &
+wait
