@@ -114,9 +114,7 @@ def test_train_policy_and_the_scenarios_run_on_the_franka_through_the_real_robot
     with pytest.raises(ValueError, match="--robot franka"):
         PolicyTrainConfig(**{**values, "robot": "simulated"}, robot_host=HOST)
     summary = train_policy(PolicyTrainConfig(**values, robot_host=HOST), tmp_path / "run", progress=False)
-    # Not robot_hours > 0: 40 steps are about 1.3 s of the arm's time, which rounds to 0.000 h (and less on a
-    # loaded machine, where a late period is not slept); the count itself: the test of the cell's robot time above.
-    assert summary["steps"] == 40 and summary["robot_hours"] >= 0.0
+    assert summary["steps"] == 40 and summary["robot_hours"] > 0
     # Fig. 7's tests on the Franka: the arm holds at the perturbation step while the operator moves things.
     from cfpred.experiments.scenarios import SLOT_SHIFT, Scenario, play_scenario
     from cfpred.rl.train import load_finished_run

@@ -72,6 +72,25 @@ def test_a_late_period_is_counted_and_the_schedule_restarts() -> None:
     assert clock.now - before == pytest.approx(CONTROL_DT)
 
 
+def test_robot_time_runs_through_a_motion_whatever_the_learner_takes_between_commands() -> None:
+    """The arm's time from a motion's first command to its last, at least a period per command: a learner
+    that takes 1 to 2 periods between commands (no sleep left) or stalls does not shorten it."""
+    driver, _, clock = _driver()
+    driver.command_joint_velocities(np.zeros(7))
+    assert driver.elapsed == pytest.approx(CONTROL_DT)
+    for pause in (0.005, 1.5 * CONTROL_DT, 0.2):  # within a period, past it (no sleep left), a stall
+        before, start = driver.elapsed, clock.now
+        clock.now += pause
+        driver.command_joint_velocities(np.zeros(7))
+        assert driver.elapsed - before == pytest.approx(clock.now - start)
+        assert clock.now - start >= CONTROL_DT - 1e-9  # never less than a period a command
+    driver.stop()
+    clock.now += 5.0  # the arm at rest (a grasp change, a reset): not its time
+    before = driver.elapsed
+    driver.command_joint_velocities(np.zeros(7))  # a new motion counts from its first command
+    assert driver.elapsed - before == pytest.approx(CONTROL_DT)
+
+
 def test_a_reflex_becomes_a_fault_that_recover_clears() -> None:
     driver, robot, _ = _driver()
     robot.fail_next_poll = True

@@ -22,6 +22,7 @@ from cfpred.experiments.protocol import (
     grasp_switch_index,
     inserted_before_switch,
 )
+from cfpred.experiments.protocol_targets import FALSE_CALLS_FIGURE, FINAL_INSERTED_FIGURE, targets_table
 from cfpred.experiments.scenarios import endings_text
 from cfpred.files import atomic_path
 from cfpred.rl.run_dir import SUCCESS_WINDOW, EpisodeRow, read_episodes
@@ -38,8 +39,6 @@ def protocol_targets_report(results: Path, names: list[str] | None = None) -> st
     Raises:
         FileNotFoundError: no such archived run.
     """
-    from cfpred.experiments.protocol_targets import targets_table
-
     runs = archived_runs(results, names)
     return targets_table(runs, [_archived_figures(run) for run in runs])
 
@@ -101,7 +100,7 @@ def _after_switch_rows(after: dict[str, float] | None) -> list[list[object]]:
     :func:`~cfpred.experiments.protocol.after_switch` returns; n/a where it returned None)."""
     return [
         [
-            "from the switch on: the pair's calls without an insertion, per 20k steps",
+            FALSE_CALLS_FIGURE,
             "n/a" if after is None else f"{after['false_calls_per_20k']:.1f}",
         ],
         [
@@ -408,7 +407,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
             f"{figures['final_success_rate_100']:.2f}",
         ],
         [
-            "final insertion rate (last 100 episodes, the simulator's ground truth)",
+            FINAL_INSERTED_FIGURE,
             _two_decimals(figures.get("final_inserted_rate_100")),
         ],
         ["classifier pair: held-out accuracy", rate_text(pair["accuracy"])],

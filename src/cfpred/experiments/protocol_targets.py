@@ -18,6 +18,12 @@ from typing import Any
 
 from cfpred.tables import format_table
 
+FALSE_CALLS_FIGURE = "from the switch on: the pair's calls without an insertion, per 20k steps"
+"""The figure's words, in the protocol's table (:func:`~cfpred.experiments.protocol_report.protocol_rows`) and here."""
+
+FINAL_INSERTED_FIGURE = "final insertion rate (last 100 episodes, the simulator's ground truth)"
+"""The figure's words, in the protocol's table and here."""
+
 SLOT_SCENARIOS = ("slot_0.005", "slot_0.01", "slot_moved")
 """The Fig. 7 scenarios with the slot moved by up to 1 cm (before the trial by 5 mm and 1 cm, during it by 1 cm)."""
 
@@ -25,8 +31,9 @@ SLOT_SCENARIOS = ("slot_0.005", "slot_0.01", "slot_moved")
 def _least_inserted_with_the_slot_moved(figures: dict[str, Any]) -> float | None:
     """The least inserted share over the :data:`SLOT_SCENARIOS` trials (None where the run lacks one)."""
     rows = {row["scenario"]: row for row in figures["scenarios"]}
-    rates = [rows[name].get("inserted_rate") if name in rows else None for name in SLOT_SCENARIOS]
-    return None if None in rates else min(rate for rate in rates if rate is not None)
+    if not all(name in rows and rows[name].get("inserted_rate") is not None for name in SLOT_SCENARIOS):
+        return None
+    return min(rows[name]["inserted_rate"] for name in SLOT_SCENARIOS)
 
 
 def _false_calls(figures: dict[str, Any]) -> float | None:
@@ -70,15 +77,8 @@ class ProtocolTarget:
 
 
 TARGETS = (
-    ProtocolTarget(
-        "from the switch on: the pair's calls without an insertion, per 20k steps", _false_calls, 2, True, 1
-    ),
-    ProtocolTarget(
-        "final insertion rate (last 100 episodes, the simulator's ground truth)",
-        lambda figures: figures.get("final_inserted_rate_100"),
-        0.85,
-        False,
-    ),
+    ProtocolTarget(FALSE_CALLS_FIGURE, _false_calls, 2, True, 1),
+    ProtocolTarget(FINAL_INSERTED_FIGURE, lambda figures: figures.get("final_inserted_rate_100"), 0.85, False),
     ProtocolTarget(
         f"Fig. 7, the slot moved up to 1 cm ({', '.join(SLOT_SCENARIOS)}): the least inserted",
         _least_inserted_with_the_slot_moved,

@@ -203,9 +203,12 @@ class FrankaPanda:
         self.period_seconds = 0.0
         """Their total length (s): ``periods`` over it is the control loop's rate."""
         self._last_command: float | None = None
+        self._command_end: float | None = None
         self.elapsed = 0.0
-        """Robot time spent so far (s): the clock's time inside commands, moves and stops, as the simulated
-        driver counts it (a resumed run sets it to where its log stopped)."""
+        """Robot time spent so far (s): the clock's time inside moves and stops, and within a velocity motion
+        the whole time from its first command to its last, the learner's time between commands included (the
+        arm moves on meanwhile), at least a control period per command as the simulated driver counts it (a
+        resumed run sets it to where its log stopped)."""
         try:
             self._check_end_effector(host)
         except RobotFault:
@@ -266,6 +269,9 @@ class FrankaPanda:
         franky = self._franky
         hold = franky.Duration(round(HOLD_MARGIN * CONTROL_DT * 1000))
         start = self._clock()
+        # Within a running motion the count goes on from the previous command's end, so the learner's time
+        # between two commands is the arm's too; a motion's first command counts from itself.
+        counted_from = start if self._next_tick is None or self._command_end is None else self._command_end
         if self._last_command is not None:
             self.periods += 1
             self.period_seconds += start - self._last_command
@@ -283,7 +289,8 @@ class FrankaPanda:
             self._next_tick = None
             raise RobotFault(f"{LOST_CONNECTION}: {error}") from error
         finally:
-            self.elapsed += self._clock() - start
+            self._command_end = self._clock()
+            self.elapsed += self._command_end - counted_from
         return self.read()
 
     def _keep_period(self) -> None:
