@@ -181,3 +181,20 @@ for seed in 0 1 2 3; do
         --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 --label-depth 0.03 \
         --target-entropy -14 --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_entropy_14$( [ $seed != 0 ] && echo _policy_seed$seed)
 done
+# docs/real_robot.md, "Where psi was when the 30 mm design's policies missed the hole" (2026-12-25): the finished
+# policies of the 30 mm design still on this machine replayed, 100 episodes each, with psi's scatter at the entrance
+# (results/policy_stops/tables.md, the section of that date):
+for run in label30_o0_stop20_policy_seed0 label30_o0_stop10_e14_policy_seed0 label30_o0_stop10_e14_policy_seed1 \
+    label30_o1_stop10 label30_o1_stop20_policy_seed1; do
+    cfpred experiment policy-stops runs/p29/$run/policy --drawn-grasps --episodes 100
+done
+for run in label30_o0_stop20_policy_seed0 label30_o1_stop10; do
+    cfpred experiment policy-stops runs/p29/$run/policy --taught-grasp --episodes 100
+done
+# The 30 mm design on offline stage 1, online seeds 0 and 2 (2026-12-25; runs/p29/label30_o1_stop10's offline stages,
+# hard-linked into each OUT):
+for seed in 0 2; do
+    cfpred experiment protocol --out runs/p29/label30_o1_stop10_policy_seed$seed --seed 1 --policy-seed $seed \
+        --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 --label-depth 0.03 \
+        --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_offline_seed1_policy_seed$seed
+done

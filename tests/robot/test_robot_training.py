@@ -273,21 +273,34 @@ def test_the_scenarios_move_the_workcells_slot_and_put_it_back(
         assert row["ending"] in ("success", "workspace stop", "reflex", "time limit") or "torque" in row["ending"]
         assert 1 <= row["steps"] <= 100 and np.isfinite(row["depth_before_end"]) and row["torque_before_end"] >= 0
     assert "| ending " in stops_table(rows) and "speed arriving at the entrance (mm/s)" in stops_table(rows)
+    arrived = [row for row in rows if row["arrival_lateral"] is not None]
+    assert all(np.all(np.isfinite(row["arrival_psi_error_xy"])) for row in arrived)
+    assert "psi's scatter arriving (mm)" in stops_table(rows) and (not arrived or "mean over" in stops_table(rows))
     result = CliRunner().invoke(cli, ["experiment", "policy-stops", str(tmp_path), "--episodes", "1"])
     assert result.exit_code != 0 and "Traceback" not in result.output  # not a run directory
 
 
-def test_the_stop_figures_read_the_step_before_the_stop_and_the_arrival_at_the_entrance() -> None:
-    from cfpred.experiments.policy_stops import episode_figures
+def test_the_stop_figures_read_the_step_before_the_stop_the_arrival_and_psis_scatter_about_its_bias() -> None:
+    from cfpred.experiments.policy_stops import episode_figures, stops_table
     from cfpred.sim.world import CONTROL_DT
 
     # The peg comes down 10 mm per step from 20 mm above the entrance, 2 mm off the axis, meets 60 Nm at the
-    # entrance, and the stop lifts it 40 mm (the last reading).
+    # entrance (psi 0.5 mm off the target there), and the stop lifts it 40 mm (the last reading).
     depths = [-20.0, -10.0, -4.0, -40.0]
-    readings = [{"depth": d, "lateral": 2.0, "torque": t} for d, t in zip(depths, [0.1, 0.2, 0.3, 0.0])]
+    readings = [
+        {"depth": d, "lateral": 2.0, "torque": t, "psi_error_xy": p}
+        for d, t, p in zip(depths, [0.1, 0.2, 0.3, 0.0], [None, [3.0, 0.0], [0.5, 0.0], [1.0, 0.0]])
+    ]
     figures = episode_figures(readings, "torque stop, joint 2")
     assert figures["depth_before_end"] == -4.0 and figures["torque_before_end"] == 0.3
     assert figures["arrival_speed"] == pytest.approx(6.0 / CONTROL_DT) and figures["arrival_lateral"] == 2.0
+    assert figures["arrival_psi_error_xy"] == [0.5, 0.0]
     assert figures["steps"] == 4 and figures["ending"] == "torque stop, joint 2"
-    never = episode_figures([{"depth": -30.0, "lateral": 5.0, "torque": 0.0}] * 3, "time limit")
-    assert never["arrival_speed"] is None and never["arrival_lateral"] is None
+    above = {"depth": -30.0, "lateral": 5.0, "torque": 0.0, "psi_error_xy": [1.0, 0.0]}
+    never = episode_figures([above] * 3, "time limit")
+    assert never["arrival_speed"] is None and never["arrival_lateral"] is None and never["arrival_psi_error_xy"] is None
+    # psi's bias (its mean error) is taken out of each episode's scatter: 3 mm right of the target on one, 1 mm
+    # on the other, so 2 mm of bias and 1 mm of scatter each.
+    rows = [dict(figures, arrival_psi_error_xy=[x, 0.0]) for x in (3.0, 1.0)]
+    table = stops_table(rows)
+    assert "2.00, 0.00 mm" in table and table.splitlines()[2].split("|")[-2].strip() == "1"

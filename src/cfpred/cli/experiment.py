@@ -322,8 +322,9 @@ def success_windows_command(runs: tuple[Path, ...], window: int) -> None:
     help="A grasp drawn for each episode (as training's after the grasp change), or the taught one.",
 )
 def policy_stops_command(run_dir: Path, episodes: int, seed: int, sample: bool, drawn_grasps: bool) -> None:
-    """Where a robot run's policy meets the safety monitor: depth, offset and torque before each stop, and how
-    fast each episode's peg arrived at the entrance (the simulated workcell's ground truth; ~1 s per episode)."""
+    """Where a robot run's policy meets the safety monitor: depth, offset and torque before each stop, how fast
+    and how far off the axis each episode's peg arrived at the entrance, and how far psi was off there (its bias
+    and each episode's scatter about it; the simulated workcell's ground truth; ~1 s per episode)."""
     from cfpred.experiments.policy_stops import stops_table
     from cfpred.threads import use_available_cores
 

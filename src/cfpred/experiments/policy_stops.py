@@ -9,7 +9,13 @@ the largest external joint torque the driver reads. Per episode it keeps
   stopped and lifted, whose torque says whether force built up or came in one control period), and
 - the step at which the tip first came within :data:`ENTRANCE_BAND` of the entrance (depth above
   ``-ENTRANCE_BAND``): how fast and how far off the axis the peg arrived there, on the same footing for
-  the episodes that inserted and those that were stopped.
+  the episodes that inserted and those that were stopped, and how far the run's psi was off there: its
+  gamma = 0 position read on the step before, against where the target then stood in the end-effector's
+  frame (the target of the peg's grasp, as the GVF's cumulant is), in that frame's x-y plane, across the
+  approach axis. The table splits that error into its mean over the replay's episodes (a bias, which a
+  policy can learn to allow for) and each episode's scatter about it (which it cannot): a peg that arrives
+  off the axis while psi's scatter is small points at the policy; one that arrives where it is large, at
+  the GVF.
 
 The policy acts as in training (sampled actions, ``sample=True``) or as in the scenarios (deterministic),
 with the peg at the taught grasp or at a grasp drawn for each episode (``drawn_grasps``: as the protocol's
@@ -22,15 +28,19 @@ import itertools
 import logging
 import statistics
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cfpred.episodes import Policy, Step, deterministic, run_episode
 from cfpred.progress import Progress
+from cfpred.robot.target import TaughtTarget
 from cfpred.seeding import stream_seed
 from cfpred.sim.world import CONTROL_DT
 from cfpred.tables import format_table
+
+if TYPE_CHECKING:
+    from cfpred.gvf.model import GVFModel
 
 logger = logging.getLogger(__name__)
 
@@ -42,17 +52,22 @@ STOP_GRASPS = "stop-grasps"
 """The random stream of the replay's drawn grasps."""
 
 
-def _reading(cell: Any) -> dict[str, float]:
-    """The ground truth and the driver's torques now, in mm and Nm."""
+def _reading(cell: Any, target: TaughtTarget, predicted: np.ndarray | None) -> dict[str, Any]:
+    """The ground truth and the driver's torques now, in mm and Nm, and ``predicted`` (psi's gamma = 0
+    position read on the step before, m, or None) less where the grasp's target stands now: its x and y in
+    the end-effector's frame, mm."""
     truth = cell.world.ground_truth()
+    reading = cell.driver.read()
+    position = cell.grasp_target(target).relative_to(reading.ee_pose)[:3]
     return {
         "depth": 1000 * float(truth["insertion_depth"]),
         "lateral": 1000 * float(truth["lateral_error"]),
-        "torque": float(np.max(np.abs(cell.driver.read().external_torques))),
+        "torque": float(np.max(np.abs(reading.external_torques))),
+        "psi_error_xy": None if predicted is None else [1000 * float(e) for e in (predicted - position)[:2]],
     }
 
 
-def episode_figures(readings: list[dict[str, float]], ending: str) -> dict[str, Any]:
+def episode_figures(readings: list[dict[str, Any]], ending: str) -> dict[str, Any]:
     """One episode's figures from its per-step readings (the last one after the stop's lift, if any)."""
     before = readings[-2] if len(readings) > 1 else readings[-1]
     speeds = [(b["depth"] - a["depth"]) / CONTROL_DT for a, b in itertools.pairwise(readings)]
@@ -65,15 +80,19 @@ def episode_figures(readings: list[dict[str, float]], ending: str) -> dict[str, 
         "torque_before_end": before["torque"],
         "arrival_speed": speeds[arrival - 1] if arrival else None,  # mm/s along the axis, + downwards
         "arrival_lateral": readings[arrival]["lateral"] if arrival is not None else None,
+        "arrival_psi_error_xy": readings[arrival].get("psi_error_xy") if arrival is not None else None,
     }
 
 
-def _replay_episode(env: Any, cell: Any, policy: Policy, seed: int) -> tuple[str, list[dict[str, float]]]:
+def _replay_episode(env: Any, cell: Any, policy: Policy, gvf: GVFModel, seed: int) -> tuple[str, list[dict[str, Any]]]:
     """One seeded episode: what ended it (``time limit`` when nothing else did) and its per-step readings."""
-    readings: list[dict[str, float]] = []
+    readings: list[dict[str, Any]] = []
+    target = env.get_wrapper_attr("target")
+    predicted: list[np.ndarray | None] = [None]  # psi's gamma = 0 position on the step before
 
     def read(_: Step) -> None:
-        readings.append(_reading(cell))
+        readings.append(_reading(cell, target, predicted[0]))
+        predicted[0] = gvf.predict(env.get_wrapper_attr("last_observation"))[:3]
 
     played = run_episode(env, policy, seed, on_step=read)
     return played.ending or "time limit", readings
@@ -88,12 +107,16 @@ def replay_stops(
         FileNotFoundError: the run has not been trained to the end.
         ValueError: the run is not on the simulated workcell (a real arm has no ground truth to read).
     """
+    from cfpred.gvf import load
     from cfpred.rl.train import load_finished_run
 
     config, env, agent = load_finished_run(Path(run_dir))
     try:
         if config.robot != "simulated":
             raise ValueError(f"{run_dir} ran on robot {config.robot!r}: only the simulated workcell's truth is known")
+        if config.gvf is None:
+            raise ValueError(f"{run_dir} ran without a GVF (state {config.state!r}): no psi to score")
+        gvf = load(config.gvf)
         cell = env.get_wrapper_attr("workcell")
         sampled: Policy = lambda observation, _: agent.predict(observation, deterministic=False)[0]
         policy = sampled if sample else deterministic(agent)
@@ -102,7 +125,7 @@ def replay_stops(
         for episode in range(episodes):
             if drawn_grasps:
                 cell.regrasp(np.random.default_rng(stream_seed(seed, STOP_GRASPS, episode)))
-            ending, readings = _replay_episode(env, cell, policy, stream_seed(seed, STOP_EPISODES, episode))
+            ending, readings = _replay_episode(env, cell, policy, gvf, stream_seed(seed, STOP_EPISODES, episode))
             rows.append(episode_figures(readings, ending))
             progress.step(f"episode {episode}: {rows[-1]['ending']}")
         cell.nominal_grasp()
@@ -123,7 +146,15 @@ def _median(values: list[float | None]) -> float | str:
 
 
 def stops_table(rows: list[dict[str, Any]]) -> str:
-    """Per ending: episodes, and medians of the step before the end and of the arrival at the entrance."""
+    """Per ending: episodes, and medians of the step before the end and of the arrival at the entrance; then
+    psi's mean error arriving (its bias), which the table's last column is each episode's scatter about."""
+    errors = [r["arrival_psi_error_xy"] for r in rows if r.get("arrival_psi_error_xy") is not None]
+    bias = np.mean(errors, axis=0) if errors else np.zeros(2)
+
+    def scatter(row: dict[str, Any]) -> float | None:
+        error = row.get("arrival_psi_error_xy")
+        return None if error is None else float(np.linalg.norm(np.asarray(error) - bias))
+
     kinds = sorted({_kind(r["ending"]) for r in rows}, key=lambda k: (k != "success", k))
     body = []
     for kind in kinds:
@@ -137,9 +168,16 @@ def stops_table(rows: list[dict[str, Any]]) -> str:
                 _median([r["torque_before_end"] for r in group]),
                 _median([r["arrival_speed"] for r in group]),
                 _median([r["arrival_lateral"] for r in group]),
+                _median([scatter(r) for r in group]),
             ]
         )
     headers = ["ending", "episodes", "depth before the end (mm)", "off axis before the end (mm)"]
     headers += ["largest torque before the end (Nm)", "speed arriving at the entrance (mm/s)"]
-    headers += ["off axis arriving (mm)"]
-    return format_table(headers, body)
+    headers += ["off axis arriving (mm)", "psi's scatter arriving (mm)"]
+    table = format_table(headers, body)
+    if not errors:
+        return table
+    return (
+        f"{table}\npsi's gamma = 0 position arriving, less where the target stood (end-effector x, y; mean over "
+        f"{len(errors)} episodes): {bias[0]:.2f}, {bias[1]:.2f} mm; the scatter is each episode's distance from it"
+    )
