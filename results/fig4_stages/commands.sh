@@ -43,3 +43,11 @@ taskset -c 0 cfpred experiment fig4 --panel B_sac --arms auxiliary --seeds 0, --
 taskset -c 1 cfpred experiment fig4 --panel B_sac --arms oracle --seeds 0, --offline-per-seed \
   --offline runs/f28/core0 --out runs/f28/core0c --results results/fig4_stages --num-cpus 1 &
 wait
+# 2026-12-25, a fourth session on the same machine as the third (stage 0 still in runs/f28/core0): panel B_sac's other
+# arms on stage 0, and stage 1 built again in runs/f28/core1 (GVF hash 6317a78547de92c5, as in 2026-12-24's) with
+# panel A's classifier, pose_regression and true_pose arms on it (end_to_end left for a session with 70 minutes of a core):
+taskset -c 0 cfpred experiment fig4 --panel B_sac --arms vice,terminal,auxiliary_literal --seeds 0, --offline-per-seed \
+  --offline runs/f28/core0 --out runs/f28/core0 --results results/fig4_stages --num-cpus 1 &
+taskset -c 1 cfpred experiment fig4 --panel A --arms classifier,pose_regression,true_pose --seeds 1, --offline-per-seed \
+  --out runs/f28/core1 --results results/fig4_stages --num-cpus 1 &
+wait
