@@ -51,3 +51,11 @@ taskset -c 0 cfpred experiment fig4 --panel B_sac --arms vice,terminal,auxiliary
 taskset -c 1 cfpred experiment fig4 --panel A --arms classifier,pose_regression,true_pose --seeds 1, --offline-per-seed \
   --out runs/f28/core1 --results results/fig4_stages --num-cpus 1 &
 wait
+# and then panel B_sac on stage 1 (stage 1's out runs/f28/core1, a second job's runs/f28/core1c), two arms at a time:
+taskset -c 0 cfpred experiment fig4 --panel B_sac --arms auxiliary,vice --seeds 1, --offline-per-seed \
+  --offline runs/f28/core1 --out runs/f28/core1 --results results/fig4_stages --num-cpus 1 &
+taskset -c 1 cfpred experiment fig4 --panel B_sac --arms oracle,terminal --seeds 1, --offline-per-seed \
+  --offline runs/f28/core1 --out runs/f28/core1c --results results/fig4_stages --num-cpus 1 &
+wait
+taskset -c 0 cfpred experiment fig4 --panel B_sac --arms auxiliary_literal --seeds 1, --offline-per-seed \
+  --offline runs/f28/core1 --out runs/f28/core1 --results results/fig4_stages --num-cpus 1
