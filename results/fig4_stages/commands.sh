@@ -59,3 +59,9 @@ taskset -c 1 cfpred experiment fig4 --panel B_sac --arms oracle,terminal --seeds
 wait
 taskset -c 0 cfpred experiment fig4 --panel B_sac --arms auxiliary_literal --seeds 1, --offline-per-seed \
   --offline runs/f28/core1 --out runs/f28/core1 --results results/fig4_stages --num-cpus 1
+# and panel C on stage 1, its oracle arm panel A's classifier run (a twin), auxiliary and vice side by side:
+taskset -c 0 cfpred experiment fig4 --panel C --arms oracle,auxiliary --seeds 1, --offline-per-seed \
+  --offline runs/f28/core1 --out runs/f28/core1 --results results/fig4_stages --num-cpus 1 &
+taskset -c 1 cfpred experiment fig4 --panel C --arms vice --seeds 1, --offline-per-seed \
+  --offline runs/f28/core1 --out runs/f28/core1c --results results/fig4_stages --num-cpus 1 &
+wait
