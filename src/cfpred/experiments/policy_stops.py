@@ -10,12 +10,12 @@ the largest external joint torque the driver reads. Per episode it keeps
 - the step at which the tip first came within :data:`ENTRANCE_BAND` of the entrance (depth above
   ``-ENTRANCE_BAND``): how fast and how far off the axis the peg arrived there, on the same footing for
   the episodes that inserted and those that were stopped, and how far the run's psi was off there: its
-  gamma = 0 position read on the step before, against where the target then stood in the end-effector's
-  frame (the target of the peg's grasp, as the GVF's cumulant is), in that frame's x-y plane, across the
-  approach axis. The table splits that error into its mean over the replay's episodes (a bias, which a
-  policy can learn to allow for) and each episode's scatter about it (which it cannot): a peg that arrives
-  off the axis while psi's scatter is small points at the policy; one that arrives where it is large, at
-  the GVF.
+  gamma = 0 position on the step before (the ``info["psi"]`` the policy's state was built from), against
+  where the target then stood in the end-effector's frame (the target of the peg's grasp, as the GVF's
+  cumulant is), in that frame's x-y plane, across the approach axis. The table splits that error into its
+  mean over the replay's episodes (a bias, which a policy can learn to allow for) and each episode's
+  scatter about it (which it cannot): a peg that arrives off the axis while psi's scatter is small points
+  at the policy; one that arrives where it is large, at the GVF.
 
 The policy acts as in training (sampled actions, ``sample=True``) or as in the scenarios (deterministic),
 with the peg at the taught grasp or at a grasp drawn for each episode (``drawn_grasps``: as the protocol's
@@ -28,7 +28,7 @@ import itertools
 import logging
 import statistics
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -38,9 +38,6 @@ from cfpred.robot.target import TaughtTarget
 from cfpred.seeding import stream_seed
 from cfpred.sim.world import CONTROL_DT
 from cfpred.tables import format_table
-
-if TYPE_CHECKING:
-    from cfpred.gvf.model import GVFModel
 
 logger = logging.getLogger(__name__)
 
@@ -80,19 +77,22 @@ def episode_figures(readings: list[dict[str, Any]], ending: str) -> dict[str, An
         "torque_before_end": before["torque"],
         "arrival_speed": speeds[arrival - 1] if arrival else None,  # mm/s along the axis, + downwards
         "arrival_lateral": readings[arrival]["lateral"] if arrival is not None else None,
-        "arrival_psi_error_xy": readings[arrival].get("psi_error_xy") if arrival is not None else None,
+        "arrival_psi_error_xy": readings[arrival]["psi_error_xy"] if arrival is not None else None,
     }
 
 
-def _replay_episode(env: Any, cell: Any, policy: Policy, gvf: GVFModel, seed: int) -> tuple[str, list[dict[str, Any]]]:
+def _replay_episode(env: Any, cell: Any, policy: Policy, seed: int) -> tuple[str, list[dict[str, Any]]]:
     """One seeded episode: what ended it (``time limit`` when nothing else did) and its per-step readings."""
     readings: list[dict[str, Any]] = []
     target = env.get_wrapper_attr("target")
-    predicted: list[np.ndarray | None] = [None]  # psi's gamma = 0 position on the step before
+    predicted: np.ndarray | None = None  # psi's gamma = 0 position on the step before
 
-    def read(_: Step) -> None:
-        readings.append(_reading(cell, target, predicted[0]))
-        predicted[0] = gvf.predict(env.get_wrapper_attr("last_observation"))[:3]
+    def read(step: Step) -> None:
+        nonlocal predicted
+        if "psi" not in step.info:
+            raise ValueError("the run's state and reward read no psi: this replay scores psi where the peg arrives")
+        readings.append(_reading(cell, target, predicted))
+        predicted = step.info["psi"][:3]
 
     played = run_episode(env, policy, seed, on_step=read)
     return played.ending or "time limit", readings
@@ -105,18 +105,15 @@ def replay_stops(
 
     Raises:
         FileNotFoundError: the run has not been trained to the end.
-        ValueError: the run is not on the simulated workcell (a real arm has no ground truth to read).
+        ValueError: the run is not on the simulated workcell (a real arm has no ground truth to read), or its
+            policy reads no psi.
     """
-    from cfpred.gvf import load
     from cfpred.rl.train import load_finished_run
 
     config, env, agent = load_finished_run(Path(run_dir))
     try:
         if config.robot != "simulated":
             raise ValueError(f"{run_dir} ran on robot {config.robot!r}: only the simulated workcell's truth is known")
-        if config.gvf is None:
-            raise ValueError(f"{run_dir} ran without a GVF (state {config.state!r}): no psi to score")
-        gvf = load(config.gvf)
         cell = env.get_wrapper_attr("workcell")
         sampled: Policy = lambda observation, _: agent.predict(observation, deterministic=False)[0]
         policy = sampled if sample else deterministic(agent)
@@ -125,7 +122,7 @@ def replay_stops(
         for episode in range(episodes):
             if drawn_grasps:
                 cell.regrasp(np.random.default_rng(stream_seed(seed, STOP_GRASPS, episode)))
-            ending, readings = _replay_episode(env, cell, policy, gvf, stream_seed(seed, STOP_EPISODES, episode))
+            ending, readings = _replay_episode(env, cell, policy, stream_seed(seed, STOP_EPISODES, episode))
             rows.append(episode_figures(readings, ending))
             progress.step(f"episode {episode}: {rows[-1]['ending']}")
         cell.nominal_grasp()
@@ -148,11 +145,11 @@ def _median(values: list[float | None]) -> float | str:
 def stops_table(rows: list[dict[str, Any]]) -> str:
     """Per ending: episodes, and medians of the step before the end and of the arrival at the entrance; then
     psi's mean error arriving (its bias), which the table's last column is each episode's scatter about."""
-    errors = [r["arrival_psi_error_xy"] for r in rows if r.get("arrival_psi_error_xy") is not None]
+    errors = [r["arrival_psi_error_xy"] for r in rows if r["arrival_psi_error_xy"] is not None]
     bias = np.mean(errors, axis=0) if errors else np.zeros(2)
 
     def scatter(row: dict[str, Any]) -> float | None:
-        error = row.get("arrival_psi_error_xy")
+        error = row["arrival_psi_error_xy"]
         return None if error is None else float(np.linalg.norm(np.asarray(error) - bias))
 
     kinds = sorted({_kind(r["ending"]) for r in rows}, key=lambda k: (k != "success", k))
