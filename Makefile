@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/pixel_speed.py
 	$(BIN)/python benchmarks/core_sharing.py
 	$(BIN)/python benchmarks/learner_placement.py
+	$(BIN)/python benchmarks/collect_speed.py
 
 clean:
 	rm -rf $(VENV) demo .pytest_cache

@@ -182,14 +182,16 @@ def test_verdicts_follow_the_interval_of_the_difference(tmp_path: Path) -> None:
     for seed in range(3):
         _fake_run(tmp_path, good, seed, [True] * 100)
         _fake_run(tmp_path, bad, seed, [False] * 100)
-        _fake_run(tmp_path, noisy, seed, [seed == 0] * 100)
+        _fake_run(tmp_path, noisy, seed, [seed < 2] * 100)  # final 0.67: it learns, on 2 seeds of 3
     report = panel_report(panel, tmp_path, steps=1000, plot=tmp_path / "panel.png")
     lines = report.splitlines()
     assert any(line.startswith("good beats bad: agrees") for line in lines)
     assert any(line.startswith("bad beats good: disagrees") for line in lines)
     assert any(line.startswith("noisy beats bad: not resolved at 3 seeds") for line in lines)
     assert "means 0.99 and 0.00; P(improvement) 1.00 [1.00, 1.00]; 3 seeds)" in report  # good beats bad
-    assert any(line.startswith("bad matches bad: agrees") for line in lines)
+    assert any(
+        line.startswith("bad matches bad: not decided: neither arm learns (final rates 0.00 and 0.00") for line in lines
+    )
     assert any(line.startswith("good beats absent: not tested") for line in lines)
     assert (tmp_path / "panel.png").stat().st_size > 0
 

@@ -43,3 +43,21 @@ def test_prior_transitions_match_a_replay_through_the_online_env(tiny_gvf_dir, t
         rewards.append(reward_then)
     assert len(set(rewards)) > 1 or reward == "terminal"  # dense rewards vary along the episode
     env.close()
+
+
+def test_a_loaded_dataset_gives_the_same_transitions_and_another_one_is_refused(
+    tiny_gvf_dir, tiny_dataset_dir, tmp_path
+) -> None:
+    """The pipeline hands over the dataset it loaded for the GVF; it must be the prior data's directory's."""
+    from cfpred.data import CollectionConfig, collect
+
+    config = PolicyTrainConfig(gvf=str(tiny_gvf_dir), action_scale=0.3)
+    env = make_online_env(config, load(tiny_gvf_dir))
+    read = prior_transitions(tiny_dataset_dir, env, config)
+    handed = prior_transitions(tiny_dataset_dir, env, config, load_dataset(tiny_dataset_dir))
+    assert len(read) == len(handed) > 0
+    assert all(np.array_equal(a.observation, b.observation) and a.reward == b.reward for a, b in zip(read, handed))
+    other = load_dataset(collect(tmp_path / "other", CollectionConfig(runs=1, seed=99, max_steps=5), progress=False))
+    with pytest.raises(ValueError, match="is not the dataset in .*: their episodes differ"):
+        prior_transitions(tiny_dataset_dir, env, config, other)
+    env.close()

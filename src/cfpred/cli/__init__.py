@@ -131,14 +131,21 @@ def rollout(controller_name: ControllerName, episodes: int, seed: int, video: Pa
 @click.option("--out", type=DIRECTORY, required=True, help="Dataset directory to create.")
 @collection_options
 @click.option("--fixed-slot", is_flag=True, help="Hold the slot at the centre of its ranges (the paper's real world).")
+@click.option(
+    "--workers",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Processes that collect episodes, each on a core (default: one per idle core); the dataset is the same.",
+)
 @click.pass_context
-def collect(context: click.Context, out: Path, fixed_slot: bool, **values: Any) -> None:
+def collect(context: click.Context, out: Path, fixed_slot: bool, workers: int | None, **values: Any) -> None:
     """Collect offline runs with PBVS and random controllers into a Minari dataset (resumable)."""
     from cfpred.data import collect as collect_dataset
+    from cfpred.threads import thread_count
 
     config = collection_config(context, randomize_slot=not fixed_slot, **values)
     try:
-        collect_dataset(out, config)
+        collect_dataset(out, config, workers=workers or thread_count())
     except (FileExistsError, ValueError) as error:
         raise click.UsageError(str(error)) from error
     click.echo(f"dataset written to {out}")

@@ -60,3 +60,9 @@ _add_benchmark(
     "The loop's env steps/s with the learner in a child process against a Ray actor on another node.",
     2000,
 )
+_add_benchmark(
+    "collect",
+    "collect_speed",
+    "A collection in one process and with helpers on the other cores: seconds, speed-up, the same dataset.",
+    2000,
+)

@@ -42,6 +42,7 @@ import cfpred
 from cfpred.controllers.base import Controller
 from cfpred.controllers.factory import make_controller
 from cfpred.controllers.settings import ControllerName
+from cfpred.data.ahead import EpisodesAhead
 from cfpred.data.config import CollectionConfig
 from cfpred.data.dataset import (
     DATASET_FILES,
@@ -250,8 +251,11 @@ class PlannedEpisode:
         return make_controller(self.controller, settings)
 
 
-def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[PlannedEpisode]:
-    """Every episode to collect, in order.
+def _episode_plan(
+    config: CollectionConfig, shards: Path
+) -> Iterator[tuple[PlannedEpisode, dict[ControllerName, int] | None]]:
+    """Every episode to collect, in order, each with the transitions its budgets have left before it (None
+    without a budget).
 
     With a transition budget (``config.by_transitions``) the next episode depends on the lengths of those
     before it, read from their shards: the caller writes each episode's shard before asking for the next,
@@ -261,23 +265,13 @@ def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[PlannedEpi
     """
     if not config.by_transitions:
         for index, name in enumerate(config.controller_names()):
-            yield PlannedEpisode(index, name, config.max_steps)
+            yield PlannedEpisode(index, name, config.max_steps), None
         return
-    left: dict[ControllerName, int] = dict.fromkeys(BUDGET_CONTROLLERS, config.transitions_per_controller)
+    left = full_budgets(config)
     index = 0
-    while open_names := [name for name, count in left.items() if count > 0]:
-        draw = np.random.default_rng(stream_seed(config.seed, COLLECTION_ORDER, index))
-        # Drawn only with a handover fraction, so that the paper's plan (none) is the same draw for draw.
-        if len(open_names) == 2 and config.handover_fraction > 0 and draw.random() < config.handover_fraction:
-            low, high = config.handover_steps
-            handover = min(int(draw.integers(low, high + 1)), left["pbvs"])
-            planned = PlannedEpisode(
-                index, "pbvs_then_random", min(config.max_steps, handover + left["random"]), handover
-            )
-        else:
-            name = open_names[int(draw.integers(len(open_names)))]
-            planned = PlannedEpisode(index, name, min(config.max_steps, left[name]))
-        yield planned
+    while any(count > 0 for count in left.values()):
+        planned = planned_episode(config, index, left)
+        yield planned, dict(left)
         shard = _read_shard(_shard_path(shards, index))
         if shard is None:
             raise RuntimeError(f"episode {index}'s shard was not written before the next episode was planned")
@@ -288,6 +282,30 @@ def _episode_plan(config: CollectionConfig, shards: Path) -> Iterator[PlannedEpi
             left["pbvs"] -= min(planned.handover_step, steps)
             left["random"] -= max(0, steps - planned.handover_step)
         index += 1
+
+
+def full_budgets(config: CollectionConfig) -> dict[ControllerName, int]:
+    """The transitions each budget controller has left before a budget collection's first episode."""
+    return dict.fromkeys(BUDGET_CONTROLLERS, config.transitions_per_controller)
+
+
+def planned_episode(config: CollectionConfig, index: int, left: Mapping[ControllerName, int]) -> PlannedEpisode:
+    """Episode ``index`` of a budget collection whose controllers have ``left`` transitions to go (at least
+    one of them some): its controller drawn from its own seeded stream, its limits kept within the budgets.
+
+    While the budgets have a full episode left, the plan of an episode is a function of its index and of
+    which budgets are open alone, which is what lets :mod:`cfpred.data.ahead` collect episodes before the
+    ones ahead of them are done.
+    """
+    open_names = [name for name, count in left.items() if count > 0]
+    draw = np.random.default_rng(stream_seed(config.seed, COLLECTION_ORDER, index))
+    # Drawn only with a handover fraction, so that the paper's plan (none) is the same draw for draw.
+    if len(open_names) == 2 and config.handover_fraction > 0 and draw.random() < config.handover_fraction:
+        low, high = config.handover_steps
+        handover = min(int(draw.integers(low, high + 1)), left["pbvs"])
+        return PlannedEpisode(index, "pbvs_then_random", min(config.max_steps, handover + left["random"]), handover)
+    name = open_names[int(draw.integers(len(open_names)))]
+    return PlannedEpisode(index, name, min(config.max_steps, left[name]))
 
 
 def _assemble(
@@ -383,18 +401,22 @@ def _simulator(config: CollectionConfig) -> EpisodeSource:
     return EpisodeSource(env, PEG_IN_HOLE_ID, sim_state=env.get_state)
 
 
-def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: bool = True) -> Path:
-    """Collects the dataset into ``out`` (resuming an interrupted run); returns ``out``.
+def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: bool = True, workers: int = 1) -> Path:
+    """Collects the dataset into ``out`` (resuming an interrupted run) in ``workers`` processes; returns ``out``.
 
     A dataset that ``config`` already collected into ``out`` is kept as it is (a run killed between putting
-    its dataset in place and exiting is finished), so running one command again never loses work.
+    its dataset in place and exiting is finished), so running one command again never loses work. With
+    ``workers`` above 1, helper processes collect episodes ahead (:mod:`cfpred.data.ahead`): the same
+    dataset, sooner, on as many cores.
 
     Raises:
         FileExistsError: ``out`` already holds something else (another configuration's dataset, say).
         ValueError: a partial collection at ``out.partial`` was started with a different configuration.
         DirectoryLockedError: another process is collecting into ``out``.
     """
-    return _collect_locked(out, config, progress, lambda: _simulator(config), close_env=True)
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    return _collect_locked(out, config, progress, lambda: _simulator(config), close_env=True, workers=workers)
 
 
 def collect_on_robot(
@@ -496,7 +518,12 @@ def slot_shift_of(robot: Mapping[str, Any]) -> float:
 
 
 def _collect_locked(
-    out: Path, config: CollectionConfig, progress: bool, open_source: Callable[[], EpisodeSource], close_env: bool
+    out: Path,
+    config: CollectionConfig,
+    progress: bool,
+    open_source: Callable[[], EpisodeSource],
+    close_env: bool,
+    workers: int = 1,
 ) -> Path:
     """Collects into ``out`` from the source ``open_source`` gives, under ``out``'s lock; closes the source's
     env after when ``close_env`` (a robot env's cell belongs to the caller)."""
@@ -504,14 +531,14 @@ def _collect_locked(
     with directory_lock(out):
         source = open_source()
         try:
-            return _collect(out, config, progress, source)
+            return _collect(out, config, progress, source, workers)
         finally:
             if close_env:
                 source.env.close()
 
 
-def _collect(out: Path, config: CollectionConfig, progress: bool, source: EpisodeSource) -> Path:
-    """:func:`collect` under its lock, with the source's env open."""
+def _collect(out: Path, config: CollectionConfig, progress: bool, source: EpisodeSource, workers: int) -> Path:
+    """:func:`collect` under its lock, with the source's env open and ``workers - 1`` helpers (a simulator's)."""
     from tqdm import tqdm
 
     partial = out.with_name(out.name + ".partial")
@@ -538,16 +565,20 @@ def _collect(out: Path, config: CollectionConfig, progress: bool, source: Episod
 
     plan: list[PlannedEpisode] = []
     total = None if config.by_transitions else config.runs
-    with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
-        for planned in _episode_plan(config, shards):
-            plan.append(planned)
-            path = _shard_path(shards, planned.index)
-            if _read_shard(path) is None:
-                controller = planned.make_controller(config)
-                _write_shard(
-                    path, run_collection_episode(source, controller, config.seed + planned.index, planned.max_steps)
-                )
-            bar.update(1)
+    ahead = EpisodesAhead(config, partial, workers) if workers > 1 else None
+    try:
+        with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
+            for planned, left in _episode_plan(config, shards):
+                plan.append(planned)
+                path = _shard_path(shards, planned.index)
+                if _read_shard(path) is None and not (ahead is not None and ahead.take(planned, left, path)):
+                    controller = planned.make_controller(config)
+                    episode = run_collection_episode(source, controller, config.seed + planned.index, planned.max_steps)
+                    _write_shard(path, episode)
+                bar.update(1)
+    finally:
+        if ahead is not None:
+            ahead.stop()
     _assemble(shards, partial / "dataset", config, source, plan)
     os.replace(partial / "dataset", out)
     shutil.rmtree(partial)

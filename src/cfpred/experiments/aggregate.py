@@ -23,7 +23,7 @@ from cfpred.experiments.intervals import (
     mean_curve,
     probability_of_improvement,
 )
-from cfpred.experiments.panels import MATCH_MARGIN, MIN_VERDICT_SEEDS, Arm, Claim, Panel
+from cfpred.experiments.panels import LEARNING_FLOOR, MATCH_MARGIN, MIN_VERDICT_SEEDS, Arm, Claim, Panel
 from cfpred.rl.run_dir import EpisodeRow, read_episodes
 from cfpred.tables import format_table
 
@@ -148,7 +148,7 @@ def panel_table(runs: dict[str, ArmRuns], seed: int = 0) -> str:
 @dataclasses.dataclass(frozen=True)
 class ClaimTest:
     """A claim tested on a panel's runs: the two arms' mean success over the shorter budget, the difference
-    and the probability of improvement with their intervals, and the verdict they give."""
+    and the probability of improvement with their intervals, their final rates, and the verdict they give."""
 
     claim: Claim
     horizon: int
@@ -157,16 +157,26 @@ class ClaimTest:
     difference: Estimate
     improvement: Estimate
     seeds: int
+    finals: tuple[float, float]
+    """The two arms' final success rates (last 100 episodes), each the mean over its seeds."""
 
     @property
     def verdict(self) -> str:
-        """``agrees`` or ``disagrees`` where the difference's interval clears :attr:`bar`, with at least
-        :data:`MIN_VERDICT_SEEDS` seeds per arm; else ``not resolved at N seeds``."""
+        """``not decided`` where neither arm reaches :data:`LEARNING_FLOOR`; ``agrees`` or ``disagrees`` where
+        the difference's interval clears :attr:`bar`, with at least :data:`MIN_VERDICT_SEEDS` seeds per arm;
+        else ``not resolved at N seeds``."""
+        if not self.learns:
+            return "not decided: neither arm learns"
         if self.seeds >= MIN_VERDICT_SEEDS and self.difference.low > self.bar:
             return "agrees"
         if self.seeds >= MIN_VERDICT_SEEDS and self.difference.high < self.bar:
             return "disagrees"
         return f"not resolved at {self.seeds} seed{'s' if self.seeds != 1 else ''}"
+
+    @property
+    def learns(self) -> bool:
+        """Whether one arm at least ends at :data:`LEARNING_FLOOR` or above."""
+        return max(self.finals) >= LEARNING_FLOOR
 
     @property
     def bar(self) -> float:
@@ -177,8 +187,10 @@ class ClaimTest:
         """``"psi beats classifier: agrees (difference in mean success 0.68 [0.66, 0.70] ...)"``."""
         claim = self.claim
         over = f" over the first {self.horizon:,} steps" if self.cut else ""
+        finals = "" if self.learns else f"final rates {self.finals[0]:.2f} and {self.finals[1]:.2f}; "
         return (
-            f"{claim.method} {claim.relation} {claim.baseline}: {self.verdict} (difference in mean success{over} "
+            f"{claim.method} {claim.relation} {claim.baseline}: {self.verdict} "
+            f"({finals}difference in mean success{over} "
             f"{self.difference.text()}, threshold {self.bar:+.1f}; means {self.means[0]:.2f} and {self.means[1]:.2f}; "
             f"P(improvement) {self.improvement.text()}; {self.seeds} seed{'s' if self.seeds != 1 else ''})"
         )
@@ -190,8 +202,9 @@ def judge_claim(claim: Claim, runs: dict[str, ArmRuns], seed: int = 0) -> ClaimT
     ``beats`` agrees when the 95 % interval of the difference in mean success over the run lies above 0
     and disagrees when it lies below; ``matches`` agrees when it lies above -MATCH_MARGIN and disagrees when
     it lies below. Otherwise the claim is "not resolved at N seeds" (N the fewer of the two arms' seeds), as
-    it is whatever its interval with an arm of fewer than :data:`MIN_VERDICT_SEEDS` seeds. Two arms of
-    different budgets are compared over the shorter one.
+    it is whatever its interval with an arm of fewer than :data:`MIN_VERDICT_SEEDS` seeds; where neither arm
+    ends at :data:`LEARNING_FLOOR` or above it is not decided. Two arms of different budgets are compared over
+    the shorter one.
     """
     if claim.method not in runs or claim.baseline not in runs:
         return None
@@ -207,7 +220,13 @@ def judge_claim(claim: Claim, runs: dict[str, ArmRuns], seed: int = 0) -> ClaimT
         difference=difference_of_means(*scores, seed, f"{name}/difference"),
         improvement=probability_of_improvement(*scores, seed, f"{name}/improvement"),
         seeds=min(len(method.seeds), len(baseline.seeds)),
+        finals=(_mean_final(method), _mean_final(baseline)),
     )
+
+
+def _mean_final(arm_runs: ArmRuns) -> float:
+    """An arm's final success rate (last 100 episodes), the mean over its seeds."""
+    return float(np.mean([summary["final_success_rate_100"] for summary in arm_runs.summaries]))
 
 
 def verdicts(panel: Panel, runs: dict[str, ArmRuns], seed: int = 0) -> list[str]:

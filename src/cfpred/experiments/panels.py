@@ -5,7 +5,8 @@ on top of the profile's online run. A claim compares two arms on the mean succes
 area under the curve of the last-100 success rate, divided by the budget, so that learning sooner counts;
 over the shorter budget when one arm's is cut):
 ``beats`` agrees when the whole 95 % interval of the difference is above zero, ``matches`` when it lies
-above -:data:`MATCH_MARGIN` (the method is at most that much worse). The paper's text (Sec. V) states:
+above -:data:`MATCH_MARGIN` (the method is at most that much worse), and neither gives a verdict where no arm
+of the claim learns (:data:`LEARNING_FLOOR`). The paper's text (Sec. V) states:
 
 - A: counterfactual predictions outperform the other representations, all under the oracle reward;
 - B: the auxiliary reward is as good as ("competent with") the oracle reward and outperforms VICE and the
@@ -36,6 +37,9 @@ PANEL_STEPS = PROFILES["paper"].policy["steps"]
 """Online steps per run by default: the paper profile's budget."""
 MATCH_MARGIN = 0.1
 """How much lower the method's mean success rate may be than the oracle's for "matches" to agree."""
+LEARNING_FLOOR = 0.5
+"""The final success rate (last 100 episodes, mean over seeds) one arm of a claim must reach for a verdict:
+between two arms that both stay below it, a difference says which fails less, not which learns better."""
 MIN_VERDICT_SEEDS = 2
 """Seeds each arm of a claim needs for a verdict: a bootstrap over one seed cannot see the seeds' spread."""
 END_TO_END_STEPS = 50_000

@@ -26,6 +26,7 @@ from cfpred.seeding import stream_seed
 logger = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
+    from cfpred.data import OfflineDataset
     from cfpred.rl.config import PolicyTrainConfig
 
 ProfileName = Literal["quick", "paper"]
@@ -124,18 +125,23 @@ def dataset_stage(
     name: str = "dataset",
 ):
     """Loads ``out/NAME``, collecting it first if it is missing: with ``collect_with(path, config)`` when
-    given (the protocol's collection on the robot cell), else in the simulator (:func:`cfpred.data.collect`).
+    given (the protocol's collection on the robot cell), else in the simulator (:func:`cfpred.data.collect`,
+    in one process per idle core: :func:`cfpred.threads.thread_count`).
 
     Raises:
         DatasetError: ``out/NAME`` is unreadable, or was collected with another configuration than this
             profile and seed ask for (an older profile, say): the later stages would silently train on it.
     """
     from cfpred.data import DatasetError, collect, load_dataset
+    from cfpred.threads import thread_count
 
     path = out / name
     config = dataclasses.replace(profile.collection, seed=seed)
     if not path.exists():
-        (collect if collect_with is None else collect_with)(path, config)
+        if collect_with is None:
+            collect(path, config, workers=thread_count())
+        else:
+            collect_with(path, config)
     try:
         dataset = load_dataset(path)
     except DatasetError as error:
@@ -196,8 +202,16 @@ def profile_policy_config(
     return PolicyTrainConfig(**{**values, **overrides})
 
 
-def policy_stage(path: Path, gvf_dir: Path, dataset_dir: Path, profile: PipelineProfile, seed: int) -> dict[str, Any]:
-    """The summary of the SAC run in ``path``, training (or resuming) it first if it is not complete."""
+def policy_stage(
+    path: Path,
+    gvf_dir: Path,
+    dataset_dir: Path,
+    profile: PipelineProfile,
+    seed: int,
+    dataset: OfflineDataset | None = None,
+) -> dict[str, Any]:
+    """The summary of the SAC run in ``path``, training (or resuming) it first if it is not complete; its prior
+    data (``dataset_dir``'s) taken from ``dataset`` where the caller has it loaded."""
     from cfpred.rl.run_dir import finished_summary
     from cfpred.rl.train import train_policy
 
@@ -205,7 +219,8 @@ def policy_stage(path: Path, gvf_dir: Path, dataset_dir: Path, profile: Pipeline
     if summary is not None:
         return summary
     config = profile_policy_config(profile, gvf_dir, dataset_dir, seed)
-    return train_policy(config, path, resume=path.is_dir() and read_manifest(path) is not None)
+    resumed = path.is_dir() and read_manifest(path) is not None
+    return train_policy(config, path, resume=resumed, prior_dataset=dataset if config.prior_data else None)
 
 
 ALGORITHM_NAMES = {"sac": "SAC", "crossq": "CrossQ", "tqc": "TQC"}
@@ -339,7 +354,7 @@ def _run_stages(out: Path, profile_name: str, profile: PipelineProfile, seed: in
             write_manifest(out, "pipeline", [EVALUATION_FILE], finished=False)
         logger.info("%s", psi_check(gvf_evaluation["models"][0]["per_gamma"]))
     with _stage("train-policy", durations):
-        policy = policy_stage(out / "policy", out / "gvf", out / "dataset", profile, seed)
+        policy = policy_stage(out / "policy", out / "gvf", out / "dataset", profile, seed, dataset)
     with _stage("report", durations):
         run_config = json.loads((out / "policy" / "config.json").read_text())["config"]  # checked with the run
         plot_success_curves({"training": out / "policy"}, report / "success_rate.png", run_title(run_config))

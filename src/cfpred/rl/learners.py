@@ -19,6 +19,7 @@ from __future__ import annotations
 import collections
 import multiprocessing
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -34,7 +35,6 @@ from cfpred.rl.agents import (
     save_learner,
     save_replay_buffer,
     set_actor,
-    vector_size,
 )
 
 if TYPE_CHECKING:
@@ -197,8 +197,13 @@ class SpacesEnv(gym.Env):
 class RemoteLearner:
     """Gradient steps in a child process on another core; the loop acts one update behind (lag 1).
 
+    The child is started before the acting agent is built, so that the two processes build their agents
+    (JAX's compilations, 6-8 s for CrossQ) at the same time on their two cores.
+
     Args:
-        agent: The acting agent (its actor is replaced by each answer; its buffer is not used).
+        build_agent: Builds the acting agent (its actor is replaced by each answer; its buffer is not used),
+            :attr:`agent`.
+        spaces: The sizes of the env's observation and action vectors.
         config: The run's configuration (the child builds its agent from it, with the same seed).
         learner_core: The core to pin the child to (None: the parent's mask).
         tensorboard: Where the child writes its losses.
@@ -206,11 +211,17 @@ class RemoteLearner:
 
     lag = 1
 
-    def __init__(self, agent: Agent, config: PolicyTrainConfig, learner_core: int | None, tensorboard: Path) -> None:
-        self.agent, self.config = agent, config
+    def __init__(
+        self,
+        build_agent: Callable[[], Agent],
+        spaces: tuple[int, int],
+        config: PolicyTrainConfig,
+        learner_core: int | None,
+        tensorboard: Path,
+    ) -> None:
+        self.config = config
         context = multiprocessing.get_context("spawn")  # JAX and torch are not fork-safe
         self.connection, child = context.Pipe()
-        spaces = (vector_size(agent.observation_space), vector_size(agent.action_space))
         self.process = context.Process(
             target=_learner_process,
             daemon=True,
@@ -219,6 +230,7 @@ class RemoteLearner:
         )
         self.process.start()
         child.close()
+        self.agent = build_agent()
         self.answers: collections.deque[bytes] = collections.deque()
         self.outstanding = 0
         self.unsent: list[Transition] = []

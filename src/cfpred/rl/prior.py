@@ -15,12 +15,13 @@ With ``stop_penalty``, a transition into an observation where the safety monitor
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cfpred.data.dataset import ROBOT_STOP_KEYS
+from cfpred.data.dataset import DIGESTS_KEY, ROBOT_STOP_KEYS
 from cfpred.rl.learners import Transition
 from cfpred.rl.rewards import stops_as_failures
 
@@ -54,16 +55,26 @@ def observation_infos(
     return infos
 
 
-def prior_transitions(dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig) -> list[Transition]:
+def prior_transitions(
+    dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig, loaded: OfflineDataset | None = None
+) -> list[Transition]:
     """The dataset's expressible transitions, in its order, as (state, next state, action, reward, terminated,
     truncated) for an agent on ``env`` (a :func:`cfpred.rl.wrappers.make_online_env` of ``config``).
 
+    Args:
+        dataset_dir: The dataset's directory.
+        env: The online env.
+        config: The online run's configuration.
+        loaded: The dataset of ``dataset_dir`` when the caller has it loaded already (the pipeline's, which
+            loaded it to train the GVF): not read again, which takes about 10 s for the paper profile's.
+
     Raises:
         DatasetError: the dataset is missing or invalid.
+        ValueError: ``loaded`` is not the dataset of ``dataset_dir`` (its episodes' digests differ).
     """
     from cfpred.data import load_dataset
 
-    dataset = load_dataset(dataset_dir)
+    dataset = load_dataset(dataset_dir) if loaded is None else _check_loaded_from(loaded, dataset_dir)
     state, reward = env.get_wrapper_attr("state_provider"), env.get_wrapper_attr("reward_provider")
     infos = observation_infos(dataset, (set(state.info_keys) | set(reward.info_keys)) - {"policy_state"}, env, config)
     states = env.get_wrapper_attr("policy_state")(dataset.observations, infos)
@@ -88,6 +99,14 @@ def prior_transitions(dataset_dir: Path, env: gym.Env, config: PolicyTrainConfig
         )
         for i in np.flatnonzero(expressible)
     ]
+
+
+def _check_loaded_from(dataset: OfflineDataset, dataset_dir: Path) -> OfflineDataset:
+    """``dataset``, once its episodes' digests are found to be the ones recorded in ``dataset_dir``."""
+    metadata = json.loads((Path(dataset_dir) / "data" / "metadata.json").read_text())
+    if metadata.get(DIGESTS_KEY) != dataset.metadata.get(DIGESTS_KEY):
+        raise ValueError(f"the loaded prior data is not the dataset in {dataset_dir}: their episodes differ")
+    return dataset
 
 
 def _stopped_arm(dataset: OfflineDataset) -> np.ndarray:

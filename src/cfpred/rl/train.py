@@ -66,6 +66,7 @@ logger = logging.getLogger(__name__)
 if TYPE_CHECKING:
     import gymnasium as gym
 
+    from cfpred.data import OfflineDataset
     from cfpred.rl.agents import Agent
     from cfpred.rl.ray_learner import RayLearner
     from cfpred.rl.vice import OnlineVice
@@ -101,13 +102,14 @@ def evaluate_policy(agent: Agent, env: gym.Env, seed: int, episodes: int) -> dic
 class PolicyTrainer:
     """Builds the env and the agent for a run directory and trains, checkpoints and resumes."""
 
-    def __init__(self, config: PolicyTrainConfig, run_dir: Path) -> None:
+    def __init__(self, config: PolicyTrainConfig, run_dir: Path, prior_dataset: OfflineDataset | None = None) -> None:
         from gymnasium import spaces
 
         from cfpred.rl.wrappers import make_online_env
 
         self.config = config
         self.run_dir = Path(run_dir)
+        self.prior_dataset = prior_dataset  # config.prior_data's dataset when the caller has it loaded
         if config.learner_address is None:
             jax_device(config.device)  # refused before the arm moves, not in the child; a Ray host checks its own
         self.gvf = load_gvf(config.gvf_dir) if config.gvf_dir else None
@@ -130,16 +132,22 @@ class PolicyTrainer:
         learner_core = self._claim_cores()
         learns_here = config.learner_address is None and learner_core is None
         use_jax_device(config.device if learns_here else DEFAULT_DEVICE)  # a parallel run acts on the CPU
-        self.agent = build_agent(config.algo, self.env, config.agent_kwargs())
+
+        def acting_agent() -> Agent:
+            return build_agent(config.algo, self.env, config.agent_kwargs())
+
         self.learner: LocalLearner | RemoteLearner | RayLearner
         if config.learner_address is not None:
             from cfpred.rl.ray_learner import RayLearner
 
-            self.learner = RayLearner(self.agent, config)
+            self.learner = RayLearner(acting_agent(), config)
         elif learner_core is not None:
-            self.learner = RemoteLearner(self.agent, config, learner_core, self.run_dir / "tensorboard" / "learner")
+            sizes = (self.run_config["observation_size"], vector_size(space))
+            tensorboard = self.run_dir / "tensorboard" / "learner"
+            self.learner = RemoteLearner(acting_agent, sizes, config, learner_core, tensorboard)
         else:
-            self.learner = LocalLearner(self.agent, config)
+            self.learner = LocalLearner(acting_agent(), config)
+        self.agent = self.learner.agent
         self.vice = self._attach_vice()
         if config.robot is None:
             base = _peg_in_hole(self.env)
@@ -283,7 +291,7 @@ class PolicyTrainer:
             return
         from cfpred.rl.prior import prior_transitions
 
-        transitions = prior_transitions(Path(self.config.prior_data), self.env, self.config)
+        transitions = prior_transitions(Path(self.config.prior_data), self.env, self.config, self.prior_dataset)
         for transition in transitions:
             self.learner.add(transition)
         if self.vice is not None:
@@ -606,9 +614,16 @@ def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConf
 
 
 def train_policy(
-    config: PolicyTrainConfig, run_dir: Path, resume: bool = False, progress: bool = True
+    config: PolicyTrainConfig,
+    run_dir: Path,
+    resume: bool = False,
+    progress: bool = True,
+    prior_dataset: OfflineDataset | None = None,
 ) -> dict[str, Any]:
     """Trains (or resumes) a policy run; returns its summary.
+
+    ``prior_dataset`` is ``config.prior_data``'s dataset when the caller has it loaded already (the
+    pipeline's), so that it is not read again (:func:`cfpred.rl.prior.prior_transitions`).
 
     On a robot, Ctrl+C is the abort key from the start (:class:`~cfpred.robot.abort.AbortKey`): the arm is
     brought to rest at the next step or reset and :class:`~cfpred.robot.abort.RunAborted` raised; ``--resume``
@@ -627,4 +642,4 @@ def train_policy(
             AbortKey() if config.robot is not None else contextlib.nullcontext(),
             SuccessKey() if config.success_key else contextlib.nullcontext(),
         ):
-            return PolicyTrainer(config, run_dir).train(resume=resume, progress=progress)
+            return PolicyTrainer(config, run_dir, prior_dataset).train(resume=resume, progress=progress)
