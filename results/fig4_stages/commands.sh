@@ -65,3 +65,7 @@ taskset -c 0 cfpred experiment fig4 --panel C --arms oracle,auxiliary --seeds 1,
 taskset -c 1 cfpred experiment fig4 --panel C --arms vice --seeds 1, --offline-per-seed \
   --offline runs/f28/core1 --out runs/f28/core1c --results results/fig4_stages --num-cpus 1 &
 wait
+# 2026-12-25, a fifth session on the same machine (stages 0 and 1 still in runs/f28): stage 2 built in runs/f28/core2
+# and panel B's claim arms on it, one after another on core 1, from a snapshot of the code of d5625b0:
+taskset -c 1 cfpred experiment fig4 --panel B --arms auxiliary,oracle,vice,terminal --seeds 2, --offline-per-seed \
+  --out runs/f28/core2 --results results/fig4_stages --num-cpus 1
