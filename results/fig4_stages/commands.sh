@@ -69,3 +69,9 @@ wait
 # and panel B's claim arms on it, one after another on core 1, from a snapshot of the code of d5625b0:
 taskset -c 1 cfpred experiment fig4 --panel B --arms auxiliary,oracle,vice,terminal --seeds 2, --offline-per-seed \
   --out runs/f28/core2 --results results/fig4_stages --num-cpus 1
+# and stage 2's GVF scored as stages 0 and 1 were (offline_2_gvf.txt):
+cfpred eval-gvf --model runs/f28/core2/offline_2/gvf --dataset runs/f28/core2/offline_2/dataset \
+  --states 100 --rollouts 16 --horizon 100 --seed 2 --json > results/fig4_stages/offline_2_gvf.txt
+# and panel B's auxiliary_literal arm on stage 2:
+taskset -c 1 cfpred experiment fig4 --panel B --arms auxiliary_literal --seeds 2, --offline-per-seed \
+  --out runs/f28/core2 --results results/fig4_stages --num-cpus 1

@@ -5,7 +5,8 @@ the random controller after a random number of steps; the episode's metadata nam
 
 Each episode is first written on its own to ``OUT.partial/shards/episode_NNNNN.npz`` (through a temporary
 file and a rename, so a shard on disk is always complete). An interrupted collection started again with
-the same arguments skips the shards it finds. When every episode is there the shards are assembled into a
+the same arguments skips the shards it finds (with ``workers``, helper processes collect episodes ahead on
+the other cores: :mod:`cfpred.data.ahead`). When every episode is there the shards are assembled into a
 Minari dataset (``OUT.partial/dataset``), which is renamed to ``OUT`` in one step: ``OUT`` either does not
 exist or holds a complete dataset.
 
