@@ -9,8 +9,9 @@ import pytest
 
 from cfpred.data import CollectionConfig, OfflineDataset, collect, load_dataset
 from cfpred.data.ahead import EpisodesAhead, expected_plan
-from cfpred.data.collection import _shard_path, full_budgets
 from cfpred.data.dataset import DIGESTS_KEY
+from cfpred.data.plan import full_budgets
+from cfpred.data.shards import shard_path
 from tests.data.interrupt import interrupt_collection_at
 
 # A budget whose last episodes are cut (so the real plan leaves the index-only one), with handovers.
@@ -62,7 +63,7 @@ def test_the_collecting_process_takes_over_from_a_stopped_helper(tmp_path: Path)
     for index in (1, 2):  # the helper's, which would be waited for forever; the collecting process's own
         planned = expected_plan(BUDGET, index, left)
         assert planned is not None
-        assert not ahead.take(planned, left, _shard_path(partial / "shards", index))
+        assert not ahead.take(planned, left, shard_path(partial / "shards", index))
 
 
 def test_workers_below_one_are_refused(tmp_path: Path) -> None:

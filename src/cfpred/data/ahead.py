@@ -1,6 +1,6 @@
 """A simulator collection on several cores: helper processes collect the episodes the plan will ask for next.
 
-A budget collection's plan (:func:`cfpred.data.collection.planned_episode`) chooses each episode from the
+A budget collection's plan (:func:`cfpred.data.plan.planned_episode`) chooses each episode from the
 transitions its budgets have left, so from the lengths of the episodes before it; but that choice changes
 only where a budget closes or has less than a full episode left. So with ``workers`` processes the
 collecting process keeps the episodes whose index is a multiple of ``workers``, and helper ``k`` those that
@@ -23,9 +23,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from cfpred.data.plan import BUDGET_CONTROLLERS, PlannedEpisode, full_budgets, planned_episode
+from cfpred.data.shards import run_collection_episode, shard_path, simulator_source, write_shard
+
 if TYPE_CHECKING:
     from cfpred.controllers.settings import ControllerName
-    from cfpred.data.collection import PlannedEpisode
     from cfpred.data.config import CollectionConfig
 
 LOOKAHEAD = 4
@@ -45,8 +47,6 @@ def expected_plan(
 ) -> PlannedEpisode | None:
     """Episode ``index``'s plan if the budgets have ``left`` transitions before it (without a budget, its plan
     outright); None where there is no such episode (every budget spent, or past a ``runs`` collection)."""
-    from cfpred.data.collection import PlannedEpisode, planned_episode
-
     if config.by_transitions:
         assert left is not None, "a budget collection's plan needs the budgets"
         return planned_episode(config, index, left) if any(count > 0 for count in left.values()) else None
@@ -60,10 +60,8 @@ def _helper(
     """A helper process's loop over episodes ``first``, ``first + stride``, ...: each planned from the budgets
     the collecting process last published, skipped if collected already, at most :data:`LOOKAHEAD` past the
     collecting process's episode; ``shared["position"]`` is the next index it will look at."""
-    from cfpred.data.collection import BUDGET_CONTROLLERS, _shard_path, _simulator, _write_shard, run_collection_episode
-
     parent = os.getppid()
-    source = _simulator(config)
+    source = simulator_source(config)
     try:
         index = first
         while os.getppid() == parent:
@@ -75,9 +73,9 @@ def _helper(
             if planned is None:
                 return
             path = ahead / _file_name(planned)
-            if not path.exists() and not _shard_path(shards, index).exists():
+            if not path.exists() and not shard_path(shards, index).exists():
                 controller = planned.make_controller(config)
-                _write_shard(path, run_collection_episode(source, controller, config.seed + index, planned.max_steps))
+                write_shard(path, run_collection_episode(source, controller, config.seed + index, planned.max_steps))
             index += stride
             shared["position"].value = index
     finally:
@@ -94,8 +92,6 @@ class EpisodesAhead:
     """
 
     def __init__(self, config: CollectionConfig, partial: Path, workers: int) -> None:
-        from cfpred.data.collection import BUDGET_CONTROLLERS, full_budgets
-
         if workers < 2:
             raise ValueError(f"collecting ahead needs 2 workers or more, got {workers}")
         self.config, self.workers = config, workers
@@ -122,8 +118,6 @@ class EpisodesAhead:
         """Moves a helper's episode of ``planned`` (whose budgets have ``left`` before it) to ``shard``, waiting
         while its helper may still be on it; False when the collecting process must collect it itself (its
         index is its own, the helper assumed another plan, or the helper stopped)."""
-        from cfpred.data.collection import BUDGET_CONTROLLERS
-
         self.done.value = planned.index
         if left is not None:
             self.left[:] = [left[name] for name in BUDGET_CONTROLLERS]

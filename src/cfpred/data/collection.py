@@ -28,21 +28,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import logging
 import os
 import shutil
 import subprocess
-import zipfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 import cfpred
-from cfpred.controllers.base import Controller
-from cfpred.controllers.factory import make_controller
-from cfpred.controllers.settings import ControllerName
 from cfpred.data.ahead import EpisodesAhead
 from cfpred.data.config import CollectionConfig
 from cfpred.data.dataset import (
@@ -50,39 +45,36 @@ from cfpred.data.dataset import (
     DATASET_FORMAT_VERSION,
     DIGESTS_KEY,
     ROBOT_KEY,
-    ROBOT_STOP_KEYS,
     episode_digest,
 )
+from cfpred.data.plan import PlannedEpisode, episode_plan
+from cfpred.data.shards import (
+    EpisodeSource,
+    read_shard,
+    run_collection_episode,
+    shard_path,
+    simulator_source,
+    write_shard,
+)
 from cfpred.envs import PEG_IN_HOLE_ID
-from cfpred.envs.peg_in_hole import PegInHoleEnv
-from cfpred.episodes import Step, run_episode
-from cfpred.files import atomic_path, directory_lock
+from cfpred.files import directory_lock
 from cfpred.manifest import claim_output, write_manifest
 from cfpred.robot.cells import check_slot_shift, slot_displacement
 from cfpred.robot.success import LABEL_DEPTH
 from cfpred.seeding import stream_seed
 from cfpred.task import PEG_IN_HOLE_REAL_ID, SUCCESS_DEPTH
 
-logger = logging.getLogger(__name__)
-
 if TYPE_CHECKING:
-    import gymnasium as gym
-
     from cfpred.robot.cells import RobotCell
     from cfpred.robot.safety import SafetyLimits
     from cfpred.robot.target import TaughtTarget
 
-INFO_KEYS = ("relative_pose", "is_success", "sim_state", "behaviour_log_prob")
-BUDGET_CONTROLLERS: tuple[ControllerName, ...] = ("pbvs", "random")
-"""The controllers that share a transition budget (the paper's two)."""
 DRAWN_GRASPS_KEY = "drawn_grasps"
 """The robot description's key of a collection whose runs drew their grasps, and the name of those draws'
 seed stream (:func:`collect_on_robot`)."""
 SLOT_SHIFT_KEY = "slot_shift"
 """The robot description's key of the radius by which a collection's runs moved the slot, and the name of
 those displacements' seed stream (:func:`collect_on_robot`)."""
-COLLECTION_ORDER = "collection-order"
-"""The random stream (:mod:`cfpred.seeding`) of each episode's controller under a transition budget."""
 
 
 def _code_version() -> str:
@@ -101,115 +93,6 @@ def _code_version() -> str:
         return cfpred.__version__
 
 
-@dataclasses.dataclass(frozen=True)
-class EpisodeSource:
-    """Where a collection's episodes run, and what its dataset records of that.
-
-    Attributes:
-        env: The env the controllers drive (the simulator's, or the real robot's on a cell).
-        env_id: The env's id, stored as the dataset's ``cfpred_env_id``.
-        sim_state: The simulator's state now, saved after the reset and each step; None on a robot.
-        robot: What the dataset stores as ``cfpred_robot`` (the cell and the taught target); None in the
-            simulator.
-        prepare: Called with each episode's seed before it starts (a robot cell's grasp for it); None: nothing
-            to prepare.
-    """
-
-    env: gym.Env
-    env_id: str
-    sim_state: Callable[[], np.ndarray] | None = None
-    robot: dict[str, Any] | None = None
-    prepare: Callable[[int], None] | None = None
-
-    @property
-    def info_keys(self) -> tuple[str, ...]:
-        """The infos its episodes store: a robot's have no ``sim_state`` but say where the arm was stopped."""
-        if self.sim_state is not None:
-            return INFO_KEYS
-        return (*(key for key in INFO_KEYS if key != "sim_state"), *ROBOT_STOP_KEYS)
-
-
-def run_collection_episode(
-    source: EpisodeSource, controller: Controller, seed: int, max_steps: int
-) -> dict[str, np.ndarray]:
-    """One episode as flat arrays: ``observations/KEY`` and ``infos/KEY`` (T + 1 rows), the rest T rows.
-
-    The last step is truncated (bootstrapped past) when the step limit, a safety stop or a robot fault
-    ended the episode, and terminated on success.
-    """
-    env, sim_state = source.env, source.sim_state
-    if source.prepare is not None:
-        source.prepare(seed)
-    controller.reset(seed=seed)
-    observations: list[dict[str, np.ndarray]] = []
-    infos: list[dict[str, Any]] = []
-    log_probs: list[float] = []
-    actions, rewards, terminations, truncations = [], [], [], []
-
-    def act(observation: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
-        action, log_prob = controller.act(observation, info)
-        log_probs.append(log_prob)
-        return action
-
-    def record(info: dict[str, Any], log_prob: float) -> None:
-        stops = {key: info[key] is not None for key in ROBOT_STOP_KEYS if key in info}  # a reason, or None
-        infos.append(
-            {
-                **info,
-                **stops,
-                "behaviour_log_prob": log_prob,
-                **({} if sim_state is None else {"sim_state": sim_state()}),
-            }
-        )
-
-    def on_reset(observation: dict[str, np.ndarray], info: dict[str, Any]) -> None:
-        observations.append(observation)
-        record(info, np.nan)
-
-    def on_step(step: Step) -> None:
-        observations.append(step.next_observation)
-        record(step.info, log_probs[-1])
-        actions.append(step.action)
-        rewards.append(step.reward)
-        terminations.append(step.terminated)
-        truncations.append(not step.terminated and (step.truncated or step.index == max_steps - 1))
-
-    run_episode(env, act, seed, on_reset=on_reset, on_step=on_step, max_steps=max_steps)
-    episode = {f"observations/{key}": np.stack([o[key] for o in observations]) for key in observations[0]}
-    episode.update({f"infos/{key}": np.stack([np.asarray(i[key]) for i in infos]) for key in source.info_keys})
-    episode["infos/is_success"] = episode["infos/is_success"].astype(bool)
-    episode["infos/behaviour_log_prob"] = episode["infos/behaviour_log_prob"].astype(np.float64)
-    episode["actions"] = np.stack(actions).astype(np.float32)
-    episode["rewards"] = np.asarray(rewards, dtype=np.float64)
-    episode["terminations"] = np.asarray(terminations, dtype=bool)
-    episode["truncations"] = np.asarray(truncations, dtype=bool)
-    return episode
-
-
-def _shard_path(shards: Path, index: int) -> Path:
-    return shards / f"episode_{index:05d}.npz"
-
-
-def _write_shard(path: Path, episode: dict[str, np.ndarray]) -> None:
-    with atomic_path(path) as temporary, open(temporary, "wb") as file:
-        np.savez(file, allow_pickle=False, **episode)
-
-
-def _read_shard(path: Path) -> dict[str, np.ndarray] | None:
-    """Every array of the shard at ``path``, or None when there is none or it is damaged (then it is removed,
-    with a line on stderr naming it: episodes are seeded by their index, so collecting it again gives the
-    same episode)."""
-    if not path.exists():
-        return None
-    try:
-        with np.load(path) as shard:
-            return {key: shard[key] for key in shard.files}  # reading every array checks its CRC
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as problem:
-        logger.warning("%s is damaged (%s: %s): collecting its episode again", path, type(problem).__name__, problem)
-        path.unlink()
-        return None
-
-
 def check_fits_in_memory(config: CollectionConfig) -> None:
     """Refuses a collection whose dataset could not be loaded on this machine, before any episode runs.
 
@@ -224,89 +107,6 @@ def check_fits_in_memory(config: CollectionConfig) -> None:
             f"{option} asks for up to {config.max_transitions():,} transitions, about {needed / 2**30:,.1f} GiB "
             f"once loaded, more than this machine's {memory / 2**30:.1f} GiB: choose a smaller {option}"
         )
-
-
-@dataclasses.dataclass(frozen=True)
-class PlannedEpisode:
-    """One episode of a collection's plan.
-
-    Attributes:
-        index: The episode's index (its env seed is the collection's seed plus it).
-        controller: The controller that drives it.
-        max_steps: Its step limit (a budget's last episodes are cut at what is left).
-        handover_step: Under a transition budget, the step at which PBVS hands over to the random controller
-            in a ``pbvs_then_random`` episode, drawn by the plan (so that the budgets can be kept); None when
-            the controller draws it itself or does not hand over.
-    """
-
-    index: int
-    controller: ControllerName
-    max_steps: int
-    handover_step: int | None = None
-
-    def make_controller(self, config: CollectionConfig) -> Controller:
-        """The episode's controller, with ``config``'s settings and the planned handover step."""
-        settings = config.controller_settings()
-        if self.handover_step is not None:
-            settings = dataclasses.replace(settings, handover_steps=(self.handover_step, self.handover_step))
-        return make_controller(self.controller, settings)
-
-
-def _episode_plan(
-    config: CollectionConfig, shards: Path
-) -> Iterator[tuple[PlannedEpisode, dict[ControllerName, int] | None]]:
-    """Every episode to collect, in order, each with the transitions its budgets have left before it (None
-    without a budget).
-
-    With a transition budget (``config.by_transitions``) the next episode depends on the lengths of those
-    before it, read from their shards: the caller writes each episode's shard before asking for the next,
-    and a resumed collection replays the same plan from the shards already on disk. A handover episode
-    counts its steps before the handover to PBVS's budget and the rest to the random controller's, its
-    handover step and step limit chosen so that neither budget is overrun.
-    """
-    if not config.by_transitions:
-        for index, name in enumerate(config.controller_names()):
-            yield PlannedEpisode(index, name, config.max_steps), None
-        return
-    left = full_budgets(config)
-    index = 0
-    while any(count > 0 for count in left.values()):
-        planned = planned_episode(config, index, left)
-        yield planned, dict(left)
-        shard = _read_shard(_shard_path(shards, index))
-        if shard is None:
-            raise RuntimeError(f"episode {index}'s shard was not written before the next episode was planned")
-        steps = len(shard["actions"])
-        if planned.handover_step is None:
-            left[planned.controller] -= steps
-        else:
-            left["pbvs"] -= min(planned.handover_step, steps)
-            left["random"] -= max(0, steps - planned.handover_step)
-        index += 1
-
-
-def full_budgets(config: CollectionConfig) -> dict[ControllerName, int]:
-    """The transitions each budget controller has left before a budget collection's first episode."""
-    return dict.fromkeys(BUDGET_CONTROLLERS, config.transitions_per_controller)
-
-
-def planned_episode(config: CollectionConfig, index: int, left: Mapping[ControllerName, int]) -> PlannedEpisode:
-    """Episode ``index`` of a budget collection whose controllers have ``left`` transitions to go (at least
-    one of them some): its controller drawn from its own seeded stream, its limits kept within the budgets.
-
-    While the budgets have a full episode left, the plan of an episode is a function of its index and of
-    which budgets are open alone, which is what lets :mod:`cfpred.data.ahead` collect episodes before the
-    ones ahead of them are done.
-    """
-    open_names = [name for name, count in left.items() if count > 0]
-    draw = np.random.default_rng(stream_seed(config.seed, COLLECTION_ORDER, index))
-    # Drawn only with a handover fraction, so that the paper's plan (none) is the same draw for draw.
-    if len(open_names) == 2 and config.handover_fraction > 0 and draw.random() < config.handover_fraction:
-        low, high = config.handover_steps
-        handover = min(int(draw.integers(low, high + 1)), left["pbvs"])
-        return PlannedEpisode(index, "pbvs_then_random", min(config.max_steps, handover + left["random"]), handover)
-    name = open_names[int(draw.integers(len(open_names)))]
-    return PlannedEpisode(index, name, min(config.max_steps, left[name]))
 
 
 def _assemble(
@@ -340,9 +140,9 @@ def _assemble(
         jpeg_encoding=False,
     )
     for index in range(len(plan)):
-        episode = _read_shard(_shard_path(shards, index))
+        episode = read_shard(shard_path(shards, index))
         if episode is None:  # damaged since it was checked: the next run collects it again
-            raise RuntimeError(f"{_shard_path(shards, index)} was damaged while the dataset was assembled: run again")
+            raise RuntimeError(f"{shard_path(shards, index)} was damaged while the dataset was assembled: run again")
         buffer = EpisodeBuffer(
             id=index,
             seed=config.seed + index,
@@ -396,12 +196,6 @@ def _holds_collection(out: Path, config: CollectionConfig, source: EpisodeSource
     return stored is not None and same_source and not config.differences_from(stored)
 
 
-def _simulator(config: CollectionConfig) -> EpisodeSource:
-    """The simulator's env of ``config``, saving its state at every step."""
-    env = PegInHoleEnv(**config.env_kwargs())
-    return EpisodeSource(env, PEG_IN_HOLE_ID, sim_state=env.get_state)
-
-
 def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: bool = True, workers: int = 1) -> Path:
     """Collects the dataset into ``out`` (resuming an interrupted run) in ``workers`` processes; returns ``out``.
 
@@ -417,7 +211,7 @@ def collect(out: Path, config: CollectionConfig = CollectionConfig(), progress: 
     """
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
-    return _collect_locked(out, config, progress, lambda: _simulator(config), close_env=True, workers=workers)
+    return _collect_locked(out, config, progress, lambda: simulator_source(config), close_env=True, workers=workers)
 
 
 def collect_on_robot(
@@ -569,13 +363,13 @@ def _collect(out: Path, config: CollectionConfig, progress: bool, source: Episod
     ahead = EpisodesAhead(config, partial, workers) if workers > 1 else None
     try:
         with tqdm(total=total, desc="collect", unit="run", disable=not progress) as bar:
-            for planned, left in _episode_plan(config, shards):
+            for planned, left in episode_plan(config, shards):
                 plan.append(planned)
-                path = _shard_path(shards, planned.index)
-                if _read_shard(path) is None and not (ahead is not None and ahead.take(planned, left, path)):
+                path = shard_path(shards, planned.index)
+                if read_shard(path) is None and not (ahead is not None and ahead.take(planned, left, path)):
                     controller = planned.make_controller(config)
                     episode = run_collection_episode(source, controller, config.seed + planned.index, planned.max_steps)
-                    _write_shard(path, episode)
+                    write_shard(path, episode)
                 bar.update(1)
     finally:
         if ahead is not None:
