@@ -75,3 +75,10 @@ cfpred eval-gvf --model runs/f28/core2/offline_2/gvf --dataset runs/f28/core2/of
 # and panel B's auxiliary_literal arm on stage 2:
 taskset -c 1 cfpred experiment fig4 --panel B --arms auxiliary_literal --seeds 2, --offline-per-seed \
   --out runs/f28/core2 --results results/fig4_stages --num-cpus 1
+# (stopped at 40k steps by an interrupt and resumed by the same command), then panel D on stage 2 (its force arms
+# panel B's, taken as twins), its no-force arms side by side:
+taskset -c 0 cfpred experiment fig4 --panel D --seeds 2, --offline-per-seed --offline runs/f28/core2 \
+  --out runs/f28/core2c --results results/fig4_stages --num-cpus 1 &
+taskset -c 1 cfpred experiment fig4 --panel D --arms auxiliary_no_force --seeds 2, --offline-per-seed \
+  --offline runs/f28/core2 --out runs/f28/core2d --results results/fig4_stages --num-cpus 1 &
+wait
