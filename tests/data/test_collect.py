@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cfpred.data import CollectionConfig, DatasetError, collect, load_dataset
-from cfpred.data.dataset import DIGESTS_KEY, OfflineDataset, episode_digest
+from cfpred.data.dataset import DIGESTS_KEY, OfflineDataset, episode_digest, recorded_digests
 from cfpred.envs.peg_in_hole import PegInHoleEnv
 from cfpred.sim.scene import SceneConfig
 from tests.data.interrupt import interrupt_collection_at
@@ -109,6 +109,22 @@ def test_loading_a_missing_directory_says_so(tmp_path: Path) -> None:
     (tmp_path / "empty").mkdir()
     with pytest.raises(DatasetError, match="main_data.hdf5"):
         load_dataset(tmp_path / "empty")
+
+
+def test_the_recorded_digests_are_the_loaded_ones_and_missing_ones_are_named(
+    tmp_path: Path, tiny_dataset_dir: Path
+) -> None:
+    assert recorded_digests(tiny_dataset_dir) == load_dataset(tiny_dataset_dir).metadata[DIGESTS_KEY]
+    with pytest.raises(DatasetError, match="could not be read as a dataset's metadata"):
+        recorded_digests(tmp_path)
+    stripped = tmp_path / "stripped"
+    shutil.copytree(tiny_dataset_dir, stripped)
+    metadata_file = stripped / "data" / "metadata.json"
+    metadata = json.loads(metadata_file.read_text())
+    del metadata[DIGESTS_KEY]
+    metadata_file.write_text(json.dumps(metadata))
+    with pytest.raises(DatasetError, match="lacks the episodes' digests"):
+        recorded_digests(stripped)
 
 
 def test_loading_a_truncated_file_says_so(tmp_path: Path, tiny_dataset_dir: Path) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from cfpred.data import CollectionConfig, OfflineDataset, collect, load_dataset
 from cfpred.data.ahead import EpisodesAhead, expected_plan
 from cfpred.data.dataset import DIGESTS_KEY
-from cfpred.data.plan import full_budgets
+from cfpred.data.plan import PlannedEpisode, full_budgets
 from cfpred.data.shards import shard_path
 from tests.data.interrupt import interrupt_collection_at
 
@@ -61,9 +62,20 @@ def test_the_collecting_process_takes_over_from_a_stopped_helper(tmp_path: Path)
     ahead.stop()
     left = full_budgets(BUDGET)
     for index in (1, 2):  # the helper's, which would be waited for forever; the collecting process's own
-        planned = expected_plan(BUDGET, index, left)
+        planned = expected_plan(BUDGET, index, left, fixed=[])
         assert planned is not None
-        assert not ahead.take(planned, left, shard_path(partial / "shards", index))
+        ahead.publish(index, left)
+        assert take_within(ahead, planned, shard_path(partial / "shards", index), seconds=60) is False
+
+
+def take_within(ahead: EpisodesAhead, planned: PlannedEpisode, shard: Path, seconds: float) -> bool | None:
+    """``ahead.take``'s answer, or None where it is still waiting after ``seconds`` (in a thread, so that a take
+    that waits forever fails the test instead of hanging it)."""
+    answers: list[bool] = []
+    waiting = threading.Thread(target=lambda: answers.append(ahead.take(planned, shard)), daemon=True)
+    waiting.start()
+    waiting.join(timeout=seconds)
+    return answers[0] if answers else None
 
 
 def test_workers_below_one_are_refused(tmp_path: Path) -> None:

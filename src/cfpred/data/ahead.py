@@ -19,11 +19,11 @@ from __future__ import annotations
 import multiprocessing
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cfpred.data.plan import BUDGET_CONTROLLERS, PlannedEpisode, full_budgets, planned_episode
+from cfpred.data.plan import BUDGET_CONTROLLERS, PlannedEpisode, fixed_plan, full_budgets, planned_episode
 from cfpred.data.shards import run_collection_episode, shard_path, simulator_source, write_shard
 
 if TYPE_CHECKING:
@@ -43,15 +43,15 @@ def _file_name(planned: PlannedEpisode) -> str:
 
 
 def expected_plan(
-    config: CollectionConfig, index: int, left: Mapping[ControllerName, int] | None
+    config: CollectionConfig, index: int, left: Mapping[ControllerName, int] | None, fixed: Sequence[PlannedEpisode]
 ) -> PlannedEpisode | None:
-    """Episode ``index``'s plan if the budgets have ``left`` transitions before it (without a budget, its plan
-    outright); None where there is no such episode (every budget spent, or past a ``runs`` collection)."""
-    if config.by_transitions:
-        assert left is not None, "a budget collection's plan needs the budgets"
-        return planned_episode(config, index, left) if any(count > 0 for count in left.values()) else None
-    names = config.controller_names()
-    return PlannedEpisode(index, names[index], config.max_steps) if index < len(names) else None
+    """Episode ``index``'s plan if the budgets have ``left`` transitions before it, or without a budget its
+    entry in the ``fixed`` plan (:func:`cfpred.data.plan.fixed_plan`); None where there is no such episode
+    (every budget spent, or past the fixed plan's end)."""
+    if not config.by_transitions:
+        return fixed[index] if index < len(fixed) else None
+    assert left is not None, "a budget collection's plan needs the budgets"
+    return planned_episode(config, index, left) if any(count > 0 for count in left.values()) else None
 
 
 def _helper(
@@ -62,6 +62,7 @@ def _helper(
     collecting process's episode; ``shared["position"]`` is the next index it will look at."""
     parent = os.getppid()
     source = simulator_source(config)
+    fixed = [] if config.by_transitions else fixed_plan(config)
     try:
         index = first
         while os.getppid() == parent:
@@ -69,7 +70,7 @@ def _helper(
                 time.sleep(POLL_SECONDS)
                 continue
             left = dict(zip(BUDGET_CONTROLLERS, shared["left"])) if config.by_transitions else None
-            planned = expected_plan(config, index, left)
+            planned = expected_plan(config, index, left, fixed)
             if planned is None:
                 return
             path = ahead / _file_name(planned)
@@ -114,13 +115,18 @@ class EpisodesAhead:
         for helper in self.helpers:
             helper.start()
 
-    def take(self, planned: PlannedEpisode, left: Mapping[ControllerName, int] | None, shard: Path) -> bool:
-        """Moves a helper's episode of ``planned`` (whose budgets have ``left`` before it) to ``shard``, waiting
-        while its helper may still be on it; False when the collecting process must collect it itself (its
-        index is its own, the helper assumed another plan, or the helper stopped)."""
-        self.done.value = planned.index
+    def publish(self, index: int, left: Mapping[ControllerName, int] | None) -> None:
+        """Tells the helpers that the collecting process is at episode ``index``, whose budgets have ``left``
+        transitions before it (None without a budget): how far they may run ahead, and what to plan from."""
+        self.done.value = index
         if left is not None:
             self.left[:] = [left[name] for name in BUDGET_CONTROLLERS]
+
+    def take(self, planned: PlannedEpisode, shard: Path) -> bool:
+        """Moves a helper's episode of ``planned`` to ``shard``, waiting while its helper may still be on it;
+        False when the collecting process must collect it itself (its index is its own, the helper assumed
+        another plan, or the helper stopped). Call :meth:`publish` for the episode first, or a helper held
+        back by :data:`LOOKAHEAD` never reaches it."""
         remainder = planned.index % self.workers
         if remainder == 0:
             return False

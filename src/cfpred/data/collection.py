@@ -366,7 +366,9 @@ def _collect(out: Path, config: CollectionConfig, progress: bool, source: Episod
             for planned, left in episode_plan(config, shards):
                 plan.append(planned)
                 path = shard_path(shards, planned.index)
-                if read_shard(path) is None and not (ahead is not None and ahead.take(planned, left, path)):
+                if ahead is not None:
+                    ahead.publish(planned.index, left)
+                if read_shard(path) is None and not (ahead is not None and ahead.take(planned, path)):
                     controller = planned.make_controller(config)
                     episode = run_collection_episode(source, controller, config.seed + planned.index, planned.max_steps)
                     write_shard(path, episode)

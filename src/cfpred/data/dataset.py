@@ -185,6 +185,23 @@ def _stored_episode_count(data_file: Path) -> int:
         return sum(1 for name in file if name.startswith("episode_"))
 
 
+def recorded_digests(path: Path | str) -> list[str]:
+    """The episodes' digests recorded in the dataset at ``path`` when it was collected, read from its metadata
+    without loading its data: enough to tell whether a dataset loaded before is this one.
+
+    Raises:
+        DatasetError: the directory has no readable metadata with the digests.
+    """
+    metadata_file = Path(path) / "data" / "metadata.json"
+    try:
+        digests = json.loads(metadata_file.read_text()).get(DIGESTS_KEY)
+    except (OSError, ValueError, AttributeError) as error:
+        raise DatasetError(f"{metadata_file} could not be read as a dataset's metadata ({error})") from error
+    if not isinstance(digests, list):
+        raise DatasetError(f"{metadata_file} lacks the episodes' digests ({DIGESTS_KEY}): collect it again")
+    return digests
+
+
 def load_dataset(path: Path | str) -> OfflineDataset:
     """Loads and validates a dataset written by :func:`cfpred.data.collect`.
 

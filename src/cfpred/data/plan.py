@@ -65,8 +65,8 @@ def episode_plan(
     handover step and step limit chosen so that neither budget is overrun.
     """
     if not config.by_transitions:
-        for index, name in enumerate(config.controller_names()):
-            yield PlannedEpisode(index, name, config.max_steps), None
+        for planned in fixed_plan(config):
+            yield planned, None
         return
     left = full_budgets(config)
     index = 0
@@ -83,6 +83,11 @@ def episode_plan(
             left["pbvs"] -= min(planned.handover_step, steps)
             left["random"] -= max(0, steps - planned.handover_step)
         index += 1
+
+
+def fixed_plan(config: CollectionConfig) -> list[PlannedEpisode]:
+    """The whole plan of a collection without a budget (``config.runs`` episodes), fixed in advance."""
+    return [PlannedEpisode(index, name, config.max_steps) for index, name in enumerate(config.controller_names())]
 
 
 def full_budgets(config: CollectionConfig) -> dict[ControllerName, int]:

@@ -15,13 +15,12 @@ With ``stop_penalty``, a transition into an observation where the safety monitor
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cfpred.data.dataset import DIGESTS_KEY, ROBOT_STOP_KEYS
+from cfpred.data.dataset import DIGESTS_KEY, ROBOT_STOP_KEYS, recorded_digests
 from cfpred.rl.learners import Transition
 from cfpred.rl.rewards import stops_as_failures
 
@@ -103,8 +102,7 @@ def prior_transitions(
 
 def _check_loaded_from(dataset: OfflineDataset, dataset_dir: Path) -> OfflineDataset:
     """``dataset``, once its episodes' digests are found to be the ones recorded in ``dataset_dir``."""
-    metadata = json.loads((Path(dataset_dir) / "data" / "metadata.json").read_text())
-    if metadata.get(DIGESTS_KEY) != dataset.metadata.get(DIGESTS_KEY):
+    if recorded_digests(dataset_dir) != dataset.metadata.get(DIGESTS_KEY):
         raise ValueError(f"the loaded prior data is not the dataset in {dataset_dir}: their episodes differ")
     return dataset
 
