@@ -101,6 +101,11 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert reseeded["classifiers"] == figures["classifiers"]  # the same pair, measured the same
     no_timeline = r"\| timeline: offline hours in all \(the paper: 4.5\) +\| +n/a "  # copied without timeline.json
     assert re.search(no_timeline, protocol_table(reseeded))
+    # More online steps (--steps) on a finished protocol: its online stage goes on from where it ended.
+    longer = run_protocol(dataclasses.replace(job, out=again, policy_seed=1, gripper_grasps=True, policy_steps=300))
+    assert longer["steps"] == 300 and longer["continued_at"] == [200] and "continued_at" not in reseeded
+    assert all(path.stat().st_mtime_ns == mtime for path, mtime in offline.items())
+    assert re.search(r"\| online steps +\| +300 \(continued at 200\) ", protocol_table(longer))
     # A labelling round at drawn grasps trains the pair again; the online stage reads that pair.
     labelled = tmp_path / "labelled"
     shutil.copytree(again, labelled, ignore=shutil.ignore_patterns("policy"))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from cfpred.rl import train as train_module
-from cfpred.rl.run_dir import steps_to
+from cfpred.rl.run_dir import describes_run, run_identity, steps_to
 from cfpred.rl.train import PolicyTrainConfig, train_policy
 from tests.configs import small_run
 from tests.manifests import as_killed_mid_run, reseal
@@ -92,6 +92,48 @@ def test_a_run_killed_after_its_summary_resumes_to_the_same_bytes(tiny_gvf_dir: 
     resumed = train_policy(_config(tiny_gvf_dir, steps=200), run, resume=True, progress=False)
     assert (run / "policy.msgpack").read_bytes() == policy
     assert resumed["policy_sha256"] == finished["policy_sha256"]
+
+
+def test_a_finished_run_goes_on_to_more_steps_and_says_where_it_had_ended(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    """--resume with more --steps on a finished run continues it from the checkpoint at its end: its episodes
+    kept, the one cut at 250 steps left out (as a run leaves out its last, unfinished episode) and played
+    again from its start, ``continued_at`` recording the end, so that it is not taken for the run that went
+    to 400 steps at once; fewer steps than its checkpoint are refused."""
+    run = tmp_path / "run"
+    train_policy(_config(tiny_gvf_dir, steps=250), run, progress=False)
+    ended = (run / "episodes.csv").read_text()
+    continued = train_policy(_config(tiny_gvf_dir, steps=400), run, resume=True, progress=False)
+    assert continued["steps"] == 400
+    assert (run / "episodes.csv").read_text().startswith(ended)
+    with open(run / "episodes.csv") as file:
+        assert [int(row["step"]) for row in csv.DictReader(file)] == [100, 200, 350]
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["config"]["steps"] == 400 and saved["config"]["continued_at"] == [250]
+    assert not describes_run(saved, run_identity(_config(tiny_gvf_dir, steps=400)))
+    again = train_policy(_config(tiny_gvf_dir, steps=400), run, resume=True, progress=False)  # as the CLI asks
+    assert again["policy_sha256"] == continued["policy_sha256"]
+    with pytest.raises(ValueError, match=r"its checkpoint is at step 400: --steps 300 would end it before that"):
+        train_policy(_config(tiny_gvf_dir, steps=300), run, resume=True, progress=False)
+    with pytest.raises(ValueError, match=r"continued_at must rise"):
+        _config(tiny_gvf_dir, steps=400, continued_at=(400,))
+
+
+def test_an_unfinished_run_lengthened_is_the_longer_run(tiny_gvf_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    """Nothing before a run's end depends on its length: killed at 150 of 200 steps and resumed to 400, a run
+    is the 400-step run, bit for bit."""
+    longer = train_policy(_config(tiny_gvf_dir, steps=400, checkpoint_interval=100), tmp_path / "whole", progress=False)
+    run = tmp_path / "run"
+    with monkeypatch.context() as patch:
+        interrupt_training_at(patch, 150)
+        with pytest.raises(KeyboardInterrupt):
+            train_policy(_config(tiny_gvf_dir, steps=200, checkpoint_interval=100), run, progress=False)
+    lengthened = train_policy(
+        _config(tiny_gvf_dir, steps=400, checkpoint_interval=100), run, resume=True, progress=False
+    )
+    assert lengthened.pop("wall_seconds") > 0 and longer.pop("wall_seconds") > 0
+    assert lengthened == longer
+    assert (run / "episodes.csv").read_text() == (tmp_path / "whole" / "episodes.csv").read_text()
+    assert json.loads((run / "config.json").read_text())["config"]["continued_at"] == []
 
 
 def test_a_kill_between_the_checkpoint_swaps_keeps_the_old_checkpoint(tiny_gvf_dir: Path, tmp_path: Path) -> None:

@@ -349,7 +349,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     from cfpred.experiments.scenarios import evaluate_scenarios
     from cfpred.manifest import read_manifest
     from cfpred.representations.success_classifiers import FIGURES_FILE, train_success_classifiers
-    from cfpred.rl.run_dir import finished_summary
+    from cfpred.rl.run_dir import finished_summary, read_run_config
     from cfpred.rl.train import train_policy
     from cfpred.robot.safety import SafetyLimits
     from cfpred.robot.simulated import TorqueNoise
@@ -438,7 +438,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         **({} if job.policy_steps is None else {"steps": job.policy_steps}),
     )
     summary = finished_summary(policy)
-    if summary is None:
+    if summary is None or summary["steps"] != config.steps:  # unfinished, or asked to go on (--steps)
         summary = train_policy(config, policy, resume=policy.is_dir() and read_manifest(policy) is not None)
     scenarios = evaluate_scenarios(policy, job.trials, job.seed)
     figures = {
@@ -450,6 +450,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "inserted_before_switch": inserted_before_switch(policy),
         "after_switch": after_switch(policy),
         "steps": summary["steps"],
+        **({"continued_at": list(continued)} if (continued := read_run_config(policy).continued_at) else {}),
         "policy_seed": job.seed if job.policy_seed is None else job.policy_seed,
         "torque_noise_std": job.torque_noise_std,
         "torque_bias": job.torque_bias,

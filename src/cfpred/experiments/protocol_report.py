@@ -356,6 +356,12 @@ def _endings(endings: list[str]) -> list[object]:
     ]
 
 
+def _online_steps(figures: dict[str, Any]) -> object:
+    """The online stage's steps, with the steps where a run had ended before it was continued (``--steps``)."""
+    continued = figures.get("continued_at")
+    return f"{figures['steps']} (continued at {', '.join(map(str, continued))})" if continued else figures["steps"]
+
+
 def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
     """The protocol table's rows: [figure, value]."""
     hours = figures["robot_hours_to_84"]
@@ -363,7 +369,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
     rows: list[list[object]] = [
         [f"robot hours to 84 % (the paper: {PAPER_ROBOT_HOURS_TO_84})", "not reached" if hours is None else hours],
         ["robot hours in all", f"{figures['robot_hours']:.2f}"],
-        ["online steps", figures["steps"]],
+        ["online steps", _online_steps(figures)],
         ["seed of the online stage", figures.get("policy_seed", "n/a")],
         [
             "torque noise and bias on F_t (Nm)",

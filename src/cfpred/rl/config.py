@@ -6,6 +6,7 @@ Light on purpose (no JAX, torch, gymnasium or SB3 import), so that the ``cfpred`
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from pathlib import Path
 from typing import Any, Literal
@@ -47,6 +48,10 @@ class PolicyTrainConfig:
             simulator's poses, ``vice``: log D(s') of a success classifier trained during the run, which
             needs ``prior_data`` and the synchronous learner).
         steps: Online env steps.
+        continued_at: The steps at which the run had ended before it was continued to ``steps`` (``--resume``
+            with more ``--steps`` on a finished run; the trainer sets it, from the run's ``config.json``). At
+            each, the last episode was cut and the policy evaluated, so a continued run is not step for step
+            the run that went to ``steps`` at once, and the two are told apart.
         seed: Seed of the agent, the env's episodes and the evaluation episodes.
         algo: The learner: ``sac``, ``crossq`` (no target networks, batch renormalisation) or ``tqc``
             (truncated quantile critics), all from SBX.
@@ -161,6 +166,7 @@ class PolicyTrainConfig:
     state_model: str | None = None
     reward: str = "auxiliary"
     steps: int = 200_000
+    continued_at: tuple[int, ...] = ()
     seed: int = 0
     algo: AlgorithmName = "sac"
     lam: float = 0.3
@@ -229,6 +235,12 @@ class PolicyTrainConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.seed < 0:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
+        object.__setattr__(self, "continued_at", tuple(int(step) for step in self.continued_at))  # JSON: a list
+        ends = (0, *self.continued_at, self.steps)
+        if any(later <= earlier for earlier, later in itertools.pairwise(ends)):
+            raise ValueError(
+                f"continued_at must rise from above 0 to below steps ({self.steps}), got {list(self.continued_at)}"
+            )
         if self.state not in STATES:
             raise ValueError(f"unknown state {self.state!r}; choose one of {', '.join(STATES)}")
         if self.reward not in REWARDS:

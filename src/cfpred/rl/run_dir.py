@@ -224,6 +224,54 @@ def comparable_config(run_config: dict[str, Any]) -> dict[str, Any]:
     return {**run_config, "config": config}
 
 
+_LENGTH_FIELDS = ("steps", "continued_at")
+"""The fields a resumed run may change: how far it goes, and where it had ended before (see
+:func:`resumed_config`)."""
+
+
+def resumed_config(
+    saved: dict[str, Any], wanted: dict[str, Any], config: PolicyTrainConfig, checkpoint_steps: int | None
+) -> PolicyTrainConfig:
+    """The configuration a run goes on under when it is resumed with ``config``.
+
+    ``saved`` is the run's ``config.json``, ``wanted`` the run config ``config`` makes, ``checkpoint_steps``
+    the steps of the checkpoint it resumes from (None: none yet). Nothing before a run's end depends on its
+    length, so ``--steps`` may change: from a checkpoint before the saved end the run is the one that goes to
+    the new length at once; from the checkpoint a finished run took at its end (its last episode cut there,
+    its policy evaluated) it is that run continued, ``continued_at`` gaining the end.
+
+    Raises:
+        ValueError: ``config`` differs from the saved run in anything else, or would end it before its
+            checkpoint; the message names what.
+    """
+    saved_config, wanted_config = comparable_config(saved), comparable_config(json.loads(json.dumps(wanted)))
+
+    def without_length(run_config: dict[str, Any]) -> dict[str, Any]:
+        return {**run_config, "config": {k: v for k, v in run_config["config"].items() if k not in _LENGTH_FIELDS}}
+
+    if without_length(saved_config) != without_length(wanted_config):
+        differing = sorted(
+            k
+            for k, v in wanted_config["config"].items()
+            if k not in _LENGTH_FIELDS and saved_config["config"].get(k) != v
+        )
+        raise ValueError(f"the run differs in {differing or 'its inputs'}")
+    saved_steps, ended_at = saved_config["config"]["steps"], tuple(saved_config["config"]["continued_at"])
+    if checkpoint_steps is not None and config.steps < checkpoint_steps:
+        raise ValueError(
+            f"its checkpoint is at step {checkpoint_steps}: --steps {config.steps} would end it before that "
+            f"(give {checkpoint_steps} or more)"
+        )
+    if checkpoint_steps is not None and checkpoint_steps >= saved_steps and config.steps > saved_steps:
+        ended_at = (*ended_at, saved_steps)
+    if config.continued_at not in ((), ended_at):
+        raise ValueError(
+            f"it was continued at steps {list(ended_at)}, not {list(config.continued_at)} (the trainer sets "
+            "continued_at from the run)"
+        )
+    return dataclasses.replace(config, continued_at=ended_at)
+
+
 def input_provenance(config: PolicyTrainConfig) -> dict[str, Any]:
     """What a run's inputs hold, beside their paths: the GVF's model hash and questions and the state model's
     hash, so that a resumed (or reused) run refuses a retrained GVF or representation."""

@@ -50,6 +50,7 @@ from cfpred.rl.run_dir import (
     complete_checkpoint,
     input_provenance,
     read_run_config,
+    resumed_config,
     steps_to,
     write_logs,
 )
@@ -254,23 +255,27 @@ class PolicyTrainer:
         os.replace(staging, self.run_dir)
 
     def try_resume(self) -> bool:
-        """Continues from the newest complete checkpoint if there is one; refuses one of another configuration,
-        or a run whose files do not match its manifest."""
+        """Continues from the newest complete checkpoint if there is one (to another ``steps`` if the config
+        asks, :func:`~cfpred.rl.run_dir.resumed_config`); refuses one of another configuration, or a run whose
+        files do not match its manifest."""
         manifest = check_manifest(self.run_dir, "run", finished=None)
-        saved = comparable_config(json.loads((self.run_dir / CONFIG_FILE).read_text()))
-        wanted = comparable_config(json.loads(json.dumps(self.run_config)))
-        if saved != wanted:
-            differing = sorted(k for k in wanted["config"] if saved["config"].get(k) != wanted["config"][k])
-            raise ValueError(
-                f"{self.run_dir} holds a run of another configuration (it differs in {differing or 'its inputs'}); "
-                "use another --out"
-            )
         directory = self._complete_checkpoint()
-        if directory is None:
-            return False
-        state = check_checkpoint(directory)
-        if manifest["finished"]:  # its files are written again: say so first, so that a kill leaves no false digest
+        state = None if directory is None else check_checkpoint(directory)
+        saved = json.loads((self.run_dir / CONFIG_FILE).read_text())
+        try:
+            config = resumed_config(saved, self.run_config, self.config, None if state is None else state["steps"])
+        except ValueError as problem:
+            raise ValueError(
+                f"{self.run_dir} holds a run of another configuration ({problem}); use another --out"
+            ) from None
+        self.config, self.run_config = config, {**self.run_config, "config": dataclasses.asdict(config)}
+        saved_length = comparable_config(saved)["config"]
+        if (config.steps, list(config.continued_at)) != (saved_length["steps"], saved_length["continued_at"]):
+            self._lengthen()
+        elif manifest["finished"]:  # its files are written again: say so first, so that a kill leaves no false digest
             write_manifest(self.run_dir, "run", [CONFIG_FILE], finished=False)
+        if directory is None or state is None:
+            return False
         self.learner.load(directory)
         if self.vice is not None:
             self.vice.load(directory)
@@ -281,6 +286,13 @@ class PolicyTrainer:
         self.wall_seconds = state["wall_seconds"]
         self.warmup_rng.bit_generator.state = state["warmup_rng"]
         return True
+
+    def _lengthen(self) -> None:
+        """Rewrites ``config.json`` for the run's new ``steps`` or ``continued_at``, the manifest first saying
+        the run is unfinished and lists no file, so that a kill at any moment leaves a run that resumes."""
+        write_manifest(self.run_dir, "run", [], finished=False)
+        write_json(self.run_dir / CONFIG_FILE, self.run_config)
+        write_manifest(self.run_dir, "run", [CONFIG_FILE], finished=False)
 
     # ------------------------------------------------------------------ training
 
