@@ -308,8 +308,12 @@ def test_a_running_panel_says_where_each_unfinished_run_stands(tmp_path: Path) -
 
     arm = Arm("psi", "psi", {})
     _fake_run(tmp_path, arm, 0, [False] * 12)  # its last checkpoint logged 12 episodes of 10 steps
-    runs = {("psi", 0): (tmp_path / "psi" / "seed_0", 1000), ("psi", 1): (tmp_path / "psi" / "seed_1", 1000)}
-    assert running_text(runs) == "running: psi seed 0 at 120 of 1,000 steps; psi seed 1 not at its first checkpoint"
+    (tmp_path / "psi" / "seed_1").mkdir()  # started, before its first checkpoint
+    runs = {(arm.name, seed): (tmp_path / "psi" / f"seed_{seed}", 1000) for seed in range(4)}
+    assert running_text(runs) == (
+        "running: psi seed 0 at 120 of 1,000 steps; psi seed 1 not at its first checkpoint; "
+        "waiting: psi seed 2, psi seed 3"
+    )
 
 
 def test_with_an_offline_stage_per_seed_each_seeds_runs_learn_on_their_own_stage(

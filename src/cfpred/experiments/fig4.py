@@ -46,18 +46,26 @@ RUNNING_REPORT_SECONDS = 300.0
 
 def running_text(runs: dict[tuple[str, int], tuple[Path, int]]) -> str:
     """Where each unfinished run stands: ``"running: psi seed 0 at 20,113 of 100,000 steps; ..."``, from
-    the episodes each run's last checkpoint logged ("not at its first checkpoint" before one)."""
+    the episodes each run's last checkpoint logged ("not at its first checkpoint" before one), and
+    ``"waiting: ..."`` for the runs that have no run directory yet (no CPU of the cluster free for them; a
+    run left by an earlier job shows its checkpoint's steps while it waits)."""
     from cfpred.rl.run_dir import RunFileError, read_episodes
 
-    parts = []
+    running, waiting = [], []
     for (arm, seed), (run_dir, budget) in sorted(runs.items()):
+        if not run_dir.is_dir():
+            waiting.append(f"{arm} seed {seed}")
+            continue
         try:
             episodes = read_episodes(run_dir) if (run_dir / EPISODES_FILE).is_file() else []
         except RunFileError:  # being rewritten at this moment: the next report reads it
             episodes = []
         where = f"at {episodes[-1].step:,} of {budget:,} steps" if episodes else "not at its first checkpoint"
-        parts.append(f"{arm} seed {seed} {where}")
-    return "running: " + "; ".join(parts)
+        running.append(f"{arm} seed {seed} {where}")
+    lines = [f"running: {'; '.join(running)}"] if running else []
+    if waiting:
+        lines.append(f"waiting: {', '.join(waiting)}")
+    return "; ".join(lines)
 
 
 @dataclasses.dataclass(frozen=True)
