@@ -112,7 +112,9 @@ def test_a_finished_run_goes_on_to_more_steps_and_says_where_it_had_ended(tiny_g
     assert not describes_run(saved, run_identity(_config(tiny_gvf_dir, steps=400)))
     again = train_policy(_config(tiny_gvf_dir, steps=400), run, resume=True, progress=False)  # as the CLI asks
     assert again["policy_sha256"] == continued["policy_sha256"]
-    with pytest.raises(ValueError, match=r"its checkpoint is at step 400: --steps 300 would end it before that"):
+    with pytest.raises(
+        ValueError, match=r"whose checkpoint is at step 400: --steps 300 would end it before that; give 400 or more"
+    ):
         train_policy(_config(tiny_gvf_dir, steps=300), run, resume=True, progress=False)
     with pytest.raises(ValueError, match=r"continued_at must rise"):
         _config(tiny_gvf_dir, steps=400, continued_at=(400,))

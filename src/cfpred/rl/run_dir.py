@@ -230,9 +230,13 @@ _LENGTH_FIELDS = ("steps", "continued_at")
 
 
 def resumed_config(
-    saved: dict[str, Any], wanted: dict[str, Any], config: PolicyTrainConfig, checkpoint_steps: int | None
+    run_dir: Path,
+    saved: dict[str, Any],
+    wanted: dict[str, Any],
+    config: PolicyTrainConfig,
+    checkpoint_steps: int | None,
 ) -> PolicyTrainConfig:
-    """The configuration a run goes on under when it is resumed with ``config``.
+    """The configuration the run in ``run_dir`` goes on under when it is resumed with ``config``.
 
     ``saved`` is the run's ``config.json``, ``wanted`` the run config ``config`` makes, ``checkpoint_steps``
     the steps of the checkpoint it resumes from (None: none yet). Nothing before a run's end depends on its
@@ -255,19 +259,22 @@ def resumed_config(
             for k, v in wanted_config["config"].items()
             if k not in _LENGTH_FIELDS and saved_config["config"].get(k) != v
         )
-        raise ValueError(f"the run differs in {differing or 'its inputs'}")
+        raise ValueError(
+            f"{run_dir} holds a run of another configuration (it differs in {differing or 'its inputs'}); "
+            "use another --out"
+        )
     saved_steps, ended_at = saved_config["config"]["steps"], tuple(saved_config["config"]["continued_at"])
     if checkpoint_steps is not None and config.steps < checkpoint_steps:
         raise ValueError(
-            f"its checkpoint is at step {checkpoint_steps}: --steps {config.steps} would end it before that "
-            f"(give {checkpoint_steps} or more)"
+            f"{run_dir} holds a run whose checkpoint is at step {checkpoint_steps}: --steps {config.steps} would "
+            f"end it before that; give {checkpoint_steps} or more"
         )
     if checkpoint_steps is not None and checkpoint_steps >= saved_steps and config.steps > saved_steps:
         ended_at = (*ended_at, saved_steps)
     if config.continued_at not in ((), ended_at):
         raise ValueError(
-            f"it was continued at steps {list(ended_at)}, not {list(config.continued_at)} (the trainer sets "
-            "continued_at from the run)"
+            f"{run_dir} holds a run continued at steps {list(ended_at)}, not {list(config.continued_at)}: leave "
+            "continued_at out, the trainer sets it from the run"
         )
     return dataclasses.replace(config, continued_at=ended_at)
 

@@ -262,12 +262,8 @@ class PolicyTrainer:
         directory = self._complete_checkpoint()
         state = None if directory is None else check_checkpoint(directory)
         saved = json.loads((self.run_dir / CONFIG_FILE).read_text())
-        try:
-            config = resumed_config(saved, self.run_config, self.config, None if state is None else state["steps"])
-        except ValueError as problem:
-            raise ValueError(
-                f"{self.run_dir} holds a run of another configuration ({problem}); use another --out"
-            ) from None
+        checkpoint_steps = None if state is None else state["steps"]
+        config = resumed_config(self.run_dir, saved, self.run_config, self.config, checkpoint_steps)
         self.config, self.run_config = config, {**self.run_config, "config": dataclasses.asdict(config)}
         saved_length = comparable_config(saved)["config"]
         if (config.steps, list(config.continued_at)) != (saved_length["steps"], saved_length["continued_at"]):
