@@ -82,3 +82,16 @@ taskset -c 0 cfpred experiment fig4 --panel D --seeds 2, --offline-per-seed --of
 taskset -c 1 cfpred experiment fig4 --panel D --arms auxiliary_no_force --seeds 2, --offline-per-seed \
   --offline runs/f28/core2 --out runs/f28/core2d --results results/fig4_stages --num-cpus 1 &
 wait
+# 2026-12-25, a sixth session on the same machine: stages 3 and 4 built side by side (one per core) with panel B's
+# claim arms on each, one after another, from a snapshot of the code of a731974; then each stage's GVF scored:
+taskset -c 0 cfpred experiment fig4 --panel B --arms auxiliary,oracle,vice,terminal --seeds 3, --offline-per-seed \
+  --out runs/f28/core3 --results results/fig4_stages --num-cpus 1 &
+taskset -c 1 cfpred experiment fig4 --panel B --arms auxiliary,oracle,vice,terminal --seeds 4, --offline-per-seed \
+  --out runs/f28/core4 --results results/fig4_stages --num-cpus 1 &
+wait
+for S in 3 4; do
+  cfpred eval-gvf --model runs/f28/core$S/offline_$S/gvf --dataset runs/f28/core$S/offline_$S/dataset \
+    --states 100 --rollouts 16 --horizon 100 --seed $S --json > results/fig4_stages/offline_${S}_gvf.txt
+done
+# next: panel B's auxiliary_literal and panel D's no-force arms on stages 3 and 4 (their own --out, e.g.
+# runs/f28/core3c with --offline runs/f28/core3).
