@@ -198,3 +198,13 @@ for seed in 0 2; do
         --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught --stop-penalty 10 --label-depth 0.03 \
         --results results/protocol/drawn_slot_15mm_taught_pair_stop10_label30_offline_seed1_policy_seed$seed
 done
+# Twice the online budget (2026-12-25): offline stage 1's three online seeds of the 30 mm design continued from
+# their finished 100k steps to 200k (`--steps 200000` on the same OUT: the online stage goes on from the checkpoint
+# at its end; each 100k policy copied to OUT/policy_100k first), one run per core:
+for seed in 0 1 2; do
+    run=runs/p29/label30_o1_stop10$( [ $seed != 1 ] && echo _policy_seed$seed)
+    name=drawn_slot_15mm_taught_pair_stop10_label30_offline_seed1$( [ $seed != 1 ] && echo _policy_seed$seed)
+    cp -a $run/policy $run/policy_100k
+    cfpred experiment protocol --out $run --seed 1 --policy-seed $seed --drawn-grasps --offline-slot-shift 0.015 \
+        --pair-runs taught --stop-penalty 10 --label-depth 0.03 --steps 200000 --results results/protocol/${name}_steps200k
+done
