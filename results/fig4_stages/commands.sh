@@ -93,5 +93,12 @@ for S in 3 4; do
   cfpred eval-gvf --model runs/f28/core$S/offline_$S/gvf --dataset runs/f28/core$S/offline_$S/dataset \
     --states 100 --rollouts 16 --horizon 100 --seed $S --json > results/fig4_stages/offline_${S}_gvf.txt
 done
-# next: panel B's auxiliary_literal and panel D's no-force arms on stages 3 and 4 (their own --out, e.g.
-# runs/f28/core3c with --offline runs/f28/core3).
+# and then panel D on stages 3 and 4 (its force arms panel B's runs, taken as twins), side by side, from a snapshot
+# of the code of 9ff8ff7:
+for S in 3 4; do
+  taskset -c $((S - 3)) cfpred experiment fig4 --panel D --seeds $S, --offline-per-seed --offline runs/f28/core$S \
+    --out runs/f28/core${S}c --results results/fig4_stages --num-cpus 1 &
+done
+wait
+# next: panel B's auxiliary_literal on stages 3 and 4 (`--arms auxiliary_literal --seeds S, --offline-per-seed
+# --offline runs/f28/coreS --out runs/f28/coreSc`).
