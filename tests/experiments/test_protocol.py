@@ -106,6 +106,19 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert longer["steps"] == 300 and longer["continued_at"] == [200] and "continued_at" not in reseeded
     assert all(path.stat().st_mtime_ns == mtime for path, mtime in offline.items())
     assert re.search(r"\| online steps +\| +300 \(continued at 200\) ", protocol_table(longer))
+    assert re.search(r"\| the policy the Fig. 7 trials test +\| +the final one ", protocol_table(longer))
+    # The Fig. 7 trials of the best evaluated policy: on a finished protocol, nothing trained again.
+    policy_files = {path: path.stat().st_mtime_ns for path in (again / "policy").rglob("*") if path.is_file()}
+    best = run_protocol(
+        dataclasses.replace(
+            job, out=again, policy_seed=1, gripper_grasps=True, policy_steps=300, kept_policy="best-evaluated"
+        )
+    )
+    assert all(path.stat().st_mtime_ns == mtime for path, mtime in policy_files.items())
+    assert best["kept_policy"] == "best-evaluated" and best["kept_policy_step"] in (200, 300)
+    assert "kept_policy" not in longer and best["steps"] == longer["steps"]
+    best_row = rf"\| the policy the Fig. 7 trials test +\| +the best evaluated \(step {best['kept_policy_step']}\) "
+    assert re.search(best_row, protocol_table(best))
     # A labelling round at drawn grasps trains the pair again; the online stage reads that pair.
     labelled = tmp_path / "labelled"
     shutil.copytree(again, labelled, ignore=shutil.ignore_patterns("policy"))
@@ -121,6 +134,8 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     )
     with pytest.raises(ValueError, match="label_rounds must be >= 0"):
         ProtocolJob(out=labelled, profile=TINY, label_rounds=-1)
+    with pytest.raises(ValueError, match="kept_policy must be one of final, best-evaluated, got 'latest'"):
+        ProtocolJob(out=labelled, profile=TINY, kept_policy="latest")  # type: ignore[arg-type]
 
     quiet = dataclasses.replace(job, out=again, policy_seed=1, torque_noise_std=0.0, torque_bias=0.0)
     with pytest.raises(

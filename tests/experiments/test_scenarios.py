@@ -73,3 +73,8 @@ def test_the_command_prints_every_scenario_and_draws_fig8(tiny_run: Path, tmp_pa
     assert plot.stat().st_size > 10_000
     bad = CliRunner().invoke(cli, ["evaluate-scenarios", "--run", str(tiny_run), "--sweep", "0.5"])
     assert bad.exit_code == 2 and "[0, 0.05]" in bad.output
+    best = ["evaluate-scenarios", "--run", str(tiny_run), "--trials", "1", "--sweep", "0", "--kept-policy"]
+    result = CliRunner().invoke(cli, [*best, "best-evaluated"])
+    assert result.exit_code == 0 and "| slot_0" in result.output, result.output
+    unknown = CliRunner().invoke(cli, [*best, "latest"])
+    assert unknown.exit_code == 2 and "'final', 'best-evaluated'" in unknown.output

@@ -10,8 +10,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cfpred.manifest import read_manifest, write_manifest
 from cfpred.rl import train as train_module
-from cfpred.rl.run_dir import describes_run, run_identity, steps_to
+from cfpred.rl.agents import actor_bytes
+from cfpred.rl.run_dir import (
+    EvalRow,
+    best_evaluation,
+    describes_run,
+    evaluated_policy_file,
+    kept_policy,
+    read_evaluations,
+    run_identity,
+    steps_to,
+)
 from cfpred.rl.train import PolicyTrainConfig, train_policy
 from tests.configs import small_run
 from tests.manifests import as_killed_mid_run, reseal
@@ -76,6 +87,10 @@ def test_interrupted_run_resumes_to_the_uninterrupted_run(
     assert resumed == uninterrupted
     assert (run / "episodes.csv").read_text() == (tmp_path / "whole" / "episodes.csv").read_text()
     assert (run / "policy.msgpack").read_bytes() == (tmp_path / "whole" / "policy.msgpack").read_bytes()
+    evaluated = sorted(path.name for path in (run / "checkpoint").glob("policy_at_*"))
+    assert evaluated == [evaluated_policy_file(200), evaluated_policy_file(400)]  # the one before the kill kept
+    for name in evaluated:
+        assert (run / "checkpoint" / name).read_bytes() == (tmp_path / "whole" / "checkpoint" / name).read_bytes()
     with pytest.raises(ValueError, match="another configuration"):
         train_policy(_config(tiny_gvf_dir, algo=algo, lam=3.0), run, resume=True, progress=False)
 
@@ -167,6 +182,44 @@ def test_a_finished_run_loads_and_acts_deterministically(tiny_gvf_dir: Path, tmp
     first, _ = agent.predict(observation, deterministic=True)
     second, _ = agent.predict(observation, deterministic=True)
     assert first.shape == (7,) and np.all(np.abs(first) <= 1) and np.array_equal(first, second)
+
+
+def test_each_evaluation_keeps_its_actor_and_the_best_evaluated_one_loads(tiny_gvf_dir: Path, tmp_path: Path) -> None:
+    """The checkpoint holds the actor of every evaluation; ``best-evaluated`` loads the one
+    :func:`best_evaluation` picks, ``final`` the last; a run without its best evaluation's actor (trained before
+    cfpred kept them) and an unknown choice are refused by name."""
+    run = tmp_path / "run"
+    train_policy(_config(tiny_gvf_dir, eval_interval=100), run, progress=False)
+    steps = [row.step for row in read_evaluations(run)]
+    assert steps == [100, 200, 300, 400]
+    assert sorted(p.name for p in (run / "checkpoint").glob("policy_at_*")) == [evaluated_policy_file(s) for s in steps]
+    final, final_step = kept_policy(run, "final")
+    assert (
+        final == (run / "policy.msgpack").read_bytes() == (run / "checkpoint" / evaluated_policy_file(400)).read_bytes()
+    )
+    assert final_step == 400
+    best = best_evaluation(read_evaluations(run))
+    actor, step = kept_policy(run, "best-evaluated")
+    assert step == best.step and actor == (run / "checkpoint" / evaluated_policy_file(step)).read_bytes()
+    _, env, agent = train_module.load_finished_run(run, "best-evaluated")
+    env.close()
+    assert actor_bytes(agent) == actor
+    with pytest.raises(ValueError, match="kept policy must be one of final, best-evaluated, got 'latest'"):
+        kept_policy(run, "latest")  # type: ignore[arg-type]
+    (run / "checkpoint" / evaluated_policy_file(step)).unlink()
+    files = read_manifest(run / "checkpoint")["files"]  # type: ignore[index]
+    write_manifest(run / "checkpoint", "checkpoint", [name for name in files if name != evaluated_policy_file(step)])
+    reseal(run)
+    with pytest.raises(ValueError, match=rf"does not keep the actor of its best evaluation \(step {step}\)"):
+        train_module.load_finished_run(run, "best-evaluated")
+
+
+def test_the_best_evaluation_is_the_most_successful_then_the_highest_return_then_the_latest() -> None:
+    rows = [EvalRow(100, 0.9, -5.0), EvalRow(200, 1.0, -7.0), EvalRow(300, 1.0, -3.0), EvalRow(400, 0.0, -19.0)]
+    assert best_evaluation(rows).step == 300
+    assert best_evaluation([EvalRow(100, 1.0, -3.0), EvalRow(200, 1.0, -3.0)]).step == 200
+    with pytest.raises(ValueError, match="no evaluations"):
+        best_evaluation([])
 
 
 def test_steps_to_threshold_needs_a_full_window() -> None:

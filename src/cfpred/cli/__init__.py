@@ -30,6 +30,7 @@ from cfpred.gvf.config import BEHAVIOURS, CORRECTIONS, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
+from cfpred.rl.run_dir import KEPT_POLICIES
 from cfpred.rl.states import STATES
 from cfpred.robot.abort import RunAborted
 from cfpred.robot.cells import MAX_SLOT_SHIFT
@@ -418,9 +419,17 @@ def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
 @click.option("--sweep", default=",".join(f"{d:g}" for d in SWEEP), show_default=True, help="Slot shifts (m).")
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None, help="The Fig. 8 plot (PNG).")
+@click.option(
+    "--kept-policy",
+    "kept",
+    type=click.Choice(KEPT_POLICIES),
+    default="final",
+    show_default=True,
+    help="The run's policy to test: its last (final) or that of its best deterministic evaluation.",
+)
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the rows.")
 def evaluate_scenarios_command(
-    run_dir: Path, trials: int, seed: int, sweep: str, plot: Path | None, as_json: bool
+    run_dir: Path, trials: int, seed: int, sweep: str, plot: Path | None, kept: str, as_json: bool
 ) -> None:
     """A finished run's policy under the paper's Fig. 7 tests (random grasp, peg moved in the hand, slot
     moved) and a slot-displacement sweep; success rates with 95 % intervals."""
@@ -435,7 +444,7 @@ def evaluate_scenarios_command(
         raise click.BadParameter(f"--sweep shifts must lie in [0, 0.05] m, got {shifts}")
     use_available_cores()
     try:
-        rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot)
+        rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot, kept)  # type: ignore[arg-type]
     except (FileNotFoundError, ValueError, ImportError, RobotFault, CameraFault, RunAborted) as error:
         raise click.ClickException(str(error)) from error
     except KeyboardInterrupt as error:  # Ctrl+C twice on a robot, or once on the simulator

@@ -27,6 +27,7 @@ from cfpred.experiments.policy_replay import replay_policy
 from cfpred.experiments.policy_stops import replay_stops
 from cfpred.experiments.protocol import PAIR_RUNS, ProtocolJob
 from cfpred.rl.config import ALGORITHMS, PolicyTrainConfig
+from cfpred.rl.run_dir import KEPT_POLICIES
 from cfpred.robot.cells import MAX_SLOT_SHIFT
 from cfpred.sim.scene import SceneConfig
 from cfpred.task import SUCCESS_DEPTH
@@ -544,6 +545,7 @@ def reward_scale_command(gvf_dir: Path, dataset_dir: Path) -> None:
 @config_option("--target-entropy", ProtocolJob, "target_entropy", float)
 @config_option("--stop-penalty", ProtocolJob, "stop_penalty", click.FloatRange(min=0))
 @config_option("--review-below", ProtocolJob, "review_below", click.FloatRange(0.5, 1.0, min_open=True))
+@config_option("--kept-policy", ProtocolJob, "kept_policy", click.Choice(KEPT_POLICIES))
 @config_option("--results", ProtocolJob, "results", DIRECTORY)
 def protocol_command(out: Path, profile: str, seed: int, **settings: Any) -> None:
     """The paper's real-world protocol on the simulated workcell, end to end, resumable; ends with its table."""

@@ -43,7 +43,15 @@ from cfpred.experiments.timeline import StageTimes
 from cfpred.files import atomic_path, directory_lock, write_json
 from cfpred.representations.config import RepresentationTrainConfig
 from cfpred.rl.config import PolicyTrainConfig
-from cfpred.rl.run_dir import EPISODES_FILE, SUCCESS_WINDOW, EpisodeRow, read_episodes
+from cfpred.rl.run_dir import (
+    EPISODES_FILE,
+    KEPT_POLICIES,
+    SUCCESS_WINDOW,
+    EpisodeRow,
+    KeptPolicy,
+    kept_policy,
+    read_episodes,
+)
 from cfpred.robot.cells import check_slot_shift
 from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.robot.success import LABEL_DEPTH, recorded_label_depth
@@ -158,6 +166,9 @@ class ProtocolJob:
         review_below: The online stage puts the pair's calls whose confidence is below this to the operator
             (``PolicyTrainConfig.review_success`` with ``review_below``; on the simulated workcell the
             simulator's ground truth answers), an overruled call a failure; None, the paper's, reviews none.
+        kept_policy: Which of the online stage's policies the Fig. 7 trials test
+            (:data:`~cfpred.rl.run_dir.KeptPolicy`): ``final``, the paper's, or ``best-evaluated``; on a finished
+            ``out`` another choice tests the other policy without training again.
         results: Where the finished run's small files are copied (:data:`ARCHIVED_FILES`; e.g.
             results/protocol/NAME, for protocol-report); None: nowhere.
     """
@@ -186,11 +197,14 @@ class ProtocolJob:
     target_entropy: float | None = PolicyTrainConfig.target_entropy
     stop_penalty: float | None = PolicyTrainConfig.stop_penalty
     review_below: float | None = None
+    kept_policy: KeptPolicy = "final"
     results: Path | None = None
 
     def __post_init__(self) -> None:
         check_slot_shift(self.slot_shift)
         check_slot_shift(self.offline_slot_shift, "offline_slot_shift")  # refused before any stage runs
+        if self.kept_policy not in KEPT_POLICIES:
+            raise ValueError(f"kept_policy must be one of {', '.join(KEPT_POLICIES)}, got {self.kept_policy!r}")
         if self.pair_runs not in PAIR_RUNS:
             raise ValueError(f"pair_runs must be one of {', '.join(PAIR_RUNS)}, got {self.pair_runs!r}")
         if self.pair_runs == "taught" and not (self.drawn_grasps or self.offline_slot_shift):
@@ -440,7 +454,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
     summary = finished_summary(policy)
     if summary is None or summary["steps"] != config.steps:  # unfinished, or asked to go on (--steps)
         summary = train_policy(config, policy, resume=policy.is_dir() and read_manifest(policy) is not None)
-    scenarios = evaluate_scenarios(policy, job.trials, job.seed)
+    scenarios = evaluate_scenarios(policy, job.trials, job.seed, kept=job.kept_policy)
     figures = {
         "robot_hours_to_84": summary["robot_hours_to_84"],
         "robot_hours": summary["robot_hours"],
@@ -468,6 +482,11 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         **({"review": operator_review(policy, job.review_below)} if job.review_below is not None else {}),
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
+        **(
+            {"kept_policy": job.kept_policy, "kept_policy_step": kept_policy(policy, job.kept_policy)[1]}
+            if job.kept_policy != "final"
+            else {}
+        ),
         "scenarios": scenarios,
         "timeline": {
             "robot_hours": times.hours("robot_seconds"),

@@ -362,6 +362,13 @@ def _online_steps(figures: dict[str, Any]) -> object:
     return f"{figures['steps']} (continued at {', '.join(map(str, continued))})" if continued else figures["steps"]
 
 
+def _kept_policy_text(figures: dict[str, Any]) -> str:
+    """Which of the online stage's policies the Fig. 7 trials tested, and from which step."""
+    if "kept_policy" not in figures:
+        return "the final one"
+    return f"the best evaluated (step {figures['kept_policy_step']:,})"
+
+
 def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
     """The protocol table's rows: [figure, value]."""
     hours = figures["robot_hours_to_84"]
@@ -422,6 +429,7 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
     ]
     rows += _labelling_rows(figures.get("label_rounds", []))
     rows += timeline_rows(figures)
+    rows.append(["the policy the Fig. 7 trials test", _kept_policy_text(figures)])
     rows += [
         [
             f"Fig. 7 {row['scenario']} ({row['trials']} trials)",

@@ -35,6 +35,7 @@ import numpy as np
 
 from cfpred.episodes import Step, deterministic, run_episode
 from cfpred.progress import Progress
+from cfpred.rl.run_dir import KeptPolicy
 from cfpred.robot.abort import AbortKey
 from cfpred.seeding import stream_rng, stream_seed
 from cfpred.tables import format_table
@@ -273,20 +274,25 @@ def play_scenario(
 
 
 def evaluate_scenarios(
-    run_dir: Path, trials: int = TRIALS, seed: int = 0, sweep: tuple[float, ...] = SWEEP, plot: Path | None = None
+    run_dir: Path,
+    trials: int = TRIALS,
+    seed: int = 0,
+    sweep: tuple[float, ...] = SWEEP,
+    plot: Path | None = None,
+    kept: KeptPolicy = "final",
 ) -> list[dict[str, Any]]:
-    """Every scenario's success rate over ``trials`` episodes of the run's policy, with its interval (and, on
-    the simulated workcell, the insertion rate by the ground truth and how deep the peg was in the trials
-    called successes without an insertion; on a robot, how many trials each ending had: ``endings``); writes
-    the Fig. 8 plot to ``plot`` when given.
+    """Every scenario's success rate over ``trials`` episodes of the run's ``kept`` policy
+    (:data:`~cfpred.rl.run_dir.KeptPolicy`), with its interval (and, on the simulated workcell, the insertion
+    rate by the ground truth and how deep the peg was in the trials called successes without an insertion; on
+    a robot, how many trials each ending had: ``endings``); writes the Fig. 8 plot to ``plot`` when given.
 
     Raises:
         FileNotFoundError: the run has not been trained to the end.
-        ValueError: its policy does not match its summary.
+        ValueError: its policy does not match its summary, or the run does not keep the ``kept`` policy.
     """
     from cfpred.rl.train import load_finished_run
 
-    config, env, agent = load_finished_run(Path(run_dir))
+    config, env, agent = load_finished_run(Path(run_dir), kept)
     try:
         with AbortKey() if config.robot is not None else contextlib.nullcontext():  # Ctrl+C: the arm at rest
             return _scenario_rows(env, agent, trials, seed, sweep, plot)

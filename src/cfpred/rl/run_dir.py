@@ -15,7 +15,8 @@ A run directory holds:
 
 A checkpoint holds the learner's ``learner.msgpack``, ``replay_buffer.pkl`` and ``numpy_rng.pkl``, the
 loop's ``actor.msgpack`` and ``state.json`` (with ``parallel``, also ``outstanding.json``), the logs as of its
-step, and its own ``manifest.json``, written last: a checkpoint without one is incomplete. A run on the
+step, the actor of each evaluation so far (``policy_at_STEP.msgpack``: :func:`kept_policy` chooses among them),
+and its own ``manifest.json``, written last: a checkpoint without one is incomplete. A run on the
 simulated workcell (``robot="simulated"``) also logs ``inserted`` and ``insertion_depth_mm`` per episode and
 ``final_inserted_rate_100``: the simulator's ground truth at the episode's end, beside the success its
 detector (the classifier pair) called, which is what the run learns from. Every robot run logs
@@ -37,7 +38,7 @@ import csv
 import dataclasses
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 from cfpred.files import sha256_of, write_csv
 from cfpred.manifest import MANIFEST_FILE, ManifestError, check_manifest, read_manifest
@@ -187,6 +188,56 @@ def read_evaluations(run_dir: Path) -> list[EvalRow]:
         RunFileError: the file is not a train-policy log.
     """
     return _read_rows(Path(run_dir) / EVAL_FILE, EvalRow)
+
+
+KeptPolicy = Literal["final", "best-evaluated"]
+"""Which of a finished run's policies is kept, to deploy and to test: ``final``, the actor at its last step (the
+paper's); ``best-evaluated``, the actor of its best deterministic evaluation (:func:`best_evaluation`), which on
+a robot the run's own success detector judged, so it needs no ground truth."""
+KEPT_POLICIES: tuple[KeptPolicy, ...] = get_args(KeptPolicy)
+
+
+def evaluated_policy_file(step: int) -> str:
+    """The checkpoint's file of the actor evaluated at ``step`` (``policy_at_0010086.msgpack``)."""
+    return f"policy_at_{step:07d}.msgpack"
+
+
+def best_evaluation(evaluations: list[EvalRow]) -> EvalRow:
+    """The evaluation with the highest success rate, of those the highest mean return, of those the latest.
+
+    A late policy is not always a run's best (a policy drifts under its own updates, and a drawn grasp can
+    catch it on the wrong side of a change); the mean return tells apart evaluations of equal success, as
+    SB3's ``EvalCallback`` keeps its best model by the mean reward.
+
+    Raises:
+        ValueError: no evaluations.
+    """
+    if not evaluations:
+        raise ValueError("the run has no evaluations to choose a policy from")
+    return max(evaluations, key=lambda row: (row.success_rate, row.mean_return, row.step))
+
+
+def kept_policy(run_dir: Path, kept: KeptPolicy) -> tuple[bytes, int]:
+    """The actor (its bytes, for :func:`cfpred.rl.agents.set_actor`) of a finished run's ``kept`` policy and
+    the step it was taken at; the caller checks the run first (:func:`check_finished_run`).
+
+    Raises:
+        ValueError: an unknown ``kept``, or ``best-evaluated`` on a run whose checkpoint lacks its best
+            evaluation's actor (a run trained before cfpred kept them).
+    """
+    run_dir = Path(run_dir)
+    if kept not in KEPT_POLICIES:
+        raise ValueError(f"the kept policy must be one of {', '.join(KEPT_POLICIES)}, got {kept!r}")
+    if kept == "final":
+        return (run_dir / POLICY_FILE).read_bytes(), json.loads((run_dir / SUMMARY_FILE).read_text())["steps"]
+    best = best_evaluation(read_evaluations(run_dir))
+    path = run_dir / CHECKPOINT_DIR / evaluated_policy_file(best.step)
+    if not path.is_file():
+        raise ValueError(
+            f"{run_dir} does not keep the actor of its best evaluation (step {best.step}): it was trained before "
+            "cfpred kept each evaluation's actor; keep its final policy, or train it again"
+        )
+    return path.read_bytes(), best.step
 
 
 def read_run_config(run_dir: Path) -> PolicyTrainConfig:

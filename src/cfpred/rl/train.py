@@ -43,12 +43,15 @@ from cfpred.rl.run_dir import (
     SUCCESS_WINDOW,
     SUMMARY_FILE,
     VIDEOS_DIR,
+    KeptPolicy,
     check_checkpoint,
     check_finished_run,
     check_resumable,
     comparable_config,
     complete_checkpoint,
+    evaluated_policy_file,
     input_provenance,
+    kept_policy,
     read_run_config,
     resumed_config,
     steps_to,
@@ -158,6 +161,7 @@ class PolicyTrainer:
         self.wall_seconds = 0.0
         self.episodes: list[dict[str, Any]] = []
         self.evaluations: list[dict[str, Any]] = []
+        self.evaluated_actors: dict[int, bytes] = {}  # each evaluation's actor, by its step (checkpointed)
 
     def _attach_vice(self) -> OnlineVice | None:
         """VICE's classifier, attached to the training and the evaluation env's reward; None for a reward that
@@ -214,6 +218,8 @@ class PolicyTrainer:
         if self.vice is not None:
             self.vice.save(staging)
         (staging / "actor.msgpack").write_bytes(actor_bytes(self.agent))
+        for step, actor in self.evaluated_actors.items():
+            (staging / evaluated_policy_file(step)).write_bytes(actor)
         write_json(
             staging / "state.json",
             {
@@ -277,6 +283,8 @@ class PolicyTrainer:
             self.vice.load(directory)
         set_actor(self.agent, (directory / "actor.msgpack").read_bytes(), noise_key=True)
         self.steps, self.episodes, self.evaluations = state["steps"], state["episodes"], state["evaluations"]
+        kept = [(row["step"], directory / evaluated_policy_file(row["step"])) for row in self.evaluations]
+        self.evaluated_actors = {step: path.read_bytes() for step, path in kept if path.is_file()}
         if self.config.robot is not None and self.episodes:
             self._driver().elapsed = self.episodes[-1]["robot_seconds"]
         self.wall_seconds = state["wall_seconds"]
@@ -335,6 +343,7 @@ class PolicyTrainer:
                 self.eval_env.set_wrapper_attr("accepting", True)
         evaluation = {"step": self.steps, **played}
         self.evaluations.append(evaluation)
+        self.evaluated_actors[self.steps] = actor_bytes(self.agent)
         self.agent.logger.record("eval/success_rate", evaluation["success_rate"])
 
     def _control_loop(self) -> dict[str, Any]:
@@ -602,22 +611,27 @@ def check_buffer_fits(buffer_size: int, observation_size: int, action_size: int)
         )
 
 
-def load_finished_run(run_dir: Path, **env_kwargs: Any) -> tuple[PolicyTrainConfig, gym.Env, Agent]:
+def load_finished_run(
+    run_dir: Path, kept: KeptPolicy = "final", **env_kwargs: Any
+) -> tuple[PolicyTrainConfig, gym.Env, Agent]:
     """A finished run's config, a fresh env built as its training env was (plus ``env_kwargs``, e.g.
-    ``render_mode``), and its final agent (act with ``agent.policy.predict(observation, deterministic=True)``).
+    ``render_mode``), and its agent with the ``kept`` policy (:func:`~cfpred.rl.run_dir.kept_policy`; act with
+    ``agent.policy.predict(observation, deterministic=True)``).
 
     Raises:
         FileNotFoundError: the run has no ``policy.msgpack`` (it has not been trained to the end).
-        ValueError: its policy does not match the digest its summary recorded.
+        ValueError: its policy does not match the digest its summary recorded, or it does not keep the
+            ``kept`` policy.
     """
     from cfpred.rl.wrappers import make_online_env
 
     run_dir = Path(run_dir)
     check_finished_run(run_dir)
     config = read_run_config(run_dir)  # checked above
+    actor, _ = kept_policy(run_dir, kept)
     env = make_online_env(config, load_gvf(config.gvf_dir) if config.gvf_dir else None, **env_kwargs)
     agent = build_agent(config.algo, env, {**config.agent_kwargs(), "buffer_size": 1})
-    set_actor(agent, (run_dir / POLICY_FILE).read_bytes(), noise_key=True)
+    set_actor(agent, actor, noise_key=True)
     return config, env, agent
 
 
