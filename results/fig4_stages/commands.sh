@@ -100,5 +100,10 @@ for S in 3 4; do
     --out runs/f28/core${S}c --results results/fig4_stages --num-cpus 1 &
 done
 wait
-# next: panel B's auxiliary_literal on stages 3 and 4 (`--arms auxiliary_literal --seeds S, --offline-per-seed
-# --offline runs/f28/coreS --out runs/f28/coreSc`).
+# and panel B's auxiliary_literal on stages 3 and 4, side by side (stopped at 30k steps, resumed by the same command
+# in the next session, 2026-12-25, the seventh on this machine):
+for S in 3 4; do
+  taskset -c $((S - 3)) cfpred experiment fig4 --panel B --arms auxiliary_literal --seeds $S, --offline-per-seed \
+    --offline runs/f28/core$S --out runs/f28/core${S}c --results results/fig4_stages --num-cpus 1 &
+done
+wait
