@@ -107,3 +107,12 @@ for S in 3 4; do
     --offline runs/f28/core$S --out runs/f28/core${S}c --results results/fig4_stages --num-cpus 1 &
 done
 wait
+# and panel B_sac on stage 2 (the same session), three arms on core 0 and two on core 1, one after another, from a
+# snapshot of the code of 9ff8ff7 (then panel C's terminal and auxiliary_literal arms on stage 1 on core 1):
+taskset -c 0 cfpred experiment fig4 --panel B_sac --arms auxiliary,oracle,vice --seeds 2, --offline-per-seed \
+  --offline runs/f28/core2 --out runs/f28/core2c --results results/fig4_stages --num-cpus 1 &
+(taskset -c 1 cfpred experiment fig4 --panel B_sac --arms terminal,auxiliary_literal --seeds 2, --offline-per-seed \
+  --offline runs/f28/core2 --out runs/f28/core2d --results results/fig4_stages --num-cpus 1
+taskset -c 1 cfpred experiment fig4 --panel C --arms terminal,auxiliary_literal --seeds 1, --offline-per-seed \
+  --offline runs/f28/core1 --out runs/f28/core1c --results results/fig4_stages --num-cpus 1) &
+wait
