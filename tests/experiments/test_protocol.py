@@ -53,6 +53,8 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert all(0 <= row["inserted_rate"] <= 1 for row in figures["scenarios"])
     assert all(sum(row["endings"].values()) == row["trials"] for row in figures["scenarios"])
     assert all(isinstance(row["depths_mm_called_not_inserted"], list) for row in figures["scenarios"])
+    missed = [depth for row in figures["scenarios"] for depth in row["depths_mm_inserted_not_called"]]
+    assert all(depth >= 20 for depth in missed)  # inserted by the ground truth: past the success depth
     assert figures["torque_thresholds"] == [2.5 * t for t in DEFAULT_TORQUE_THRESHOLDS]  # offline and online
     assert json.loads(dataset.metadata[ROBOT_KEY])["safety"]["torque_thresholds"] == figures["torque_thresholds"]
     table = protocol_table(figures)
@@ -69,6 +71,7 @@ def test_the_protocol_runs_every_stage_and_a_rerun_redoes_none(tmp_path: Path) -
     assert re.search(r"\| a safety stop or reflex in the learning +\| +a truncation ", table)
     assert re.search(r"\| frames in a row the pair must agree on +\| +5 ", table) and figures["success_frames"] == 5
     assert "| Fig. 7, all scenarios: calls without an insertion (the peg's depth; inserted from 20 mm)" in table
+    assert "| Fig. 7, all scenarios: insertions not called (the peg's depth; inserted from 20 mm)" in table
     # The paper's timeline: the offline stages' robot and compute time, the online stage's.
     timeline = figures["timeline"]
     assert set(timeline["robot_hours"]) == {"teach", "collection"} and timeline["online_wall_hours"] > 0

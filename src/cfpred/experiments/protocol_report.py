@@ -171,12 +171,13 @@ def _review_text(review: dict[str, Any] | None) -> str:
     )
 
 
-def _false_calls_text(scenarios: list[dict[str, Any]]) -> str:
-    """How many Fig. 7 trials the pair called without an insertion, and how deep their pegs were; ``n/a`` for
-    a run from before the depth was recorded."""
-    if not all("depths_mm_called_not_inserted" in row for row in scenarios):
+def _trial_depths_text(scenarios: list[dict[str, Any]], key: str) -> str:
+    """How many Fig. 7 trials a scenario row's ``key`` lists (``depths_mm_called_not_inserted``: the pair's
+    false calls; ``depths_mm_inserted_not_called``: its misses), and how deep their pegs were; ``n/a`` for a
+    run from before the protocol recorded them."""
+    if not all(key in row for row in scenarios):
         return "n/a"
-    depths = [depth for row in scenarios for depth in row["depths_mm_called_not_inserted"]]
+    depths = [depth for row in scenarios for depth in row[key]]
     return f"{len(depths)} ({min(depths):.1f} to {max(depths):.1f} mm)" if depths else "0"
 
 
@@ -439,9 +440,11 @@ def protocol_rows(figures: dict[str, Any]) -> list[list[object]]:
         for row in figures["scenarios"]
     ]
     depth_label = f"the peg's depth; inserted from {1000 * SUCCESS_DEPTH:g} mm"
-    rows.append(
-        [f"Fig. 7, all scenarios: calls without an insertion ({depth_label})", _false_calls_text(figures["scenarios"])]
-    )
+    for what, key in (
+        ("calls without an insertion", "depths_mm_called_not_inserted"),
+        ("insertions not called", "depths_mm_inserted_not_called"),
+    ):
+        rows.append([f"Fig. 7, all scenarios: {what} ({depth_label})", _trial_depths_text(figures["scenarios"], key)])
     nominal = next(row for row in figures["scenarios"] if row["scenario"] == "nominal")
     rows.append(
         ["Fig. 7 nominal: how the trials ended", endings_text(nominal["endings"]) if "endings" in nominal else "n/a"]

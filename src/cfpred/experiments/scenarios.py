@@ -283,8 +283,9 @@ def evaluate_scenarios(
 ) -> list[dict[str, Any]]:
     """Every scenario's success rate over ``trials`` episodes of the run's ``kept`` policy
     (:data:`~cfpred.rl.run_dir.KeptPolicy`), with its interval (and, on the simulated workcell, the insertion
-    rate by the ground truth and how deep the peg was in the trials called successes without an insertion; on
-    a robot, how many trials each ending had: ``endings``); writes the Fig. 8 plot to ``plot`` when given.
+    rate by the ground truth and how deep the peg was in the trials called successes without an insertion and in
+    those inserted but not called; on a robot, how many trials each ending had: ``endings``); writes the Fig. 8
+    plot to ``plot`` when given.
 
     Raises:
         FileNotFoundError: the run has not been trained to the end.
@@ -315,10 +316,12 @@ def _scenario_rows(
         known = [inserted for inserted in played.inserted if inserted is not None]
         if len(known) == trials:
             row["inserted_rate"] = float(np.mean(known))
+            outcomes = list(zip(played.successes, played.inserted, played.depths, strict=True))
             row["depths_mm_called_not_inserted"] = sorted(
-                depth
-                for success, inserted, depth in zip(played.successes, played.inserted, played.depths)
-                if success and not inserted and depth is not None
+                depth for success, inserted, depth in outcomes if success and not inserted and depth is not None
+            )
+            row["depths_mm_inserted_not_called"] = sorted(
+                depth for success, inserted, depth in outcomes if inserted and not success and depth is not None
             )
         if None not in played.endings:
             row["endings"] = dict(sorted(collections.Counter(played.endings).items()))
