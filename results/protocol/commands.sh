@@ -208,3 +208,25 @@ for seed in 0 1 2; do
     cfpred experiment protocol --out $run --seed 1 --policy-seed $seed --drawn-grasps --offline-slot-shift 0.015 \
         --pair-runs taught --stop-penalty 10 --label-depth 0.03 --steps 200000 --results results/protocol/${name}_steps200k
 done
+# The best evaluated policy (2026-12-25): stage 1's three online seeds of the 30 mm design trained again with each
+# evaluation's actor kept in the checkpoint (seed 0's first 100k steps with the code of fae42bc, the rest with 44c5868's:
+# the same trainer, 44c5868's Fig. 7 rows also the depths of insertions not called), into fresh OUTs holding runs/p29/label30_o1_stop10's
+# offline stages (hard-linked). The 100k and 200k runs' episodes.csv are byte for byte the committed ones (cmp), so
+# their final policies' Fig. 7 figures are those above; then the Fig. 7 trials of the best evaluated policy at each:
+for seed in 0 1 2; do
+    name=drawn_slot_15mm_taught_pair_stop10_label30_offline_seed1$( [ $seed != 1 ] && echo _policy_seed$seed)
+    out=runs/p29/kept_o1_seed$seed
+    mkdir -p $out
+    for part in dataset pair_dataset gvf classifiers target.json timeline.json; do
+        cp -al runs/p29/label30_o1_stop10/$part $out/$part
+    done
+    args="--out $out --seed 1 --policy-seed $seed --drawn-grasps --offline-slot-shift 0.015 --pair-runs taught \
+        --stop-penalty 10 --label-depth 0.03"
+    cfpred experiment protocol $args
+    cmp $out/policy/episodes.csv results/protocol/$name/policy/episodes.csv
+    cfpred experiment protocol $args --kept-policy best-evaluated --results results/protocol/${name}_best_evaluated
+    cfpred experiment protocol $args --steps 200000
+    cmp $out/policy/episodes.csv results/protocol/${name}_steps200k/policy/episodes.csv
+    cfpred experiment protocol $args --steps 200000 --kept-policy best-evaluated \
+        --results results/protocol/${name}_steps200k_best_evaluated
+done
