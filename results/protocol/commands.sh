@@ -230,3 +230,7 @@ for seed in 0 1 2; do
     cfpred experiment protocol $args --steps 200000 --kept-policy best-evaluated \
         --results results/protocol/${name}_steps200k_best_evaluated
 done
+# and the Fig. 7 trials of seed 0's final policy at 200k again with 44c5868's rows, for the depths of its insertions
+# the pair did not call (results/protocol_depths/, the table and one JSON line):
+cfpred evaluate-scenarios --run runs/p29/kept_o1_seed0/policy --seed 1 --json \
+    > results/protocol_depths/label30_offline_seed1_policy_seed0_steps200k_final.txt
