@@ -116,3 +116,10 @@ taskset -c 0 cfpred experiment fig4 --panel B_sac --arms auxiliary,oracle,vice -
 taskset -c 1 cfpred experiment fig4 --panel C --arms terminal,auxiliary_literal --seeds 1, --offline-per-seed \
   --offline runs/f28/core1 --out runs/f28/core1c --results results/fig4_stages --num-cpus 1) &
 wait
+# and panel B_sac on stage 3 begun at the session's end: its auxiliary arm (done), its oracle arm stopped at 40k steps
+# (its checkpoint in runs/f28/core3d; the same command resumes it):
+taskset -c 1 cfpred experiment fig4 --panel B_sac --arms auxiliary --seeds 3, --offline-per-seed \
+  --offline runs/f28/core3 --out runs/f28/core3c --results results/fig4_stages --num-cpus 1 &
+taskset -c 0 cfpred experiment fig4 --panel B_sac --arms oracle --seeds 3, --offline-per-seed \
+  --offline runs/f28/core3 --out runs/f28/core3d --results results/fig4_stages --num-cpus 1 &
+wait
