@@ -54,17 +54,22 @@ class StandInRobot:
     """What the driver uses of ``franky.Robot``: it records every call.
 
     Class attributes set by a test (``monkeypatch.setattr``) make the next robot refuse the connection
-    (``refuse_connection``: an exception class to raise) or report its end-effector elsewhere (``ee_offset``, m).
+    (``refuse_connection``: an exception class to raise) or report its end-effector elsewhere (``ee_offset``, m);
+    ``stalls`` set on a robot makes its next motions stall.
     """
 
     refuse_connection: type[Exception] | None = None
     ee_offset = 0.0
+    stalls = 0
+    """How many of the next motions stall: ``join_motion`` times out on each until ``stop`` preempts it."""
 
     def __init__(self, host: str, realtime_config: _RealtimeConfig = _RealtimeConfig.Enforce) -> None:
         if self.refuse_connection is not None:
             raise self.refuse_connection("libfranka: Connection timeout")
         self.host, self.realtime_config = host, realtime_config
         self.moves: list[tuple[_Motion, bool]] = []
+        self.joins: list[float | None] = []
+        self.stalled = False
         self.recoveries = 0
         self.fail_next_poll = False
         self.user_stop = False
@@ -90,6 +95,19 @@ class StandInRobot:
         if self.user_stop:
             raise _ControlException("libfranka: Move command aborted: User stop pressed!")
         self.moves.append((motion, asynchronous))
+
+    def join_motion(self, timeout: float | None = None) -> bool:
+        self.joins.append(timeout)
+        if self.stalled:
+            self.stalled = False
+            raise _ControlException("libfranka: Move command preempted!")
+        if self.stalls:
+            self.stalls -= 1
+            return False
+        return True
+
+    def stop(self) -> None:
+        self.stalled = True
 
     def poll_motion(self) -> bool:
         if self.fail_next_poll:

@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 
 from cfpred.robot.driver import RobotFault
-from cfpred.robot.franka import HOLD_MARGIN, REALTIME_VARIABLE, RESET_DYNAMICS, FrankaPanda, Payload
+from cfpred.robot.franka import (
+    HOLD_MARGIN,
+    MOTION_TIMEOUT,
+    REALTIME_VARIABLE,
+    RESET_DYNAMICS,
+    FrankaPanda,
+    Payload,
+)
 from cfpred.sim.world import CONTROL_DT
 from tests.robot.franky_standin import STANDIN_JOINTS, StandInRobot, standin_franky
 
@@ -100,11 +107,29 @@ def test_a_reflex_becomes_a_fault_that_recover_clears() -> None:
     driver.command_joint_velocities(np.zeros(7))
 
 
-def test_a_reset_move_is_a_slow_joint_motion() -> None:
+def test_a_reset_move_is_a_slow_joint_motion_waited_for_with_a_timeout() -> None:
     driver, robot, _ = _driver()
     driver.move_to_joints(np.zeros(7))
-    motion, asynchronous = robot.moves[-1]
-    assert not asynchronous and motion.relative_dynamics_factor == RESET_DYNAMICS
+    motion, _ = robot.moves[-1]
+    assert motion.relative_dynamics_factor == RESET_DYNAMICS
+    assert robot.joins[-1] == MOTION_TIMEOUT
+
+
+def test_a_stalled_motion_is_stopped_recovered_and_run_again_once() -> None:
+    driver, robot, _ = _driver()
+    robot.stalls = 1  # the reset's first motion, its stop motion
+    driver.move_to_joints(np.zeros(7))
+    assert driver.stalled_motions == 1 and robot.recoveries == 1
+    assert [type(motion).__name__ for motion, _ in robot.moves] == ["_StopMotion", "_StopMotion", "_Motion"]
+    robot.stalls = 2
+    with pytest.raises(RobotFault, match="the stop stalled twice: it was still running after 60 s and was stopped"):
+        driver.move_to_joints(np.zeros(7))
+    assert driver.stalled_motions == 3
+
+
+def test_a_motion_timeout_must_be_positive() -> None:
+    with pytest.raises(ValueError, match="motion_timeout must be a positive number of seconds, got 0"):
+        FrankaPanda("172.16.0.2", motion_timeout=0, franky_module=standin_franky())
 
 
 def test_a_robot_that_does_not_answer_is_a_clear_fault(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -150,7 +175,7 @@ def test_stops_and_resets_decelerate_the_velocity_motion_first() -> None:
     driver.move_to_joints(np.zeros(7))
     kinds = [type(motion).__name__ for motion, _ in robot.moves]
     assert kinds == ["_Motion", "_StopMotion", "_Motion"]
-    assert robot.moves[1][1] is False  # the stop motion is waited for
+    assert robot.joins == [MOTION_TIMEOUT] * 2  # the stop motion and the reset move are waited for
 
 
 def test_a_joint_move_tares_the_torque_estimate() -> None:

@@ -14,7 +14,7 @@ import pytest
 
 from cfpred.robot.abort import AT_REST, AbortKey, RunAborted, arm_speed, check_abort
 from cfpred.robot.driver import RobotFault
-from cfpred.robot.franka import EE_POSE_TOLERANCE, REALTIME_VARIABLE, FrankaPanda
+from cfpred.robot.franka import EE_POSE_TOLERANCE, MOTION_TIMEOUT, REALTIME_VARIABLE, FrankaPanda
 from cfpred.robot.franky_sim import FrankySim, running_server
 from cfpred.sim.kinematics import PandaKinematics
 from cfpred.sim.world import CONTROL_DT
@@ -123,6 +123,15 @@ def test_stops_back_to_back_and_a_stop_at_rest_are_harmless(driver: FrankaPanda)
     driver.stop()
     _velocity_steps(driver, VELOCITIES / 2, 3)
     assert driver.recover()
+
+
+def test_a_move_past_its_timeout_is_stopped_twice_and_the_arm_moves_again_after(driver: FrankaPanda) -> None:
+    driver.motion_timeout = 0.3  # a reset move of 0.5 rad per joint takes seconds at the reset dynamics
+    with pytest.raises(RobotFault, match="the reset move stalled twice: it was still running after 0.3 s"):
+        driver.move_to_joints(HOME + 0.5)
+    assert driver.stalled_motions == 2 and driver.recover()
+    driver.motion_timeout = MOTION_TIMEOUT
+    np.testing.assert_allclose(driver.move_to_joints(HOME).joints, HOME, atol=0.02)
 
 
 def test_close_twice_and_commands_after_a_close_of_another_driver(server: FrankySim, monkeypatch) -> None:

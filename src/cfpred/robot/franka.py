@@ -48,6 +48,10 @@ COLLISION_FORCES = (60.0,) * 6
 """libfranka's Cartesian collision thresholds (N, Nm): above the torque stop's, which decides."""
 RESET_DYNAMICS = 0.1
 """franky's relative dynamics factor for reset moves: a tenth of Franka's velocity, acceleration and jerk."""
+MOTION_TIMEOUT = 60.0
+"""Seconds a reset move or a stop may run before the driver takes it as stalled. At :data:`RESET_DYNAMICS` the
+Panda's longest joint range, joint 1's 5.8 rad at a tenth of its 2.175 rad/s (Franka's robot and interface
+specifications), takes about 27 s."""
 EE_POSE_TOLERANCE = 0.005
 """How far (m) the robot's ``O_T_EE`` may lie from cfpred's Panda-with-Hand kinematics at the same joints."""
 TARE_READINGS = 10
@@ -154,6 +158,8 @@ class FrankaPanda:
             ``tau_ext_hat_filtered`` less its mean over :data:`TARE_READINGS` at the move's end, so that a
             payload or model error does not bias F_t or the torque stop (franky-sim reports the gravity
             torques themselves as ``tau_ext``: -30 and +22 Nm on joints 2 and 4 at its start pose).
+        motion_timeout: Seconds a reset move or a stop may run before it is taken as stalled
+            (:meth:`_run_to_end`).
         franky_module: The ``franky`` module (a stand-in in tests); imported when None.
         clock: Monotonic seconds (``time.monotonic``); a stand-in in tests.
         sleep: Sleeps the given seconds (``time.sleep``); a stand-in in tests.
@@ -171,10 +177,13 @@ class FrankaPanda:
         collision_torques: tuple[float, ...] = DEFAULT_COLLISION_TORQUES,
         payload: Payload = Payload(),
         tare_torques: bool = True,
+        motion_timeout: float = MOTION_TIMEOUT,
         franky_module: ModuleType | Any | None = None,
         clock: Callable[[], float] = time.monotonic,
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
+        if not (np.isfinite(motion_timeout) and motion_timeout > 0):
+            raise ValueError(f"motion_timeout must be a positive number of seconds, got {motion_timeout!r}")
         self._franky = franky = import_franky() if franky_module is None else franky_module
         connection_errors = (
             franky.NetworkException,
@@ -196,6 +205,9 @@ class FrankaPanda:
         self._tare = tare_torques
         self._torque_offset = np.zeros(7)
         self._closed = False
+        self.motion_timeout = motion_timeout
+        self.stalled_motions = 0
+        """Reset moves and stops stopped as stalled (:meth:`_run_to_end`) and run again."""
         self.overruns = 0
         """Periods that ended late (the policy or the camera took longer than a period)."""
         self.periods = 0
@@ -308,14 +320,15 @@ class FrankaPanda:
         tares the torque estimate at its end (``tare_torques``).
 
         Raises:
-            RobotFault: the move was stopped by a reflex or the connection is lost.
+            RobotFault: the move was stopped by a reflex, stalled twice (:meth:`_run_to_end`) or the connection
+                is lost.
         """
         franky = self._franky
         start = self._clock()
         try:
             self._halt()
             target = np.asarray(joints, dtype=np.float64)
-            self._robot.move(franky.JointMotion(target, relative_dynamics_factor=RESET_DYNAMICS))
+            self._run_to_end(lambda: franky.JointMotion(target, relative_dynamics_factor=RESET_DYNAMICS), "reset move")
         except (franky.ControlException, franky.NetworkException) as error:
             raise RobotFault(f"the reset move stopped: {error}") from error
         except RuntimeError as error:  # the TCP link dropped (the module docstring)
@@ -331,9 +344,35 @@ class FrankaPanda:
     def _halt(self) -> None:
         """Decelerates a running velocity motion with franky's stop motion and waits for its loop to end, so
         that the next motion may be of another type (franky's own ``stop()`` leaves an exception behind)."""
-        self._robot.move(self._franky.JointVelocityStopMotion(), asynchronous=False)
-        self._keep_priority()
+        self._run_to_end(self._franky.JointVelocityStopMotion, "stop")
         self._next_tick = self._last_command = None
+
+    def _run_to_end(self, make_motion: Callable[[], Any], name: str) -> None:
+        """Runs the motion ``make_motion`` builds and waits for its end, at most :attr:`motion_timeout` seconds.
+
+        A motion still running then is taken as stalled (franky's synchronous move once waited without end on
+        franky-sim, in a reset move of the dry run): franky's ``stop`` preempts it, libfranka's error recovery
+        clears the preemption, :attr:`stalled_motions` counts it and the motion runs once more.
+
+        Raises:
+            RobotFault: it stalled a second time.
+        """
+        franky, robot = self._franky, self._robot
+        for _ in range(2):
+            robot.move(make_motion(), asynchronous=True)
+            self._keep_priority()
+            if robot.join_motion(self.motion_timeout):  # raises what went wrong in libfranka's loop
+                return
+            self.stalled_motions += 1
+            robot.stop()
+            try:
+                robot.join_motion(self.motion_timeout)
+            except franky.ControlException:
+                pass  # libfranka reports the preemption itself ("Move command preempted")
+            robot.recover_from_errors()
+        raise RobotFault(
+            f"the {name} stalled twice: it was still running after {self.motion_timeout:g} s and was stopped"
+        )
 
     def stop(self) -> RobotReading:
         """Brings the arm to rest within Franka's limits and leaves it ready for any motion.
