@@ -30,7 +30,7 @@ from cfpred.gvf.config import BEHAVIOURS, CORRECTIONS, GVFTrainConfig
 from cfpred.representations.config import KINDS, RepresentationTrainConfig
 from cfpred.rl.config import ALGORITHMS, ROBOTS, PolicyTrainConfig
 from cfpred.rl.rewards import REWARDS
-from cfpred.rl.run_dir import KEPT_POLICIES
+from cfpred.rl.run_dir import KEPT_POLICIES, KeptPolicy
 from cfpred.rl.states import STATES
 from cfpred.robot.abort import RunAborted
 from cfpred.robot.cells import MAX_SLOT_SHIFT
@@ -429,7 +429,7 @@ def pipeline(out: Path, profile: ProfileName, seed: int) -> None:
 )
 @click.option("--json", "as_json", is_flag=True, help="End with one JSON line of the rows.")
 def evaluate_scenarios_command(
-    run_dir: Path, trials: int, seed: int, sweep: str, plot: Path | None, kept: str, as_json: bool
+    run_dir: Path, trials: int, seed: int, sweep: str, plot: Path | None, kept: KeptPolicy, as_json: bool
 ) -> None:
     """A finished run's policy under the paper's Fig. 7 tests (random grasp, peg moved in the hand, slot
     moved) and a slot-displacement sweep; success rates with 95 % intervals."""
@@ -444,7 +444,7 @@ def evaluate_scenarios_command(
         raise click.BadParameter(f"--sweep shifts must lie in [0, 0.05] m, got {shifts}")
     use_available_cores()
     try:
-        rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot, kept)  # type: ignore[arg-type]
+        rows = evaluate_scenarios(run_dir, trials, seed, shifts, plot, kept)
     except (FileNotFoundError, ValueError, ImportError, RobotFault, CameraFault, RunAborted) as error:
         raise click.ClickException(str(error)) from error
     except KeyboardInterrupt as error:  # Ctrl+C twice on a robot, or once on the simulator

@@ -49,7 +49,7 @@ from cfpred.rl.run_dir import (
     SUCCESS_WINDOW,
     EpisodeRow,
     KeptPolicy,
-    kept_policy,
+    kept_policy_step,
     read_episodes,
 )
 from cfpred.robot.cells import check_slot_shift
@@ -483,7 +483,7 @@ def _run_stages(job: ProtocolJob) -> dict[str, Any]:
         "classifiers": classifier_figures,
         **({"label_rounds": [dataclasses.asdict(r) for r in rounds]} if rounds else {}),
         **(
-            {"kept_policy": job.kept_policy, "kept_policy_step": kept_policy(policy, job.kept_policy)[1]}
+            {"kept_policy": job.kept_policy, "kept_policy_step": kept_policy_step(policy, job.kept_policy)}
             if job.kept_policy != "final"
             else {}
         ),

@@ -217,27 +217,41 @@ def best_evaluation(evaluations: list[EvalRow]) -> EvalRow:
     return max(evaluations, key=lambda row: (row.success_rate, row.mean_return, row.step))
 
 
+def kept_policy_step(run_dir: Path, kept: KeptPolicy) -> int:
+    """The step a finished run's ``kept`` policy was taken at: its last for ``final``, its best evaluation's
+    (:func:`best_evaluation`) for ``best-evaluated``.
+
+    Raises:
+        ValueError: an unknown ``kept``.
+    """
+    run_dir = Path(run_dir)
+    if kept not in KEPT_POLICIES:
+        raise ValueError(f"the kept policy must be one of {', '.join(KEPT_POLICIES)}, got {kept!r}")
+    if kept == "final":
+        return int(json.loads((run_dir / SUMMARY_FILE).read_text())["steps"])
+    return best_evaluation(read_evaluations(run_dir)).step
+
+
 def kept_policy(run_dir: Path, kept: KeptPolicy) -> tuple[bytes, int]:
     """The actor (its bytes, for :func:`cfpred.rl.agents.set_actor`) of a finished run's ``kept`` policy and
-    the step it was taken at; the caller checks the run first (:func:`check_finished_run`).
+    the step it was taken at (:func:`kept_policy_step`); the caller checks the run first
+    (:func:`check_finished_run`).
 
     Raises:
         ValueError: an unknown ``kept``, or ``best-evaluated`` on a run whose checkpoint lacks its best
             evaluation's actor (a run trained before cfpred kept them).
     """
     run_dir = Path(run_dir)
-    if kept not in KEPT_POLICIES:
-        raise ValueError(f"the kept policy must be one of {', '.join(KEPT_POLICIES)}, got {kept!r}")
+    step = kept_policy_step(run_dir, kept)
     if kept == "final":
-        return (run_dir / POLICY_FILE).read_bytes(), json.loads((run_dir / SUMMARY_FILE).read_text())["steps"]
-    best = best_evaluation(read_evaluations(run_dir))
-    path = run_dir / CHECKPOINT_DIR / evaluated_policy_file(best.step)
+        return (run_dir / POLICY_FILE).read_bytes(), step
+    path = run_dir / CHECKPOINT_DIR / evaluated_policy_file(step)
     if not path.is_file():
         raise ValueError(
-            f"{run_dir} does not keep the actor of its best evaluation (step {best.step}): it was trained before "
+            f"{run_dir} does not keep the actor of its best evaluation (step {step}): it was trained before "
             "cfpred kept each evaluation's actor; keep its final policy, or train it again"
         )
-    return path.read_bytes(), best.step
+    return path.read_bytes(), step
 
 
 def read_run_config(run_dir: Path) -> PolicyTrainConfig:
