@@ -15,7 +15,7 @@ from cfpred.experiments.aggregate import overview_report, panel_report, success_
 from cfpred.experiments.fig4 import PanelJob, PanelRunsFailedError, check_ray_address, recheck_run, run_panel
 from cfpred.experiments.intervals import difference_of_means, mean_and_iqm
 from cfpred.experiments.panels import PANELS, Arm, Claim, Panel, chosen_arms
-from cfpred.rl.run_dir import EpisodeRow, write_logs
+from cfpred.rl.run_dir import EpisodeRow, input_provenance, write_logs
 from tests.manifests import as_killed_mid_run
 
 
@@ -374,6 +374,26 @@ def test_panel_a_runs_psi_on_the_end_to_end_arms_learner_and_budget(offline: Pat
         assert getattr(matched, field) == getattr(pixels, field), field
     assert dataclasses.replace(matched, algo=psi.algo, batch_size=psi.batch_size, steps=psi.steps) == psi
     assert Claim("psi_end_to_end_learner", "beats", "end_to_end") in panel.claims
+
+
+def test_a_job_on_a_stage_built_again_differently_is_refused_before_any_run(offline: Path, tmp_path: Path) -> None:
+    """An archived run of another arm of the seed, on another GVF than the stage's: refused at the start (the
+    report would refuse it only after the new runs), naming both hashes; a run without a GVF is no conflict."""
+    from cfpred.experiments import fig4
+
+    results = tmp_path / "results"
+    job = PanelJob(panel="B", arms=("oracle",), out=tmp_path / "runs", results=results, offline=offline, steps=100)
+    configs = fig4.run_configs(job, (PANELS["B"].arm("oracle"),), fig4.offline_stages(job))
+    stage_hash = input_provenance(configs[("oracle", 0)])["gvf_model_hash"]
+    _fake_run(results / "panel_B", PANELS["B"].arm("vice"), 0, [True] * 100, gvf_hash=stage_hash)
+    _fake_run(results / "panel_B", PANELS["B"].arm("terminal"), 0, [True] * 100)
+    _fake_run(results / "panel_B", PANELS["B"].arm("auxiliary"), 0, [True] * 100, gvf_hash="0123456789abcdef")
+    with pytest.raises(
+        ValueError, match=rf"auxiliary/seed_0 learned on GVF 0123456789abcdef, .*offline/gvf is GVF {stage_hash}\. "
+    ) as refused:
+        run_panel(job)
+    assert "vice" not in str(refused.value) and "terminal" not in str(refused.value)
+    assert not (tmp_path / "runs").exists()
 
 
 def test_a_panel_whose_arms_of_one_seed_learned_on_different_gvfs_is_refused(tmp_path: Path) -> None:

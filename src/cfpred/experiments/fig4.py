@@ -32,7 +32,7 @@ from cfpred.experiments.panels import PANEL_STEPS, Arm, chosen_arms, panel_named
 from cfpred.experiments.pipeline import PROFILES, dataset_stage, gvf_stage, profile_policy_config
 from cfpred.files import atomic_path, directory_lock
 from cfpred.progress import Progress
-from cfpred.rl.run_dir import CONFIG_FILE, EPISODES_FILE, EVAL_FILE, SUMMARY_FILE
+from cfpred.rl.run_dir import CONFIG_FILE, EPISODES_FILE, EVAL_FILE, SUMMARY_FILE, input_provenance
 
 logger = logging.getLogger(__name__)
 
@@ -252,12 +252,40 @@ def run_configs(
     return {(arm.name, seed): configs[(arm.name, seed)] for arm in arms for seed in stages}
 
 
+def check_archives_share_the_stages(configs: dict[tuple[str, int], Any], results: Path) -> None:
+    """Refuses a job whose seed already has archived runs (of any of the panel's arms) on another GVF than the
+    seed's stage holds now: a stage built again can differ (stage 3 and 4 of the paper profile did on a machine
+    of another kind), and the report would refuse to set the new runs beside the old ones only after they ran
+    (:func:`cfpred.experiments.aggregate.check_one_stage_per_seed`).
+
+    Raises:
+        ValueError: naming each archived run, its GVF hash and the stage's; before anything runs.
+    """
+    stage_hashes: dict[int, tuple[str, str]] = {}
+    for (_, seed), config in configs.items():
+        if config.gvf_dir and seed not in stage_hashes:
+            stage_hashes[seed] = (str(config.gvf_dir), input_provenance(config)["gvf_model_hash"])
+    mismatched = []
+    for seed, (gvf_dir, stage_hash) in stage_hashes.items():
+        for config_file in sorted(results.glob(f"*/seed_{seed}/{CONFIG_FILE}")):
+            archived = json.loads(config_file.read_text()).get("gvf_model_hash")
+            if (config_file.parent / SUMMARY_FILE).is_file() and archived not in (None, stage_hash):
+                mismatched.append(f"{config_file.parent} learned on GVF {archived}, {gvf_dir} is GVF {stage_hash}")
+    if mismatched:
+        raise ValueError(
+            "archived runs learned on another offline stage than the one their seed reads now (built again, on "
+            "another kind of machine?): " + "; ".join(mismatched) + ". A seed's arms must share its stage: "
+            "run them on the stage they learned on (--offline), or move those archives aside to run them again"
+        )
+
+
 def run_panel(job: PanelJob) -> str:
     """Runs the job's missing runs on Ray, archives every finished one, and returns the panel's report.
 
     Raises:
         ValueError: an unknown panel or arm, an arm whose state or reward does not exist yet, a bad setting,
-            a missing offline stage or a Ray address that does not answer; all before any run starts.
+            a missing offline stage, archived runs of another stage (:func:`check_archives_share_the_stages`)
+            or a Ray address that does not answer; all before any run starts.
         DirectoryLockedError: another process is running this panel into ``job.out``.
         PanelRunsFailedError: some runs failed (the others finished; the error holds the report).
     """
@@ -271,6 +299,7 @@ def run_panel(job: PanelJob) -> str:
         check_ray_address(job.address)
     configs = run_configs(job, arms, offline_stages(job))
     out, results = Path(job.out) / f"panel_{job.panel}", Path(job.results) / f"panel_{job.panel}"
+    check_archives_share_the_stages(configs, results)
     with directory_lock(out):
         failures = _run_missing(job, configs, out, results)
     report = panel_report(panel, results, job.steps, plot=results / "panel.png")
