@@ -123,3 +123,18 @@ taskset -c 1 cfpred experiment fig4 --panel B_sac --arms auxiliary --seeds 3, --
 taskset -c 0 cfpred experiment fig4 --panel B_sac --arms oracle --seeds 3, --offline-per-seed \
   --offline runs/f28/core3 --out runs/f28/core3d --results results/fig4_stages --num-cpus 1 &
 wait
+# 2026-12-25, an eighth session on a fresh machine of another kind (lscpu: AMD EPYC): stages 3 and 4 built again,
+# one per core, gave other GVFs than the sixth session's (stage 3: 16acec689e644040, not 722b8ea4359a409f; stage 4:
+# 468b130b2e4a20c9, not d87e27d2104e114b), so panel B_sac's seeds 3 and 4 learn on these builds (panel B's, C's and
+# D's seeds 3 and 4 stay on the first ones): stage 3's auxiliary arm of the seventh session, on the first build, was
+# taken out of results (it is in git history, 25c354d) and run again here. From a snapshot of the code of 25c354d:
+for S in 3 4; do  # (stage 3's arms in two jobs, its auxiliary arm after the other four)
+  taskset -c $((S - 3)) cfpred experiment fig4 --panel B_sac --seeds $S, --offline-per-seed \
+    --out runs/f28/core$S --results results/fig4_stages --num-cpus 1 &
+done
+wait
+# and each new build's GVF scored as the first builds were (offline_S_rebuilt_gvf.txt):
+for S in 3 4; do
+  cfpred eval-gvf --model runs/f28/core$S/offline_$S/gvf --dataset runs/f28/core$S/offline_$S/dataset \
+    --states 100 --rollouts 16 --horizon 100 --seed $S --json > results/fig4_stages/offline_${S}_rebuilt_gvf.txt
+done
