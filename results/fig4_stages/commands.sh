@@ -138,3 +138,12 @@ for S in 3 4; do
   cfpred eval-gvf --model runs/f28/core$S/offline_$S/gvf --dataset runs/f28/core$S/offline_$S/dataset \
     --states 100 --rollouts 16 --horizon 100 --seed $S --json > results/fig4_stages/offline_${S}_rebuilt_gvf.txt
 done
+# and why the builds differ: 200 GVF steps on stage 3's dataset, on one machine, by torch's CPU kernels
+# (ATEN_CPU_CAPABILITY); printed here: avx2 301f01c59ed6b8c1 twice, default 5f41f538b2b6639e (AVX2 is this
+# machine's own choice), so a GVF is bit for bit the same on one kind of kernels and another on another:
+for cap in avx2 avx2 default; do
+  rm -rf /tmp/gvf_$cap
+  ATEN_CPU_CAPABILITY=$cap taskset -c 0 cfpred train-gvf --dataset runs/f28/core3/offline_3/dataset --out /tmp/gvf_$cap \
+    --steps 200 > /dev/null
+  echo "$cap $(sha256sum /tmp/gvf_$cap/model.pt | cut -c1-16)"
+done
