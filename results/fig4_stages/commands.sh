@@ -147,3 +147,10 @@ for cap in avx2 avx2 default; do
     --steps 200 > /dev/null
   echo "$cap $(sha256sum /tmp/gvf_$cap/model.pt | cut -c1-16)"
 done
+# and panel A's psi and classifier arms on stage 3's second build, one per core, from a snapshot of the code of
+# 4753353 (its classifier trained into offline_3/classifier first; true_pose was begun and stopped at the session's end):
+taskset -c 1 cfpred experiment fig4 --panel A --arms psi --seeds 3, --offline-per-seed --offline runs/f28/core3 \
+  --out runs/f28/core3a --results results/fig4_stages --num-cpus 1 &
+taskset -c 0 cfpred experiment fig4 --panel A --arms classifier --seeds 3, --offline-per-seed --offline runs/f28/core3 \
+  --out runs/f28/core3b --results results/fig4_stages --num-cpus 1 &
+wait
