@@ -24,6 +24,7 @@ Two rules of franky shape the driver (both seen against franky-sim, ``tests/robo
 from __future__ import annotations
 
 import dataclasses
+import logging
 import os
 import time
 from collections.abc import Callable
@@ -37,6 +38,8 @@ from cfpred.robot.safety import DEFAULT_TORQUE_THRESHOLDS
 from cfpred.sim.kinematics import PandaKinematics
 from cfpred.sim.scene import SceneConfig
 from cfpred.sim.world import CONTROL_DT
+
+logger = logging.getLogger(__name__)
 
 HOLD_MARGIN = 2.0
 """A velocity target is held for this many control periods, so that a late next command does not stop the arm."""
@@ -358,12 +361,13 @@ class FrankaPanda:
             RobotFault: it stalled a second time.
         """
         franky, robot = self._franky, self._robot
-        for _ in range(2):
+        for _ in range(2):  # a stall, then the motion once more
             robot.move(make_motion(), asynchronous=True)
             self._keep_priority()
             if robot.join_motion(self.motion_timeout):  # raises what went wrong in libfranka's loop
                 return
             self.stalled_motions += 1
+            logger.warning("the %s stalled (running after %g s): stopped, to run again", name, self.motion_timeout)
             robot.stop()
             try:
                 robot.join_motion(self.motion_timeout)
